@@ -1,0 +1,131 @@
+"""Build the FMUs from ``sources/`` into ``fmus/``, each in a subprocess.
+
+A build writes into a temporary directory and moves each finished FMU into
+place with ``os.replace`` under a lock, so a run that reads ``fmus/`` never
+sees a half-written file. ``fmus/manifest.json`` records the hash of the
+sources each FMU was built from; ``ensure_built`` rebuilds only what is stale.
+"""
+
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import BuildError
+from .system import FMU_DIR, ROOT
+
+SOURCES = ROOT / "sources"
+LAWS = SOURCES / "agv_laws"
+# FMU file name -> slave script in sources/
+PYTHON_FMUS = {
+    "TrajectoryPlanner.fmu": "trajectory_planner.py",
+    "LpcTracker.fmu": "lpc_tracker.py",
+    "PidTracker.fmu": "pid_tracker.py",
+    "InverseKinematics.fmu": "inverse_kinematics.py",
+    "PiSpeedController.fmu": "pi_speed_controller.py",
+    "AgvPlant.fmu": "agv_plant.py",
+}
+
+
+def _files_hash(paths):
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def source_hash(fmu_name):
+    """Hash of the script, the bundled law package and the pythonfmu version used."""
+    script = SOURCES / PYTHON_FMUS[fmu_name]
+    laws = sorted(p for p in LAWS.glob("*.py"))
+    h = hashlib.sha256(_files_hash([script] + laws).encode())
+    h.update(_pythonfmu_version().encode())
+    return h.hexdigest()
+
+
+def _pythonfmu_version():
+    try:
+        from importlib.metadata import version
+        return version("pythonfmu")
+    except Exception:
+        return "unknown"
+
+
+@contextmanager
+def fmu_lock(fmu_dir=FMU_DIR, shared=False):
+    """Inter-process lock on ``fmu_dir``: exclusive for builds, shared for readers."""
+    Path(fmu_dir).mkdir(parents=True, exist_ok=True)
+    with open(Path(fmu_dir) / ".lock", "a+") as f:
+        fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _manifest(fmu_dir):
+    try:
+        return json.loads((Path(fmu_dir) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def stale(fmu_dir=FMU_DIR):
+    """Names of the Python FMUs that are missing or older than their sources."""
+    manifest = _manifest(fmu_dir)
+    out = []
+    for name in PYTHON_FMUS:
+        if not (SOURCES / PYTHON_FMUS[name]).exists():
+            continue
+        if not (Path(fmu_dir) / name).is_file() or manifest.get(name) != source_hash(name):
+            out.append(name)
+    return out
+
+
+def build(names=None, fmu_dir=FMU_DIR, log=None):
+    """Build ``names`` (default: all) into ``fmu_dir``; return the list built."""
+    names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
+    fmu_dir = Path(fmu_dir)
+    fmu_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="agv-build-") as tmp:
+        built = {}
+        for name in names:
+            script = SOURCES / PYTHON_FMUS[name]
+            cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), str(LAWS),
+                   "-d", tmp, "--no-external-tool"]
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+            out = Path(tmp) / name
+            if proc.returncode != 0 or not out.is_file():
+                last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+                raise BuildError(f"building {name} from {script.name} failed: {last[0]}")
+            built[name] = source_hash(name)
+            if log:
+                log(f"built {name}")
+        with fmu_lock(fmu_dir):
+            for name in built:
+                os.replace(Path(tmp) / name, fmu_dir / name)
+            manifest = _manifest(fmu_dir)
+            manifest.update(built)
+            tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
+            tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+            os.replace(tmp_manifest, fmu_dir / "manifest.json")
+    return list(built)
+
+
+def ensure_built(fmu_dir=FMU_DIR, log=None):
+    """Build whatever is missing or stale; return the list built."""
+    todo = stale(fmu_dir)
+    return build(todo, fmu_dir, log) if todo else []
+
+
+def clean_pycache():
+    """Remove __pycache__ under sources/ so it never lands in an FMU."""
+    for p in SOURCES.rglob("__pycache__"):
+        shutil.rmtree(p, ignore_errors=True)

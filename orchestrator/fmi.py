@@ -1,0 +1,164 @@
+"""Loading FMUs and calling FMI 2.0 co-simulation functions through fmpy.
+
+``FmuFile`` reads and checks a model description; ``Slave`` owns one instance,
+captures its log messages and turns every bad status into ``FmuCallError``.
+The stepping loop calls the raw FMI functions through ``Slave.fast_calls``:
+its own ctypes prototypes on preallocated arrays, no per-step allocation.
+"""
+
+import ctypes
+import os
+import shutil
+import tempfile
+import zipfile
+from collections import deque
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .errors import FmuCallError, FmuFileError
+
+try:  # fmpy's native proxy formats printf-style messages before Python sees them
+    from fmpy.logging import addLoggerProxy
+except Exception:  # pragma: no cover - platform without the proxy library
+    addLoggerProxy = None
+
+_libc_calloc = ctypes.CDLL(None).calloc
+_libc_calloc.restype = c_void_p
+_libc_calloc.argtypes = [c_size_t, c_size_t]
+_libc_free = ctypes.CDLL(None).free
+_libc_free.argtypes = [c_void_p]
+
+SET_REAL = ctypes.CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
+GET_REAL = SET_REAL
+DO_STEP = ctypes.CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
+OK_STATUSES = (0, 1)  # fmi2OK, fmi2Warning
+
+
+class FmuFile:
+    """A checked FMU file: its model description and variables by name."""
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        if not os.path.isfile(self.path):
+            raise FmuFileError(f"FMU file not found: {self.path}")
+        if not zipfile.is_zipfile(self.path):
+            raise FmuFileError(f"{self.path} is not an FMU (not a zip archive)")
+        try:
+            md = read_model_description(self.path, validate=False)
+        except Exception as exc:  # fmpy raises many kinds for corrupt archives
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise FmuFileError(f"{self.path} is not a valid FMU: {first}") from None
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise FmuFileError(f"{self.path} is not an FMI 2.0 co-simulation FMU "
+                               f"(fmiVersion {md.fmiVersion!r})")
+        self.md = md
+        self.model_identifier = md.coSimulation.modelIdentifier
+        self.variables = {v.name: v for v in md.modelVariables}
+        with zipfile.ZipFile(self.path) as z:
+            binary = f"binaries/linux64/{self.model_identifier}.so"
+            if binary not in z.namelist():
+                raise FmuFileError(f"{self.path} has no Linux binary {binary}")
+
+    def names(self, causality):
+        """Names of the variables with the given causality, in file order."""
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def variable(self, name, causality, component):
+        """The variable ``name`` with ``causality``, or FmuFileError listing the valid names."""
+        v = self.variables.get(name)
+        if v is None or v.causality != causality:
+            valid = ", ".join(self.names(causality)) or "none"
+            raise FmuFileError(f"{component} ({os.path.basename(self.path)}) has no {causality} "
+                               f"{name!r}; its {causality}s are: {valid}")
+        return v
+
+
+class Extraction:
+    """One unzipped copy of an FMU, shared by its instances; removed in ``close``."""
+
+    def __init__(self, fmu_file):
+        self.dir = tempfile.mkdtemp(prefix="agv-fmu-")
+        try:
+            extract(fmu_file.path, self.dir)
+        except Exception as exc:
+            shutil.rmtree(self.dir, ignore_errors=True)
+            raise FmuFileError(f"cannot unzip {fmu_file.path}: {exc}") from None
+
+    def close(self):
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Slave:
+    """One FMU instance with checked FMI calls and captured log messages."""
+
+    def __init__(self, name, fmu_file, extraction, logging_on=True):
+        self.name = name
+        self.file = fmu_file
+        self.log = deque(maxlen=50)
+        self.time = 0.0
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc_calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc_free)
+        if addLoggerProxy is not None:
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        md = fmu_file.md
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extraction.dir,
+                             modelIdentifier=fmu_file.model_identifier, instanceName=name)
+        self._instantiated = False
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception:
+            self.fmu.freeLibrary()
+            raise FmuCallError(name, "fmi2Instantiate", 0.0, 3, self.log_text()) from None
+        self._instantiated = True
+        self.failed = False
+        self.initialized = False
+
+    def _on_log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        self.log.append(text.strip())
+
+    def log_text(self):
+        """The FMU's last error-looking log line (pythonfmu logs tracebacks; keep the message)."""
+        lines = [ln for entry in self.log for ln in entry.splitlines() if ln.strip()]
+        return lines[-1].strip() if lines else ""
+
+    def call(self, function, *args):
+        """Call ``fmpy`` method ``function`` and raise FmuCallError on a bad status."""
+        try:
+            status = getattr(self.fmu, function)(*args)
+        except Exception as exc:  # fmpy raises FMICallException itself for status > warning
+            status = getattr(exc, "status", 3)
+            self.failed = True
+            raise FmuCallError(self.name, "fmi2" + function[0].upper() + function[1:],
+                               self.time, status, self.log_text()) from None
+        return status
+
+    def fast_calls(self):
+        """Raw (setReal, doStep, getReal) function pointers of this instance's library."""
+        dll = self.fmu.dll
+        return (SET_REAL(("fmi2SetReal", dll)), DO_STEP(("fmi2DoStep", dll)),
+                GET_REAL(("fmi2GetReal", dll)))
+
+    def fail(self, function, status):
+        """Raise the FmuCallError for a bad status returned by a fast call."""
+        self.failed = True
+        raise FmuCallError(self.name, function, self.time, status, self.log_text())
+
+    def free(self):
+        """Free the instance (and unload its library); safe to call twice."""
+        if self._instantiated:
+            self._instantiated = False
+            if self.initialized and not self.failed:
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass

@@ -1,0 +1,56 @@
+"""Every number the paper fixes, in one place, with its unit and source.
+
+Values not given by the paper carry the default chosen in ``shared/spec/MODEL.md``
+and are marked ``# not in paper``. FMU start values are taken from here, so the
+model descriptions of the built FMUs publish exactly these numbers.
+"""
+
+G = 9.8  # [m/s^2] gravity, as printed in (3)
+
+# Table 1: hybrid tricycle-differential AGV
+L_H = 0.30  # [m] track of the drive unit, (2), (6), (14)
+L_B = 1.00  # [m] pivot of the drive unit to the passive rear axle, (7)
+R_H = 0.06  # [m] drive-wheel radius, (2), (5)
+R_B = 0.09  # [m] passive rear-wheel radius (unused by the equations)
+M_T = 100.0  # [kg] mass m_T in (2), (3)
+I_H = 0.11  # [kg m^2] yaw inertia of the drive unit, (2)
+C_ROLL = 0.01  # [-] rolling coefficient, (3)
+C_AERO = 0.35  # [-] aerodynamic drag coefficient, (3)
+F_SH = 0.1  # [N m] Coulomb yaw friction of the drive unit, (4)
+F_VH = 0.01  # [N m s/rad] viscous yaw friction of the drive unit, (4)
+F_SW = 2.94e-2  # [N m] Coulomb friction of each drive wheel, (1)
+F_VW = 5e-4  # [N m s/rad] viscous friction of each drive wheel, (1) (viscous term per MODEL.md)
+
+RHO_AIR = 1.225  # [kg/m^3] air density in (3)  # not in paper
+S_AGV = 0.3  # [m^2] frontal area in (3)  # not in paper
+V_EPS = 1e-3  # [m/s] speed scale of the tanh sign regularisation  # not in paper
+DT_MAX = 1e-3  # [s] largest internal RK4 step of the plant  # not in paper
+GAMMA_MIN = float("-inf")  # [rad] steering limit (9); paper gives none (MODEL.md finding)
+GAMMA_MAX = float("inf")  # [rad] steering limit (9)
+
+# Trajectories (37)-(42), section 5.1
+A_CIR = 0.7  # [m] circle radius (37)-(38)
+A_ELI = 1.4  # [m] ellipse semi-axis along x (39)-(40)
+B_ELI = 0.7  # [m] ellipse semi-axis along y (39)-(40)
+A_LEM = 1.6  # [m] lemniscate size (41)-(42); starts at x = sqrt(2)*a_lem
+V_AMP = 1.0  # [m/s] amplitude of v_refd = V_amp*|sin(omega_v t)|, section 6
+OMEGA_V = 2.0 * 3.141592653589793 / 10.0  # [rad/s] speed-profile frequency  # not in paper
+CURVES = {1: "circle", 2: "ellipse", 3: "lemniscate"}
+
+# Lyapunov controller (22)-(26)
+LPC_K = 1.5  # [1/s] gain k of K = k*I in (26); the paper prefers k > 1
+LPC_A = 0.08  # [m] offset of the controlled point, (22); paper prints "0.08 cm"
+
+# PI wheel-speed controllers (15)-(17): gains not in paper (GA-tuned there)
+PI_KP = 100.0  # [N m s/m] proportional gain on wheel-speed error  # not in paper
+PI_KI = 1000.0  # [N m/m] integral gain  # not in paper
+PI_M_MAX = float("inf")  # [N m] torque limit with anti-windup; off as in the paper
+
+# PID tracker (43) and Table 2 (the paper's GA gains, its own PID structure)
+PID_TABLE2 = {
+    "circle": {"Kp": 8.4402, "Ki": 1.4104, "Kd": 2.221},
+    "ellipse": {"Kp": 12.4902, "Ki": 1.4421, "Kd": 2.2661},
+    "lemniscate": {"Kp": 25.4700, "Ki": 0.1201, "Kd": 2.2300},
+}
+
+E_MAX = 0.40  # [m] tracking error at which the track is lost, section 5

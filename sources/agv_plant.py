@@ -1,0 +1,93 @@
+"""AgvPlant.fmu: hybrid tricycle-differential AGV, equations (1)-(11) and Algorithm 1."""
+
+import math
+
+from pythonfmu import Fmi2Slave
+
+from agv_laws import params as P
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register, set_outputs
+from agv_laws.plant import PlantParams, advance, initial_state, outputs
+
+INTERFACE = (
+    Var("L_h", PARAMETER, "m", "drive-unit track, Table 1"),
+    Var("L_b", PARAMETER, "m", "drive-unit pivot to rear axle, Table 1"),
+    Var("R_h", PARAMETER, "m", "drive-wheel radius, Table 1"),
+    Var("R_b", PARAMETER, "m", "rear-wheel radius, Table 1 (unused by the equations)"),
+    Var("m", PARAMETER, "kg", "mass m_T, Table 1, (2)-(3)"),
+    Var("I_h", PARAMETER, "kg.m2", "drive-unit yaw inertia, Table 1, (2)"),
+    Var("C_roll", PARAMETER, "1", "rolling coefficient, Table 1, (3)"),
+    Var("C_aero", PARAMETER, "1", "drag coefficient, Table 1, (3)"),
+    Var("F_sh", PARAMETER, "N.m", "Coulomb yaw friction, Table 1, (4)"),
+    Var("F_vh", PARAMETER, "N.m.s/rad", "viscous yaw friction, Table 1, (4)"),
+    Var("F_sw", PARAMETER, "N.m", "Coulomb wheel friction, Table 1, (1)"),
+    Var("F_vw", PARAMETER, "N.m.s/rad", "viscous wheel friction, Table 1, (1)"),
+    Var("rho_air", PARAMETER, "kg/m3", "air density in (3), not in paper"),
+    Var("S_agv", PARAMETER, "m2", "frontal area in (3), not in paper"),
+    Var("v_eps", PARAMETER, "m/s", "speed scale of the tanh sign regularisation"),
+    Var("gamma_min", PARAMETER, "rad", "steering limit (9), -inf = none"),
+    Var("gamma_max", PARAMETER, "rad", "steering limit (9), +inf = none"),
+    Var("x0", PARAMETER, "m", "initial drive-unit x"),
+    Var("y0", PARAMETER, "m", "initial drive-unit y"),
+    Var("phi0", PARAMETER, "rad", "initial heading of drive unit and body"),
+    Var("dt_max", PARAMETER, "s", "largest internal RK4 step"),
+    Var("M_L", INPUT, "N.m", "left wheel torque"),
+    Var("M_R", INPUT, "N.m", "right wheel torque"),
+    Var("v_L", OUTPUT, "m/s", "left wheel speed R_h*theta_dot_L, (5)"),
+    Var("v_R", OUTPUT, "m/s", "right wheel speed R_h*theta_dot_R, (5)"),
+    Var("V_h", OUTPUT, "m/s", "longitudinal speed of the drive unit, (8)"),
+    Var("x_h", OUTPUT, "m", "drive-unit x, (6)"),
+    Var("y_h", OUTPUT, "m", "drive-unit y, (6)"),
+    Var("phi_h", OUTPUT, "rad", "drive-unit heading, (6)"),
+    Var("phi_h_dot", OUTPUT, "rad/s", "yaw rate, (6)"),
+    Var("x_b", OUTPUT, "m", "body rear-axle x, (7)"),
+    Var("y_b", OUTPUT, "m", "body rear-axle y, (7)"),
+    Var("phi_b", OUTPUT, "rad", "body heading, (7)"),
+    Var("gamma", OUTPUT, "rad", "steering angle phi_h - phi_b, (9)"),
+    Var("a_lat", OUTPUT, "m/s2", "lateral acceleration V_h*phi_h_dot"),
+    Var("res_10", OUTPUT, "m/s", "residual of constraint (10)"),
+    Var("res_11", OUTPUT, "m/s", "residual of constraint (11)"),
+    Var("hitch", OUTPUT, "m", "distance error of the hitch |p_h - p_b - L_b e_b|"),
+)
+
+
+class AgvPlant(Fmi2Slave):
+    author = "agv-cosim"
+    description = "Hybrid tricycle-differential AGV plant, eqs (1)-(11)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = PlantParams()
+        for name in PlantParams.__dataclass_fields__:
+            setattr(self, name, getattr(defaults, name))
+        self.R_b = P.R_B
+        self.x0 = 0.0
+        self.y0 = 0.0
+        self.phi0 = 0.0
+        self.dt_max = P.DT_MAX
+        self.M_L = 0.0
+        self.M_R = 0.0
+        self._p = None
+        self._x = None
+        register(self, INTERFACE)
+        self._publish(initial_state(defaults, 0.0, 0.0, 0.0), defaults)
+
+    def _publish(self, x, p):
+        set_outputs(self, outputs(p, x))
+
+    def exit_initialization_mode(self):
+        p = PlantParams(**{n: float(getattr(self, n)) for n in PlantParams.__dataclass_fields__})
+        p.check()
+        for name in ("x0", "y0", "phi0", "dt_max"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if self.dt_max <= 0.0:
+            raise ValueError(f"dt_max must be > 0 s, got {self.dt_max!r}")
+        self._p = p
+        self._x = initial_state(p, self.x0, self.y0, self.phi0)
+        self._publish(self._x, p)
+
+    def do_step(self, current_time, step_size):
+        self._x = advance(self._p, self._x, self.M_L, self.M_R, step_size, self.dt_max)
+        self._publish(self._x, self._p)
+        return True

@@ -1,0 +1,60 @@
+"""LpcTracker.fmu: Lyapunov trajectory tracker (22)-(26) with the Lyapunov function (34)."""
+
+import math
+
+from pythonfmu import Fmi2Slave
+
+from agv_laws import params as P
+from agv_laws.control import controlled_point, lpc, tracking_errors
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+
+TRACKER_SIGNALS = (
+    Var("x_d", INPUT, "m", "desired x"),
+    Var("y_d", INPUT, "m", "desired y"),
+    Var("phi_d", INPUT, "rad", "desired heading"),
+    Var("dx_d", INPUT, "m/s", "desired x velocity"),
+    Var("dy_d", INPUT, "m/s", "desired y velocity"),
+    Var("v_refd", INPUT, "m/s", "reference longitudinal speed"),
+    Var("x_h", INPUT, "m", "drive-unit x"),
+    Var("y_h", INPUT, "m", "drive-unit y"),
+    Var("phi_h", INPUT, "rad", "drive-unit heading"),
+    Var("u", OUTPUT, "m/s", "longitudinal speed command"),
+    Var("w", OUTPUT, "rad/s", "yaw-rate command"),
+    Var("e", OUTPUT, "m", "tracking error |hd - h| of the controlled point"),
+    Var("e_x", OUTPUT, "m", "x component of hd - h"),
+    Var("e_y", OUTPUT, "m", "y component of hd - h"),
+    Var("e_lat", OUTPUT, "m", "signed lateral error in the desired frame"),
+    Var("V", OUTPUT, "m2", "Lyapunov function he.he/2, (34)"),
+)
+
+INTERFACE = (
+    Var("K", PARAMETER, "1/s", "gain k of K = k*I, (26)"),
+    Var("a", PARAMETER, "m", "offset of the controlled point, (22)"),
+) + TRACKER_SIGNALS
+
+
+class LpcTracker(Fmi2Slave):
+    author = "agv-cosim"
+    description = "Lyapunov trajectory tracking controller, eqs (22)-(26), (34)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.K = P.LPC_K
+        self.a = P.LPC_A
+        for v in TRACKER_SIGNALS:
+            setattr(self, v.name, 0.0)
+        register(self, INTERFACE)
+
+    def exit_initialization_mode(self):
+        if not (math.isfinite(self.a) and self.a > 0.0):
+            raise ValueError(f"a must be finite and > 0 m (J of (26) is singular at a = 0), got {self.a!r}")
+        if not (math.isfinite(self.K) and self.K > 0.0):
+            raise ValueError(f"K must be finite and > 0 1/s, got {self.K!r}")
+
+    def do_step(self, current_time, step_size):
+        self.u, self.w = lpc(self.x_d, self.y_d, self.dx_d, self.dy_d,
+                             self.x_h, self.y_h, self.phi_h, self.K, self.a)
+        hx, hy = controlled_point(self.x_h, self.y_h, self.phi_h, self.a)
+        self.e, self.e_x, self.e_y, self.e_lat, self.V = tracking_errors(
+            self.x_d, self.y_d, self.phi_d, hx, hy)
+        return True

@@ -1,0 +1,45 @@
+"""PiSpeedController.fmu: discrete PI wheel-speed controller (15)-(17)."""
+
+import math
+
+from pythonfmu import Fmi2Slave
+
+from agv_laws import params as P
+from agv_laws.control import PiController
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+
+INTERFACE = (
+    Var("Kp", PARAMETER, "N.m.s/m", "proportional gain K_Vp, (16)"),
+    Var("Ki", PARAMETER, "N.m/m", "integral gain K_VI, (16)"),
+    Var("M_max", PARAMETER, "N.m", "torque limit with anti-windup, +inf = none"),
+    Var("v_ref", INPUT, "m/s", "wheel speed reference"),
+    Var("v", INPUT, "m/s", "measured wheel speed (previous plant step, (15))"),
+    Var("M", OUTPUT, "N.m", "wheel torque"),
+)
+
+
+class PiSpeedController(Fmi2Slave):
+    author = "agv-cosim"
+    description = "PI wheel-speed controller, eqs (15)-(17)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.Kp = P.PI_KP
+        self.Ki = P.PI_KI
+        self.M_max = P.PI_M_MAX
+        self.v_ref = self.v = self.M = 0.0
+        self._pi = None
+        register(self, INTERFACE)
+
+    def exit_initialization_mode(self):
+        for name in ("Kp", "Ki"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if math.isnan(self.M_max) or self.M_max <= 0.0:
+            raise ValueError(f"M_max must be > 0 N.m (inf = no limit), got {self.M_max!r}")
+        self._pi = PiController(self.Kp, self.Ki, self.M_max)
+
+    def do_step(self, current_time, step_size):
+        self.M = self._pi.step(self.v_ref, self.v, step_size)
+        return True

@@ -1,0 +1,82 @@
+"""TrajectoryPlanner.fmu: circle (37)-(38), ellipse (39)-(40), lemniscate (41)-(42),
+sampled at arc length s(t) = integral of v_refd = V_amp*|sin(omega_v t)| (section 4, 6)."""
+
+import math
+
+from pythonfmu import Fmi2Slave
+
+from agv_laws import params as P
+from agv_laws.curves import ArcLengthCurve, arc_length_closed_form, circle, ellipse, lemniscate, unwrap
+from agv_laws.fmi_adapter import OUTPUT, PARAMETER, Var, register
+
+INTERFACE = (
+    Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
+    Var("a_cir", PARAMETER, "m", "circle radius, (37)-(38)"),
+    Var("a_eli", PARAMETER, "m", "ellipse semi-axis along x, (39)-(40)"),
+    Var("b_eli", PARAMETER, "m", "ellipse semi-axis along y, (39)-(40)"),
+    Var("a_lem", PARAMETER, "m", "lemniscate size, (41)-(42)"),
+    Var("V_amp", PARAMETER, "m/s", "amplitude of v_refd, section 6"),
+    Var("omega_v", PARAMETER, "rad/s", "frequency of v_refd = V_amp*|sin(omega_v t)|, not in paper"),
+    Var("x_d", OUTPUT, "m", "desired x"),
+    Var("y_d", OUTPUT, "m", "desired y"),
+    Var("phi_d", OUTPUT, "rad", "desired heading (tangent angle, continuous)"),
+    Var("dx_d", OUTPUT, "m/s", "desired x velocity"),
+    Var("dy_d", OUTPUT, "m/s", "desired y velocity"),
+    Var("v_refd", OUTPUT, "m/s", "reference longitudinal speed"),
+    Var("s", OUTPUT, "m", "arc length travelled by the desired point"),
+    Var("kappa_d", OUTPUT, "1/m", "signed curvature at the desired point"),
+    Var("w_d", OUTPUT, "rad/s", "desired yaw rate v_refd*kappa_d"),
+)
+
+
+class TrajectoryPlanner(Fmi2Slave):
+    author = "agv-cosim"
+    description = "Reference trajectory sampled at the arc length of v_refd"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.curve = 3
+        self.a_cir = P.A_CIR
+        self.a_eli = P.A_ELI
+        self.b_eli = P.B_ELI
+        self.a_lem = P.A_LEM
+        self.V_amp = P.V_AMP
+        self.omega_v = P.OMEGA_V
+        for name in ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd", "s", "kappa_d", "w_d"):
+            setattr(self, name, 0.0)
+        self._path = None
+        self._t0 = 0.0
+        register(self, INTERFACE)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t0 = start_time
+
+    def exit_initialization_mode(self):
+        if self.curve not in P.CURVES:
+            raise ValueError(f"curve must be one of {sorted(P.CURVES)} "
+                             f"({', '.join(P.CURVES.values())}), got {self.curve!r}")
+        for name in ("a_cir", "a_eli", "b_eli", "a_lem", "omega_v"):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(self.V_amp) and self.V_amp >= 0.0):
+            raise ValueError(f"V_amp must be finite and >= 0 m/s, got {self.V_amp!r}")
+        shape = {1: lambda: circle(self.a_cir), 2: lambda: ellipse(self.a_eli, self.b_eli),
+                 3: lambda: lemniscate(self.a_lem)}[self.curve]()
+        self._path = ArcLengthCurve(*shape)
+        _, _, phi, _, _, _ = self._path.sample(0.0, 0.0)
+        self.phi_d = phi
+        self._publish(0.0)
+
+    def _publish(self, t):
+        """Set the outputs to their values at time ``t`` [s] since the start."""
+        v = self.V_amp * abs(math.sin(self.omega_v * t))
+        s = arc_length_closed_form(t, self.V_amp, self.omega_v)
+        x, y, phi, dx, dy, kappa = self._path.sample(s, v)
+        self.x_d, self.y_d, self.dx_d, self.dy_d = x, y, dx, dy
+        self.phi_d = unwrap(self.phi_d, phi)
+        self.v_refd, self.s, self.kappa_d, self.w_d = v, s, kappa, v * kappa
+
+    def do_step(self, current_time, step_size):
+        self._publish(current_time + step_size - self._t0)
+        return True
