@@ -7,6 +7,8 @@ its own ctypes prototypes on preallocated arrays, no per-step allocation.
 """
 
 import ctypes
+import itertools
+import re
 import os
 import shutil
 import tempfile
@@ -35,6 +37,20 @@ SET_REAL = ctypes.CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(
 GET_REAL = SET_REAL
 DO_STEP = ctypes.CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
 OK_STATUSES = (0, 1)  # fmi2OK, fmi2Warning
+
+# fmpy's native logger proxy keeps one Python target per process, so all
+# instances share one logger that routes messages by componentEnvironment.
+_ROUTES = {}
+_KEYS = itertools.count(1)
+
+
+def _route(env, instance, status, category, message):
+    log = _ROUTES.get(env or 0)
+    if log is not None:
+        log.append(message.decode("utf-8", "replace").strip() if message else "")
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_route)
 
 
 class FmuFile:
@@ -100,7 +116,10 @@ class Slave:
         self.log = deque(maxlen=50)
         self.time = 0.0
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._key = next(_KEYS)
+        _ROUTES[self._key] = self.log
+        self._callbacks.logger = _LOGGER
+        self._callbacks.componentEnvironment = self._key
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc_calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc_free)
         if addLoggerProxy is not None:
@@ -118,14 +137,13 @@ class Slave:
         self.failed = False
         self.initialized = False
 
-    def _on_log(self, env, instance, status, category, message):
-        text = message.decode("utf-8", "replace") if message else ""
-        self.log.append(text.strip())
-
     def log_text(self):
-        """The FMU's last error-looking log line (pythonfmu logs tracebacks; keep the message)."""
+        """The FMU's last log line; a logged Python exception is reduced to its message."""
         lines = [ln for entry in self.log for ln in entry.splitlines() if ln.strip()]
-        return lines[-1].strip() if lines else ""
+        if not lines:
+            return ""
+        m = re.fullmatch(r"\w+(?:Error|Exception)\(([\'\"])(.*)\1\)", lines[-1].strip())
+        return m.group(2) if m else lines[-1].strip()
 
     def call(self, function, *args):
         """Call ``fmpy`` method ``function`` and raise FmuCallError on a bad status."""
@@ -162,3 +180,4 @@ class Slave:
                 self.fmu.freeInstance()
             except Exception:
                 pass
+            _ROUTES.pop(self._key, None)

@@ -13,6 +13,7 @@ its slice with one ``fmi2GetReal`` and reads its inputs with one gather and one
 ``fmi2SetReal``. Nothing is allocated inside the loop.
 """
 
+import contextlib
 import ctypes
 import math
 import os
@@ -63,20 +64,26 @@ def _vrs(refs):
     return arr
 
 
-def simulate(system, progress=None, record=True):
-    """Run ``system``; return a RunResult. Raises ConfigError before any step."""
-    files = validate(system)
-    order = topological_order(system)
-    h = system.step
-    n_steps = round(system.stop / h)
+def simulate(system, progress=None, record=True, lock=None):
+    """Run ``system``; return a RunResult. Raises ConfigError before any step.
+
+    ``lock`` (a context-manager factory) is held while the FMU files are read,
+    unzipped and instantiated, so a concurrent build cannot swap a file between
+    reading its model description and loading its binary.
+    """
     extractions, slaves = {}, {}
     t_wall0 = _time.perf_counter()
     try:
-        for name in order:
-            f = files[name]
-            if f.path not in extractions:
-                extractions[f.path] = Extraction(f)
-            slaves[name] = Slave(name, f, extractions[f.path])
+        with (lock() if lock else contextlib.nullcontext()):
+            files = validate(system)
+            order = topological_order(system)
+            for name in order:
+                f = files[name]
+                if f.path not in extractions:
+                    extractions[f.path] = Extraction(f)
+                slaves[name] = Slave(name, f, extractions[f.path])
+        h = system.step
+        n_steps = round(system.stop / h)
         # output layout: every Real output of every component, in order
         offsets, out_names, columns = {}, {}, ["time"]
         k = 0

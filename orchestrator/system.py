@@ -232,6 +232,7 @@ def check_value(comp, var, variable, value):
         if not (math.isinf(start) and start == x):
             raise ConfigError(f"{where} must be finite, got {value!r}"
                               " (inf is allowed only where the default is inf, meaning no limit)")
+        return x
     if abs(x) > 1e15:
         raise ConfigError(f"{where} = {value!r} is out of range (|value| <= 1e15)")
     return x

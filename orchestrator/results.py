@@ -1,0 +1,127 @@
+"""Writing a run's results atomically: timeseries.csv, metrics.json, plots.
+
+Everything is written into a fresh temporary directory next to the target and
+swapped into place at the end, so a failed or interrupted run never leaves a
+half-written directory and never touches earlier results.
+"""
+
+import hashlib
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .system import ROOT
+
+
+def versions():
+    """Versions of the interpreter and the packages that produced a result."""
+    out = {"python": platform.python_version(), "orchestrator": __version__}
+    for pkg in ("numpy", "fmpy", "pythonfmu", "pandas", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    out["git_commit"] = git_commit()
+    return out
+
+
+def git_commit():
+    try:
+        proc = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+                              capture_output=True, text=True, timeout=5)
+        return proc.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)  # "inf", "-inf", "nan": JSON has no literal for them
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return _jsonable(x.item())
+    return x
+
+
+def write_csv(path, columns, data):
+    """CSV with a header and '%.10g' numbers; identical input gives identical bytes."""
+    with open(path, "w", newline="\n") as f:
+        f.write(",".join(columns) + "\n")
+        if len(data):
+            np.savetxt(f, data, fmt="%.10g", delimiter=",")
+
+
+def run_record(result, metrics, command=None):
+    """The metrics.json content of a RunResult."""
+    rec = dict(metrics)
+    rec.update({
+        "completed": result.completed,
+        "reason": result.reason,
+        "message": result.message,
+        "t_end": result.t_end,
+        "step": result.step,
+        "stop": result.stop,
+        "coupling": result.coupling,
+        "every": result.every,
+        "order": result.order,
+        "parameters": result.parameters,
+        "fmus": {n: {"path": os.path.relpath(p, ROOT) if p.startswith(str(ROOT)) else p,
+                     "guid": g, "sha256": sha256(p)} for n, (p, g) in result.fmus.items()},
+        "versions": versions(),
+        "command": command,
+        "wall_time_loop": result.wall_loop,
+        "real_time_factor": result.t_end / result.wall_loop if result.wall_loop > 0 else None,
+    })
+    return _jsonable(rec)
+
+
+def write_run(out_dir, result, metrics, plot=True, command=None):
+    """Write the run into ``out_dir`` atomically; return the path."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        write_csv(tmp / "timeseries.csv", result.columns, result.data)
+        record = run_record(result, metrics, command)
+        if plot and len(result.data):
+            from .plots import run_plots
+            record["plots"] = run_plots(result, tmp)
+        (tmp / "metrics.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+        swap_into_place(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def swap_into_place(tmp, target):
+    """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards)."""
+    target = Path(target)
+    old = None
+    if target.exists():
+        old = target.parent / f".{target.name}.old-{os.getpid()}"
+        os.replace(target, old)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
