@@ -1,0 +1,149 @@
+"""PiSpeedControllerC.fmu: the PI wheel-speed controller in C is a drop-in replacement
+for the Python PiSpeedController.fmu (same interface, same numbers)."""
+
+import math
+import random
+import re
+import shutil
+import tempfile
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from orchestrator import build_c
+from orchestrator.cli import main
+from orchestrator.master import simulate
+from orchestrator.system import apply_replace, figure2_system
+
+C_FMU = "PiSpeedControllerC.fmu"
+PY_FMU = "PiSpeedController.fmu"
+
+
+@pytest.fixture(scope="module")
+def c_fmu(fmu_dir):
+    return fmu_dir / C_FMU
+
+
+def test_c_fmu_passes_fmpy_validation(c_fmu):
+    assert validate_fmu(str(c_fmu)) == []
+
+
+def test_c_fmu_has_the_python_fmus_interface(fmu_dir, c_fmu):
+    """Same names, value references, causality, variability, types and start values,
+    so an importer (or the SSD) can swap one for the other without remapping."""
+    def interface(path):
+        md = read_model_description(str(path), validate=False)
+        return [(v.name, v.valueReference, v.causality, v.variability, v.type, v.initial,
+                 float(v.start)) for v in md.modelVariables]
+    py, c = interface(fmu_dir / PY_FMU), interface(c_fmu)
+    assert c == py
+    md_c = read_model_description(str(c_fmu))
+    md_py = read_model_description(str(fmu_dir / PY_FMU), validate=False)
+    assert md_c.coSimulation.modelIdentifier == "PiSpeedControllerC"
+    assert not md_c.coSimulation.needsExecutionTool
+    # GUID in the same (RFC 4122 time-based) style, but a different component
+    uuid = r"[0-9a-f]{8}-[0-9a-f]{4}-1[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}"
+    assert re.fullmatch(uuid, md_c.guid) and re.fullmatch(uuid, md_py.guid)
+    assert md_c.guid != md_py.guid
+
+
+class _Instance:
+    def __init__(self, path, parameters, guid=None):
+        md = read_model_description(str(path), validate=False)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.dir = tempfile.mkdtemp(prefix="agv-test-cpi-")
+        extract(str(path), self.dir)
+        self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pi")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.setReal([self.vr[k] for k in parameters], list(parameters.values()))
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def step(self, t, h, v_ref, v):
+        self.fmu.setReal([self.vr["v_ref"], self.vr["v"]], [v_ref, v])
+        self.fmu.doStep(t, h)
+        return self.fmu.getReal([self.vr["M"]])[0]
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+@pytest.mark.parametrize("M_max", [math.inf, 30.0])
+def test_c_and_python_pi_give_identical_torques_step_by_step(fmu_dir, c_fmu, M_max):
+    """Random speeds and varying step sizes, with and without the torque limit
+    (conditional integration must hold the integrator exactly as the Python law does).
+    Tolerance 0: the C code performs the same IEEE double operations in the same order
+    and is compiled without FMA contraction, so every torque is bit-identical."""
+    rng = random.Random(4)
+    params = {"Kp": 80.0, "Ki": 900.0, "M_max": M_max}
+    py, c = _Instance(fmu_dir / PY_FMU, params), _Instance(c_fmu, params)
+    try:
+        t, saturated = 0.0, 0
+        for n in range(3000):
+            h = rng.choice([1e-3, 5e-4, 2e-3])
+            v_ref, v = rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)
+            m_py, m_c = py.step(t, h, v_ref, v), c.step(t, h, v_ref, v)
+            assert m_c == m_py, f"step {n}: C {m_c!r} != Python {m_py!r}"
+            saturated += abs(m_py) == M_max
+            t += h
+        if math.isfinite(M_max):
+            assert saturated > 100  # the limit and anti-windup branch were exercised
+    finally:
+        py.close()
+        c.close()
+
+
+def test_c_fmu_refuses_a_wrong_guid(c_fmu):
+    with pytest.raises(Exception):
+        _Instance(c_fmu, {"Kp": 1.0}, guid="00000000-0000-1000-8000-000000000000")
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("M_max=0", "M_max must be > 0 N.m (inf = no limit), got 0"),
+    ("Kp=nan", "pi_left.Kp must be a finite number, got nan"),
+])
+def test_bad_parameters_of_the_c_pi_are_one_line_errors(fmu_dir, c_fmu, tmp_path, capsys, setting,
+                                                        message):
+    """M_max = 0 passes the master's type checks and is refused by the C FMU itself in
+    fmi2ExitInitializationMode, with its own message; nan is refused by the master."""
+    code = main(["run", "lemniscate", "--stop", "0.01", "--no-plot", "--out", str(tmp_path / "r"),
+                 "--replace", f"pi_left={c_fmu}", "--set", f"pi_left.{setting}"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_build_recompiles_only_when_sources_change(fmu_dir):
+    """ensure_built after a build has nothing to do; the manifest records the C hash."""
+    assert build_c.stale(fmu_dir) == []
+    assert build_c.ensure_built(fmu_dir) == []
+
+
+@pytest.mark.slow
+def test_swapping_in_the_c_pi_for_both_wheels_reproduces_the_lemniscate(fmu_dir, c_fmu):
+    """40 s lemniscate, Python PIs vs C PIs swapped in with ``apply_replace`` (what
+    ``--replace pi_left=... --replace pi_right=...`` does), compared in full double precision
+    (the CSV keeps 10 digits, too few for 1e-9 m). Bound 1e-9 m (issue #4); in practice the
+    runs are bit-identical, see the step test above."""
+    py = simulate(figure2_system("lemniscate", fmu_dir=fmu_dir))
+    system = figure2_system("lemniscate", fmu_dir=fmu_dir)
+    apply_replace(system, f"pi_left={c_fmu}")
+    apply_replace(system, f"pi_right={c_fmu}")
+    c = simulate(system)
+    assert py.completed and c.completed
+    assert c.fmus["pi_left"][0] == c.fmus["pi_right"][0] == str(c_fmu)
+    assert len(py.data) == len(c.data) == 40000
+    d = np.hypot(py.column("plant.x_h") - c.column("plant.x_h"),
+                 py.column("plant.y_h") - c.column("plant.y_h"))
+    assert d.max() <= 1e-9
+    # and the run did something: the drive unit travelled the lemniscate (it spans ~4.5 m in x)
+    x = py.column("plant.x_h")
+    assert x.max() - x.min() > 4.0
