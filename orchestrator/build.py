@@ -17,6 +17,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from . import build_c
 from .errors import BuildError
 from .system import FMU_DIR, ROOT
 
@@ -91,6 +92,7 @@ def stale(fmu_dir=FMU_DIR):
 
 def build(names=None, fmu_dir=FMU_DIR, log=None):
     """Build ``names`` (default: all) into ``fmu_dir``; return the list built."""
+    full = names is None  # a full build also compiles the C FMUs (orchestrator.build_c)
     names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
@@ -116,13 +118,13 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
             tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
             os.replace(tmp_manifest, fmu_dir / "manifest.json")
-    return list(built)
+    return list(built) + (build_c.build(fmu_dir=fmu_dir, log=log) if full else [])
 
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whatever is missing or stale; return the list built."""
     todo = stale(fmu_dir)
-    return build(todo, fmu_dir, log) if todo else []
+    return (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
 
 
 def clean_pycache():
