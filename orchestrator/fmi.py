@@ -6,6 +6,7 @@ The stepping loop calls the raw FMI functions through ``Slave.fast_calls``:
 its own ctypes prototypes on preallocated arrays, no per-step allocation.
 """
 
+import atexit
 import ctypes
 import itertools
 import re
@@ -93,7 +94,14 @@ class FmuFile:
 
 
 class Extraction:
-    """One unzipped copy of an FMU, shared by its instances; removed in ``close``."""
+    """One unzipped copy of an FMU file, shared by all its instances in this process.
+
+    Python FMUs must not be unloaded (``dlclose``) while the interpreter lives:
+    objects created by pythonfmu's binary outlive the instance and crash the
+    garbage collector once the library is gone. So each FMU file (by path,
+    size and modification time) is extracted and loaded once per process, and
+    the extraction directories are removed at interpreter exit.
+    """
 
     def __init__(self, fmu_file):
         self.dir = tempfile.mkdtemp(prefix="agv-fmu-")
@@ -105,6 +113,27 @@ class Extraction:
 
     def close(self):
         shutil.rmtree(self.dir, ignore_errors=True)
+
+
+_EXTRACTIONS = {}
+
+
+def _remove_extractions():
+    for e in _EXTRACTIONS.values():
+        e.close()
+    _EXTRACTIONS.clear()
+
+
+def extraction_for(fmu_file):
+    """The process-wide Extraction of ``fmu_file`` (created on first use)."""
+    st = os.stat(fmu_file.path)
+    key = (os.path.realpath(fmu_file.path), st.st_size, st.st_mtime_ns, fmu_file.md.guid)
+    e = _EXTRACTIONS.get(key)
+    if e is None:
+        if not _EXTRACTIONS:
+            atexit.register(_remove_extractions)
+        e = _EXTRACTIONS[key] = Extraction(fmu_file)
+    return e
 
 
 class Slave:
@@ -131,10 +160,10 @@ class Slave:
         try:
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception:
-            self.fmu.freeLibrary()
             raise FmuCallError(name, "fmi2Instantiate", 0.0, 3, self.log_text()) from None
         self._instantiated = True
         self.failed = False
+        self.fatal = False
         self.initialized = False
 
     def log_text(self):
@@ -152,6 +181,7 @@ class Slave:
         except Exception as exc:  # fmpy raises FMICallException itself for status > warning
             status = getattr(exc, "status", 3)
             self.failed = True
+            self.fatal = status >= 4
             raise FmuCallError(self.name, "fmi2" + function[0].upper() + function[1:],
                                self.time, status, self.log_text()) from None
         return status
@@ -165,10 +195,11 @@ class Slave:
     def fail(self, function, status):
         """Raise the FmuCallError for a bad status returned by a fast call."""
         self.failed = True
+        self.fatal = status >= 4
         raise FmuCallError(self.name, function, self.time, status, self.log_text())
 
     def free(self):
-        """Free the instance (and unload its library); safe to call twice."""
+        """Free the instance (the library stays loaded, see Extraction); safe to call twice."""
         if self._instantiated:
             self._instantiated = False
             if self.initialized and not self.failed:
@@ -176,8 +207,12 @@ class Slave:
                     self.fmu.terminate()
                 except Exception:
                     pass
-            try:
-                self.fmu.freeInstance()
-            except Exception:
-                pass
+            # FMI 2.0 allows no further call after fmi2Fatal. pythonfmu 0.7.0 reports every
+            # Python exception as fmi2Fatal and has already released the instance's Python
+            # objects; fmi2FreeInstance would release them again and crash the interpreter.
+            if not self.fatal:
+                try:
+                    self.fmu.fmi2FreeInstance(self.fmu.component)
+                except Exception:
+                    pass
             _ROUTES.pop(self._key, None)

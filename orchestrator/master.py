@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConfigError, FmuCallError
-from .fmi import Extraction, Slave
+from .fmi import Slave, extraction_for
 from .system import topological_order, validate
 
 BOUND = 1e12  # |value| beyond which an output counts as diverged
@@ -71,7 +71,7 @@ def simulate(system, progress=None, record=True, lock=None):
     unzipped and instantiated, so a concurrent build cannot swap a file between
     reading its model description and loading its binary.
     """
-    extractions, slaves = {}, {}
+    slaves = {}
     t_wall0 = _time.perf_counter()
     try:
         with (lock() if lock else contextlib.nullcontext()):
@@ -79,9 +79,7 @@ def simulate(system, progress=None, record=True, lock=None):
             order = topological_order(system)
             for name in order:
                 f = files[name]
-                if f.path not in extractions:
-                    extractions[f.path] = Extraction(f)
-                slaves[name] = Slave(name, f, extractions[f.path])
+                slaves[name] = Slave(name, f, extraction_for(f))
         h = system.step
         n_steps = round(system.stop / h)
         # output layout: every Real output of every component, in order
@@ -109,8 +107,6 @@ def simulate(system, progress=None, record=True, lock=None):
     finally:
         for s in slaves.values():
             s.free()
-        for e in extractions.values():
-            e.close()
 
 
 def _set_parameters(slave, f, parameters, time):

@@ -1,15 +1,14 @@
 """Shared fixtures: built FMUs (built once per session, in a subprocess) and FMU instances
 that are always freed."""
 
-import shutil
-import tempfile
 from contextlib import contextmanager
 
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from orchestrator import build
+from orchestrator.fmi import FmuFile, extraction_for
 from orchestrator.system import FMU_DIR
 
 
@@ -26,10 +25,9 @@ def open_fmu(path, instance="test", parameters=None, start=0.0):
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}
-    tmp = tempfile.mkdtemp(prefix="agv-test-")
     fmu = None
     try:
-        extract(str(path), tmp)
+        tmp = extraction_for(FmuFile(path)).dir  # loaded once per process, never unloaded
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=tmp,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
         fmu.instantiate()
@@ -45,8 +43,7 @@ def open_fmu(path, instance="test", parameters=None, start=0.0):
     finally:
         if fmu is not None:
             fmu.terminate()
-            fmu.freeInstance()
-        shutil.rmtree(tmp, ignore_errors=True)
+            fmu.fmi2FreeInstance(fmu.component)
 
 
 @pytest.fixture

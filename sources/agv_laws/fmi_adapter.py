@@ -12,6 +12,24 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 
 Var = namedtuple("Var", "name kind unit text")
 
+_XSD_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
+
+
+class XsdReal(Real):
+    """Real whose non-finite start values are written as xs:double spells them (INF, -INF).
+
+    pythonfmu writes ``inf``, which the FMI schema rejects; "no limit" parameters
+    such as ``gamma_max`` default to +INF.
+    """
+
+    def to_xml(self):
+        parent = super().to_xml()
+        for child in parent.iter("Real"):
+            start = child.get("start")
+            if start in _XSD_SPECIAL:
+                child.set("start", _XSD_SPECIAL[start])
+        return parent
+
 PARAMETER = "parameter"
 INPUT = "input"
 OUTPUT = "output"
@@ -23,7 +41,7 @@ def register(slave, interface):
     for v in interface:
         desc = f"{v.text} [{v.unit}]"
         if v.kind == PARAMETER:
-            cls = Integer if isinstance(getattr(slave, v.name), int) else Real
+            cls = Integer if isinstance(getattr(slave, v.name), int) else XsdReal
             var = cls(v.name, causality=Fmi2Causality.parameter,
                       variability=Fmi2Variability.fixed, description=desc)
         elif v.kind == INPUT:
