@@ -1,0 +1,102 @@
+"""PidTracker.fmu through fmpy against hand-worked values of the PID law (43).
+
+Reading built (MODEL.md): e = signed lateral error e_lat of the controlled point
+h = (x_h + a cos phi_h, y_h + a sin phi_h) in the frame of the desired point,
+w = Kp*e + Ki*sum(e*h) + Kd*(e - e_prev)/h (derivative 0 on the first step),
+u = v_refd.
+
+Tolerance: the expected values below are worked by hand in exact decimal
+arithmetic; the FMU computes them in double precision with a handful of
+operations (sin/cos of pi/2 are exact to ~1e-16), so 1e-12 absolute is far above
+round-off and far below any modelling mistake (the smallest term checked,
+Ki*integral, is 6e-3).
+"""
+
+import math
+
+import pytest
+from fmpy import read_model_description
+
+from conftest import open_fmu
+from orchestrator.errors import ConfigError
+from orchestrator.master import simulate
+from orchestrator.system import figure2_system
+
+TOL = 1e-12
+INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd", "x_h", "y_h", "phi_h")
+OUTPUTS = ("u", "w", "e", "e_x", "e_y", "e_lat", "V")
+
+
+def step(fmu, vr, t, h, **inputs):
+    names = list(inputs)
+    fmu.setReal([vr[n] for n in names], [float(inputs[n]) for n in names])
+    fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    return dict(zip(OUTPUTS, fmu.getReal([vr[n] for n in OUTPUTS])))
+
+
+def test_interface_is_the_lpc_trackers(fmu_dir):
+    """Same inputs and outputs (names, causality, order) as LpcTracker; parameters Kp, Ki, Kd, a."""
+    def signals(md, causality):
+        return [v.name for v in md.modelVariables if v.causality == causality]
+    pid = read_model_description(str(fmu_dir / "PidTracker.fmu"))
+    lpc = read_model_description(str(fmu_dir / "LpcTracker.fmu"))
+    assert signals(pid, "input") == signals(lpc, "input") == list(INPUTS)
+    assert signals(pid, "output") == signals(lpc, "output") == list(OUTPUTS)
+    assert sorted(signals(pid, "parameter")) == ["Kd", "Ki", "Kp", "a"]
+
+
+def test_pid_law_43_hand_worked(fmu_dir):
+    """Two steps with phi_d = 0: proportional, integral and derivative terms by hand."""
+    gains = {"Kp": 2.0, "Ki": 3.0, "Kd": 0.5, "a": 0.1}
+    h = 0.01
+    pose = dict(x_h=0.0, y_h=0.0, phi_h=0.0)  # controlled point h = (0.1, 0)
+    with open_fmu(fmu_dir / "PidTracker.fmu", parameters=gains) as (fmu, vr):
+        # step 1: e_lat = 0.2 - 0 = 0.2; integral = 0.2*0.01 = 0.002; derivative 0
+        # w = 2*0.2 + 3*0.002 = 0.406
+        out = step(fmu, vr, 0.0, h, x_d=1.0, y_d=0.2, phi_d=0.0, dx_d=0.7, dy_d=0.0,
+                   v_refd=0.7, **pose)
+        assert out["e_lat"] == pytest.approx(0.2, abs=TOL)
+        assert out["w"] == pytest.approx(0.406, abs=TOL)
+        assert out["u"] == pytest.approx(0.7, abs=TOL)  # u = v_refd, not a PID output
+        assert out["e_x"] == pytest.approx(0.9, abs=TOL)
+        assert out["e_y"] == pytest.approx(0.2, abs=TOL)
+        assert out["e"] == pytest.approx(math.sqrt(0.81 + 0.04), abs=TOL)
+        assert out["V"] == pytest.approx(0.5 * (0.81 + 0.04), abs=TOL)
+        # step 2: e_lat = 0.25; integral = 0.002 + 0.0025 = 0.0045;
+        # derivative = (0.25 - 0.2)/0.01 = 5; w = 0.5 + 0.0135 + 2.5 = 3.0135
+        out = step(fmu, vr, h, h, x_d=1.0, y_d=0.25, phi_d=0.0, v_refd=0.3, **pose)
+        assert out["w"] == pytest.approx(3.0135, abs=TOL)
+        assert out["u"] == pytest.approx(0.3, abs=TOL)
+
+
+def test_lateral_error_is_measured_in_the_desired_frame(fmu_dir):
+    """phi_d = phi_h = pi/2: the lateral axis is -x, and the controlled point is a ahead in +y.
+
+    h = (1, 1 + 0.1); hd - h = (-0.3, 0.4); e_lat = -sin(pi/2)*(-0.3) + cos(pi/2)*0.4 = 0.3
+    (desired point to the left of the path direction -> positive -> turn left, w > 0).
+    Only Kp = 4: w = 4*0.3 = 1.2.
+    """
+    gains = {"Kp": 4.0, "Ki": 0.0, "Kd": 0.0, "a": 0.1}
+    with open_fmu(fmu_dir / "PidTracker.fmu", parameters=gains) as (fmu, vr):
+        out = step(fmu, vr, 0.0, 1e-3, x_d=0.7, y_d=1.5, phi_d=math.pi / 2, dx_d=0.0,
+                   dy_d=1.0, v_refd=1.0, x_h=1.0, y_h=1.0, phi_h=math.pi / 2)
+        assert out["e_lat"] == pytest.approx(0.3, abs=TOL)
+        assert out["e_x"] == pytest.approx(-0.3, abs=TOL)
+        assert out["e_y"] == pytest.approx(0.4, abs=TOL)
+        assert out["e"] == pytest.approx(0.5, abs=TOL)
+        assert out["w"] == pytest.approx(1.2, abs=TOL)
+
+
+def test_bad_offset_is_rejected_at_initialisation(fmu_dir):
+    """Through the master (FMI only): exitInitializationMode fails with the FMU's own message.
+    (Non-finite gains are already refused by the master's own parameter check.)"""
+    name, value, words = "a", -0.1, "a must be finite and >= 0 m"
+    system = figure2_system("lemniscate", "pid", fmu_dir)
+    system.components["tracker"].parameters[name] = value
+    system.stop = 0.002
+    try:
+        simulate(system)
+    except ConfigError as exc:
+        assert words in str(exc), str(exc)
+    else:
+        raise AssertionError(f"tracker.{name} = {value!r} was accepted")
