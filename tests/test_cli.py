@@ -1,0 +1,137 @@
+"""``python -m orchestrator`` as a user runs it: outputs, reproducibility, bad input."""
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+METRIC_KEYS = {"MAE", "RMSE", "ME", "STD", "MAX", "YAR"}
+
+
+def cli(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def two_runs(fmu_dir, tmp_path_factory):
+    base = tmp_path_factory.mktemp("runs")
+    procs = [cli("run", "lemniscate", "--out", str(base / name), "--no-plot" if name == "b" else "--stop=40")
+             for name in ("a", "b")]
+    return base, procs
+
+
+@pytest.mark.slow
+def test_run_writes_timeseries_metrics_and_plots(two_runs):
+    base, procs = two_runs
+    assert procs[0].returncode == 0, procs[0].stderr
+    out = base / "a"
+    assert {p.name for p in out.iterdir()} == {"timeseries.csv", "metrics.json", "tracking.png",
+                                              "dynamics.png"}
+    m = json.loads((out / "metrics.json").read_text())
+    assert METRIC_KEYS <= set(m)
+    assert m["completed"] is True and m["reason"] == "finished" and m["t_end"] == 40.0
+    assert m["parameters"]["plant"]["L_b"] == 1.0 and m["parameters"]["tracker"]["K"] == 1.5
+    assert m["parameters"]["plant"]["x0"] == pytest.approx(2.2627416997969525, abs=1e-12)
+    assert m["step"] == 0.001 and m["versions"]["fmpy"] and m["versions"]["pythonfmu"] == "0.7.0"
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time"
+    for name in ("tracker.e", "tracker.e_x", "tracker.e_y", "tracker.e_lat", "plant.x_h",
+                 "pi_left.M", "planner.v_refd", "ik.v_L_ref"):
+        assert name in header
+    # the summary line names the outcome and the metrics
+    assert "finished" in procs[0].stdout and "MAE" in procs[0].stdout
+
+
+@pytest.mark.slow
+def test_identical_runs_give_byte_identical_timeseries(two_runs):
+    base, procs = two_runs
+    assert procs[1].returncode == 0, procs[1].stderr
+    a = (base / "a" / "timeseries.csv").read_bytes()
+    b = (base / "b" / "timeseries.csv").read_bytes()
+    assert len(a) > 1_000_000 and a == b
+
+
+def test_help_explains_every_option():
+    top = cli("--help")
+    assert top.returncode == 0 and "run" in top.stdout and "build" in top.stdout
+    run = cli("run", "--help")
+    for opt in ("--controller", "--set", "--replace", "--scenario", "--stop", "--step",
+                "--coupling", "--no-plot", "--out"):
+        assert opt in run.stdout
+
+
+BAD = [
+    (["run", "squircle"], "unknown trajectory 'squircle'; allowed: circle, ellipse, lemniscate"),
+    (["run", "circle", "--set", "plant.mass=1"], "has no parameter 'mass'; its parameters are: L_h"),
+    (["run", "circle", "--set", "robot.m=1"], "unknown component 'robot'; components: planner"),
+    (["run", "circle", "--set", "plant.m=heavy"], "value must be a number, got 'heavy'"),
+    (["run", "circle", "--set", "plant.m=nan"], "plant.m must be a finite number"),
+    (["run", "circle", "--set", "plant.L_b=inf"], "plant.L_b must be finite"),
+    (["run", "circle", "--set", "plant.m=0"], "plant rejected its parameters: m must be > 0"),
+    (["run", "circle", "--set", "tracker.a=0"], "tracker rejected its parameters: a must be finite and > 0"),
+    (["run", "circle", "--step", "0"], "step must be finite and > 0"),
+    (["run", "circle", "--step", "-1e-3"], "step must be finite and > 0"),
+    (["run", "circle", "--stop", "0"], "stop time must be finite and > 0"),
+    (["run", "circle", "--stop", "1.0005"], "not a whole number of steps"),
+    (["run", "circle", "--replace", "pi_left=/nonexistent/pi.fmu"], "FMU file not found"),
+    (["run"], "no trajectory given"),
+    (["run", "circle", "--coupling", "magic"], "invalid choice: 'magic'"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(fmu_dir, tmp_path, args, message):
+    out = tmp_path / "out"
+    proc = cli(*args, "--out", str(out))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert message in lines[0]
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+    assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())  # no temp dir left
+
+
+def test_corrupt_fmu_is_rejected_and_earlier_results_are_untouched(fmu_dir, tmp_path):
+    bad = tmp_path / "Broken.fmu"
+    bad.write_bytes(b"not a zip at all")
+    notfmu = tmp_path / "NotAnFmu.fmu"
+    with zipfile.ZipFile(notfmu, "w") as z:
+        z.writestr("hello.txt", "hello")
+    out = tmp_path / "earlier"
+    out.mkdir()
+    (out / "metrics.json").write_text('{"keep": true}')
+    for path, message in ((bad, "is not an FMU (not a zip archive)"), (notfmu, "is not a valid FMU")):
+        proc = cli("run", "circle", "--replace", f"plant={path}", "--out", str(out))
+        assert proc.returncode == 2
+        assert len(proc.stderr.strip().splitlines()) == 1 and message in proc.stderr
+        assert "component plant" in proc.stderr
+    assert (out / "metrics.json").read_text() == '{"keep": true}'
+    assert sorted(os.listdir(tmp_path)) == ["Broken.fmu", "NotAnFmu.fmu", "earlier"]
+
+
+def test_scenario_file_sets_parameters_and_rejects_unknown_keys(fmu_dir, tmp_path):
+    good = tmp_path / "s.toml"
+    good.write_text('trajectory = "circle"\nstop = 0.5\n[parameters.tracker]\nK = 1.0\n'
+                    '[parameters.plant]\nL_b = 1.2\n')
+    proc = cli("run", "--scenario", str(good), "--out", str(tmp_path / "o"), "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["parameters"]["tracker"]["K"] == 1.0 and m["parameters"]["plant"]["L_b"] == 1.2
+    assert m["t_end"] == 0.5
+    bad = tmp_path / "b.toml"
+    bad.write_text('trajectory = "circle"\nspeed = 3\n')
+    proc = cli("run", "--scenario", str(bad))
+    assert proc.returncode == 2 and "unknown key 'speed'" in proc.stderr
+    bad.write_text('[parameters.plant]\nm = "heavy"\n')
+    proc = cli("run", "circle", "--scenario", str(bad))
+    assert proc.returncode == 2 and "plant.m must be a number" in proc.stderr
+    bad.write_bytes(b"\x00\xff\xfe garbage")
+    proc = cli("run", "circle", "--scenario", str(bad))
+    assert proc.returncode == 2 and "is not valid TOML" in proc.stderr
