@@ -17,7 +17,7 @@ from .errors import AgvCosimError, BuildError, ConfigError
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # Modules that add subcommands: each has register(subparsers) setting func=.
-COMMAND_MODULES = []
+COMMAND_MODULES = ["ssp"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,6 +49,9 @@ def _add_system_options(p):
 def build_system(args, trajectory):
     """The System for parsed CLI options (validated later by the master)."""
     from . import system as S
+    if getattr(args, "system", None):  # run --system PATH: an SSD/SSP (orchestrator.ssp)
+        from .ssp import system_from_args
+        return system_from_args(args)
     scenario = S.load_scenario(args.scenario) if args.scenario else {}
     trajectory = trajectory or scenario.get("trajectory")
     if trajectory is None:
@@ -135,6 +138,9 @@ def make_parser():
     r.add_argument("trajectory", nargs="?", metavar="TRAJECTORY",
                    help=f"one of: {', '.join(TRAJECTORIES)} (or given by --scenario)")
     _add_system_options(r)
+    r.add_argument("--system", metavar="PATH",
+                   help="run an SSP system instead of TRAJECTORY: SystemStructure.ssd, its folder "
+                        "or a .ssp (see export-ssp); --set/--replace/--stop/--step/--coupling apply")
     r.add_argument("--out", metavar="DIR", help="results directory (default results/<trajectory>-<controller>)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     r.set_defaults(func=cmd_run)
