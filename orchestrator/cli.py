@@ -17,7 +17,7 @@ from .errors import AgvCosimError, BuildError, ConfigError
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # Modules that add subcommands: each has register(subparsers) setting func=.
-COMMAND_MODULES = ["ssp"]
+COMMAND_MODULES = ["tune", "ssp"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,6 +31,9 @@ def _add_system_options(p):
     from .system import COUPLINGS
     p.add_argument("--controller", default=None, choices=("lpc", "pid"),
                    help="trajectory tracker: lpc (Lyapunov, default) or pid")
+    p.add_argument("--gains", default="tuned", metavar="paper|tuned|FILE",
+                   help="PID tracker and PI gains: tuned (gains/tuned.toml, default), paper "
+                        "(Table 2, gains/paper.toml) or a TOML file; --set and scenarios override")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="COMP.VAR=VALUE",
                    help="override a parameter, e.g. --set plant.L_b=1.2 --set tracker.K=1.0 (repeatable)")
     p.add_argument("--replace", action="append", default=[], metavar="COMP=PATH.fmu",
@@ -58,6 +61,8 @@ def build_system(args, trajectory):
         raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
     controller = args.controller or scenario.get("controller", "lpc")
     sysm = S.figure2_system(trajectory, controller)
+    from .tune import gains_for_run
+    gains_for_run(args, sysm, trajectory, controller)
     base = os.path.dirname(os.path.abspath(args.scenario)) if args.scenario else "."
     S.apply_scenario(sysm, scenario, base)
     for r in args.replace:
