@@ -4,17 +4,16 @@ for the Python PiSpeedController.fmu (same interface, same numbers)."""
 import math
 import random
 import re
-import shutil
-import tempfile
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from orchestrator import build_c
 from orchestrator.cli import main
+from orchestrator.fmi import FmuFile, extraction_for
 from orchestrator.master import simulate
 from orchestrator.system import apply_replace, figure2_system
 
@@ -54,9 +53,9 @@ class _Instance:
     def __init__(self, path, parameters, guid=None):
         md = read_model_description(str(path), validate=False)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.dir = tempfile.mkdtemp(prefix="agv-test-cpi-")
-        extract(str(path), self.dir)
-        self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=self.dir,
+        # loaded once per process and never unloaded (Python FMUs must not be dlclose'd)
+        unzipped = extraction_for(FmuFile(path)).dir
+        self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipped,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pi")
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
@@ -71,8 +70,7 @@ class _Instance:
 
     def close(self):
         self.fmu.terminate()
-        self.fmu.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
+        self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
 @pytest.mark.parametrize("M_max", [math.inf, 30.0])

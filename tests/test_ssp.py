@@ -1,0 +1,276 @@
+"""SSP 1.0 export (``export-ssp``) and import (``run --system``)."""
+
+import math
+import re
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import validate_tree
+from lxml import etree
+
+from orchestrator.cli import main
+from orchestrator.master import simulate
+from orchestrator.ssp import NS, export_ssp, read_system
+from orchestrator.system import figure2_system
+
+FMUS = {"TrajectoryPlanner.fmu", "LpcTracker.fmu", "InverseKinematics.fmu",
+        "PiSpeedController.fmu", "AgvPlant.fmu"}
+LEMNISCATE_X0 = math.sqrt(2) * 1.6  # start of (41)-(42), MODEL.md
+
+
+@pytest.fixture(scope="module")
+def exported(fmu_dir, tmp_path_factory):
+    """The lemniscate system exported with the API, with a non-default parameter."""
+    system = figure2_system("lemniscate", fmu_dir=fmu_dir)
+    system.components["tracker"].parameters["K"] = 1.0
+    out = tmp_path_factory.mktemp("ssp") / "lem"
+    paths = export_ssp(system, out)
+    return system, paths
+
+
+def _ssd(paths):
+    return etree.parse(str(paths["ssd"])).getroot()
+
+
+def test_export_writes_ssd_fmus_parameter_sets_and_archive(exported):
+    _, paths = exported
+    d = paths["dir"]
+    assert {p.name for p in (d / "resources").glob("*.fmu")} == FMUS
+    assert {p.name for p in (d / "resources").glob("*.ssv")} == {"planner.ssv", "tracker.ssv",
+                                                                "plant.ssv"}
+    with zipfile.ZipFile(paths["ssp"]) as z:
+        names = set(z.namelist())
+        assert z.read("SystemStructure.ssd") == paths["ssd"].read_bytes()
+    assert names == {"SystemStructure.ssd"} | {f"resources/{p.name}" for p in (d / "resources").iterdir()}
+
+
+def test_ssd_and_ssv_follow_the_ssp_schema_with_literal_prefixes(exported):
+    _, paths = exported
+    validate_tree(_ssd(paths), "SystemStructureDescription.xsd")  # raises on any schema error
+    for ssv in (paths["dir"] / "resources").glob("*.ssv"):
+        validate_tree(etree.parse(str(ssv)).getroot(), "SystemStructureParameterValues.xsd")
+        assert "<ssv:ParameterSet" in ssv.read_text()
+    text = paths["ssd"].read_text()
+    # libcosim and ecos look elements up by these literal qualified names
+    for tag in ("<ssd:SystemStructureDescription", "<ssd:Component", "<ssd:Connector ", "<ssc:Real/>",
+                "<ssc:Integer/>", "<ssd:Connection ", "<ssd:ParameterBinding "):
+        assert tag in text
+    assert re.search(r'<ssd:SystemStructureDescription [^>]*version="1.0"', text)
+    assert re.search(r'<osp:FixedStepAlgorithm baseStepSize="0.001" numWorkerThreads="0"/>', text)
+
+
+def test_every_connector_is_declared_with_its_type_and_every_connection_uses_declared_ones(exported):
+    system, paths = exported
+    root = _ssd(paths)
+    declared = {}
+    for comp in root.iterfind(".//ssd:Component", NS):
+        for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS):
+            types = [e for e in c if e.tag.startswith("{%s}" % NS["ssc"])]
+            assert len(types) == 1, f"{comp.get('name')}.{c.get('name')} has no single type"
+            declared[(comp.get("name"), c.get("name"))] = (c.get("kind"), etree.QName(types[0]).localname)
+    conns = root.findall(".//ssd:Connection", NS)
+    assert len(conns) == len(system.connections) == 17
+    for c in conns:
+        s = declared[(c.get("startElement"), c.get("startConnector"))]
+        e = declared[(c.get("endElement"), c.get("endConnector"))]
+        assert s == ("output", "Real") and e == ("input", "Real")
+    # all parameters, inputs and outputs of the five FMUs: e.g. the plant's parameters
+    assert declared[("plant", "x0")] == ("parameter", "Real")
+    assert declared[("planner", "curve")] == ("parameter", "Integer")
+
+
+def _ssv(path):
+    root = etree.parse(str(path)).getroot()
+    out = {}
+    for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS):
+        (v,) = list(p)
+        out[p.get("name")] = float(v.get("value"))
+    return out
+
+
+def test_start_binding_is_resolved_to_the_planners_start_point(exported):
+    """x0/y0 are concrete numbers in plant.ssv, read from the planner FMU through FMI:
+    the lemniscate starts at (sqrt(2)*a_lem, 0). 1e-12 m: the FMU computes it in floating
+    point from its own curve code."""
+    _, paths = exported
+    plant = _ssv(paths["dir"] / "resources" / "plant.ssv")
+    assert set(plant) == {"x0", "y0"}
+    assert plant["x0"] == pytest.approx(LEMNISCATE_X0, abs=1e-12)
+    assert plant["y0"] == pytest.approx(0.0, abs=1e-12)
+    assert _ssv(paths["dir"] / "resources" / "planner.ssv") == {"curve": 3.0}
+    assert _ssv(paths["dir"] / "resources" / "tracker.ssv") == {"K": 1.0}
+
+
+def test_a_start_point_set_by_the_user_is_kept(fmu_dir, tmp_path):
+    system = figure2_system("circle", fmu_dir=fmu_dir)
+    system.components["plant"].parameters["x0"] = 0.3
+    paths = export_ssp(system, tmp_path / "c")
+    plant = _ssv(paths["dir"] / "resources" / "plant.ssv")
+    assert plant["x0"] == 0.3
+    assert plant["y0"] == pytest.approx(0.0, abs=1e-12)  # circle (37)-(38) starts at (a_cir, 0)
+
+
+def test_reading_the_export_gives_back_the_system(exported):
+    system, paths = exported
+    for path in (paths["dir"], paths["ssd"], paths["ssp"]):
+        back = read_system(path)
+        assert list(back.components) == list(system.components)
+        for name, comp in system.components.items():
+            b = back.components[name]
+            assert b.fmu.endswith("resources/" + comp.fmu.rsplit("/", 1)[-1])
+            assert b.every == comp.every
+            expected = dict(comp.parameters)
+            if name == "plant":
+                expected.update(x0=b.parameters["x0"], y0=b.parameters["y0"])
+            assert b.parameters == expected
+        assert back.connections == system.connections
+        assert back.start_bindings == system.start_bindings
+        assert (back.step, back.stop, back.coupling) == (system.step, system.stop, system.coupling)
+        assert back.loop_breakers == system.loop_breakers and back.monitor == system.monitor
+        assert back.label == "lemniscate-lpc"
+
+
+def test_run_system_gives_the_same_trajectory_as_the_system_it_came_from(exported, fmu_dir):
+    """Same FMUs, same parameters, start point resolved to the value the master would
+    compute: the runs are bit-identical (tolerance 0), for the folder and the .ssp."""
+    system, paths = exported
+    direct = system.copy()
+    direct.stop = 3.0
+    a = simulate(direct)
+    for path in (paths["dir"], paths["ssp"]):
+        s = read_system(path)
+        s.stop = 3.0
+        b = simulate(s)
+        assert b.completed and len(b.data) == 3000
+        for col in ("plant.x_h", "plant.y_h", "tracker.e"):
+            assert np.array_equal(a.column(col), b.column(col)), col
+
+
+def test_multi_rate_every_is_carried_as_a_step_size_hint(fmu_dir, tmp_path):
+    system = figure2_system("lemniscate", fmu_dir=fmu_dir)
+    system.components["planner"].every = 10
+    system.stop = 1.0
+    paths = export_ssp(system, tmp_path / "mr")
+    hint = _ssd(paths).find(".//ssd:Component[@name='planner']/ssd:Annotations/ssc:Annotation"
+                            "[@type='com.opensimulationplatform']/osp:StepSizeHint", NS)
+    assert float(hint.get("value")) == pytest.approx(0.01, rel=1e-12)
+    back = read_system(paths["dir"])
+    assert {n: c.every for n, c in back.components.items()} == {
+        "planner": 10, "tracker": 1, "ik": 1, "pi_left": 1, "pi_right": 1, "plant": 1}
+    a, b = simulate(system), simulate(back)
+    assert np.array_equal(a.column("plant.x_h"), b.column("plant.x_h"))
+    # and the planner really ran at 10 ms: its output changes only every 10th step
+    x_d = b.column("planner.x_d")
+    assert np.all(x_d[1:10] == x_d[0]) and x_d[10] != x_d[9]
+
+
+def test_cli_export_then_run_system(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert main(["export-ssp", "lemniscate", "--set", "tracker.K=1.5", "--out", str(out)]) == 0
+    assert (out / "SystemStructure.ssd").is_file() and (out / "lemniscate-lpc.ssp").is_file()
+    # exporting again into the same folder replaces the previous export
+    assert main(["export-ssp", "lemniscate", "--out", str(out)]) == 0
+    code = main(["run", "--system", str(out / "lemniscate-lpc.ssp"), "--stop", "0.5", "--no-plot",
+                 "--out", str(tmp_path / "r")])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "finished at t = 0.5 s" in captured.out
+    assert (tmp_path / "r" / "timeseries.csv").is_file()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["export-ssp", "spiral"], "unknown trajectory 'spiral'"),
+    (["run", "lemniscate", "--system", "x.ssd"], "either a TRAJECTORY or --system"),
+    (["run", "--system", "/nonexistent/x.ssp"], "system file not found"),
+])
+def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message):
+    assert main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error:") and message in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_export_refuses_to_overwrite_a_folder_that_is_not_an_export(fmu_dir, tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("mine")
+    assert main(["export-ssp", "lemniscate", "--out", str(tmp_path)]) == 2
+    assert "is not an SSP export" in capsys.readouterr().err
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+# --- bad input: one-line error naming component and variable, exit 2, before any step
+
+def _edit(text, old, new, count=1):
+    assert text.count(old) >= count, old
+    return text.replace(old, new, count)
+
+
+BAD_SSDS = {
+    "missing FMU": (
+        [('source="resources/PiSpeedController.fmu"', 'source="resources/NoSuch.fmu"')],
+        ["component pi_left", "NoSuch.fmu", "not found"]),
+    "connection to a variable that does not exist": (
+        [('endElement="pi_left" endConnector="v_ref"', 'endElement="pi_left" endConnector="v_reff"')],
+        ["pi_left", "'v_reff'", "declares no connector"]),
+    "output to output": (
+        [('startElement="pi_left" startConnector="M" endElement="plant" endConnector="M_L"',
+          'startElement="pi_left" startConnector="M" endElement="plant" endConnector="v_L"')],
+        ["plant.v_L is an output connector", "must be an input"]),
+    "mismatched connector types": (
+        [('<ssd:Connector name="M_L" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="M_L" kind="input">\n            <ssc:Integer/>')],
+        ["pi_left.M is Real", "plant.M_L is Integer"]),
+    "declared type differs from the FMU": (
+        [('<ssd:Connector name="x_h" kind="output">\n            <ssc:Real/>',
+          '<ssd:Connector name="x_h" kind="output">\n            <ssc:Integer/>'),
+         ('<ssd:Connector name="x_h" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="x_h" kind="input">\n            <ssc:Integer/>')],
+        ["component tracker", "'x_h'", "declared Integer but is Real in LpcTracker.fmu"]),
+    "FMU lacking a connected variable": (
+        [('name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/PiSpeedController.fmu"',
+          'name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/InverseKinematics.fmu"')],
+        ["component pi_right", "InverseKinematics.fmu", "no variable 'v_ref'"]),
+    "not SSP 1.0": (
+        [('version="1.0" name="lemniscate-lpc"', 'name="lemniscate-lpc"')],
+        ["does not follow the SSP 1.0 schema", "version"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_SSDS))
+def test_bad_ssd_is_a_one_line_error_before_any_step(exported, tmp_path, capsys, case):
+    _, paths = exported
+    edits, words = BAD_SSDS[case]
+    text = paths["ssd"].read_text()
+    for old, new in edits:
+        text = _edit(text, old, new)
+    bad = paths["dir"] / f"bad-{case.replace(' ', '_')}.ssd"  # next to resources/
+    bad.write_text(text)
+    out = tmp_path / "r"
+    assert main(["run", "--system", str(bad), "--no-plot", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error:"), err
+    for w in words:
+        assert w in err, err
+    assert not out.exists()
+
+
+def test_parameter_set_naming_an_unknown_parameter(exported, tmp_path, capsys):
+    _, paths = exported
+    d = tmp_path / "copy"
+    shutil.copytree(paths["dir"], d)
+    ssv = d / "resources" / "plant.ssv"
+    ssv.write_text(_edit(ssv.read_text(), 'name="x0"', 'name="x00"'))
+    assert main(["run", "--system", str(d), "--no-plot", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "component plant" in err and "'x00'" in err, err
+
+
+def test_replace_with_an_fmu_lacking_a_needed_input(exported, fmu_dir, tmp_path, capsys):
+    """--replace on top of --system is checked like any system, before any instance exists."""
+    _, paths = exported
+    code = main(["run", "--system", str(paths["dir"]), "--replace",
+                 f"pi_left={fmu_dir / 'InverseKinematics.fmu'}", "--no-plot", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "pi_left" in err and "'v_ref'" in err
