@@ -11,6 +11,7 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -104,6 +105,8 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
                    "-d", tmp, "--no-external-tool"]
             proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
             out = Path(tmp) / name
+            if proc.returncode in (-signal.SIGINT, -signal.SIGTERM):
+                raise KeyboardInterrupt
             if proc.returncode != 0 or not out.is_file():
                 last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
                 raise BuildError(f"building {name} from {script.name} failed: {last[0]}")

@@ -103,6 +103,8 @@ def cmd_run(args):
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
     validate(system)
+    print(f"simulating {system.label}: {system.stop:g} s in steps of {system.step:g} s",
+          file=sys.stderr, flush=True)
     result = simulate(system, lock=lambda: B.fmu_lock(shared=True))
     result.label = system.label
     metrics = result_metrics(result)
