@@ -21,6 +21,15 @@ C_FMU = "PiSpeedControllerC.fmu"
 PY_FMU = "PiSpeedController.fmu"
 
 
+def error_line(stderr):
+    """The one ``error:`` line of a failed command (progress lines may precede it), and
+    no traceback."""
+    assert "Traceback" not in stderr, stderr
+    errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1, stderr
+    return errors[0]
+
+
 @pytest.fixture(scope="module")
 def c_fmu(fmu_dir):
     return fmu_dir / C_FMU
@@ -113,9 +122,9 @@ def test_bad_parameters_of_the_c_pi_are_one_line_errors(fmu_dir, c_fmu, tmp_path
     fmi2ExitInitializationMode, with its own message; nan is refused by the master."""
     code = main(["run", "lemniscate", "--stop", "0.01", "--no-plot", "--out", str(tmp_path / "r"),
                  "--replace", f"pi_left={c_fmu}", "--set", f"pi_left.{setting}"])
-    err = capsys.readouterr().err.strip()
+    err = error_line(capsys.readouterr().err)
     assert code == 2
-    assert len(err.splitlines()) == 1 and message in err, err
+    assert message in err, err
     assert not (tmp_path / "r").exists()
 
 

@@ -20,6 +20,15 @@ FMUS = {"TrajectoryPlanner.fmu", "LpcTracker.fmu", "InverseKinematics.fmu",
 LEMNISCATE_X0 = math.sqrt(2) * 1.6  # start of (41)-(42), MODEL.md
 
 
+def error_line(stderr):
+    """The one ``error:`` line of a failed command (progress lines may precede it), and
+    no traceback."""
+    assert "Traceback" not in stderr, stderr
+    errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1, stderr
+    return errors[0]
+
+
 @pytest.fixture(scope="module")
 def exported(fmu_dir, tmp_path_factory):
     """The lemniscate system exported with the API, with a non-default parameter."""
@@ -187,8 +196,8 @@ def test_cli_export_then_run_system(fmu_dir, tmp_path, capsys):
 ])
 def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("error:") and message in err, err
+    err = error_line(capsys.readouterr().err)
+    assert message in err, err
     assert not (tmp_path / "o").exists()
 
 
@@ -248,8 +257,7 @@ def test_bad_ssd_is_a_one_line_error_before_any_step(exported, tmp_path, capsys,
     bad.write_text(text)
     out = tmp_path / "r"
     assert main(["run", "--system", str(bad), "--no-plot", "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("error:"), err
+    err = error_line(capsys.readouterr().err)
     for w in words:
         assert w in err, err
     assert not out.exists()
@@ -262,8 +270,8 @@ def test_parameter_set_naming_an_unknown_parameter(exported, tmp_path, capsys):
     ssv = d / "resources" / "plant.ssv"
     ssv.write_text(_edit(ssv.read_text(), 'name="x0"', 'name="x00"'))
     assert main(["run", "--system", str(d), "--no-plot", "--out", str(tmp_path / "r")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "component plant" in err and "'x00'" in err, err
+    err = error_line(capsys.readouterr().err)
+    assert "component plant" in err and "'x00'" in err, err
 
 
 def test_replace_with_an_fmu_lacking_a_needed_input(exported, fmu_dir, tmp_path, capsys):
@@ -271,6 +279,6 @@ def test_replace_with_an_fmu_lacking_a_needed_input(exported, fmu_dir, tmp_path,
     _, paths = exported
     code = main(["run", "--system", str(paths["dir"]), "--replace",
                  f"pi_left={fmu_dir / 'InverseKinematics.fmu'}", "--no-plot", "--out", str(tmp_path / "r")])
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1, err
+    err = error_line(capsys.readouterr().err)
+    assert code == 2, err
     assert "pi_left" in err and "'v_ref'" in err
