@@ -5,6 +5,7 @@ swapped into place at the end, so a failed or interrupted run never leaves a
 half-written directory and never touches earlier results.
 """
 
+import fcntl
 import hashlib
 import json
 import math
@@ -64,12 +65,24 @@ def _jsonable(x):
     return x
 
 
+CSV_BLOCK_ROWS = 4096  # rows formatted per string operation
+
+
 def write_csv(path, columns, data):
-    """CSV with a header and '%.10g' numbers; identical input gives identical bytes."""
+    """CSV with a header and '%.10g' numbers; identical input gives identical bytes.
+
+    ``data`` is a 2-D array or an iterable of 2-D row blocks (``RunResult.chunks()``
+    of a long run), written block by block. The text is what ``np.savetxt(f, data,
+    fmt="%.10g", delimiter=",")`` writes, formatted a block of rows at a time.
+    """
+    blocks = [data] if isinstance(data, np.ndarray) else data
+    row = ",".join(["%.10g"] * len(columns)) + "\n"
     with open(path, "w", newline="\n") as f:
         f.write(",".join(columns) + "\n")
-        if len(data):
-            np.savetxt(f, data, fmt="%.10g", delimiter=",")
+        for block in blocks:
+            for start in range(0, len(block), CSV_BLOCK_ROWS):
+                part = block[start:start + CSV_BLOCK_ROWS]
+                f.write((row * len(part)) % tuple(part.ravel().tolist()))
 
 
 def run_record(result, metrics, command=None):
@@ -102,7 +115,8 @@ def write_run(out_dir, result, metrics, plot=True, command=None):
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
-        write_csv(tmp / "timeseries.csv", result.columns, result.data)
+        chunks = getattr(result, "chunks", None)  # bounded memory for long runs
+        write_csv(tmp / "timeseries.csv", result.columns, chunks() if chunks else result.data)
         record = run_record(result, metrics, command)
         if plot and len(result.data):
             from .plots import run_plots
@@ -116,12 +130,18 @@ def write_run(out_dir, result, metrics, plot=True, command=None):
 
 
 def swap_into_place(tmp, target):
-    """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards)."""
+    """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards).
+
+    Serialised by a lock file in the parent directory, so two runs writing the same
+    target one after the other leave one complete result, never a mix.
+    """
     target = Path(target)
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{os.getpid()}"
-        os.replace(target, old)
-    os.replace(tmp, target)
+    with open(target.parent / f".{target.name}.lock", "a+") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        old = None
+        if target.exists():
+            old = target.parent / f".{target.name}.old-{os.getpid()}"
+            os.replace(target, old)
+        os.replace(tmp, target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
