@@ -61,14 +61,14 @@ def build_system(args, trajectory):
         raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
     controller = args.controller or scenario.get("controller", "lpc")
     sysm = S.figure2_system(trajectory, controller)
-    from .tune import gains_for_run
-    gains_for_run(args, sysm, trajectory, controller)
     base = os.path.dirname(os.path.abspath(args.scenario)) if args.scenario else "."
     S.apply_scenario(sysm, scenario, base)
     for r in args.replace:
         S.apply_replace(sysm, r)
     for a in args.sets:
         S.apply_set(sysm, a)
+    from .tune import gains_for_run  # gains fill what the scenario and --set leave unset
+    gains_for_run(args, sysm, trajectory, controller)
     for a in args.every:
         comp, eq, n = a.partition("=")
         try:

@@ -52,11 +52,13 @@ from .system import RESULTS_DIR, ROOT, TRAJECTORIES
 
 GAINS_DIR = ROOT / "gains"
 GAINS_PRESETS = {"tuned": GAINS_DIR / "tuned.toml", "paper": GAINS_DIR / "paper.toml"}
-# Default gain bounds [low, high]; chosen from where the loops are stable at h = 1 ms
-# and the paper's Table 2 / the model defaults lie well inside.
+# Default gain bounds [low, high]. PID: Table 2 lies well inside. PI: the sampled yaw
+# loop of the wheel-speed PI has the pole 1 - h/tau with tau = 2 I_h R_h/(Kp L_h^2)
+# (MODEL.md); Kp <= 150 keeps it at >= -0.02 for h = 1 ms (stable with margin), while
+# a free GA drifts to Kp ~ 290 (pole -0.95, on the edge of instability).
 DEFAULT_BOUNDS = {
     "pid": {"Kp": (0.0, 200.0), "Ki": (0.0, 500.0), "Kd": (0.0, 10.0)},
-    "pi": {"Kp": (1.0, 300.0), "Ki": (0.0, 5000.0)},
+    "pi": {"Kp": (1.0, 150.0), "Ki": (0.0, 5000.0)},
 }
 DEFAULT_GENERATIONS = 10  # one 40 s, population-50 tuning of one curve: ~12 min on 2 workers
 DEFAULT_SEED = 1
@@ -103,32 +105,34 @@ def _numbers(table, names, where):
 
 
 def gains_for_run(args, system, trajectory, controller):
-    """The CLI hook: apply ``--gains`` (default ``tuned``) to a freshly built system.
-
-    A ``tune pid`` run sets the tracker gains itself, so it needs no [pid.<trajectory>].
-    """
+    """The CLI hook: ``--gains`` (default ``tuned``) fills the gains that the scenario and
+    ``--set`` left unset. A ``tune pid`` run sets the tracker gains itself."""
     apply_gains(system, getattr(args, "gains", None) or "tuned", trajectory, controller,
                 need_pid=getattr(args, "kind", None) != "pid")
 
 
 def apply_gains(system, spec, trajectory, controller, need_pid=True):
-    """Set the tracker (PID) and PI gains of ``system`` from gains ``spec`` (see load_gains)."""
+    """Set the tracker (PID) and PI gains of ``system`` from gains ``spec`` (see load_gains),
+    keeping any value already set on a component."""
     gains = load_gains(spec)
     path = gains["path"]
     if gains["pi"] is not None:
         pi = _numbers(gains["pi"], ("Kp", "Ki"), f"{path}: [pi]")
         for comp in ("pi_left", "pi_right"):
             if comp in system.components:
-                system.components[comp].parameters.update(pi)
-    if controller == "pid":
-        table = gains["pid"].get(trajectory) if isinstance(gains["pid"], dict) else None
-        if table is None and not need_pid:
+                for k, v in pi.items():
+                    system.components[comp].parameters.setdefault(k, v)
+    if controller != "pid":
+        return
+    params = system.components["tracker"].parameters
+    table = gains["pid"].get(trajectory) if isinstance(gains["pid"], dict) else None
+    if table is None:
+        if not need_pid or all(k in params for k in ("Kp", "Ki", "Kd")):
             return
-        if table is None:
-            raise ConfigError(f"gains file {path} has no [pid.{trajectory}] table "
-                              f"(expected Kp, Ki, Kd for the PID on the {trajectory})")
-        system.components["tracker"].parameters.update(
-            _numbers(table, ("Kp", "Ki", "Kd"), f"{path}: [pid.{trajectory}]"))
+        raise ConfigError(f"gains file {path} has no [pid.{trajectory}] table "
+                          f"(expected Kp, Ki, Kd for the PID on the {trajectory})")
+    for k, v in _numbers(table, ("Kp", "Ki", "Kd"), f"{path}: [pid.{trajectory}]").items():
+        params.setdefault(k, v)
 
 
 def _toml_value(v):
@@ -636,8 +640,54 @@ def _float(text):
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
+def cmd_bench(args):
+    """Fitness evaluations per minute with 1 and 2 (or --workers) Dask workers."""
+    from .fitness import pack_fmus
+    if args.evaluations < 1 or any(n < 1 for n in args.workers):
+        raise ConfigError(f"tune-bench needs --evaluations >= 1 and --workers >= 1, got "
+                          f"{args.evaluations} and {args.workers}")
+    args.kind, args.controller = "pid", "pid"
+    system = tune_system(args)
+    from . import build as B
+    with B.fmu_lock(shared=True):
+        shipped, blobs = pack_fmus(system)
+    rng = random.Random(0)
+    lows, highs = zip(*DEFAULT_BOUNDS["pid"].values())
+    # gains near the tuned ones so that every run completes its full stop time
+    base = load_gains(args.gains)["pid"].get(args.trajectory) or {"Kp": 60.0, "Ki": 100.0, "Kd": 1.0}
+    batch = [[base["Kp"] * rng.uniform(0.9, 1.1), base["Ki"] * rng.uniform(0.9, 1.1),
+              base["Kd"] * rng.uniform(0.9, 1.1)] for _ in range(args.evaluations)]
+    rates = {}
+    for n in args.workers:
+        ev = DaskEvaluator(shipped, blobs, "pid", workers=n)
+        try:
+            ev(batch[:n])  # warm-up: FMUs written and loaded once per worker
+            t0 = time.perf_counter()
+            res = ev(batch)
+            wall = time.perf_counter() - t0
+        finally:
+            ev.close()
+        done = sum(1 for r in res if r[1] == "finished")
+        rates[n] = len(batch) / wall * 60.0
+        print(f"{n} worker(s): {len(batch)} evaluations of {system.stop:g} s ({done} completed) "
+              f"in {wall:.1f} s: {rates[n]:.1f} evaluations/min")
+    if len(rates) > 1:
+        lo, hi = min(rates), max(rates)
+        print(f"speed-up {hi} vs {lo} worker(s): {rates[hi] / rates[lo]:.2f}x")
+    return 0
+
+
 def register(subparsers):
     from .cli import _add_system_options
+    b = subparsers.add_parser(
+        "tune-bench", help="fitness evaluations per minute with 1 and 2 Dask workers",
+        description="Time a batch of PID fitness evaluations (one closed-loop simulation each) "
+                    "on a local Dask cluster with each worker count.")
+    b.add_argument("--trajectory", default="lemniscate", help="curve (default lemniscate)")
+    b.add_argument("--evaluations", type=_int, default=8, help="evaluations per worker count (default 8)")
+    b.add_argument("--workers", type=_int, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
+    _add_system_options(b)
+    b.set_defaults(func=cmd_bench)
     p = subparsers.add_parser(
         "tune", help="GA tuning of the PID tracker (fitness (44)) or the PI gains (19)",
         description="Tune the PID tracker gains Kp, Ki, Kd on one trajectory with fitness (44), "
@@ -656,7 +706,7 @@ def register(subparsers):
     p.add_argument("--seed", type=_int, default=DEFAULT_SEED, help=f"random seed (default {DEFAULT_SEED})")
     p.add_argument("--bounds", action="append", default=[], metavar="NAME=LOW:HIGH",
                    help="gain bounds (repeatable); defaults: pid Kp=0:200 Ki=0:500 Kd=0:10, "
-                        "pi Kp=1:300 Ki=0:5000")
+                        "pi Kp=1:150 Ki=0:5000")
     p.add_argument("--workers", type=_int, default=None,
                    help="worker processes of the local Dask cluster (default: one per core; "
                         "0 = evaluate in this process without Dask)")
