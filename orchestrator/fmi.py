@@ -34,9 +34,12 @@ _libc_calloc.argtypes = [c_size_t, c_size_t]
 _libc_free = ctypes.CDLL(None).free
 _libc_free.argtypes = [c_void_p]
 
-SET_REAL = ctypes.CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
+# PYFUNCTYPE: the call keeps the GIL. A Python FMU takes the GIL again for every
+# call (PyGILState_Ensure), so releasing it first (CFUNCTYPE) only adds a
+# release/re-acquire pair per call (~0.1-0.2 us each, 17 calls per step).
+SET_REAL = ctypes.PYFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
 GET_REAL = SET_REAL
-DO_STEP = ctypes.CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
+DO_STEP = ctypes.PYFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
 OK_STATUSES = (0, 1)  # fmi2OK, fmi2Warning
 
 # fmpy's native logger proxy keeps one Python target per process, so all

@@ -8,15 +8,26 @@ outputs of the blocks before it and the loop breakers' (the plant's) outputs of
 the previous step, as in (12) and (15). In Jacobi coupling every block reads the
 outputs of the previous communication point.
 
+Multi-rate: a component with ``every = N`` steps at ``n = 0, N, 2N, ...`` with
+step size ``N*h``; between its steps its outputs are held (they stay in ``y``)
+and its inputs are not read. A block that reads a slower block sees the held
+value; a slow block reads its inputs when it steps (sample and hold).
+
 All outputs live in one float64 array ``y``; each FMU writes its outputs into
-its slice with one ``fmi2GetReal`` and reads its inputs with one gather and one
-``fmi2SetReal``. Nothing is allocated inside the loop.
+its slice with one ``fmi2GetReal`` and reads its inputs with one ``fmi2SetReal``,
+straight from ``y`` when they are consecutive there, else after one gather into
+a preallocated buffer. Every row is copied into a preallocated chunk of a
+:class:`~orchestrator.recording.Recording`, which spills full chunks to a
+temporary file, so memory is bounded for any run length. Nothing is allocated
+inside the loop except when a chunk is full.
 """
 
 import contextlib
 import ctypes
 import math
 import os
+import signal
+import threading
 import time as _time
 from dataclasses import dataclass, field
 
@@ -24,6 +35,7 @@ import numpy as np
 
 from .errors import ConfigError, FmuCallError
 from .fmi import Slave, extraction_for
+from .recording import CHUNK_ROWS, Recording
 from .system import topological_order, validate
 
 BOUND = 1e12  # |value| beyond which an output counts as diverged
@@ -50,9 +62,21 @@ class RunResult:
     every: dict = field(default_factory=dict)
     wall_loop: float = 0.0  # [s] wall time of the stepping loop
     wall_init: float = 0.0  # [s] load, instantiate, initialise
+    recording: object = None  # the Recording behind ``data`` (None for a result built by hand)
 
     def column(self, name):
-        return self.data[:, self.columns.index(name)]
+        """One column by name; reads a long run's file chunk by chunk, not all of ``data``."""
+        j = self.columns.index(name)
+        if self.recording is not None:
+            return self.recording.column(j)
+        return self.data[:, j]
+
+    def chunks(self):
+        """The rows as consecutive 2-D blocks (bounded memory for long runs)."""
+        if self.recording is not None:
+            yield from self.recording.chunks()
+        else:
+            yield self.data
 
 
 def _ptr(array, offset=0):
@@ -64,12 +88,14 @@ def _vrs(refs):
     return arr
 
 
-def simulate(system, progress=None, record=True, lock=None):
+def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
 
     ``lock`` (a context-manager factory) is held while the FMU files are read,
     unzipped and instantiated, so a concurrent build cannot swap a file between
-    reading its model description and loading its binary.
+    reading its model description and loading its binary. ``chunk_rows`` is the
+    number of recorded rows kept in memory; beyond it rows spill to a temporary
+    file (see :mod:`orchestrator.recording`).
     """
     slaves = {}
     t_wall0 = _time.perf_counter()
@@ -102,7 +128,7 @@ def simulate(system, progress=None, record=True, lock=None):
                            every={n: system.components[n].every for n in order})
         result.wall_init = _time.perf_counter() - t_wall0
         _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-              progress, record)
+              progress, record, chunk_rows)
         return result
     finally:
         for s in slaves.values():
@@ -159,8 +185,21 @@ def _read_parameters(slave, f):
     return out
 
 
+def _contiguous(idx):
+    """Offset of ``idx`` in ``y`` if it is a run of consecutive indices, else None."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return int(idx[0])
+    return None
+
+
 def _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index):
-    """Preallocated per-component call data for the stepping loop."""
+    """Per-component call data for the stepping loop, prepared once.
+
+    Entry: ``(comp, set, step, get, in_vr, nin, in_ptr, gather, idx, in_buf,
+    out_vr, nout, out_ptr, h_i, slave)``. Inputs that are consecutive outputs
+    in ``y`` are passed to ``fmi2SetReal`` straight from ``y`` (``gather`` is
+    None); others are gathered into ``in_buf`` first.
+    """
     plan = []
     source = y_prev if system.coupling == "jacobi" else y
     for name in order:
@@ -169,74 +208,103 @@ def _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index):
         in_vr = _vrs([f.variables[c.dst_var].valueReference for c in conns])
         idx = np.array([index[f"{c.src}.{c.src_var}"] for c in conns], dtype=np.intp)
         in_buf = np.zeros(max(1, len(conns)))
+        first = _contiguous(idx)
+        if first is not None:
+            gather, in_ptr = None, _ptr(source, first)
+        else:
+            gather, in_ptr = source.take, _ptr(in_buf)
         outs = out_names[name]
         out_vr = _vrs([v.valueReference for v in outs])
         set_, step_, get_ = s.fast_calls()
         every = system.components[name].every
-        plan.append((every, s.fmu.component, set_, step_, get_, in_vr, len(conns), in_buf,
-                     _ptr(in_buf), idx, out_vr, len(outs), _ptr(y, offsets[name]),
-                     every * system.step, s, source))
+        plan.append((s.fmu.component, set_, step_, get_, in_vr, len(conns), in_ptr, gather, idx,
+                     in_buf, out_vr, len(outs), _ptr(y, offsets[name]), every * system.step, s))
     return plan
 
 
+def _schedule(plan, everies, limit=1000):
+    """Components due at each phase ``n % period``; None if the period exceeds ``limit``."""
+    period = math.lcm(*everies)
+    if period > limit:
+        return None
+    return [tuple(p for p, e in zip(plan, everies) if k % e == 0) for k in range(period)]
+
+
 def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-          progress, record):
+          progress, record, chunk_rows):
+    """Step ``n_steps`` times. The body is, per due component: gather, set, doStep,
+    get, each status checked; then per step: record, divergence and monitor checks."""
     h = system.step
     y_prev = y.copy()
     plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
+    everies = [system.components[n].every for n in order]
+    schedule = _schedule(plan, everies)
+    period = len(schedule) if schedule else 0
     jacobi = system.coupling == "jacobi"
     mon_comp, mon_var, e_max = system.monitor
     mon = index.get(f"{mon_comp}.{mon_var}")
-    rows = np.empty((n_steps if record else 1, len(y) + 1))
-    take = np.take
+    mon = -1 if mon is None else mon
+    e_max = float(e_max)
+    rec = Recording(len(y) + 1, h, chunk_rows if record else 1)
+    rows, cap, i = rec.buf, len(rec.buf), 0
     copyto = np.copyto
-    report_every = max(1, n_steps // 100)
+    dot = y.dot
+    bound2 = BOUND * BOUND
+    report_every = max(1, n_steps // 100) if progress is not None else n_steps + 1
     done = 0
+    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts)
     t0 = _time.perf_counter()
     try:
-        for n in range(n_steps):
-            t = n * h
-            if jacobi:
-                copyto(y_prev, y)
-            for (every, comp, set_, step_, get_, in_vr, nin, in_buf, in_ptr, idx, out_vr,
-                 nout, out_ptr, h_i, slave, src) in plan:
-                if n % every:
-                    continue
-                if nin:
-                    take(src, idx, out=in_buf)
-                    st = set_(comp, in_vr, nin, in_ptr)
+        with _deferred_interrupts(stop):
+            for n in range(n_steps):
+                t = n * h
+                if jacobi:
+                    copyto(y_prev, y)
+                if schedule is not None:
+                    due = schedule[n % period]
+                else:
+                    due = [p for p, e in zip(plan, everies) if n % e == 0]
+                for (comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
+                     nout, out_ptr, h_i, slave) in due:
+                    if nin:
+                        if gather is not None:
+                            gather(idx, out=in_buf)
+                        st = set_(comp, in_vr, nin, in_ptr)
+                        if st > 1:
+                            slave.time = t
+                            slave.fail("fmi2SetReal", st)
+                    st = step_(comp, t, h_i, 1)
                     if st > 1:
                         slave.time = t
-                        slave.fail("fmi2SetReal", st)
-                st = step_(comp, t, h_i, 1)
-                if st > 1:
-                    slave.time = t
-                    slave.fail("fmi2DoStep", st)
-                if nout:
-                    st = get_(comp, out_vr, nout, out_ptr)
-                    if st > 1:
-                        slave.time = t + h_i
-                        slave.fail("fmi2GetReal", st)
-            done = n + 1
-            if record:
-                rows[n, 1:] = y
-            total = y.sum()
-            if not abs(total) < BOUND:
-                bad = [result.columns[1 + i] for i in np.flatnonzero(~(np.abs(y) < BOUND))]
-                result.reason = "diverged"
-                result.message = (f"{', '.join(bad[:3])} became non-finite or exceeded "
-                                  f"{BOUND:g} at t = {done * h:.6g} s")
-                break
-            if mon is not None and not y[mon] <= e_max:
-                result.reason = "track_lost"
-                result.message = (f"{mon_comp}.{mon_var} = {y[mon]:.4g} m exceeded "
-                                  f"{e_max} m at t = {done * h:.6g} s")
-                break
-            if progress is not None and done % report_every == 0:
-                progress(done, n_steps)
-        else:
-            result.completed = True
-            result.reason = "finished"
+                        slave.fail("fmi2DoStep", st)
+                    if nout:
+                        st = get_(comp, out_vr, nout, out_ptr)
+                        if st > 1:
+                            slave.time = t + h_i
+                            slave.fail("fmi2GetReal", st)
+                done = n + 1
+                if record:
+                    rows[i, 1:] = y
+                    i += 1
+                    if i == cap:
+                        rec.flush(i)
+                        i = 0
+                if not dot(y) < bound2 and _diverged(result, y, done * h):
+                    break
+                if mon >= 0 and not y[mon] <= e_max:
+                    result.reason = "track_lost"
+                    result.message = (f"{mon_comp}.{mon_var} = {y[mon]:.4g} m exceeded "
+                                      f"{e_max} m at t = {done * h:.6g} s")
+                    break
+                if done % report_every == 0:
+                    progress(done, n_steps)
+                if stop[0]:
+                    result.reason = "interrupted"
+                    result.message = f"interrupted at t = {done * h:.6g} s"
+                    break
+            else:
+                result.completed = True
+                result.reason = "finished"
     except FmuCallError as exc:
         result.reason = "fault"
         result.message = str(exc)
@@ -247,6 +315,47 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
         result.wall_loop = _time.perf_counter() - t0
         result.t_end = done * h
         if record:
-            rows = rows[:done]
-            rows[:, 0] = np.arange(1, done + 1) * h
-            result.data = rows
+            rec.finish(i)
+            result.recording = rec
+            result.data = rec.array()
+        else:
+            rec.close()
+
+
+@contextlib.contextmanager
+def _deferred_interrupts(flag):
+    """While the loop runs, SIGINT/SIGTERM set ``flag[0]`` and the loop stops after
+    the current step ("interrupted"), instead of raising KeyboardInterrupt inside an
+    FMU's Python code (where pythonfmu turns it into fmi2Fatal, a "fault"). A second
+    signal raises KeyboardInterrupt at once, so a hung FMU can still be broken into.
+    Only Python-level handlers are replaced (an ignored or default signal is left
+    alone); the previous handlers are restored afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if flag[0]:
+            raise KeyboardInterrupt
+        flag[0] = True
+
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if callable(signal.getsignal(sig)):
+                old[sig] = signal.signal(sig, handler)
+        yield
+    finally:
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+
+
+def _diverged(result, y, t):
+    """Set the 'diverged' outcome if some output is non-finite or beyond BOUND."""
+    bad = [result.columns[1 + i] for i in np.flatnonzero(~(np.abs(y) < BOUND))]
+    if not bad:  # the sum of squares tripped, but every single value is in range
+        return False
+    result.reason = "diverged"
+    result.message = (f"{', '.join(bad[:3])} became non-finite or exceeded "
+                      f"{BOUND:g} at t = {t:.6g} s")
+    return True

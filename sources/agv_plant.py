@@ -5,8 +5,8 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register, set_outputs
-from agv_laws.plant import PlantParams, advance, initial_state, outputs
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, publish, register
+from agv_laws.plant import OUTPUT_NAMES, PlantParams, advance_fast, constants, initial_state, output_values
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1"),
@@ -53,6 +53,8 @@ INTERFACE = (
 class AgvPlant(Fmi2Slave):
     author = "agv-cosim"
     description = "Hybrid tricycle-differential AGV plant, eqs (1)-(11)"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -67,12 +69,13 @@ class AgvPlant(Fmi2Slave):
         self.M_L = 0.0
         self.M_R = 0.0
         self._p = None
+        self._k = None  # constants(self._p) for advance_fast
         self._x = None
         register(self, INTERFACE)
         self._publish(initial_state(defaults, 0.0, 0.0, 0.0), defaults)
 
     def _publish(self, x, p):
-        set_outputs(self, outputs(p, x))
+        publish(self, OUTPUT_NAMES, output_values(p, x))
 
     def exit_initialization_mode(self):
         p = PlantParams(**{n: float(getattr(self, n)) for n in PlantParams.__dataclass_fields__})
@@ -84,10 +87,11 @@ class AgvPlant(Fmi2Slave):
         if self.dt_max <= 0.0:
             raise ValueError(f"dt_max must be > 0 s, got {self.dt_max!r}")
         self._p = p
+        self._k = constants(p)
         self._x = initial_state(p, self.x0, self.y0, self.phi0)
         self._publish(self._x, p)
 
     def do_step(self, current_time, step_size):
-        self._x = advance(self._p, self._x, self.M_L, self.M_R, step_size, self.dt_max)
+        self._x = advance_fast(self._k, self._x, self.M_L, self.M_R, step_size, self.dt_max)
         self._publish(self._x, self._p)
         return True

@@ -6,7 +6,7 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.control import inverse_kinematics
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1"),
@@ -20,6 +20,8 @@ INTERFACE = (
 class InverseKinematics(Fmi2Slave):
     author = "agv-cosim"
     description = "Inverse kinematics of the differential drive unit, eq (14)"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

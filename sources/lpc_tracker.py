@@ -6,7 +6,7 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.control import controlled_point, lpc, tracking_errors
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
 
 TRACKER_SIGNALS = (
     Var("x_d", INPUT, "m", "desired x"),
@@ -36,6 +36,8 @@ INTERFACE = (
 class LpcTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "Lyapunov trajectory tracking controller, eqs (22)-(26), (34)"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

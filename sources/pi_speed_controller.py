@@ -6,7 +6,7 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.control import PiController
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
 
 INTERFACE = (
     Var("Kp", PARAMETER, "N.m.s/m", "proportional gain K_Vp, (16)"),
@@ -21,6 +21,8 @@ INTERFACE = (
 class PiSpeedController(Fmi2Slave):
     author = "agv-cosim"
     description = "PI wheel-speed controller, eqs (15)-(17)"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -7,7 +7,7 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.curves import ArcLengthCurve, arc_length_closed_form, circle, ellipse, lemniscate, unwrap
-from agv_laws.fmi_adapter import OUTPUT, PARAMETER, Var, register
+from agv_laws.fmi_adapter import OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
 
 INTERFACE = (
     Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
@@ -32,6 +32,8 @@ INTERFACE = (
 class TrajectoryPlanner(Fmi2Slave):
     author = "agv-cosim"
     description = "Reference trajectory sampled at the arc length of v_refd"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -61,36 +61,49 @@ class ArcLengthCurve:
     def __init__(self, point, deriv, segments=512):
         self.point = point
         self.deriv = deriv
+        self._length = _gauss_legendre_length(deriv)
         self.knots = [TWO_PI * i / segments for i in range(segments + 1)]
         cum = [0.0]
         for t0, t1 in zip(self.knots, self.knots[1:]):
             cum.append(cum[-1] + self._length(t0, t1))
         self.cum = cum
         self.perimeter = cum[-1]  # [m]
-        self._tau = 0.0
+        self._last = None  # (laps, segment, parameter, r) of the previous tau_at: warm start
 
     def speed(self, t):
         """|c'(t)| [m/rad]."""
         dx, dy = self.deriv(t)
         return math.hypot(dx, dy)
 
-    def _length(self, t0, t1):
-        mid, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
-        return half * sum(w * self.speed(mid + half * x) for x, w in _GL)
-
     def tau_at(self, s):
-        """Curve parameter [rad] at arc length ``s`` [m] (any s, the curve repeats)."""
+        """Curve parameter [rad] at arc length ``s`` [m] (any s, the curve repeats).
+
+        Newton on ``cum[i] + length(knot_i, t) = r`` inside the segment ``i`` that
+        holds ``r``. The desired point moves monotonically, so when ``r`` is in the
+        segment of the previous call, the linear first guess is taken from the
+        previous point instead of the segment's start (about 1.5 Gauss-Legendre
+        evaluations per call instead of 2.4). The result differs from the cold
+        start only inside Newton's tolerance (|f| <= 1e-12 m).
+        """
         laps = math.floor(s / self.perimeter)
         r = s - laps * self.perimeter
-        i = min(max(bisect.bisect_right(self.cum, r) - 1, 0), len(self.knots) - 2)
-        t0 = self.knots[i]
-        t = t0 + (r - self.cum[i]) / max(self.speed(t0), 1e-300)
-        t = min(max(t, t0), self.knots[i + 1])
+        cum, knots = self.cum, self.knots
+        i = min(max(bisect.bisect_right(cum, r) - 1, 0), len(knots) - 2)
+        t0 = knots[i]
+        last = self._last
+        if last is not None and last[0] == laps and last[1] == i:
+            t, r0 = last[2], last[3]  # linear guess from the previous point
+        else:
+            t, r0 = t0, cum[i]  # linear guess from the segment's start
+        t = t + (r - r0) / max(self.speed(t), 1e-300)
+        t = min(max(t, t0), knots[i + 1])
+        length, speed, c_i = self._length, self.speed, cum[i]
         for _ in range(8):
-            f = self.cum[i] + self._length(t0, t) - r  # [m]
+            f = c_i + length(t0, t) - r  # [m]
             if abs(f) <= 1e-12:
                 break
-            t -= f / self.speed(t)
+            t -= f / speed(t)
+        self._last = (laps, i, t, r)
         return laps * TWO_PI + t
 
     def sample(self, s, v):
@@ -109,6 +122,27 @@ class ArcLengthCurve:
         ddx, ddy = (ax - bx) / (2 * d), (ay - by) / (2 * d)
         kappa = (dx * ddy - dy * ddx) / sp ** 3
         return x, y, math.atan2(dy, dx), v * dx / sp, v * dy / sp, kappa
+
+
+def _gauss_legendre_length(deriv):
+    """``length(t0, t1)``: arc length [m] of one segment by 5-point Gauss-Legendre.
+
+    Unrolled, with the nodes in ``_GL`` order and the sum taken left to right, so
+    it returns the same floats as ``half * sum(w * |c'(mid + half*x)| for x, w in _GL)``.
+    """
+    (x0, w0), (x1, w1), (x2, w2), (x3, w3), (x4, w4) = _GL
+    hypot = math.hypot
+
+    def length(t0, t1):
+        mid, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
+        a = hypot(*deriv(mid + half * x0))
+        b = hypot(*deriv(mid + half * x1))
+        c = hypot(*deriv(mid + half * x2))
+        d = hypot(*deriv(mid + half * x3))
+        e = hypot(*deriv(mid + half * x4))
+        return half * (w0 * a + w1 * b + w2 * c + w3 * d + w4 * e)
+
+    return length
 
 
 def unwrap(previous, angle):

@@ -8,7 +8,7 @@ that ``fmpy.validation.validate_fmu`` reports no problems.
 
 from collections import namedtuple
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 
 Var = namedtuple("Var", "name kind unit text")
 
@@ -64,3 +64,67 @@ def set_outputs(slave, values):
     """Copy a name -> value mapping onto the slave's output attributes."""
     for name, value in values.items():
         setattr(slave, name, value)
+
+
+def publish(slave, names, values):
+    """Set the attributes ``names`` of ``slave`` to ``values`` in one call (per-step outputs)."""
+    slave.__dict__.update(zip(names, values))
+
+
+# Faster fmi2GetReal / fmi2SetReal for slaves whose variables are plain attributes
+# (every variable registered by ``register``). pythonfmu's own versions look up,
+# type-check and call a getter/setter lambda per value on every call; these resolve
+# a value-reference list to attribute names once and then read or write the
+# instance dictionary directly. The checks are those of pythonfmu, done once per
+# distinct list: a non-Real reference raises TypeError, an unknown one KeyError.
+# An FMU class opts in with ``get_real = fast_get_real`` and ``set_real = fast_set_real``.
+_CACHE_LIMIT = 64  # distinct value-reference lists remembered per instance
+
+
+def _real_names(slave, vrs, setting):
+    names = []
+    for vr in vrs:
+        var = slave.vars[vr]
+        if not isinstance(var, Real):
+            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+        name = var.name
+        plain = "." not in name and name in slave.__dict__ and not hasattr(type(slave), name)
+        if not plain or (setting and var.setter is None):
+            return None  # not a plain attribute: use pythonfmu's generic path
+        names.append(name)
+    return tuple(names)
+
+
+def _cache(slave, attr):
+    cache = slave.__dict__.get(attr)
+    if cache is None:
+        cache = slave.__dict__[attr] = {}
+    return cache
+
+
+def fast_get_real(self, vrs):
+    """fmi2GetReal: the values of the Real variables ``vrs``, as a list."""
+    key = tuple(vrs)
+    cache = _cache(self, "_fast_get")
+    names = cache.get(key)
+    if names is None:
+        names = _real_names(self, key, False)
+        if names is None:
+            return Fmi2Slave.get_real(self, vrs)
+        if len(cache) < _CACHE_LIMIT:
+            cache[key] = names
+    return list(map(self.__dict__.__getitem__, names))
+
+
+def fast_set_real(self, vrs, values):
+    """fmi2SetReal: set the Real variables ``vrs`` to ``values``."""
+    key = tuple(vrs)
+    cache = _cache(self, "_fast_set")
+    names = cache.get(key)
+    if names is None:
+        names = _real_names(self, key, True)
+        if names is None:
+            return Fmi2Slave.set_real(self, vrs, values)
+        if len(cache) < _CACHE_LIMIT:
+            cache[key] = names
+    self.__dict__.update(zip(names, values))

@@ -116,45 +116,100 @@ def initial_state(p, x0, y0, phi0):
 
 def advance(p, x, M_L, M_R, h, dt_max):
     """Integrate over a communication step ``h`` [s] in ceil(h/dt_max) equal RK4 sub-steps."""
+    return advance_fast(constants(p), x, M_L, M_R, h, dt_max)
+
+
+def constants(p):
+    """The parameter combinations ``advance_fast`` needs, computed once per parameter set.
+
+    Each is the leading sub-product of an expression in ``derivatives`` (Python
+    multiplies left to right), so the fast kernel rounds exactly as ``rk4_step``.
+    """
+    return (
+        0.5 * p.L_h,  # half track [m]
+        p.F_sw, p.F_vw, p.R_h, p.v_eps,
+        0.5 * p.rho_air * p.S_agv * p.C_aero,  # aerodynamic factor of (3)
+        P.G * p.m * p.C_roll,  # rolling resistance of (3) [N]
+        p.F_vh, p.F_sh,
+        2.0 * p.R_h, p.L_h, p.m, p.I_h, p.L_b,
+        p.gamma_max != math.inf or p.gamma_min != -math.inf,
+        p.gamma_min, p.gamma_max,
+    )
+
+
+def advance_fast(k, x, M_L, M_R, h, dt_max):
+    """``advance`` with the constants ``k = constants(p)``: the same arithmetic as
+    ``rk4_step`` over ``derivatives``, inlined on local floats (no per-stage
+    tuples, lists or attribute look-ups); returns the new state as a list."""
+    (half, F_sw, F_vw, R_h, v_eps, k_aero, k_roll, F_vh, F_sh, two_R_h, L_h, m, I_h, L_b,
+     limited, gamma_min, gamma_max) = k
+    tanh, cos, sin = math.tanh, math.cos, math.sin
     n = max(1, math.ceil(h / dt_max - 1e-9))
     dt = h / n
-    limited = p.gamma_max != math.inf or p.gamma_min != -math.inf
+    hdt = 0.5 * dt
+    c6 = dt / 6.0
+    V, w, xh, yh, ph, xb, yb, pb = x
+
+    def f(V, w, ph, pb):
+        v_R = V + w * half
+        v_L = V - w * half
+        Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h
+        Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h
+        s_V = tanh(V / v_eps)
+        f_rT = k_aero * V * V * s_V + k_roll * s_V
+        f_rR = F_vh * w + F_sh * tanh(w * half / v_eps)
+        g = ph - pb
+        Vc = V * cos(g)
+        return (((Me_R + Me_L) / two_R_h - f_rT) / m,
+                ((Me_R - Me_L) * L_h / two_R_h - f_rR) / I_h,
+                V * cos(ph), V * sin(ph), w, Vc * cos(pb), Vc * sin(pb), V * sin(g) / L_b)
+
     for _ in range(n):
-        x = rk4_step(p, x, M_L, M_R, dt)
-        if limited:
-            clamp_steering(p, x)
-    return x
+        a1, b1, c1, d1, e1, f1, g1, h1 = f(V, w, ph, pb)
+        a2, b2, c2, d2, e2, f2, g2, h2 = f(V + hdt * a1, w + hdt * b1, ph + hdt * e1, pb + hdt * h1)
+        a3, b3, c3, d3, e3, f3, g3, h3 = f(V + hdt * a2, w + hdt * b2, ph + hdt * e2, pb + hdt * h2)
+        a4, b4, c4, d4, e4, f4, g4, h4 = f(V + dt * a3, w + dt * b3, ph + dt * e3, pb + dt * h3)
+        V = V + c6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        w = w + c6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        xh = xh + c6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+        yh = yh + c6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        ph = ph + c6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+        xb = xb + c6 * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+        yb = yb + c6 * (g1 + 2.0 * g2 + 2.0 * g3 + g4)
+        pb = pb + c6 * (h1 + 2.0 * h2 + 2.0 * h3 + h4)
+        if limited:  # clamp_steering
+            if ph > pb + gamma_max:
+                ph = pb + gamma_max
+            elif ph < pb + gamma_min:
+                ph = pb + gamma_min
+    return [V, w, xh, yh, ph, xb, yb, pb]
 
 
-def outputs(p, x):
-    """Output signals of the plant for state ``x`` (see AgvPlant.fmu)."""
+OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",
+                "gamma", "a_lat", "res_10", "res_11", "hitch")
+
+
+def output_values(p, x):
+    """Output signals of the plant for state ``x``, in ``OUTPUT_NAMES`` order."""
     V, w, xh, yh, phi_h, xb, yb, phi_b = x
     half = 0.5 * p.L_h
+    L_b = p.L_b
     gamma = phi_h - phi_b
-    Vc = V * math.cos(gamma)
-    xb_dot, yb_dot = Vc * math.cos(phi_b), Vc * math.sin(phi_b)
-    phib_dot = V * math.sin(gamma) / p.L_b
-    res_10 = xb_dot * math.sin(phi_b) - yb_dot * math.cos(phi_b)  # (10)
+    cg, cb, sb = math.cos(gamma), math.cos(phi_b), math.sin(phi_b)
+    Vc = V * cg
+    xb_dot, yb_dot = Vc * cb, Vc * sb
+    phib_dot = V * math.sin(gamma) / L_b
+    res_10 = xb_dot * sb - yb_dot * cb  # (10)
     res_11 = (
         xb_dot * math.sin(phi_b + gamma)
         - yb_dot * math.cos(phi_b + gamma)
-        - phib_dot * p.L_b * math.cos(gamma)
+        - phib_dot * L_b * cg
     )  # (11)
-    hitch = math.hypot(xh - xb - p.L_b * math.cos(phi_b), yh - yb - p.L_b * math.sin(phi_b))
-    return {
-        "v_L": V - w * half,
-        "v_R": V + w * half,
-        "V_h": V,
-        "x_h": xh,
-        "y_h": yh,
-        "phi_h": phi_h,
-        "phi_h_dot": w,
-        "x_b": xb,
-        "y_b": yb,
-        "phi_b": phi_b,
-        "gamma": gamma,
-        "a_lat": V * w,
-        "res_10": res_10,
-        "res_11": res_11,
-        "hitch": hitch,
-    }
+    hitch = math.hypot(xh - xb - L_b * cb, yh - yb - L_b * sb)
+    return (V - w * half, V + w * half, V, xh, yh, phi_h, w, xb, yb, phi_b, gamma, V * w,
+            res_10, res_11, hitch)
+
+
+def outputs(p, x):
+    """Output signals of the plant for state ``x`` (see AgvPlant.fmu), by name."""
+    return dict(zip(OUTPUT_NAMES, output_values(p, x)))
