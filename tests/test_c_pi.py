@@ -2,12 +2,18 @@
 for the Python PiSpeedController.fmu (same interface, same numbers)."""
 
 import math
+import os
 import random
 import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
@@ -154,3 +160,71 @@ def test_swapping_in_the_c_pi_for_both_wheels_reproduces_the_lemniscate(fmu_dir,
     # and the run did something: the drive unit travelled the lemniscate (it spans ~4.5 m in x)
     x = py.column("plant.x_h")
     assert x.max() - x.min() > 4.0
+
+
+# --- a non-Python FMI host (sources/c/tools/fmi2_host.c) loads both PI FMUs and the plant
+
+def _libpython():
+    """The shared libpython of the interpreter that built the FMUs, and its prefix."""
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    assert sysconfig.get_config_var("Py_ENABLE_SHARED"), "this CPython has no shared libpython"
+    return os.path.join(libdir, soname), sys.base_prefix
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    exe = tmp_path_factory.mktemp("host") / "fmi2_host"
+    src = build_c.C_SOURCES / "tools" / "fmi2_host.c"
+    subprocess.run([build_c.compiler(), "-std=c99", "-Wall", f"-I{build_c.fmi_headers()}", str(src),
+                    "-o", str(exe), "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+def _host_run(exe, fmu, steps, out_vr, values, python):
+    md = read_model_description(str(fmu), validate=False)
+    unzipped = tempfile.mkdtemp(prefix="agv-host-")
+    try:
+        extract(str(fmu), unzipped)
+        env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}  # nothing else from this process
+        if python:
+            env["LD_PRELOAD"], env["PYTHONHOME"] = _libpython()
+        proc = subprocess.run([str(exe), unzipped, md.coSimulation.modelIdentifier, md.guid, str(steps),
+                               "0.001", str(out_vr)] + [f"{k}={v!r}" for k, v in values.items()],
+                              capture_output=True, text=True, env=env, timeout=60)
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+    return proc
+
+
+@pytest.mark.parametrize("fmu, python", [(C_FMU, False), (PY_FMU, True)])
+def test_a_c_host_runs_the_pi_fmus(fmu_dir, c_host, fmu, python):
+    """v_ref = 1, v = 0 for 1000 steps of 1 ms with the default gains: M = Kp*1 + Ki*(1 s)
+    = 100 + 1000 = 1100 N.m (1e-9: 1000 additions of 0.001 round)."""
+    proc = _host_run(c_host, fmu_dir / fmu, 1000, 5, {3: 1.0, 4: 0.0}, python)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout) == pytest.approx(1100.0, abs=1e-9)
+
+
+def test_a_python_fmu_in_a_c_host_needs_libpython_preloaded(fmu_dir, c_host):
+    """Without LD_PRELOAD the pythonfmu binary cannot even be loaded: it expects the
+    CPython C API symbols to be in the process already (docs/interop.md)."""
+    proc = _host_run(c_host, fmu_dir / PY_FMU, 1, 5, {}, python=False)
+    assert proc.returncode == 3 and "undefined symbol: _Py" in proc.stderr, proc.stderr
+
+
+def test_the_plant_fmu_gives_the_same_numbers_in_a_c_host_as_in_fmpy(fmu_dir, c_host, fmu_instance):
+    """Same binary, same inputs, same stepping: bit-identical (tolerance 0) x_h after 1 s
+    of equal constant wheel torques, in the C host and in fmpy."""
+    path = fmu_dir / "AgvPlant.fmu"
+    md = read_model_description(str(path), validate=False)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    proc = _host_run(c_host, path, 1000, vr["x_h"], {vr["M_L"]: 2.0, vr["M_R"]: 2.0}, python=True)
+    assert proc.returncode == 0, proc.stderr
+    with fmu_instance(path) as (fmu, vrs):
+        fmu.setReal([vrs["M_L"], vrs["M_R"]], [2.0, 2.0])
+        for k in range(1000):
+            fmu.doStep(k * 0.001, 0.001)
+        x_fmpy, x0 = fmu.getReal([vrs["x_h"], vrs["x0"]])
+    assert float(proc.stdout) == x_fmpy
+    # it moved forward: 2 x 2 N.m / (2 R_h) = 33 N against 9.8 N rolling resistance on 100 kg
+    assert x_fmpy - x0 > 0.05
