@@ -302,13 +302,7 @@ def run_ga(config, problem, evaluate_batch, checkpoint, resume=False, on_generat
              "cache": {}, "history": [], "population": []}
     if resume:
         state = load_checkpoint(checkpoint)
-        if state["config"] != fixed or state["problem"] != problem:
-            diff = sorted(k for k in set(fixed) | set(state["config"])
-                          if fixed.get(k) != state["config"].get(k))
-            diff += sorted(k for k in set(problem) | set(state["problem"])
-                           if problem.get(k) != state["problem"].get(k))
-            raise ConfigError(f"--resume: checkpoint {checkpoint} was made with other settings "
-                              f"({', '.join(diff)} differ); use the same options or drop --resume")
+        check_resume(state, config, problem, checkpoint)
         rng.setstate(state["random_state"])
 
     def evaluate(individuals):
@@ -378,6 +372,18 @@ def _generations(config, state, resume, rng, toolbox, tools, algorithms, Individ
         n_new = evaluate(changed) if changed else 0
         pop = elite + offspring
         record(pop, n_new)
+
+
+def check_resume(state, config, problem, checkpoint):
+    """ConfigError unless the checkpoint was made with the same settings (generations may grow)."""
+    fixed = {k: v for k, v in config.items() if k != "generations"}
+    if state["config"] != fixed or state["problem"] != problem:
+        diff = sorted(k for k in set(fixed) | set(state["config"])
+                      if fixed.get(k) != state["config"].get(k))
+        diff += sorted(k for k in set(problem) | set(state["problem"])
+                       if problem.get(k) != state["problem"].get(k))
+        raise ConfigError(f"--resume: checkpoint {checkpoint} was made with other settings "
+                          f"({', '.join(diff)} differ); use the same options or drop --resume")
 
 
 def best_of(state):
@@ -547,8 +553,8 @@ def cmd_tune(args):
     label = f"tune-{args.kind}-{args.trajectory}" + ("" if args.kind == "pid" else f"-{controller}")
     out = Path(args.out) if args.out else RESULTS_DIR / label
     checkpoint = out / "checkpoint.pkl"
-    if args.resume:
-        load_checkpoint(checkpoint)  # fail early, before a cluster is started
+    if args.resume:  # fail early, before a cluster is started
+        check_resume(load_checkpoint(checkpoint), config, problem, checkpoint)
     elif checkpoint.exists() and not args.force:
         raise ConfigError(f"{checkpoint} exists: continue it with --resume or start over with --force")
     if args.workers is not None and args.workers < 0:

@@ -78,8 +78,8 @@ def tune_argv(out, *extra):
 
 
 def test_resume_after_interruption_redoes_no_finished_generation(capsys, tmp_path, fmu_dir, monkeypatch):
-    """A tuning interrupted in generation 2 resumes from the generation-1 checkpoint and
-    ends exactly where an uninterrupted run with the same seed ends."""
+    """A tuning interrupted after generation 0 resumes from its checkpoint and ends exactly
+    where an uninterrupted run with the same seed ends."""
     full = tmp_path / "full"
     assert main(tune_argv(full, "--workers", "0")) == 0
     reference = (full / "history.csv").read_text()
@@ -98,16 +98,18 @@ def test_resume_after_interruption_redoes_no_finished_generation(capsys, tmp_pat
 
     monkeypatch.setattr(fitness, "evaluate", counting)
     part = tmp_path / "part"
-    stop_after = new_per_gen[0] + new_per_gen[1]  # interrupt at the first simulation of gen 2
+    assert sum(new_per_gen[1:]) > 0  # later generations simulate something
+    stop_after = new_per_gen[0]  # interrupt at the first simulation after generation 0
     assert main(tune_argv(part, "--workers", "0")) == 130
     assert "checkpointed" in capsys.readouterr().err
     assert not (part / "history.csv").exists()  # outputs only at the end
     calls.clear()
     stop_after = None
     assert main(tune_argv(part, "--workers", "0", "--resume")) == 0
-    assert len(calls) == new_per_gen[2]  # only generation 2 was simulated again
+    assert len(calls) == sum(new_per_gen[1:])  # generation 0 was not simulated again
     assert (part / "history.csv").read_text() == reference
     # a checkpoint with other settings is refused, not silently mixed
+    capsys.readouterr()
     err = one_line_error(capsys, 2, tune_argv(part, "--workers", "0", "--resume", "--seed", "7"))
     assert "seed differ" in err
 
