@@ -17,7 +17,7 @@ from .errors import AgvCosimError, BuildError, ConfigError
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # Modules that add subcommands: each has register(subparsers) setting func=.
-COMMAND_MODULES = ["tune", "ssp", "paper"]
+COMMAND_MODULES = ["tune", "ssp", "paper", "studies"]
 
 
 class _Parser(argparse.ArgumentParser):
