@@ -63,6 +63,7 @@ class RunResult:
     wall_loop: float = 0.0  # [s] wall time of the stepping loop
     wall_init: float = 0.0  # [s] load, instantiate, initialise
     recording: object = None  # the Recording behind ``data`` (None for a result built by hand)
+    component_times: dict = field(default_factory=dict)  # [s] per component, instrumented runs
 
     def column(self, name):
         """One column by name; reads a long run's file chunk by chunk, not all of ``data``."""
@@ -88,14 +89,18 @@ def _vrs(refs):
     return arr
 
 
-def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS):
+def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS,
+             instrument=False):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
 
     ``lock`` (a context-manager factory) is held while the FMU files are read,
     unzipped and instantiated, so a concurrent build cannot swap a file between
     reading its model description and loading its binary. ``chunk_rows`` is the
     number of recorded rows kept in memory; beyond it rows spill to a temporary
-    file (see :mod:`orchestrator.recording`).
+    file (see :mod:`orchestrator.recording`). ``instrument=True`` runs a separate,
+    timed copy of the loop instead (nothing recorded, no stop checks) and puts the
+    wall time of each component's calls into ``result.component_times`` (used by
+    ``bench``; the normal loop carries no timers).
     """
     slaves = {}
     t_wall0 = _time.perf_counter()
@@ -127,8 +132,12 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
                            step=h, stop=system.stop, coupling=system.coupling,
                            every={n: system.components[n].every for n in order})
         result.wall_init = _time.perf_counter() - t_wall0
-        _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-              progress, record, chunk_rows)
+        if instrument:
+            _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps,
+                        result)
+        else:
+            _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
+                  progress, record, chunk_rows)
         return result
     finally:
         for s in slaves.values():
@@ -306,8 +315,13 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
                 result.completed = True
                 result.reason = "finished"
     except FmuCallError as exc:
-        result.reason = "fault"
-        result.message = str(exc)
+        # An FMU that fails on a non-finite or exploding input (Gauss-Seidel hands a bad
+        # value downstream within the step) is a divergence, reported with the fault.
+        if not _diverged(result, y, (done + 1) * h):
+            result.reason = "fault"
+            result.message = str(exc)
+        else:
+            result.message += f"; then {exc}"
     except KeyboardInterrupt:
         result.reason = "interrupted"
         result.message = f"interrupted at t = {done * h:.6g} s"
@@ -320,6 +334,45 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
             result.data = rec.array()
         else:
             rec.close()
+
+
+def _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps, result):
+    """The calls of ``_loop`` with a timer around each component's gather/set/doStep/get."""
+    h = system.step
+    y_prev = y.copy()
+    plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
+    everies = [system.components[n].every for n in order]
+    spent = [0.0] * len(plan)
+    clock = _time.perf_counter
+    jacobi = system.coupling == "jacobi"
+    t0 = clock()
+    for n in range(n_steps):
+        t = n * h
+        if jacobi:
+            np.copyto(y_prev, y)
+        for k, ((comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
+                 nout, out_ptr, h_i, slave), e) in enumerate(zip(plan, everies)):
+            if n % e:
+                continue
+            c0 = clock()
+            if nin:
+                if gather is not None:
+                    gather(idx, out=in_buf)
+                st = set_(comp, in_vr, nin, in_ptr)
+                if st > 1:
+                    slave.fail("fmi2SetReal", st)
+            st = step_(comp, t, h_i, 1)
+            if st > 1:
+                slave.fail("fmi2DoStep", st)
+            if nout:
+                st = get_(comp, out_vr, nout, out_ptr)
+                if st > 1:
+                    slave.fail("fmi2GetReal", st)
+            spent[k] += clock() - c0
+    result.wall_loop = clock() - t0
+    result.t_end = n_steps * h
+    result.completed, result.reason = True, "finished"
+    result.component_times = dict(zip(order, spent))
 
 
 @contextlib.contextmanager

@@ -132,16 +132,19 @@ def write_run(out_dir, result, metrics, plot=True, command=None):
 def swap_into_place(tmp, target):
     """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards).
 
-    Serialised by a lock file in the parent directory, so two runs writing the same
+    Serialised by a lock on the parent directory, so two runs writing the same
     target one after the other leave one complete result, never a mix.
     """
     target = Path(target)
-    with open(target.parent / f".{target.name}.lock", "a+") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    fd = os.open(target.parent, os.O_RDONLY)  # lock the parent directory itself: no lock file
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         old = None
         if target.exists():
             old = target.parent / f".{target.name}.old-{os.getpid()}"
             os.replace(target, old)
         os.replace(tmp, target)
+    finally:
+        os.close(fd)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)

@@ -39,7 +39,7 @@ def test_two_runs_and_a_build_at_once(fmu_dir, tmp_path):
                     "--no-plot", "--out", str(ref)], cwd=ROOT, check=True, capture_output=True)
     assert (ref / "timeseries.csv").read_bytes() == (same / "timeseries.csv").read_bytes()
     # no leftover temporary or old directories next to the results
-    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
         "other", "ref", "same"]
     for fmu in sorted(fmu_dir.glob("*.fmu")):
         assert validate_fmu(str(fmu)) == [], fmu.name
