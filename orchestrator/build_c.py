@@ -101,11 +101,23 @@ def build_one(fmu_name, out_dir, cc):
     return fmu
 
 
-def stale(fmu_dir=FMU_DIR):
-    """Names of the C FMUs that are missing or older than their sources."""
+def _compiler_or_none(log):
+    """The compiler, or None (logged): the C FMUs are optional, a run without them works."""
+    try:
+        return compiler()
+    except BuildError as exc:
+        if log:
+            log(f"skipped the C FMUs ({', '.join(C_FMUS)}): {exc}")
+        return None
+
+
+def stale(fmu_dir=FMU_DIR, log=None):
+    """Names of the C FMUs that are missing or older than their sources ([] without a compiler)."""
     from .build import _manifest
     manifest = _manifest(fmu_dir)
-    cc = compiler()
+    cc = _compiler_or_none(log)
+    if cc is None:
+        return []
     return [n for n in C_FMUS
             if not (Path(fmu_dir) / n).is_file() or manifest.get(n) != source_hash(n, cc)]
 
@@ -116,7 +128,9 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     names = list(C_FMUS) if names is None else [n for n in names if n in C_FMUS]
     if not names:
         return []
-    cc = compiler()
+    cc = _compiler_or_none(log)
+    if cc is None:
+        return []
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="agv-build-c-") as tmp:
@@ -139,5 +153,5 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whichever C FMU is missing or stale; return the list built."""
-    todo = stale(fmu_dir)
+    todo = stale(fmu_dir, log)
     return build(todo, fmu_dir, log) if todo else []
