@@ -17,7 +17,7 @@ from .errors import AgvCosimError, BuildError, ConfigError
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # Modules that add subcommands: each has register(subparsers) setting func=.
-COMMAND_MODULES = ["tune", "ssp", "paper", "studies"]
+COMMAND_MODULES = ["tune", "ssp", "paper", "studies", "bench"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -103,9 +103,15 @@ def cmd_run(args):
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
     validate(system)
-    print(f"simulating {system.label}: {system.stop:g} s in steps of {system.step:g} s",
-          file=sys.stderr, flush=True)
-    result = simulate(system, lock=lambda: B.fmu_lock(shared=True))
+    announced = []
+
+    def progress(done, total):  # first call: every FMU instantiated and initialised
+        if not announced:
+            announced.append(done)
+            print(f"simulating {system.label}: {system.stop:g} s in steps of {system.step:g} s",
+                  file=sys.stderr, flush=True)
+
+    result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress)
     result.label = system.label
     metrics = result_metrics(result)
     write_run(out, result, metrics, plot=not args.no_plot, command=sys.argv)

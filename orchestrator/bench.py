@@ -1,0 +1,360 @@
+"""``python -m orchestrator bench``: speed and memory of the master against the FMI floor.
+
+Prints, in one run on this machine:
+
+- the 40 s lemniscate run at the default settings: stepping-loop wall time, real-time
+  factor, microseconds per communication step, and each FMU's share (from a separate
+  instrumented pass, so the timed loop carries no timers); the same with the outer loop
+  (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
+- the whole ``python -m orchestrator run lemniscate --no-plot`` process time;
+- the FMI floor: a bare loop of fmi2SetReal/fmi2DoStep/fmi2GetReal on trivial FMUs with
+  the same interfaces whose do_step does nothing (built from ``benchmarks/null_slave.py``),
+  our master's loop on those FMUs as a ratio to it, and the real step as a multiple of it;
+- peak RSS of a 40 s run and of a one-hour simulated run (recorded and written).
+
+Every measurement runs in a fresh subprocess (``python -m orchestrator.bench --worker``),
+so runs do not share loaded FMUs, caches or memory high-water marks. Timings are the best
+of ``--repeat`` runs (the machine is shared; the best is the least disturbed).
+"""
+
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .errors import BuildError, ConfigError
+from .system import FMU_DIR, ROOT
+
+BENCH_DIR = ROOT / "build" / "bench"  # generated null-FMU scripts and their FMUs (cached)
+TEMPLATE = ROOT / "benchmarks" / "null_slave.py"
+LAWS = ROOT / "sources" / "agv_laws"
+REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedController", "AgvPlant")
+OUTER = ("planner", "tracker", "ik")  # the blocks that may step slower (multi-rate)
+TARGETS = {"loop_s": 1.0, "process_s": 2.5, "master_ratio": 1.3, "rss_mb": 300.0}
+
+
+def register(subparsers):
+    p = subparsers.add_parser(
+        "bench", help="time the 40 s lemniscate run against the FMI floor; peak memory",
+        description="Speed and memory benchmark (see orchestrator/bench.py). Each part runs "
+                    "in its own subprocess; timings are the best of --repeat runs.")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: 1 repeat, instrumented pass and floor over 5 s simulated, "
+                        "no stock-floor line, no process timing, no one-hour run")
+    p.add_argument("--repeat", type=int, default=None, help="repeats per timing (default 3)")
+    p.add_argument("--hour", type=float, default=3600.0, metavar="SECONDS",
+                   help="simulated time of the long memory run (default 3600)")
+    p.add_argument("--no-hour", action="store_true", help="skip the long memory run")
+    p.add_argument("--no-stock", action="store_true",
+                   help="skip the floor with pythonfmu's own get/set (reference line)")
+    p.add_argument("--every", type=int, default=10, metavar="N",
+                   help="outer-loop multiple for the multi-rate comparison (default 10)")
+    p.set_defaults(func=cmd_bench)
+
+
+# ---------------------------------------------------------------- null FMUs
+
+def _snake(name):
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def null_script(fmu_path, stock=False):
+    """(module name, source text) of the trivial FMU with the interface of ``fmu_path``."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path), validate=False)
+    rows = []
+    for v in md.modelVariables:
+        if v.causality not in ("parameter", "input", "output"):
+            continue
+        if v.type == "Integer":
+            start = int(v.start) if v.start is not None else 0
+        else:
+            start = float(v.start) if v.start is not None else 0.0
+            start = start if math.isfinite(start) else 0.0
+        rows.append((v.name, v.causality, v.type, start))
+    model = md.coSimulation.modelIdentifier
+    text = TEMPLATE.read_text()
+    text = text.replace("VARIABLES = ()  # (name, causality, type, start) rows; filled in by the bench",
+                        "VARIABLES = " + repr(tuple(rows)))
+    text = text.replace("class NullSlave(Fmi2Slave):", f"class Null{model}(Fmi2Slave):")
+    if stock:
+        text = text.replace("from agv_laws.fmi_adapter import fast_get_real, fast_set_real\n", "")
+        text = text.replace("    get_real = fast_get_real\n    set_real = fast_set_real\n", "")
+    return f"null_{_snake(model)}", text
+
+
+def build_null_fmus(stock=False, fmu_dir=FMU_DIR, log=None):
+    """Build (or reuse) the trivial FMUs; return ``{model: path}``. Each build is a subprocess."""
+    scripts = {m: null_script(Path(fmu_dir) / f"{m}.fmu", stock) for m in REAL_FMUS}
+    h = hashlib.sha256()
+    for m in REAL_FMUS:
+        h.update(scripts[m][1].encode())
+    if not stock:
+        for p in sorted(LAWS.glob("*.py")):
+            h.update(p.read_bytes())
+    out = BENCH_DIR / f"{'stock' if stock else 'null'}-{h.hexdigest()[:16]}"
+    paths = {m: out / f"Null{m}.fmu" for m in REAL_FMUS}
+    if all(p.is_file() for p in paths.values()):
+        return paths
+    tmp = Path(tempfile.mkdtemp(prefix="null-", dir=BENCH_DIR if BENCH_DIR.is_dir() else None))
+    try:
+        for m, (module, text) in scripts.items():
+            src = tmp / f"{module}.py"
+            src.write_text(text)
+            cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(src)]
+            if not stock:
+                cmd.append(str(LAWS))
+            cmd += ["-d", str(tmp), "--no-external-tool"]
+            env = dict(os.environ)  # building imports the script, which imports agv_laws
+            extra = env.get("PYTHONPATH")
+            env["PYTHONPATH"] = str(LAWS.parent) + (os.pathsep + extra if extra else "")
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, env=env)
+            if proc.returncode != 0 or not (tmp / f"Null{m}.fmu").is_file():
+                last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+                raise BuildError(f"building the trivial FMU for {m} failed: {last[0]}")
+            if log:
+                log(f"built trivial Null{m}.fmu")
+        out.mkdir(parents=True, exist_ok=True)
+        for m in REAL_FMUS:
+            os.replace(tmp / f"Null{m}.fmu", paths[m])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return paths
+
+
+def _null_system(paths):
+    from .system import figure2_system
+    system = figure2_system("lemniscate")
+    for comp in system.components.values():
+        comp.fmu = str(paths[Path(comp.fmu).stem])
+    return system
+
+
+# ---------------------------------------------------------------- workers (subprocess side)
+
+def _floor_loop(system, n_steps):
+    """Bare FMI loop on ``system``'s FMUs: per step and FMU one set (constant inputs),
+    one doStep, one get; no gather, no status checks, no recording. Seconds."""
+    import ctypes
+    from .fmi import FmuFile, Slave, extraction_for
+    slaves, plan = [], []
+    try:
+        for name, comp in system.components.items():
+            f = FmuFile(comp.fmu)
+            s = Slave(name, f, extraction_for(f))
+            slaves.append(s)
+            s.call("setupExperiment", None, 0.0, system.stop)
+            s.call("enterInitializationMode")
+            s.call("exitInitializationMode")
+            s.initialized = True
+            ins = [v.valueReference for v in f.md.modelVariables if v.causality == "input"]
+            outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
+            set_, step_, get_ = s.fast_calls()
+            plan.append((s.fmu.component, set_, step_, get_,
+                         (ctypes.c_uint * max(1, len(ins)))(*ins), len(ins),
+                         (ctypes.c_double * max(1, len(ins)))(),
+                         (ctypes.c_uint * max(1, len(outs)))(*outs), len(outs),
+                         (ctypes.c_double * max(1, len(outs)))()))
+        h = system.step
+        t0 = time.perf_counter()
+        for n in range(n_steps):
+            t = n * h
+            for comp, set_, step_, get_, ivr, nin, ibuf, ovr, nout, obuf in plan:
+                if nin:
+                    set_(comp, ivr, nin, ibuf)
+                step_(comp, t, h, 1)
+                get_(comp, ovr, nout, obuf)
+        return time.perf_counter() - t0
+    finally:
+        for s in slaves:
+            s.free()
+
+
+def _work_real(args):
+    from .master import simulate
+    from .metrics import result_metrics
+    from .system import figure2_system
+    out = {"loop": [], "multirate_loop": []}
+    for _ in range(args["repeat"]):
+        r = simulate(figure2_system("lemniscate"))
+        out["loop"].append(r.wall_loop)
+        out["mae"], out["n_steps"], out["t_end"] = result_metrics(r)["MAE"], len(r.data), r.t_end
+        out["reason"] = r.reason
+    s = figure2_system("lemniscate")
+    s.stop = args["instrument_stop"]
+    r = simulate(s, instrument=True)
+    out["instrumented_steps"] = round(s.stop / s.step)
+    out["instrumented_loop"] = r.wall_loop
+    out["components"] = r.component_times
+    for _ in range(args["repeat"]):
+        s = figure2_system("lemniscate")
+        for c in OUTER:
+            s.components[c].every = args["every"]
+        r = simulate(s)
+        out["multirate_loop"].append(r.wall_loop)
+        out["multirate_mae"], out["multirate_reason"] = result_metrics(r)["MAE"], r.reason
+    return out
+
+
+def _work_floor(args):
+    from .master import simulate
+    paths = {m: Path(p) for m, p in args["paths"].items()}
+    out = {"floor": [], "master": []}
+    for _ in range(args["repeat"]):
+        s = _null_system(paths)
+        s.stop = args["stop"]
+        out["floor"].append(_floor_loop(s, round(s.stop / s.step)))
+        s = _null_system(paths)
+        s.stop = args["stop"]
+        r = simulate(s)
+        out["master"].append(r.wall_loop)
+        out["n_steps"] = round(s.stop / s.step)
+    return out
+
+
+def _work_rss(args):
+    import resource
+    from .master import simulate
+    from .metrics import result_metrics
+    from .results import write_run
+    from .system import figure2_system
+    s = figure2_system("lemniscate")
+    s.stop = args["stop"]
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    r = simulate(s)
+    metrics = result_metrics(r)
+    tmp = Path(tempfile.mkdtemp(prefix="agv-bench-"))
+    try:
+        t0 = time.perf_counter()
+        write_run(tmp / "run", r, metrics, plot=False)
+        csv_bytes = (tmp / "run" / "timeseries.csv").stat().st_size
+        t_write = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if r.recording is not None:
+            r.recording.close()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    return {"rss_before_mb": before / 1024, "rss_peak_mb": peak / 1024, "t_end": r.t_end,
+            "reason": r.reason, "loop": r.wall_loop, "rows": len(r.recording or []),
+            "csv_mb": csv_bytes / 1e6, "write_s": t_write}
+
+
+WORKERS = {"real": _work_real, "floor": _work_floor, "rss": _work_rss}
+
+
+def _worker_main(argv):
+    task, payload = argv[0], json.loads(argv[1])
+    print(json.dumps(WORKERS[task](payload)))
+    return 0
+
+
+def _run_worker(task, payload):
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.bench", "--worker", task,
+                           json.dumps(payload)], capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise BuildError(f"bench worker {task} failed: {tail[0]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _process_time(repeat):
+    """Best wall time of the whole ``run lemniscate --no-plot`` process [s]."""
+    best = math.inf
+    with tempfile.TemporaryDirectory(prefix="agv-bench-") as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "lemniscate",
+                                   "--no-plot", "--out", os.path.join(tmp, "run")],
+                                  capture_output=True, text=True, cwd=ROOT)
+            dt = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise BuildError(f"run lemniscate failed: {proc.stderr.strip()[-200:]}")
+            best = min(best, dt)
+    return best
+
+
+# ---------------------------------------------------------------- report
+
+def _mark(ok):
+    return "meets target" if ok else "MISSES target"
+
+
+def cmd_bench(args):
+    from . import build as B
+    repeat = args.repeat or (1 if args.quick else 3)
+    if repeat < 1:
+        raise ConfigError(f"--repeat must be >= 1, got {repeat}")
+    if args.every < 1:
+        raise ConfigError(f"--every must be >= 1, got {args.every}")
+    if not (math.isfinite(args.hour) and args.hour > 0):
+        raise ConfigError(f"--hour must be finite and > 0, got {args.hour}")
+    floor_stop = 5.0 if args.quick else 40.0  # [s] simulated, floor and instrumented pass
+    B.ensure_built(log=lambda m: print(m, file=sys.stderr))
+    print(f"bench: {os.cpu_count()} CPU(s), Python {sys.version.split()[0]}, best of {repeat}")
+
+    real = _run_worker("real", {"repeat": repeat, "every": args.every,
+                                "instrument_stop": floor_stop})
+    loop, n = min(real["loop"]), real["n_steps"]
+    us = loop / n * 1e6
+    print(f"40 s lemniscate, default (every 1 ms): loop {loop:.3f} s, real-time factor "
+          f"{real['t_end'] / loop:.1f}, {us:.1f} us/step, MAE {real['mae'] * 1e3:.4f} mm "
+          f"[{_mark(loop <= TARGETS['loop_s'])} <= {TARGETS['loop_s']} s]")
+    comps, ni = real["components"], real["instrumented_steps"]
+    total = sum(comps.values())
+    print(f"  per FMU, from a separate instrumented pass over {floor_stop:g} s simulated "
+          f"({total / ni * 1e6:.1f} us/step inside the FMU calls): us/step and share")
+    for name, sec in sorted(comps.items(), key=lambda kv: -kv[1]):
+        print(f"    {name:10s} {sec / ni * 1e6:6.1f} us  {100 * sec / total:5.1f} %")
+    mr = min(real["multirate_loop"])
+    print(f"  outer loop every {args.every} ms ({', '.join(OUTER)}): loop {mr:.3f} s, "
+          f"real-time factor {real['t_end'] / mr:.1f}, MAE {real['multirate_mae'] * 1e3:.4f} mm "
+          f"({real['multirate_reason']})")
+
+    if not args.quick:
+        pt = _process_time(repeat)
+        print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
+              f"[{_mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
+
+    paths = build_null_fmus(log=lambda m: print(m, file=sys.stderr))
+    fl = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
+                               "paths": {m: str(p) for m, p in paths.items()}})
+    floor, master, nf = min(fl["floor"]), min(fl["master"]), fl["n_steps"]
+    f_us, m_us = floor / nf * 1e6, master / nf * 1e6
+    ratio = m_us / f_us
+    print(f"FMI floor (trivial FMUs, same interfaces, {floor_stop:g} s): {f_us:.1f} us/step "
+          f"= {f_us * 40000 / 1e6:.2f} s per 40 s run")
+    print(f"  our master on the trivial FMUs: {m_us:.1f} us/step = {ratio:.2f} x floor "
+          f"[{_mark(ratio <= TARGETS['master_ratio'])} <= {TARGETS['master_ratio']}]")
+    print(f"  real system: {us:.1f} us/step = {us / f_us:.2f} x floor")
+    if f_us * 40000 / 1e6 > TARGETS["loop_s"]:
+        print(f"  note: the floor alone exceeds the {TARGETS['loop_s']} s loop target at 1 ms "
+              "everywhere: pythonfmu's per-call cost bounds it")
+    if not (args.quick or args.no_stock):
+        sp = build_null_fmus(stock=True, log=lambda m: print(m, file=sys.stderr))
+        st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
+                                   "paths": {m: str(p) for m, p in sp.items()}})
+        print(f"  reference: floor with pythonfmu's own get_real/set_real "
+              f"{min(st['floor']) / st['n_steps'] * 1e6:.1f} us/step")
+
+    rss40 = _run_worker("rss", {"stop": 40.0})
+    print(f"peak RSS, 40 s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
+          f"(after imports {rss40['rss_before_mb']:.0f} MB)")
+    if not (args.quick or args.no_hour):
+        hr = _run_worker("rss", {"stop": args.hour})
+        print(f"peak RSS, {args.hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
+              f"loop {hr['loop']:.0f} s, write {hr['write_s']:.0f} s): {hr['rss_peak_mb']:.0f} MB "
+              f"[{_mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
+        sys.exit(_worker_main(sys.argv[2:]))
+    sys.exit("usage: python -m orchestrator bench (this module's --worker is internal)")
