@@ -163,7 +163,10 @@ class Slave:
         try:
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception:
-            raise FmuCallError(name, "fmi2Instantiate", 0.0, 3, self.log_text()) from None
+            # a file its own binary refuses (e.g. a GUID that does not match) is bad input
+            why = self.log_text() or "the FMU gave no reason"
+            raise FmuFileError(f"component {name}: {os.path.basename(fmu_file.path)} cannot be "
+                               f"instantiated (fmi2Instantiate failed): {why}") from None
         self._instantiated = True
         self.failed = False
         self.fatal = False

@@ -136,3 +136,34 @@ def test_scenario_file_sets_parameters_and_rejects_unknown_keys(fmu_dir, tmp_pat
     bad.write_bytes(b"\x00\xff\xfe garbage")
     proc = cli("run", "circle", "--scenario", str(bad))
     assert proc.returncode == 2 and "is not valid TOML" in proc.stderr
+
+
+def _with_guid(src, dst, guid="{00000000-1111-2222-3333-444444444444}"):
+    """A copy of FMU ``src`` whose modelDescription.xml declares another GUID."""
+    import re
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb'guid="[^"]*"', f'guid="{guid}"'.encode(), data)
+            zout.writestr(item, data)
+    return dst
+
+
+def test_fmu_whose_guid_does_not_match_its_binary(fmu_dir, tmp_path):
+    # the C FMU compiles its GUID in and refuses the mismatch: bad input, exit 2, one line
+    bad_c = _with_guid(fmu_dir / "PiSpeedControllerC.fmu", tmp_path / "BadC.fmu")
+    proc = cli("run", "circle", "--stop", "0.1", "--replace", f"pi_left={bad_c}",
+               "--out", str(tmp_path / "o1"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert "component pi_left: BadC.fmu cannot be instantiated" in proc.stderr
+    assert "GUID does not match" in proc.stderr
+    assert not (tmp_path / "o1").exists()
+    # pythonfmu's binary is generic and does not check the GUID: a finite, valid run
+    bad_py = _with_guid(fmu_dir / "LpcTracker.fmu", tmp_path / "BadPy.fmu")
+    proc = cli("run", "circle", "--stop", "0.1", "--no-plot", "--replace", f"tracker={bad_py}",
+               "--out", str(tmp_path / "o2"))
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads((tmp_path / "o2" / "metrics.json").read_text())
+    assert m["completed"] and m["fmus"]["tracker"]["guid"] == "{00000000-1111-2222-3333-444444444444}"

@@ -1,0 +1,38 @@
+"""Building the FMUs: every FMU validates cleanly; the manifest tracks staleness."""
+
+import json
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from orchestrator import build
+
+EXPECTED = ("TrajectoryPlanner.fmu", "LpcTracker.fmu", "PidTracker.fmu", "InverseKinematics.fmu",
+            "PiSpeedController.fmu", "AgvPlant.fmu", "PiSpeedControllerC.fmu")
+
+
+@pytest.mark.parametrize("name", EXPECTED)
+def test_every_fmu_passes_validate_fmu(fmu_dir, name):
+    path = fmu_dir / name
+    assert path.is_file()
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert md.fmiVersion == "2.0" and md.coSimulation is not None
+    # importers that refuse needsExecutionTool=true can load them (FMI_NOTES)
+    assert not md.coSimulation.needsExecutionTool
+
+
+def test_units_are_in_every_description(fmu_dir):
+    for name in EXPECTED:
+        md = read_model_description(str(fmu_dir / name))
+        for v in md.modelVariables:
+            if v.causality in ("parameter", "input", "output"):
+                assert v.description and v.description.rstrip().endswith("]"), (name, v.name)
+
+
+def test_manifest_records_the_source_hash_and_staleness(fmu_dir):
+    manifest = json.loads((fmu_dir / "manifest.json").read_text())
+    for name in build.PYTHON_FMUS:
+        assert manifest[name] == build.source_hash(name)
+    assert build.stale(fmu_dir) == []
