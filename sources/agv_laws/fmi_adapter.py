@@ -6,6 +6,7 @@ with causality, variability, ``initial`` and the unit in the description, so
 that ``fmpy.validation.validate_fmu`` reports no problems.
 """
 
+import operator
 from collections import namedtuple
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -95,36 +96,36 @@ def _real_names(slave, vrs, setting):
     return tuple(names)
 
 
-def _cache(slave, attr):
-    cache = slave.__dict__.get(attr)
-    if cache is None:
-        cache = slave.__dict__[attr] = {}
-    return cache
-
-
 def fast_get_real(self, vrs):
     """fmi2GetReal: the values of the Real variables ``vrs``, as a list."""
     key = tuple(vrs)
-    cache = _cache(self, "_fast_get")
-    names = cache.get(key)
-    if names is None:
+    try:
+        getter, single = self._fast_get[key]
+    except (AttributeError, KeyError):
         names = _real_names(self, key, False)
         if names is None:
             return Fmi2Slave.get_real(self, vrs)
-        if len(cache) < _CACHE_LIMIT:
-            cache[key] = names
-    return list(map(self.__dict__.__getitem__, names))
+        getter = operator.itemgetter(*names) if names else (lambda d: ())
+        single = len(names) == 1
+        _remember(self, "_fast_get", key, (getter, single))
+    values = getter(self.__dict__)
+    return [values] if single else list(values)
 
 
 def fast_set_real(self, vrs, values):
     """fmi2SetReal: set the Real variables ``vrs`` to ``values``."""
     key = tuple(vrs)
-    cache = _cache(self, "_fast_set")
-    names = cache.get(key)
-    if names is None:
+    try:
+        names = self._fast_set[key]
+    except (AttributeError, KeyError):
         names = _real_names(self, key, True)
         if names is None:
             return Fmi2Slave.set_real(self, vrs, values)
-        if len(cache) < _CACHE_LIMIT:
-            cache[key] = names
+        _remember(self, "_fast_set", key, names)
     self.__dict__.update(zip(names, values))
+
+
+def _remember(slave, attr, key, value):
+    cache = slave.__dict__.setdefault(attr, {})
+    if len(cache) < _CACHE_LIMIT:
+        cache[key] = value

@@ -150,32 +150,90 @@ def advance_fast(k, x, M_L, M_R, h, dt_max):
     c6 = dt / 6.0
     V, w, xh, yh, ph, xb, yb, pb = x
 
-    def f(V, w, ph, pb):
-        v_R = V + w * half
-        v_L = V - w * half
+    for _ in range(n):
+        # stage 1: state x
+        V1 = V
+        w1 = w
+        v_R = V1 + w1 * half
+        v_L = V1 - w1 * half
         Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h
         Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h
-        s_V = tanh(V / v_eps)
-        f_rT = k_aero * V * V * s_V + k_roll * s_V
-        f_rR = F_vh * w + F_sh * tanh(w * half / v_eps)
-        g = ph - pb
-        Vc = V * cos(g)
-        return (((Me_R + Me_L) / two_R_h - f_rT) / m,
-                ((Me_R - Me_L) * L_h / two_R_h - f_rR) / I_h,
-                V * cos(ph), V * sin(ph), w, Vc * cos(pb), Vc * sin(pb), V * sin(g) / L_b)
-
-    for _ in range(n):
-        a1, b1, c1, d1, e1, f1, g1, h1 = f(V, w, ph, pb)
-        a2, b2, c2, d2, e2, f2, g2, h2 = f(V + hdt * a1, w + hdt * b1, ph + hdt * e1, pb + hdt * h1)
-        a3, b3, c3, d3, e3, f3, g3, h3 = f(V + hdt * a2, w + hdt * b2, ph + hdt * e2, pb + hdt * h2)
-        a4, b4, c4, d4, e4, f4, g4, h4 = f(V + dt * a3, w + dt * b3, ph + dt * e3, pb + dt * h3)
+        s_V = tanh(V1 / v_eps)
+        a1 = ((Me_R + Me_L) / two_R_h - (k_aero * V1 * V1 * s_V + k_roll * s_V)) / m
+        b1 = ((Me_R - Me_L) * L_h / two_R_h - (F_vh * w1 + F_sh * tanh(w1 * half / v_eps))) / I_h
+        p1 = ph
+        q1 = pb
+        g = p1 - q1
+        Vc = V1 * cos(g)
+        c1 = V1 * cos(p1)
+        d1 = V1 * sin(p1)
+        f1 = Vc * cos(q1)
+        e1 = Vc * sin(q1)
+        h1 = V1 * sin(g) / L_b
+        # stage 2: state x + dt/2 k1
+        V2 = V + hdt * a1
+        w2 = w + hdt * b1
+        v_R = V2 + w2 * half
+        v_L = V2 - w2 * half
+        Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h
+        Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h
+        s_V = tanh(V2 / v_eps)
+        a2 = ((Me_R + Me_L) / two_R_h - (k_aero * V2 * V2 * s_V + k_roll * s_V)) / m
+        b2 = ((Me_R - Me_L) * L_h / two_R_h - (F_vh * w2 + F_sh * tanh(w2 * half / v_eps))) / I_h
+        p2 = ph + hdt * w1
+        q2 = pb + hdt * h1
+        g = p2 - q2
+        Vc = V2 * cos(g)
+        c2 = V2 * cos(p2)
+        d2 = V2 * sin(p2)
+        f2 = Vc * cos(q2)
+        e2 = Vc * sin(q2)
+        h2 = V2 * sin(g) / L_b
+        # stage 3: state x + dt/2 k2
+        V3 = V + hdt * a2
+        w3 = w + hdt * b2
+        v_R = V3 + w3 * half
+        v_L = V3 - w3 * half
+        Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h
+        Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h
+        s_V = tanh(V3 / v_eps)
+        a3 = ((Me_R + Me_L) / two_R_h - (k_aero * V3 * V3 * s_V + k_roll * s_V)) / m
+        b3 = ((Me_R - Me_L) * L_h / two_R_h - (F_vh * w3 + F_sh * tanh(w3 * half / v_eps))) / I_h
+        p3 = ph + hdt * w2
+        q3 = pb + hdt * h2
+        g = p3 - q3
+        Vc = V3 * cos(g)
+        c3 = V3 * cos(p3)
+        d3 = V3 * sin(p3)
+        f3 = Vc * cos(q3)
+        e3 = Vc * sin(q3)
+        h3 = V3 * sin(g) / L_b
+        # stage 4: state x + dt k3
+        V4 = V + dt * a3
+        w4 = w + dt * b3
+        v_R = V4 + w4 * half
+        v_L = V4 - w4 * half
+        Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h
+        Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h
+        s_V = tanh(V4 / v_eps)
+        a4 = ((Me_R + Me_L) / two_R_h - (k_aero * V4 * V4 * s_V + k_roll * s_V)) / m
+        b4 = ((Me_R - Me_L) * L_h / two_R_h - (F_vh * w4 + F_sh * tanh(w4 * half / v_eps))) / I_h
+        p4 = ph + dt * w3
+        q4 = pb + dt * h3
+        g = p4 - q4
+        Vc = V4 * cos(g)
+        c4 = V4 * cos(p4)
+        d4 = V4 * sin(p4)
+        f4 = Vc * cos(q4)
+        e4 = Vc * sin(q4)
+        h4 = V4 * sin(g) / L_b
         V = V + c6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         w = w + c6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         xh = xh + c6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
         yh = yh + c6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-        ph = ph + c6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+        ph = ph + c6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
         xb = xb + c6 * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
-        yb = yb + c6 * (g1 + 2.0 * g2 + 2.0 * g3 + g4)
+        yb = yb + c6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
         pb = pb + c6 * (h1 + 2.0 * h2 + 2.0 * h3 + h4)
         if limited:  # clamp_steering
             if ph > pb + gamma_max:
