@@ -441,6 +441,7 @@ def convergence_plot(state, path, title):
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
@@ -466,6 +467,8 @@ class LocalEvaluator:
 class DaskEvaluator:
     """Evaluations as Dask tasks, one simulation each, on a local or an existing cluster."""
 
+    RETRIES = 3
+
     def __init__(self, shipped, blobs, kind, workers=None, scheduler=None,
                  connect_timeout=CONNECT_TIMEOUT):
         import logging
@@ -487,21 +490,50 @@ class DaskEvaluator:
             self.client = Client(self.cluster, set_as_default=False)
         self.n_workers = len(self.client.scheduler_info().get("workers", {}))
         # the FMU files, once, to every worker (no shared filesystem assumed)
+        self._raw = blobs
         [self.blobs] = self.client.scatter([blobs], broadcast=True, hash=False)
 
     def __call__(self, batch):
+        """Results of ``batch`` in order. A worker that dies takes its running tasks and
+        possibly its copy of the FMU bytes with it: the FMU bytes are scattered again and
+        the unfinished evaluations resubmitted (``RETRIES`` times) on the workers left."""
         from .fitness import evaluate
-        futures = self.client.map(evaluate, [self.shipped] * len(batch), [self.blobs] * len(batch),
-                                  [self.kind] * len(batch), batch, pure=False)
+        results = [None] * len(batch)
+        todo = list(range(len(batch)))
+        for attempt in range(self.RETRIES + 1):
+            futures = self.client.map(evaluate, [self.shipped] * len(todo), [self.blobs] * len(todo),
+                                      [self.kind] * len(todo), [batch[i] for i in todo], pure=False)
+            try:
+                for i, r in zip(todo, self.client.gather(futures)):
+                    results[i] = r
+                return results
+            except KeyboardInterrupt:
+                self.client.cancel(futures)
+                raise
+            except Exception as exc:
+                left = []
+                for i, f in zip(todo, futures):
+                    if f.status == "finished":
+                        results[i] = f.result()
+                    else:
+                        left.append(i)
+                self.client.cancel(futures)
+                text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                if attempt == self.RETRIES or not self._workers():
+                    raise ClusterError(f"the cluster lost an evaluation ({len(left)} of "
+                                       f"{len(batch)} unfinished, {attempt + 1} attempt(s)): "
+                                       f"{type(exc).__name__}: {text}") from None
+                print(f"\nwarning: {type(exc).__name__} on the cluster ({text}); resubmitting "
+                      f"{len(left)} evaluation(s) on {self._workers()} worker(s)", file=sys.stderr)
+                [self.blobs] = self.client.scatter([self._raw], broadcast=True, hash=False)
+                todo = left
+        raise AssertionError("unreachable")
+
+    def _workers(self):
         try:
-            return self.client.gather(futures)
-        except KeyboardInterrupt:
-            self.client.cancel(futures)
-            raise
-        except Exception as exc:
-            self.client.cancel(futures)
-            text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-            raise ClusterError(f"the cluster lost an evaluation: {type(exc).__name__}: {text}") from None
+            return len(self.client.scheduler_info().get("workers", {}))
+        except Exception:
+            return 0
 
     def close(self):
         try:
@@ -595,7 +627,7 @@ def cmd_tune(args):
                    "stop": system.stop, "evaluations": state["evaluations"]})
     atomic_write(out / "history.csv", history_csv(state).encode())
     convergence_plot(state, out / "convergence.png",
-                     f"GA {args.kind} ({'(44)' if args.kind == 'pid' else '(19)'}) {args.trajectory}")
+                     f"GA {args.kind}, fitness {'(44)' if args.kind == 'pid' else '(19)'}, {args.trajectory}")
     section = "pi" if args.kind == "pi" else f"pid.{args.trajectory}"
     atomic_write(out / "best.toml", format_gains(
         {"pi": values} if args.kind == "pi" else {"pid": {args.trajectory: values}},
