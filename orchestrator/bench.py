@@ -46,8 +46,8 @@ def register(subparsers):
         description="Speed and memory benchmark (see orchestrator/bench.py). Each part runs "
                     "in its own subprocess; timings are the best of --repeat runs.")
     p.add_argument("--quick", action="store_true",
-                   help="smoke run: 1 repeat, instrumented pass and floor over 5 s simulated, "
-                        "no stock-floor line, no process timing, no one-hour run")
+                   help="smoke run: 1 repeat, instrumented pass, floor and memory over 5 s "
+                        "simulated, no stock-floor line, no process timing, no one-hour run")
     p.add_argument("--repeat", type=int, default=None, help="repeats per timing (default 3)")
     p.add_argument("--hour", type=float, default=3600.0, metavar="SECONDS",
                    help="simulated time of the long memory run (default 3600)")
@@ -343,8 +343,9 @@ def cmd_bench(args):
         print(f"  reference: floor with pythonfmu's own get_real/set_real "
               f"{min(st['floor']) / st['n_steps'] * 1e6:.1f} us/step")
 
-    rss40 = _run_worker("rss", {"stop": 40.0})
-    print(f"peak RSS, 40 s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
+    short = floor_stop if args.quick else 40.0
+    rss40 = _run_worker("rss", {"stop": short})
+    print(f"peak RSS, {short:g} s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
           f"(after imports {rss40['rss_before_mb']:.0f} MB)")
     if not (args.quick or args.no_hour):
         hr = _run_worker("rss", {"stop": args.hour})

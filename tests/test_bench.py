@@ -1,0 +1,42 @@
+"""Smoke test of ``python -m orchestrator bench --quick`` (about 10 s CPU on the project machine).
+
+Only that the benchmark runs and reports every figure with a sane value: timings are
+not asserted (benchmarks are not timed tests; the bench itself checks the targets). The
+MAEs it prints are deterministic and must be those of the default and multi-rate runs.
+"""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def number(pattern, text):
+    m = re.search(pattern, text)
+    assert m, f"no match for {pattern!r} in:\n{text}"
+    return float(m.group(1))
+
+
+def test_bench_quick_reports_every_figure(fmu_dir):
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    out = proc.stdout
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    loop = number(r"default \(every 1 ms\): loop ([\d.]+) s", out)
+    rtf = number(r"real-time factor ([\d.]+), [\d.]+ us/step", out)
+    assert loop > 0 and abs(rtf - 40.0 / loop) <= 0.01 * rtf + 0.05  # both printed rounded
+    # the default run is the paper's figure: MAE 2.4910 mm (printed to 0.1 um)
+    assert number(r"us/step, MAE ([\d.]+) mm", out) == 2.4910
+    # one share line per FMU, the shares add up to 100 % (rounding of 6 lines: 0.3 %)
+    shares = [float(s) for s in re.findall(r"^\s+\w+\s+[\d.]+ us\s+([\d.]+) %$", out, re.M)]
+    assert len(shares) == 6 and abs(sum(shares) - 100.0) <= 0.3
+    # the outer loop every 10 ms is a different, deterministic run
+    assert number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out) == 2.9261
+    floor = number(r"FMI floor .*: ([\d.]+) us/step", out)
+    ratio = number(r"trivial FMUs: [\d.]+ us/step = ([\d.]+) x floor", out)
+    multiple = number(r"real system: [\d.]+ us/step = ([\d.]+) x floor", out)
+    assert floor > 0 and 0.3 < ratio < 10 and multiple > ratio * 0.5
+    assert number(r"peak RSS, 5 s run .*: ([\d.]+) MB", out) > 10
