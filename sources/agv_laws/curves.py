@@ -9,6 +9,9 @@ import bisect
 import math
 
 TWO_PI = 2.0 * math.pi
+# A Newton step this small [rad] leaves an error of order |c''/(2c')| step**2 < 1e-13 rad
+# on these curves, so tau_at accepts it without one more arc-length evaluation.
+NEWTON_SMALL_STEP = 1e-7
 # 5-point Gauss-Legendre nodes and weights on [-1, 1]
 _GL = (
     (0.0, 0.5688888888888889),
@@ -102,7 +105,10 @@ class ArcLengthCurve:
             f = c_i + length(t0, t) - r  # [m]
             if abs(f) <= 1e-12:
                 break
-            t -= f / speed(t)
+            step = f / speed(t)
+            t -= step
+            if abs(step) <= NEWTON_SMALL_STEP:
+                break  # quadratic convergence: the error left is ~step**2, far below 1e-12 m
         self._last = (laps, i, t, r)
         return laps * TWO_PI + t
 
