@@ -2,10 +2,11 @@
 
 Prints, in one run on this machine:
 
-- the 40 s lemniscate run at the default settings: stepping-loop wall time, real-time
-  factor, microseconds per communication step, and each FMU's share (from a separate
-  instrumented pass, so the timed loop carries no timers); the same with the outer loop
-  (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
+- the 40 s lemniscate run at the default settings (Figure 2 system, every block every
+  1 ms, the FMUs' default gains so that the MAE is a fixed reference): stepping-loop
+  wall time, real-time factor, microseconds per communication step, and each FMU's share
+  (from a separate instrumented pass, so the timed loop carries no timers); the same with
+  the outer loop (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
 - the whole ``python -m orchestrator run lemniscate --no-plot`` process time;
 - the FMI floor: a bare loop of fmi2SetReal/fmi2DoStep/fmi2GetReal on trivial FMUs with
   the same interfaces whose do_step does nothing (built from ``benchmarks/null_slave.py``),
@@ -35,7 +36,8 @@ from .system import FMU_DIR, ROOT
 BENCH_DIR = ROOT / "build" / "bench"  # generated null-FMU scripts and their FMUs (cached)
 TEMPLATE = ROOT / "benchmarks" / "null_slave.py"
 LAWS = ROOT / "sources" / "agv_laws"
-REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedController", "AgvPlant")
+REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedController",
+             "AgvPlant")
 OUTER = ("planner", "tracker", "ik")  # the blocks that may step slower (multi-rate)
 TARGETS = {"loop_s": 1.0, "process_s": 2.5, "master_ratio": 1.3, "rss_mb": 300.0}
 
@@ -81,8 +83,8 @@ def null_script(fmu_path, stock=False):
         rows.append((v.name, v.causality, v.type, start))
     model = md.coSimulation.modelIdentifier
     text = TEMPLATE.read_text()
-    text = text.replace("VARIABLES = ()  # (name, causality, type, start) rows; filled in by the bench",
-                        "VARIABLES = " + repr(tuple(rows)))
+    placeholder = "VARIABLES = ()  # (name, causality, type, start) rows; filled in by the bench"
+    text = text.replace(placeholder, "VARIABLES = " + repr(tuple(rows)))
     text = text.replace("class NullSlave(Fmi2Slave):", f"class Null{model}(Fmi2Slave):")
     if stock:
         text = text.replace("from agv_laws.fmi_adapter import fast_get_real, fast_set_real\n", "")
@@ -303,8 +305,9 @@ def cmd_bench(args):
                                 "instrument_stop": floor_stop})
     loop, n = min(real["loop"]), real["n_steps"]
     us = loop / n * 1e6
-    print(f"40 s lemniscate, default (every 1 ms): loop {loop:.3f} s, real-time factor "
-          f"{real['t_end'] / loop:.1f}, {us:.1f} us/step, MAE {real['mae'] * 1e3:.4f} mm "
+    print(f"40 s lemniscate, default (every 1 ms, FMU default gains): loop {loop:.3f} s, "
+          f"real-time factor {real['t_end'] / loop:.1f}, {us:.1f} us/step, "
+          f"MAE {real['mae'] * 1e3:.4f} mm "
           f"[{_mark(loop <= TARGETS['loop_s'])} <= {TARGETS['loop_s']} s]")
     comps, ni = real["components"], real["instrumented_steps"]
     total = sum(comps.values())

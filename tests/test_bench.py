@@ -25,7 +25,7 @@ def test_bench_quick_reports_every_figure(fmu_dir):
     out = proc.stdout
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    loop = number(r"default \(every 1 ms\): loop ([\d.]+) s", out)
+    loop = number(r"default \(every 1 ms, FMU default gains\): loop ([\d.]+) s", out)
     rtf = number(r"real-time factor ([\d.]+), [\d.]+ us/step", out)
     assert loop > 0 and abs(rtf - 40.0 / loop) <= 0.01 * rtf + 0.05  # both printed rounded
     # the default run is the paper's figure: MAE 2.4910 mm (printed to 0.1 um)

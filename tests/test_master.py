@@ -27,8 +27,8 @@ H = 1e-3
 def probe_fmu(tmp_path_factory):
     """RateProbe.fmu built from tests/rate_fmu in a subprocess."""
     out = tmp_path_factory.mktemp("rate_fmu")
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(PROBE_SRC), "-d", str(out),
-                    "--no-external-tool"], check=True, capture_output=True, cwd=out)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(PROBE_SRC),
+                    "-d", str(out), "--no-external-tool"], check=True, capture_output=True, cwd=out)
     return out / "RateProbe.fmu"
 
 
