@@ -45,6 +45,8 @@ def _add_system_options(p):
     p.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="gs: Gauss-Seidel in Figure 2 order (default); jacobi: all on previous outputs")
+    p.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
+                   help="stop with a fault when one FMU call takes longer than this wall time")
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
                    help="step COMP every N base steps (multi-rate), e.g. --every planner=10")
 
@@ -82,6 +84,8 @@ def build_system(args, trajectory):
         sysm.step = args.step
     if args.coupling is not None:
         sysm.coupling = args.coupling
+    if getattr(args, "step_timeout", None) is not None:
+        sysm.step_timeout = args.step_timeout
     return sysm
 
 

@@ -40,7 +40,14 @@ class FmuCallError(AgvCosimError, RuntimeError):
 
 
 class StepTimeout(FmuCallError):
-    """An FMU took longer than the per-step wall-time limit."""
+    """An FMU call took longer than the per-step wall-time limit [s]."""
+
+    def __init__(self, component, function, time, limit):
+        super().__init__(component, function, time, 3)
+        self.status = "timeout"
+        self.limit = limit
+        self.args = (f"{component}: {function} took longer than the step time limit of "
+                     f"{limit:g} s at t = {time:.6g} s",)
 
 
 class Interrupted(AgvCosimError, KeyboardInterrupt):

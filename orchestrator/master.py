@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConfigError, FmuCallError
+from .errors import ConfigError, FmuCallError, StepTimeout
 from .fmi import Slave, extraction_for
 from .recording import CHUNK_ROWS, Recording
 from .system import topological_order, validate
@@ -261,12 +261,14 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
     bound2 = BOUND * BOUND
     report_every = max(1, n_steps // 100) if progress is not None else n_steps + 1
     done = 0
-    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts)
+    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
+    mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
     t0 = _time.perf_counter()
     try:
-        with _deferred_interrupts(stop):
+        with _deferred_interrupts(stop), _watchdog(system.step_timeout, mark, stop, h):
             for n in range(n_steps):
                 t = n * h
+                mark[1] = n
                 if jacobi:
                     copyto(y_prev, y)
                 if schedule is not None:
@@ -275,6 +277,7 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
                     due = [p for p, e in zip(plan, everies) if n % e == 0]
                 for (comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
                      nout, out_ptr, h_i, slave) in due:
+                    mark[0] = slave
                     if nin:
                         if gather is not None:
                             gather(idx, out=in_buf)
@@ -308,8 +311,12 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
                 if done % report_every == 0:
                     progress(done, n_steps)
                 if stop[0]:
-                    result.reason = "interrupted"
-                    result.message = f"interrupted at t = {done * h:.6g} s"
+                    if isinstance(stop[0], StepTimeout):
+                        result.reason = "fault"
+                        result.message = str(stop[0])
+                    else:
+                        result.reason = "interrupted"
+                        result.message = f"interrupted at t = {done * h:.6g} s"
                     break
             else:
                 result.completed = True
@@ -373,6 +380,37 @@ def _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_st
     result.t_end = n_steps * h
     result.completed, result.reason = True, "finished"
     result.component_times = dict(zip(order, spent))
+
+
+@contextlib.contextmanager
+def _watchdog(limit, mark, stop, h):
+    """With a per-step wall-time ``limit`` [s], a thread watches which FMU call the loop is
+    in (``mark``); one that lasts longer than ``limit`` sets ``stop[0]`` to a StepTimeout
+    naming the component, and the loop ends after that call returns. (A call that never
+    returns cannot be broken from Python; a second Ctrl-C interrupts at once.)"""
+    if not limit:
+        yield
+        return
+    import threading
+    done = threading.Event()
+
+    def watch():
+        seen, since = None, _time.perf_counter()
+        while not done.wait(limit / 4):
+            now = _time.perf_counter()
+            cur = (mark[0], mark[1])
+            if cur != seen:
+                seen, since = cur, now
+            elif cur[0] is not None and now - since > limit and not stop[0]:
+                slave, n = cur
+                stop[0] = StepTimeout(slave.name, "fmi2DoStep", n * h, limit)
+    thread = threading.Thread(target=watch, name="agv-step-watchdog", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
 
 
 @contextlib.contextmanager

@@ -73,6 +73,7 @@ class System:
     stop: float = 40.0  # [s] stop time
     coupling: str = "gs"  # "gs" Gauss-Seidel in dependency order, or "jacobi"
     monitor: tuple = ("tracker", "e", E_MAX)  # stop with track_lost when exceeded
+    step_timeout: float = None  # [s] wall-time limit of one FMU call; None = no limit
     label: str = "custom"
 
     def copy(self):
@@ -162,7 +163,8 @@ def _component(system, name):
     return system.components[name]
 
 
-SCENARIO_KEYS = ("trajectory", "controller", "stop", "step", "coupling", "parameters", "fmus", "every")
+SCENARIO_KEYS = ("trajectory", "controller", "stop", "step", "coupling", "parameters", "fmus", "every",
+                 "step_timeout")
 
 
 def load_scenario(path):
@@ -211,6 +213,8 @@ def apply_scenario(system, data, base_dir="."):
         system.stop = data["stop"]
     if "coupling" in data:
         system.coupling = data["coupling"]
+    if "step_timeout" in data:
+        system.step_timeout = data["step_timeout"]
 
 
 def check_value(comp, var, variable, value):
@@ -268,6 +272,8 @@ def validate(system):
         raise ConfigError(f"stop time {system.stop} s is not a whole number of steps of {system.step} s")
     if n > 10**9:
         raise ConfigError(f"{n} steps is too many (at most 1e9)")
+    if system.step_timeout is not None:
+        system.step_timeout = positive_finite("step timeout", system.step_timeout)
     if system.coupling not in COUPLINGS:
         raise ConfigError(f"unknown coupling {system.coupling!r}; allowed: {', '.join(COUPLINGS)}")
     files, cache = {}, {}

@@ -93,3 +93,24 @@ def test_unstable_pi_gains_diverge_before_the_stop_time(fmu_dir, tmp_path):
     assert proc.returncode == 1
     assert m["reason"] in ("diverged", "track_lost")
     assert m["t_end"] < 5.0
+
+
+def test_fmu_sleeping_past_the_step_time_limit_is_a_fault(fault_fmu, tmp_path):
+    # the fault FMU sleeps 1.5 s in its step at t = 0.5 s; the limit is 0.4 s
+    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, 4, extra=(
+        "--set", "pi_left.sleep_s=1.5", "--step-timeout", "0.4"))
+    assert proc.returncode == 1, proc.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reason"] == "fault" and m["completed"] is False
+    assert m["message"] == ("pi_left: fmi2DoStep took longer than the step time limit of 0.4 s "
+                            "at t = 0.5 s")
+    # the slow step itself completed (the call returned), so it is recorded; the run stops there
+    assert m["t_end"] == pytest.approx(0.501, abs=1e-12)
+    assert len(rows(out)[1]) == 501
+    assert list(tmp.iterdir()) == []
+
+
+def test_step_timeout_must_be_positive(fault_fmu, tmp_path):
+    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, 0, extra=("--step-timeout", "0"))
+    assert proc.returncode == 2
+    assert "step timeout must be finite and > 0" in proc.stderr and not out.exists()
