@@ -6,26 +6,8 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.control import controlled_point, lpc, tracking_errors
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
-
-TRACKER_SIGNALS = (
-    Var("x_d", INPUT, "m", "desired x"),
-    Var("y_d", INPUT, "m", "desired y"),
-    Var("phi_d", INPUT, "rad", "desired heading"),
-    Var("dx_d", INPUT, "m/s", "desired x velocity"),
-    Var("dy_d", INPUT, "m/s", "desired y velocity"),
-    Var("v_refd", INPUT, "m/s", "reference longitudinal speed"),
-    Var("x_h", INPUT, "m", "drive-unit x"),
-    Var("y_h", INPUT, "m", "drive-unit y"),
-    Var("phi_h", INPUT, "rad", "drive-unit heading"),
-    Var("u", OUTPUT, "m/s", "longitudinal speed command"),
-    Var("w", OUTPUT, "rad/s", "yaw-rate command"),
-    Var("e", OUTPUT, "m", "tracking error |hd - h| of the controlled point"),
-    Var("e_x", OUTPUT, "m", "x component of hd - h"),
-    Var("e_y", OUTPUT, "m", "y component of hd - h"),
-    Var("e_lat", OUTPUT, "m", "signed lateral error in the desired frame"),
-    Var("V", OUTPUT, "m2", "Lyapunov function he.he/2, (34)"),
-)
+from agv_laws.fmi_adapter import PARAMETER, Var, fast_get_real, fast_set_real, register
+from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 INTERFACE = (
     Var("K", PARAMETER, "1/s", "gain k of K = k*I, (26)"),

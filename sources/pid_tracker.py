@@ -20,28 +20,9 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params as P
 from agv_laws.control import PidTracker as PidLaw
 from agv_laws.control import controlled_point, tracking_errors
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, register
+from agv_laws.fmi_adapter import PARAMETER, Var, register
+from agv_laws.tracker_interface import TRACKER_SIGNALS
 
-# Same rows, same order as TRACKER_SIGNALS in lpc_tracker.py (that script is not
-# bundled into this FMU, so the tuple is repeated; a test compares both FMUs).
-TRACKER_SIGNALS = (
-    Var("x_d", INPUT, "m", "desired x"),
-    Var("y_d", INPUT, "m", "desired y"),
-    Var("phi_d", INPUT, "rad", "desired heading"),
-    Var("dx_d", INPUT, "m/s", "desired x velocity"),
-    Var("dy_d", INPUT, "m/s", "desired y velocity"),
-    Var("v_refd", INPUT, "m/s", "reference longitudinal speed"),
-    Var("x_h", INPUT, "m", "drive-unit x"),
-    Var("y_h", INPUT, "m", "drive-unit y"),
-    Var("phi_h", INPUT, "rad", "drive-unit heading"),
-    Var("u", OUTPUT, "m/s", "longitudinal speed command"),
-    Var("w", OUTPUT, "rad/s", "yaw-rate command"),
-    Var("e", OUTPUT, "m", "tracking error |hd - h| of the controlled point"),
-    Var("e_x", OUTPUT, "m", "x component of hd - h"),
-    Var("e_y", OUTPUT, "m", "y component of hd - h"),
-    Var("e_lat", OUTPUT, "m", "signed lateral error in the desired frame"),
-    Var("V", OUTPUT, "m2", "Lyapunov function he.he/2, (34)"),
-)
 
 INTERFACE = (
     Var("Kp", PARAMETER, "rad/(s.m)", "proportional gain of (43) on e_lat"),

@@ -37,8 +37,14 @@ def open_fmu(path, instance="test", parameters=None, start=0.0):
                 fmu.setInteger([vr[name]], [int(value)])
             else:
                 fmu.setReal([vr[name]], [float(value)])
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
+        try:
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+        except Exception:
+            # fmi2Fatal (pythonfmu: a Python exception): FMI 2.0 allows no further call, and
+            # freeing would release pythonfmu's objects twice (see orchestrator.fmi.Slave.free)
+            fmu = None
+            raise
         yield fmu, vr
     finally:
         if fmu is not None:
