@@ -9,9 +9,7 @@ import csv
 import io
 import json
 import math
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -341,6 +339,12 @@ def report(results, curves, rows, gains_path, wall):
         gmax = float(np.max(np.abs(results[("main", c, "lpc")]["columns"]["plant.gamma"])))
         L.append(f"| {c} | {math.degrees(gmax):.1f}° | {s['reason']} | {s['t_end']:g} | "
                  f"{100 * s['metrics']['MAE']:.3g} | {100 * s['metrics']['MAX']:.3g} |")
+    wound = [c for c in curves
+             if np.max(np.abs(results[("main", c, "lpc")]["columns"]["plant.gamma"])) > 2 * math.pi]
+    if wound:
+        L += ["", f"Without a limit, on the {', '.join(wound)} gamma grows without bound: the drive "
+              "unit turns round and round relative to the body, which is the cable winding that "
+              "constraint (9) exists to prevent."]
     L += ["", "Where the curve is tighter than 1 m only on short arcs (the ellipse's and the "
           "lemniscate's ends), the clamped vehicle runs wide there and catches up, so the error "
           "grows but the track may be kept; on the circle, tighter than 1 m everywhere, no steady "
@@ -394,24 +398,17 @@ def run_paper(curves=CURVES, gains="tuned", out=PAPER_DIR, progress=True):
         if bar:
             bar.close()
     rows = table3_rows(results, curves)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    from .results import atomic_dir
+    from .tune import load_gains
+    with atomic_dir(out) as tmp:
         write_table3(rows, tmp)
         _plots(results, curves, tmp)
-        from .tune import load_gains
         wall = time.perf_counter() - t0
         (tmp / "REPORT.md").write_text(report(results, curves, rows, load_gains(gains)["path"], wall))
         summary = {"runs": {"/".join(str(k) for k in key): {kk: r[kk] for kk in
                                                            ("metrics", "completed", "reason", "t_end")}
                             for key, r in results.items()}}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
-        from .results import swap_into_place
-        swap_into_place(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return rows, results, time.perf_counter() - t0
 
 

@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
@@ -109,12 +110,25 @@ def run_record(result, metrics, command=None):
     return _jsonable(rec)
 
 
-def write_run(out_dir, result, metrics, plot=True, command=None):
-    """Write the run into ``out_dir`` atomically; return the path."""
+@contextmanager
+def atomic_dir(out_dir):
+    """Yield a fresh directory next to ``out_dir``; on success it replaces ``out_dir``
+    (see swap_into_place), on any exception (Ctrl-C included) it is removed."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    os.chmod(tmp, 0o755)  # mkdtemp makes it private; results are for everyone to read
     try:
+        yield tmp
+        swap_into_place(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_run(out_dir, result, metrics, plot=True, command=None):
+    """Write the run into ``out_dir`` atomically; return the path."""
+    with atomic_dir(out_dir) as tmp:
         chunks = getattr(result, "chunks", None)  # bounded memory for long runs
         write_csv(tmp / "timeseries.csv", result.columns, chunks() if chunks else result.data)
         record = run_record(result, metrics, command)
@@ -122,11 +136,7 @@ def write_run(out_dir, result, metrics, plot=True, command=None):
             from .plots import run_plots
             record["plots"] = run_plots(result, tmp)
         (tmp / "metrics.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-        swap_into_place(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)
 
 
 def swap_into_place(tmp, target):

@@ -11,9 +11,7 @@ Writes ``results/studies/`` (tables, CSV, plots, study.json) atomically.
 
 import json
 import math
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -175,7 +173,7 @@ def write_outputs(tmp, coupling_rows, friction_rows, meta):
 
 def cmd_studies(args):
     from . import build as B
-    from .results import swap_into_place, versions
+    from .results import atomic_dir, versions
     curves = tuple(args.only) if args.only else tuple(TRAJECTORIES)
     for c in curves:
         if c not in TRAJECTORIES:
@@ -199,14 +197,8 @@ def cmd_studies(args):
     meta = {"curves": curves, "samples": args.samples, "seed": args.seed, "gains": args.gains,
             "studies": sorted(which), "wall_s": wall, "versions": versions()}
     out = Path(args.out) if args.out else STUDIES_DIR
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with atomic_dir(out) as tmp:
         write_outputs(tmp, coupling_rows, friction_rows, meta)
-        swap_into_place(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     print(f"wrote {out}; wall time {wall:.1f} s")
     return 0
 

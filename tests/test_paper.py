@@ -1,0 +1,41 @@
+"""`python -m orchestrator paper` regenerates the committed results/paper/ (lemniscate rows)."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+COMMITTED = ROOT / "results" / "paper"
+
+
+def rows(path):
+    with open(path, newline="") as f:
+        return {r["trajectory"]: r for r in csv.DictReader(f)}
+
+
+@pytest.mark.slow
+def test_paper_regenerates_the_committed_lemniscate_rows(fmu_dir, tmp_path):
+    out = tmp_path / "paper"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "paper", "--only", "lemniscate",
+                           "--out", str(out), "--no-progress"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    new = rows(out / "table3.csv")["lemniscate"]
+    old = rows(COMMITTED / "table3.csv")["lemniscate"]
+    assert set(new) == set(old)
+    for key, value in old.items():
+        if key == "trajectory" or value in ("True", "False"):
+            assert new[key] == value, key
+            continue
+        # the table prints 6 significant digits; the runs are deterministic, so beyond the
+        # printing only a different libm could move a value (far below 1e-5 relative)
+        assert float(new[key]) == pytest.approx(float(value), rel=1e-5, abs=1e-12), key
+    for name in ("REPORT.md", "table3.md", "fig12_lemniscate_path_errors.png",
+                 "fig15_lemniscate_dynamics.png", "fig18_lemniscate_k_sensitivity.png",
+                 "fig9_lemniscate_poor_pid.png", "lyapunov.png", "steering_limit.png"):
+        assert (out / name).is_file(), name
+    report = (out / "REPORT.md").read_text()
+    assert "LPC better than PID on every metric and curve*: **confirmed**" in report
