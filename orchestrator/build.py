@@ -113,15 +113,22 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             built[name] = source_hash(name)
             if log:
                 log(f"built {name}")
-        with fmu_lock(fmu_dir):
-            for name in built:
-                os.replace(Path(tmp) / name, fmu_dir / name)
-            manifest = _manifest(fmu_dir)
-            manifest.update(built)
-            tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
-            tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-            os.replace(tmp_manifest, fmu_dir / "manifest.json")
+        install(built, tmp, fmu_dir)
     return list(built) + (build_c.build(fmu_dir=fmu_dir, log=log) if full else [])
+
+
+def install(built, tmp, fmu_dir):
+    """Move the FMUs ``built`` (name -> source hash) from ``tmp`` into ``fmu_dir`` and record
+    their hashes in the manifest, under the exclusive lock (readers never see a partial file)."""
+    fmu_dir = Path(fmu_dir)
+    with fmu_lock(fmu_dir):
+        for name in built:
+            os.replace(Path(tmp) / name, fmu_dir / name)
+        manifest = _manifest(fmu_dir)
+        manifest.update(built)
+        tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
+        tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+        os.replace(tmp_manifest, fmu_dir / "manifest.json")
 
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):

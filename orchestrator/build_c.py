@@ -9,7 +9,6 @@ same lock and manifest as the Python FMUs (see :mod:`orchestrator.build`).
 """
 
 import hashlib
-import json
 import os
 import shutil
 import subprocess
@@ -124,7 +123,7 @@ def stale(fmu_dir=FMU_DIR, log=None):
 
 def build(names=None, fmu_dir=FMU_DIR, log=None):
     """Build ``names`` (default: all C FMUs) into ``fmu_dir``; return the list built."""
-    from .build import _manifest, fmu_lock
+    from .build import install
     names = list(C_FMUS) if names is None else [n for n in names if n in C_FMUS]
     if not names:
         return []
@@ -140,14 +139,7 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             built[name] = source_hash(name, cc)
             if log:
                 log(f"built {name} (C, {os.path.basename(cc)})")
-        with fmu_lock(fmu_dir):
-            for name in built:
-                os.replace(Path(tmp) / name, fmu_dir / name)
-            manifest = _manifest(fmu_dir)
-            manifest.update(built)
-            tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.c.json"
-            tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-            os.replace(tmp_manifest, fmu_dir / "manifest.json")
+        install(built, tmp, fmu_dir)
     return list(built)
 
 

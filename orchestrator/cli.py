@@ -51,6 +51,25 @@ def _add_system_options(p):
                    help="step COMP every N base steps (multi-rate), e.g. --every planner=10")
 
 
+def apply_overrides(system, args):
+    """Apply --replace, --set, --every, --stop, --step, --coupling, --step-timeout."""
+    from . import system as S
+    for r in getattr(args, "replace", None) or []:
+        S.apply_replace(system, r)
+    for a in getattr(args, "sets", None) or []:
+        S.apply_set(system, a)
+    for a in getattr(args, "every", None) or []:
+        comp, _, n = a.partition("=")
+        try:
+            k = int(n)
+        except ValueError:
+            raise ConfigError(f"--every expects COMP=N with an integer N >= 1, got {a!r}") from None
+        S._component(system, comp.strip()).every = k
+    for attr in ("stop", "step", "coupling", "step_timeout"):
+        if getattr(args, attr, None) is not None:
+            setattr(system, attr, getattr(args, attr))
+
+
 def build_system(args, trajectory):
     """The System for parsed CLI options (validated later by the master)."""
     from . import system as S
@@ -65,27 +84,9 @@ def build_system(args, trajectory):
     sysm = S.figure2_system(trajectory, controller)
     base = os.path.dirname(os.path.abspath(args.scenario)) if args.scenario else "."
     S.apply_scenario(sysm, scenario, base)
-    for r in args.replace:
-        S.apply_replace(sysm, r)
-    for a in args.sets:
-        S.apply_set(sysm, a)
+    apply_overrides(sysm, args)
     from .tune import gains_for_run  # gains fill what the scenario and --set leave unset
     gains_for_run(args, sysm, trajectory, controller)
-    for a in args.every:
-        comp, eq, n = a.partition("=")
-        try:
-            k = int(n)
-        except ValueError:
-            raise ConfigError(f"--every expects COMP=N with an integer N >= 1, got {a!r}") from None
-        S._component(sysm, comp.strip()).every = k
-    if args.stop is not None:
-        sysm.stop = args.stop
-    if args.step is not None:
-        sysm.step = args.step
-    if args.coupling is not None:
-        sysm.coupling = args.coupling
-    if getattr(args, "step_timeout", None) is not None:
-        sysm.step_timeout = args.step_timeout
     return sysm
 
 

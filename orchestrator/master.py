@@ -25,7 +25,6 @@ inside the loop except when a chunk is full.
 import contextlib
 import ctypes
 import math
-import os
 import signal
 import threading
 import time as _time

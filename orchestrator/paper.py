@@ -16,8 +16,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .errors import ConfigError
-from .system import E_MAX, RESULTS_DIR, TRAJECTORIES
+from .system import E_MAX, RESULTS_DIR, TRAJECTORIES, check_trajectories
 
 PAPER_DIR = RESULTS_DIR / "paper"
 CURVES = tuple(TRAJECTORIES)
@@ -414,10 +413,7 @@ def run_paper(curves=CURVES, gains="tuned", out=PAPER_DIR, progress=True):
 
 def cmd_paper(args):
     from . import build as B
-    curves = tuple(args.only) if args.only else CURVES
-    for c in curves:
-        if c not in TRAJECTORIES:
-            raise ConfigError(f"unknown trajectory {c!r}; allowed: {', '.join(TRAJECTORIES)}")
+    curves = check_trajectories(args.only) if args.only else tuple(TRAJECTORIES)
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     out = Path(args.out) if args.out else PAPER_DIR
     rows, results, wall = run_paper(curves, args.gains, out, progress=not args.no_progress)

@@ -481,7 +481,6 @@ def check_against_fmus(system, declared):
 
 def system_from_args(args):
     """The System for ``run --system PATH`` with the CLI's overrides applied."""
-    from . import system as S
     if getattr(args, "trajectory", None):
         raise ConfigError("give either a TRAJECTORY or --system, not both")
     if getattr(args, "controller", None):
@@ -489,20 +488,8 @@ def system_from_args(args):
     if getattr(args, "scenario", None):
         raise ConfigError("--scenario cannot be combined with --system (edit the SSD instead)")
     system = read_system(args.system)
-    for r in getattr(args, "replace", []):
-        S.apply_replace(system, r)
-    for a in getattr(args, "sets", []):
-        S.apply_set(system, a)
-    for a in getattr(args, "every", []):
-        comp, _, n = a.partition("=")
-        try:
-            k = int(n)
-        except ValueError:
-            raise ConfigError(f"--every expects COMP=N with an integer N >= 1, got {a!r}") from None
-        S._component(system, comp.strip()).every = k
-    for attr in ("stop", "step", "coupling"):
-        if getattr(args, attr, None) is not None:
-            setattr(system, attr, getattr(args, attr))
+    from .cli import apply_overrides
+    apply_overrides(system, args)
     return system
 
 

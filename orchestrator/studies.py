@@ -10,7 +10,6 @@ Writes ``results/studies/`` (tables, CSV, plots, study.json) atomically.
 """
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
-from .system import RESULTS_DIR, TRAJECTORIES
+from .system import RESULTS_DIR, TRAJECTORIES, check_trajectories
 
 STUDIES_DIR = RESULTS_DIR / "studies"
 STEPS_MS = (0.5, 1.0, 2.0, 5.0, 10.0)  # [ms]
@@ -68,7 +67,6 @@ def coupling_study(curves, gains, progress):
 def friction_study(curves, gains, samples, seed, workers, scheduler, progress):
     from .fitness import pack_fmus
     from .paper import system_for
-    from .tune import DaskEvaluator  # noqa: F401  (same cluster handling as the tuning)
     params = friction_samples(samples, seed)
     client, cluster = _client(workers, scheduler)
     rows = []
@@ -174,10 +172,7 @@ def write_outputs(tmp, coupling_rows, friction_rows, meta):
 def cmd_studies(args):
     from . import build as B
     from .results import atomic_dir, versions
-    curves = tuple(args.only) if args.only else tuple(TRAJECTORIES)
-    for c in curves:
-        if c not in TRAJECTORIES:
-            raise ConfigError(f"unknown trajectory {c!r}; allowed: {', '.join(TRAJECTORIES)}")
+    curves = check_trajectories(args.only) if args.only else tuple(TRAJECTORIES)
     if args.samples < 1:
         raise ConfigError(f"--samples must be >= 1, got {args.samples}")
     which = set(args.study or ("coupling", "friction"))

@@ -167,17 +167,30 @@ SCENARIO_KEYS = ("trajectory", "controller", "stop", "step", "coupling", "parame
                  "step_timeout")
 
 
-def load_scenario(path):
-    """Read a TOML scenario file into a dict with only known keys."""
+def read_toml(path, what, hint=""):
+    """Parse the TOML file ``path``; ConfigError naming ``what`` it is if that fails."""
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except FileNotFoundError:
-        raise ConfigError(f"scenario file not found: {path}") from None
+        raise ConfigError(f"{what} not found: {path}{hint}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"scenario file {path} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
     except OSError as exc:
-        raise ConfigError(f"cannot read scenario file {path}: {exc.strerror}") from None
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
+
+
+def check_trajectories(names):
+    """The trajectory names, or ConfigError naming the first unknown one."""
+    for c in names:
+        if c not in TRAJECTORIES:
+            raise ConfigError(f"unknown trajectory {c!r}; allowed: {', '.join(TRAJECTORIES)}")
+    return tuple(names)
+
+
+def load_scenario(path):
+    """Read a TOML scenario file into a dict with only known keys."""
+    data = read_toml(path, "scenario file")
     unknown = sorted(set(data) - set(SCENARIO_KEYS))
     if unknown:
         raise ConfigError(f"scenario file {path}: unknown key {unknown[0]!r}; "

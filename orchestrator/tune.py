@@ -44,7 +44,6 @@ import pickle
 import random
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 from .errors import AgvCosimError, ConfigError
@@ -76,16 +75,9 @@ class ClusterError(AgvCosimError):
 
 def load_gains(spec):
     """Gains from ``paper``, ``tuned`` or a TOML file path; ConfigError if unreadable."""
+    from .system import read_toml
     path = Path(GAINS_PRESETS.get(spec, spec))
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"gains file not found: {path} (expected paper, tuned or a TOML file)") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"gains file {path} is not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read gains file {path}: {exc.strerror}") from None
+    data = read_toml(path, "gains file", " (expected paper, tuned or a TOML file)")
     for key in data:
         if key not in ("pi", "pid"):
             raise ConfigError(f"gains file {path}: unknown table [{key}]; expected [pi] and [pid.<trajectory>]")
