@@ -211,8 +211,8 @@ class Slave:
             if self.initialized and not self.failed:
                 try:
                     self.fmu.terminate()
-                except Exception:
-                    pass
+                except Exception:  # a failed terminate is fmi2Fatal for pythonfmu: no free
+                    self.fatal = True
             # FMI 2.0 allows no further call after fmi2Fatal. pythonfmu 0.7.0 reports every
             # Python exception as fmi2Fatal and has already released the instance's Python
             # objects; fmi2FreeInstance would release them again and crash the interpreter.

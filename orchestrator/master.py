@@ -102,7 +102,14 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     ``bench``; the normal loop carries no timers).
     """
     slaves = {}
+    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
     t_wall0 = _time.perf_counter()
+    with _deferred_interrupts(stop):  # never raise KeyboardInterrupt inside an FMU call
+        return _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop,
+                         t_wall0)
+
+
+def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, t_wall0):
     try:
         with (lock() if lock else contextlib.nullcontext()):
             files = validate(system)
@@ -131,12 +138,14 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
                            step=h, stop=system.stop, coupling=system.coupling,
                            every={n: system.components[n].every for n in order})
         result.wall_init = _time.perf_counter() - t_wall0
+        if stop[0]:  # a signal during loading or initialisation
+            raise KeyboardInterrupt
         if instrument:
             _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps,
                         result)
         else:
             _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-                  progress, record, chunk_rows)
+                  progress, record, chunk_rows, stop)
         return result
     finally:
         for s in slaves.values():
@@ -239,7 +248,7 @@ def _schedule(plan, everies, limit=1000):
 
 
 def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-          progress, record, chunk_rows):
+          progress, record, chunk_rows, stop):
     """Step ``n_steps`` times. The body is, per due component: gather, set, doStep,
     get, each status checked; then per step: record, divergence and monitor checks."""
     h = system.step
@@ -260,11 +269,10 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
     bound2 = BOUND * BOUND
     report_every = max(1, n_steps // 100) if progress is not None else n_steps + 1
     done = 0
-    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
     mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
     t0 = _time.perf_counter()
     try:
-        with _deferred_interrupts(stop), _watchdog(system.step_timeout, mark, stop, h):
+        with _watchdog(system.step_timeout, mark, stop, h):
             for n in range(n_steps):
                 t = n * h
                 mark[1] = n
@@ -414,8 +422,8 @@ def _watchdog(limit, mark, stop, h):
 
 @contextlib.contextmanager
 def _deferred_interrupts(flag):
-    """While the loop runs, SIGINT/SIGTERM set ``flag[0]`` and the loop stops after
-    the current step ("interrupted"), instead of raising KeyboardInterrupt inside an
+    """While a simulation runs (loading, initialisation, the loop, freeing), SIGINT/SIGTERM
+    set ``flag[0]`` and the loop stops after the current step ("interrupted"), instead of raising KeyboardInterrupt inside an
     FMU's Python code (where pythonfmu turns it into fmi2Fatal, a "fault"). A second
     signal raises KeyboardInterrupt at once, so a hung FMU can still be broken into.
     Only Python-level handlers are replaced (an ignored or default signal is left

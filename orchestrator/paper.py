@@ -54,9 +54,12 @@ def system_for(trajectory, controller="lpc", gains="tuned", sets=(), stop=None, 
 
 
 def simulate_quiet(system):
+    """One run and its metrics; a run stopped by Ctrl-C/SIGTERM stops the whole command."""
     from .master import simulate
     from .metrics import result_metrics
     r = simulate(system)
+    if r.reason == "interrupted":
+        raise KeyboardInterrupt
     return r, result_metrics(r)
 
 

@@ -40,3 +40,45 @@ def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig):
     assert len(lines) - 1 == round(m["t_end"] / 0.001)
     assert float(lines[-1].split(",")[0]) == pytest.approx(m["t_end"], abs=1e-12)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no temporary directory left
+
+
+def _wait_for(predicate, timeout=120.0):
+    t0 = time.monotonic()
+    while not predicate():
+        assert time.monotonic() - t0 < timeout, "timed out waiting"
+        time.sleep(0.05)
+
+
+def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
+    out = tmp_path / "tune"
+    args = [sys.executable, "-m", "orchestrator", "tune", "pid", "--trajectory", "circle",
+            "--population", "4", "--generations", "6", "--stop", "1", "--workers", "0",
+            "--out", str(out), "--gains-out", "none"]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(lambda: (out / "checkpoint.pkl").exists())  # the first generation is saved
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "continue with --resume" in stderr and "Traceback" not in stderr
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no half-written file
+    # --resume finishes the tuning from the checkpoint
+    done = subprocess.run(args + ["--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    history = (out / "history.csv").read_text().splitlines()
+    assert len(history) == 1 + 7  # header + the initial population and 6 generations
+
+
+def test_signal_during_paper_writes_nothing(fmu_dir, tmp_path):
+    out = tmp_path / "paper"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--only", "circle",
+                             "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    # the progress bar shows the first finished run, then the signal lands in a later one
+    first = proc.stderr.read(1)
+    while first and "1/" not in first:
+        first += proc.stderr.read(1)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert list(tmp_path.iterdir()) == []  # neither results/paper nor a temporary directory
