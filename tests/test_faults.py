@@ -22,6 +22,44 @@ def fault_fmu(fmu_dir, tmp_path_factory):
     return out / "FaultPiController.fmu"
 
 
+@pytest.fixture(scope="session")
+def error_fmu(fmu_dir, tmp_path_factory):
+    """The C PiSpeedController compiled with AGV_FAULT_ERROR_AT=0.5: fmi2Error from t = 0.5 s.
+    (pythonfmu cannot return fmi2Error: a Python exception becomes fmi2Fatal.)"""
+    import zipfile
+    from orchestrator import build_c
+    out = tmp_path_factory.mktemp("error_fmu")
+    xml = build_c.C_SOURCES / "PiSpeedControllerC.xml"
+    guid, model_id = build_c._model_info(xml)
+    so = out / f"{model_id}.so"
+    subprocess.run([build_c.compiler(), *build_c.CFLAGS, f'-DMODEL_GUID="{guid}"',
+                    "-DAGV_FAULT_ERROR_AT=0.5", f"-I{build_c.fmi_headers()}",
+                    str(build_c.C_SOURCES / "PiSpeedControllerC.c"), "-o", str(so), "-lm"],
+                   check=True, capture_output=True)
+    fmu = out / "PiSpeedControllerFault.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.write(xml, "modelDescription.xml")
+        z.write(so, f"binaries/linux64/{model_id}.so")
+    return fmu
+
+
+def test_fmu_returning_fmi2error_stops_the_run_and_is_freed(error_fmu, tmp_path):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "2", "--no-plot",
+         "--replace", f"pi_right={error_fmu}", "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, env=dict(os.environ, TMPDIR=str(tmp)))
+    assert proc.returncode == 1, proc.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reason"] == "fault" and m["completed"] is False
+    assert m["message"] == ("pi_right: fmi2DoStep returned fmi2Error at t = 0.5 s: "
+                            "injected fmi2Error at t = 0.5 s")
+    assert len(rows(out)[1]) == 500
+    assert list(tmp.iterdir()) == []
+
+
 def run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.5, extra=()):
     tmp = tmp_path / "tmp"
     tmp.mkdir()

@@ -319,6 +319,15 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep before initialization ended or after an error");
         return fmi2Error;
     }
+#ifdef AGV_FAULT_ERROR_AT
+    /* Test builds only (tests/test_faults.py): fail with fmi2Error from this time on. */
+    if (currentCommunicationPoint >= AGV_FAULT_ERROR_AT) {
+        logf_(c, fmi2Error, "logStatusError", "injected fmi2Error at t = %g s",
+              currentCommunicationPoint);
+        c->state = ST_ERROR;
+        return fmi2Error;
+    }
+#endif
     /* agv_laws.control.PiController.step, operation for operation */
     M_max = c->value[VR_M_MAX];
     err = c->value[VR_V_REF] - c->value[VR_V];
