@@ -221,3 +221,61 @@ def test_committed_gains_complete_40_s_and_poor_scenario_loses_the_track(capsys,
     m = json.loads((out / "metrics.json").read_text())
     assert rc == 1 and m["reason"] == "track_lost" and m["t_end"] < 40.0
     assert m["MAX"] > 0.40  # the error crossed e_MAX: that is what stopped the run
+
+
+def test_a_worker_dying_mid_tuning_loses_no_generation(tmp_path, fmu_dir):
+    """Two `dask worker` processes; one is killed (SIGKILL) after the first checkpoint. The
+    tuning resubmits its lost evaluations to the survivor and ends exactly where an in-process
+    run with the same seed ends."""
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    bindir = Path(sys.executable).parent
+    dask = [str(bindir / "dask")] if (bindir / "dask").exists() else [sys.executable, "-m", "distributed.cli.dask_spec"]
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                      "--no-dashboard"], stdout=open(logs / "s.log", "w"),
+                              stderr=subprocess.STDOUT, env=env)]
+    try:
+        for k in range(2):
+            wdir = tmp_path / f"w{k}"
+            wdir.mkdir()
+            procs.append(subprocess.Popen(
+                dask + ["worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                        "--local-directory", str(wdir)], stdout=open(logs / f"w{k}.log", "w"),
+                stderr=subprocess.STDOUT, env=env, cwd=wdir))
+        from distributed import Client
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with Client(addr, timeout=5, set_as_default=False) as c:
+                    c.wait_for_workers(2, timeout=max(1, deadline - time.monotonic()))
+                break
+            except (OSError, TimeoutError):
+                assert time.monotonic() < deadline, (logs / "w0.log").read_text()[-500:]
+                time.sleep(0.5)
+        remote, local = tmp_path / "remote", tmp_path / "local"
+        argv = ["--population", "6", "--generations", "4", "--stop", "2"]
+        tune = subprocess.Popen([sys.executable, "-m", "orchestrator", *tune_argv(remote, *argv),
+                                 "--scheduler", addr], cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        while not (remote / "checkpoint.pkl").exists():
+            assert tune.poll() is None, tune.stderr.read()
+            time.sleep(0.02)
+        procs[1].kill()  # a worker dies in the middle of generation 1
+        _, err = tune.communicate(timeout=300)
+        assert tune.returncode == 0, err
+        subprocess.run([sys.executable, "-m", "orchestrator", *tune_argv(local, *argv),
+                        "--workers", "0"], cwd=ROOT, check=True, capture_output=True, timeout=300)
+        assert (remote / "history.csv").read_text() == (local / "history.csv").read_text()
+        assert len((remote / "history.csv").read_text().splitlines()) == 1 + 5
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
