@@ -56,3 +56,12 @@ def open_fmu(path, instance="test", parameters=None, start=0.0):
 def fmu_instance():
     """Factory fixture: ``with fmu_instance(path, parameters=...) as (fmu, vr)``."""
     return open_fmu
+
+
+def error_line(stderr):
+    """The one ``error:`` line of a failed command (progress lines may precede it), and
+    no traceback."""
+    assert "Traceback" not in stderr, stderr
+    errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1, stderr
+    return errors[0]

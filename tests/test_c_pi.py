@@ -17,6 +17,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from conftest import error_line
+
 from orchestrator import build_c
 from orchestrator.cli import main
 from orchestrator.fmi import FmuFile, extraction_for
@@ -25,15 +27,6 @@ from orchestrator.system import apply_replace, figure2_system
 
 C_FMU = "PiSpeedControllerC.fmu"
 PY_FMU = "PiSpeedController.fmu"
-
-
-def error_line(stderr):
-    """The one ``error:`` line of a failed command (progress lines may precede it), and
-    no traceback."""
-    assert "Traceback" not in stderr, stderr
-    errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1, stderr
-    return errors[0]
 
 
 @pytest.fixture(scope="module")

@@ -15,18 +15,11 @@ from orchestrator.master import simulate
 from orchestrator.ssp import NS, export_ssp, read_system
 from orchestrator.system import figure2_system
 
+from conftest import error_line
+
 FMUS = {"TrajectoryPlanner.fmu", "LpcTracker.fmu", "InverseKinematics.fmu",
         "PiSpeedController.fmu", "AgvPlant.fmu"}
 LEMNISCATE_X0 = math.sqrt(2) * 1.6  # start of (41)-(42), MODEL.md
-
-
-def error_line(stderr):
-    """The one ``error:`` line of a failed command (progress lines may precede it), and
-    no traceback."""
-    assert "Traceback" not in stderr, stderr
-    errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1, stderr
-    return errors[0]
 
 
 @pytest.fixture(scope="module")

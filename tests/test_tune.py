@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -131,12 +132,11 @@ def test_unreachable_scheduler_fails_fast(capsys, tmp_path, fmu_dir):
     assert wall < 20.0  # bounded: 2 s connect timeout plus start-up, far below a hang
 
 
-@pytest.fixture
-def dask_cluster(tmp_path):
-    """A real `dask scheduler` and one `dask worker` on 127.0.0.1, separate processes.
-
-    The worker runs in an empty directory: the FMUs can reach it only through Dask.
-    """
+@contextmanager
+def dask_processes(tmp_path, workers=1, nanny=True):
+    """A real `dask scheduler` and ``workers`` `dask worker` processes on 127.0.0.1; yields
+    ``(address, processes)`` with the scheduler first. Each worker runs in an empty
+    directory: the FMUs can reach it only through Dask."""
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -144,30 +144,31 @@ def dask_cluster(tmp_path):
     dask = [str(bindir / "dask")] if (bindir / "dask").exists() else [sys.executable, "-m", "distributed.cli.dask_spec"]
     logs = tmp_path / "logs"
     logs.mkdir()
-    wdir = tmp_path / "worker-cwd"
-    wdir.mkdir()
     procs = []
     try:
         procs.append(subprocess.Popen(
             dask + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
             stdout=open(logs / "scheduler.log", "w"), stderr=subprocess.STDOUT, env=env))
-        procs.append(subprocess.Popen(
-            dask + ["worker", addr, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
-                    "--local-directory", str(wdir)],
-            stdout=open(logs / "worker.log", "w"), stderr=subprocess.STDOUT, env=env, cwd=wdir))
+        for k in range(workers):
+            wdir = tmp_path / f"worker-cwd-{k}"
+            wdir.mkdir()
+            procs.append(subprocess.Popen(
+                dask + ["worker", addr, "--nthreads", "1", "--no-dashboard",
+                        "--local-directory", str(wdir)] + ([] if nanny else ["--no-nanny"]),
+                stdout=open(logs / f"worker{k}.log", "w"), stderr=subprocess.STDOUT, env=env, cwd=wdir))
         from distributed import Client
         deadline = time.monotonic() + 60
         while True:
             try:
                 with Client(addr, timeout=5, set_as_default=False) as c:
-                    c.wait_for_workers(1, timeout=max(1, deadline - time.monotonic()))
+                    c.wait_for_workers(workers, timeout=max(1, deadline - time.monotonic()))
                 break
             except (OSError, TimeoutError):
                 if time.monotonic() > deadline or any(p.poll() is not None for p in procs):
                     raise AssertionError("dask scheduler/worker did not start: "
-                                         + (logs / "worker.log").read_text()[-500:])
+                                         + (logs / "worker0.log").read_text()[-500:])
                 time.sleep(0.5)
-        yield addr
+        yield addr, procs
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -177,6 +178,13 @@ def dask_cluster(tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real `dask scheduler` and one `dask worker` on 127.0.0.1, separate processes."""
+    with dask_processes(tmp_path) as (addr, _):
+        yield addr
 
 
 def test_tuning_through_an_existing_dask_cluster(capsys, tmp_path, fmu_dir, dask_cluster):
@@ -227,34 +235,7 @@ def test_a_worker_dying_mid_tuning_loses_no_generation(tmp_path, fmu_dir):
     """Two `dask worker` processes; one is killed (SIGKILL) after the first checkpoint. The
     tuning resubmits its lost evaluations to the survivor and ends exactly where an in-process
     run with the same seed ends."""
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    bindir = Path(sys.executable).parent
-    dask = [str(bindir / "dask")] if (bindir / "dask").exists() else [sys.executable, "-m", "distributed.cli.dask_spec"]
-    logs = tmp_path / "logs"
-    logs.mkdir()
-    procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                      "--no-dashboard"], stdout=open(logs / "s.log", "w"),
-                              stderr=subprocess.STDOUT, env=env)]
-    try:
-        for k in range(2):
-            wdir = tmp_path / f"w{k}"
-            wdir.mkdir()
-            procs.append(subprocess.Popen(
-                dask + ["worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                        "--local-directory", str(wdir)], stdout=open(logs / f"w{k}.log", "w"),
-                stderr=subprocess.STDOUT, env=env, cwd=wdir))
-        from distributed import Client
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                with Client(addr, timeout=5, set_as_default=False) as c:
-                    c.wait_for_workers(2, timeout=max(1, deadline - time.monotonic()))
-                break
-            except (OSError, TimeoutError):
-                assert time.monotonic() < deadline, (logs / "w0.log").read_text()[-500:]
-                time.sleep(0.5)
+    with dask_processes(tmp_path, workers=2, nanny=False) as (addr, procs):
         remote, local = tmp_path / "remote", tmp_path / "local"
         argv = ["--population", "6", "--generations", "4", "--stop", "2"]
         tune = subprocess.Popen([sys.executable, "-m", "orchestrator", *tune_argv(remote, *argv),
@@ -266,16 +247,7 @@ def test_a_worker_dying_mid_tuning_loses_no_generation(tmp_path, fmu_dir):
         procs[1].kill()  # a worker dies in the middle of generation 1
         _, err = tune.communicate(timeout=300)
         assert tune.returncode == 0, err
-        subprocess.run([sys.executable, "-m", "orchestrator", *tune_argv(local, *argv),
-                        "--workers", "0"], cwd=ROOT, check=True, capture_output=True, timeout=300)
-        assert (remote / "history.csv").read_text() == (local / "history.csv").read_text()
-        assert len((remote / "history.csv").read_text().splitlines()) == 1 + 5
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+    subprocess.run([sys.executable, "-m", "orchestrator", *tune_argv(local, *argv),
+                    "--workers", "0"], cwd=ROOT, check=True, capture_output=True, timeout=300)
+    assert (remote / "history.csv").read_text() == (local / "history.csv").read_text()
+    assert len((remote / "history.csv").read_text().splitlines()) == 1 + 5
