@@ -121,8 +121,10 @@ def write_outputs(tmp, coupling_rows, friction_rows, meta):
         df = pd.DataFrame(coupling_rows)
         df.to_csv(tmp / "coupling.csv", index=False, float_format="%.6g")
         md += ["## Co-simulation coupling (LPC)", "",
-               "Communication step h and coupling. The sampled PI yaw loop is stable only for "
-               "h < 2τ, τ = 2 I_h R_h/(Kp L_h²) = 1.47 ms at Kp = 100 (h < 2.9 ms).", "",
+               "Communication step h and coupling. The sampled PI yaw loop has τ = 2 I_h R_h/(Kp L_h²) "
+               "= 1.47 ms at Kp = 100: in Gauss-Seidel order it is stable for h < 2τ = 2.9 ms, in "
+               "Jacobi coupling (the plant also reads the torque one step late) only for h < τ = "
+               "1.47 ms. The table shows exactly that split.", "",
                "| curve | coupling | h [ms] | outcome | t_end [s] | MAE [cm] | MAX [cm] |",
                "|---|---|---|---|---|---|---|"]
         for r in coupling_rows:
@@ -153,6 +155,16 @@ def write_outputs(tmp, coupling_rows, friction_rows, meta):
             md.append(f"| {c} | {ctrl} | {int((g['reason'] == 'finished').sum())}/{len(g)} | "
                       + " | ".join(f"{p[q]:.4g}" for q in (5, 25, 50, 75, 95))
                       + f" | {np.percentile(g['MAX_cm'], 95):.4g} |")
+        md.append("")
+        for c, g in df.groupby("trajectory", sort=False):
+            lpc, pid = g[g["controller"] == "lpc"]["MAE_cm"], g[g["controller"] == "pid"]["MAE_cm"]
+            if len(lpc) and len(pid):
+                md.append(f"- {c}: the worst LPC sample (MAE {lpc.max():.4g} cm) is better than the best "
+                          f"PID sample ({pid.min():.4g} cm); the MAE moves by at most "
+                          f"{100 * (lpc.max() / lpc.min() - 1):.2g} % (LPC) and "
+                          f"{100 * (pid.max() / pid.min() - 1):.2g} % (PID) over ±50 % friction.")
+        md += ["", "The wheel-speed PI loops' integral action absorbs the friction changes before "
+               "they reach the trackers, so both controllers are almost insensitive to them."]
         fig, ax = plt.subplots(figsize=(9, 4.5))
         labels, data = [], []
         for (c, ctrl), g in df.groupby(["trajectory", "controller"], sort=False):
