@@ -38,10 +38,9 @@ class PidTracker(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        gains = P.PID_TABLE2["lemniscate"]
-        self.Kp = gains["Kp"]
-        self.Ki = gains["Ki"]
-        self.Kd = gains["Kd"]
+        self.Kp = P.PID_KP  # Table 2, lemniscate row
+        self.Ki = P.PID_KI
+        self.Kd = P.PID_KD
         self.a = P.LPC_A
         for v in TRACKER_SIGNALS:
             setattr(self, v.name, 0.0)

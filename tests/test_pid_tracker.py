@@ -100,3 +100,14 @@ def test_bad_offset_is_rejected_at_initialisation(fmu_dir):
         assert words in str(exc), str(exc)
     else:
         raise AssertionError(f"tracker.{name} = {value!r} was accepted")
+
+
+def test_default_gains_are_table_2_lemniscate_as_in_gains_paper(fmu_dir):
+    # Table 2 lives in gains/paper.toml; the FMU's start values must be its lemniscate row
+    import tomllib
+    from fmpy import read_model_description
+    from orchestrator.system import ROOT
+    table2 = tomllib.loads((ROOT / "gains" / "paper.toml").read_text())["pid"]["lemniscate"]
+    md = read_model_description(str(fmu_dir / "PidTracker.fmu"))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    assert {k: start[k] for k in ("Kp", "Ki", "Kd")} == table2

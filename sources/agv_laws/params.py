@@ -46,11 +46,10 @@ PI_KP = 100.0  # [N m s/m] proportional gain on wheel-speed error  # not in pape
 PI_KI = 1000.0  # [N m/m] integral gain  # not in paper
 PI_M_MAX = float("inf")  # [N m] torque limit with anti-windup; off as in the paper
 
-# PID tracker (43) and Table 2 (the paper's GA gains, its own PID structure)
-PID_TABLE2 = {
-    "circle": {"Kp": 8.4402, "Ki": 1.4104, "Kd": 2.221},
-    "ellipse": {"Kp": 12.4902, "Ki": 1.4421, "Kd": 2.2661},
-    "lemniscate": {"Kp": 25.4700, "Ki": 0.1201, "Kd": 2.2300},
-}
+# PID tracker (43): default gains = Table 2, lemniscate row (the paper's GA gains for its own
+# PID structure). The whole of Table 2 is the data file gains/paper.toml (`--gains paper`);
+# tests/test_pid_tracker.py checks that these defaults agree with it.
+PID_KP = 25.4700  # [rad/(s m)]
+PID_KI = 0.1201  # [rad/(s^2 m)]
+PID_KD = 2.2300  # [rad/m]
 
-E_MAX = 0.40  # [m] tracking error at which the track is lost, section 5
