@@ -8,6 +8,7 @@ its own ctypes prototypes on preallocated arrays, no per-step allocation.
 
 import atexit
 import ctypes
+import functools
 import itertools
 import re
 import os
@@ -28,11 +29,6 @@ try:  # fmpy's native proxy formats printf-style messages before Python sees the
 except Exception:  # pragma: no cover - platform without the proxy library
     addLoggerProxy = None
 
-_libc_calloc = ctypes.CDLL(None).calloc
-_libc_calloc.restype = c_void_p
-_libc_calloc.argtypes = [c_size_t, c_size_t]
-_libc_free = ctypes.CDLL(None).free
-_libc_free.argtypes = [c_void_p]
 
 # PYFUNCTYPE: the call keeps the GIL. A Python FMU takes the GIL again for every
 # call (PyGILState_Ensure), so releasing it first (CFUNCTYPE) only adds a
@@ -54,7 +50,21 @@ def _route(env, instance, status, category, message):
         log.append(message.decode("utf-8", "replace").strip() if message else "")
 
 
-_LOGGER = fmi2CallbackLoggerTYPE(_route)
+@functools.lru_cache(maxsize=None)
+def _callback_functions():
+    """(logger, allocateMemory, freeMemory) callbacks shared by every instance."""
+    libc = ctypes.CDLL(None)
+    calloc, free = libc.calloc, libc.free
+    calloc.restype, calloc.argtypes = c_void_p, [c_size_t, c_size_t]
+    free.argtypes = [c_void_p]
+    return (fmi2CallbackLoggerTYPE(_route), fmi2CallbackAllocateMemoryTYPE(calloc),
+            fmi2CallbackFreeMemoryTYPE(free))
+
+
+# An FMU may keep the pointer to its callback structure until the process ends (an instance
+# is never freed after fmi2Fatal, and a library is never unloaded), so every structure
+# handed to fmi2Instantiate is kept alive for the life of the process.
+_CALLBACK_STRUCTS = []
 
 
 class FmuFile:
@@ -148,12 +158,14 @@ class Slave:
         self.log = deque(maxlen=50)
         self.time = 0.0
         self._callbacks = fmi2CallbackFunctions()
+        _CALLBACK_STRUCTS.append(self._callbacks)
         self._key = next(_KEYS)
         _ROUTES[self._key] = self.log
-        self._callbacks.logger = _LOGGER
+        logger, allocate, free = _callback_functions()
+        self._callbacks.logger = logger
         self._callbacks.componentEnvironment = self._key
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc_calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc_free)
+        self._callbacks.allocateMemory = allocate
+        self._callbacks.freeMemory = free
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(self._callbacks))
         md = fmu_file.md
