@@ -247,7 +247,11 @@ def lyapunov_stats(col, h):
     dV = np.diff(V)
     up = dV > 0
     t = col["time"][1:]
-    return {"fraction_increasing": float(np.mean(up)),
+    acc = np.diff(col["planner.v_refd"]) > 0
+    late = t > 5.0
+    return {"up_when_accelerating": float(np.mean(up[late & acc])) if np.any(late & acc) else float("nan"),
+            "up_when_decelerating": float(np.mean(up[late & ~acc])) if np.any(late & ~acc) else float("nan"),
+            "fraction_increasing": float(np.mean(up)),
             "fraction_increasing_after_5s": float(np.mean(up[t > 5.0])) if np.any(t > 5.0) else float("nan"),
             "largest_increase_m2": float(dV.max()) if dV.size else 0.0,
             "largest_increase_at_s": float(t[int(np.argmax(dV))]) if dV.size else 0.0,
@@ -315,12 +319,15 @@ def report(results, curves, rows, gains_path, wall):
         s = lyapunov_stats(results[("main", c, "lpc")]["columns"], 1e-3)
         L.append(f"   - {c}: V from {s['V_start_m2']:.3g} to {s['V_end_m2']:.3g} m²; it rises on "
                  f"{100 * s['fraction_increasing']:.1f} % of the steps ({100 * s['fraction_increasing_after_5s']:.1f} % "
-                 f"after 5 s), at most by {s['largest_increase_m2']:.3g} m² (t = {s['largest_increase_at_s']:.3f} s).")
+                 f"after 5 s), at most by {s['largest_increase_m2']:.3g} m² (t = {s['largest_increase_at_s']:.3f} s); "
+                 f"after 5 s it rises on {100 * s['up_when_accelerating']:.0f} % of the steps where v_refd "
+                 f"accelerates and {100 * s['up_when_decelerating']:.0f} % where it decelerates.")
     L += ["   The proof of (33)-(35) assumes the wheels follow u, w exactly. Here the PI loops and "
           "the plant's inertia lag the commands and the tracker reads the pose one step late (12), "
-          "so V is not monotone: it rises when v_refd accelerates (the lag grows) and in the "
-          "start-up while the drive unit turns from heading 0 to the curve's tangent. Between "
-          "those episodes it decays; V stays small (it never approaches e_MAX²/2 = 0.08 m²). "
+          "so V is not monotone: it rises mostly while v_refd accelerates (the lag grows; numbers "
+          "above) and in the start-up while the drive unit turns from heading 0 to the curve's "
+          "tangent. Between those episodes it decays; V stays small (it never approaches "
+          "e_MAX²/2 = 0.08 m²). "
           "**Partly confirmed**: bounded and decaying on average, not monotone.", ""]
     L += ["## Poorly tuned PID (Figures 7-9)", "",
           f"PID with Kp = {POOR_PID['Kp']}, Ki = {POOR_PID['Ki']}, Kd = {POOR_PID['Kd']} "
