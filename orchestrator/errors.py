@@ -48,7 +48,3 @@ class StepTimeout(FmuCallError):
         self.limit = limit
         self.args = (f"{component}: {function} took longer than the step time limit of "
                      f"{limit:g} s at t = {time:.6g} s",)
-
-
-class Interrupted(AgvCosimError, KeyboardInterrupt):
-    """The run received SIGINT or SIGTERM."""

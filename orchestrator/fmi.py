@@ -36,7 +36,6 @@ except Exception:  # pragma: no cover - platform without the proxy library
 SET_REAL = ctypes.PYFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
 GET_REAL = SET_REAL
 DO_STEP = ctypes.PYFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
-OK_STATUSES = (0, 1)  # fmi2OK, fmi2Warning
 
 # fmpy's native logger proxy keeps one Python target per process, so all
 # instances share one logger that routes messages by componentEnvironment.

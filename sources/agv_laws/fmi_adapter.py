@@ -61,12 +61,6 @@ def register(slave, interface):
         slave.register_variable(var)
 
 
-def set_outputs(slave, values):
-    """Copy a name -> value mapping onto the slave's output attributes."""
-    for name, value in values.items():
-        setattr(slave, name, value)
-
-
 def publish(slave, names, values):
     """Set the attributes ``names`` of ``slave`` to ``values`` in one call (per-step outputs)."""
     slave.__dict__.update(zip(names, values))
