@@ -239,12 +239,29 @@ def _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index):
     return plan
 
 
-def _schedule(plan, everies, limit=1000):
-    """Components due at each phase ``n % period``; None if the period exceeds ``limit``."""
+def _due(plan, everies, k, jacobi):
+    """``(entry, steps, gets)`` of the components with something to do at base step ``k``.
+
+    A component with ``every = e`` sets its inputs and steps at ``k % e == 0``. It reads its
+    outputs in the same base step in Gauss-Seidel coupling (the blocks after it see them at
+    once, as for ``every = 1``); in Jacobi coupling it reads them in its last base step,
+    ``k % e == e - 1``, so they appear at the communication point where its step ends, as
+    in libcosim. For ``e = 1`` both rules are the plain step."""
+    out = []
+    for p, e in zip(plan, everies):
+        steps = k % e == 0
+        gets = k % e == (e - 1 if jacobi else 0)
+        if steps or gets:
+            out.append((p, steps, gets))
+    return tuple(out)
+
+
+def _schedule(plan, everies, jacobi=False, limit=1000):
+    """``_due`` for each phase ``n % period``; None if the period exceeds ``limit``."""
     period = math.lcm(*everies)
     if period > limit:
         return None
-    return [tuple(p for p, e in zip(plan, everies) if k % e == 0) for k in range(period)]
+    return [_due(plan, everies, k, jacobi) for k in range(period)]
 
 
 def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
@@ -255,9 +272,9 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
     y_prev = y.copy()
     plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
     everies = [system.components[n].every for n in order]
-    schedule = _schedule(plan, everies)
-    period = len(schedule) if schedule else 0
     jacobi = system.coupling == "jacobi"
+    schedule = _schedule(plan, everies, jacobi)
+    period = len(schedule) if schedule else 0
     mon_comp, mon_var, e_max = system.monitor
     mon = index.get(f"{mon_comp}.{mon_var}")
     mon = -1 if mon is None else mon
@@ -278,28 +295,26 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
                 mark[1] = n
                 if jacobi:
                     copyto(y_prev, y)
-                if schedule is not None:
-                    due = schedule[n % period]
-                else:
-                    due = [p for p, e in zip(plan, everies) if n % e == 0]
+                due = schedule[n % period] if schedule is not None else _due(plan, everies, n, jacobi)
                 for (comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
-                     nout, out_ptr, h_i, slave) in due:
+                     nout, out_ptr, h_i, slave), steps, gets in due:
                     mark[0] = slave
-                    if nin:
-                        if gather is not None:
-                            gather(idx, out=in_buf)
-                        st = set_(comp, in_vr, nin, in_ptr)
+                    if steps:
+                        if nin:
+                            if gather is not None:
+                                gather(idx, out=in_buf)
+                            st = set_(comp, in_vr, nin, in_ptr)
+                            if st > 1:
+                                slave.time = t
+                                slave.fail("fmi2SetReal", st)
+                        st = step_(comp, t, h_i, 1)
                         if st > 1:
                             slave.time = t
-                            slave.fail("fmi2SetReal", st)
-                    st = step_(comp, t, h_i, 1)
-                    if st > 1:
-                        slave.time = t
-                        slave.fail("fmi2DoStep", st)
-                    if nout:
+                            slave.fail("fmi2DoStep", st)
+                    if gets and nout:
                         st = get_(comp, out_vr, nout, out_ptr)
                         if st > 1:
-                            slave.time = t + h_i
+                            slave.time = t + h
                             slave.fail("fmi2GetReal", st)
                 done = n + 1
                 if record:

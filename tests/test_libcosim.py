@@ -102,5 +102,34 @@ def test_libcosim_matches_the_jacobi_master_within_1e_9_m(lemniscate):
     assert _position_difference(gs, lc).max() > 1e-4
 
 
+
+@pytest.mark.slow
+def test_multi_rate_outputs_appear_when_the_slow_step_ends_as_in_libcosim(fmu_dir, tmp_path):
+    """Planner, tracker and IK every 10 ms, PI and plant every 1 ms, 5 s: libcosim passes a
+    slow component's outputs on when its long step is complete; this master's Jacobi
+    coupling does the same (orchestrator.master._due), so the runs agree like the
+    single-rate ones. (Publishing them at once instead differed by 9 mm after 5 s.)"""
+    steps = 5000
+    out = tmp_path / "multirate"
+    every = ["--every", "planner=10", "--every", "tracker=10", "--every", "ik=10"]
+    assert main(["export-ssp", "lemniscate", "--out", str(out), *every]) == 0
+    npz = tmp_path / "libcosim.npz"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, __file__, str(out / "lemniscate-lpc.ssp"), str(steps), str(npz)],
+                          capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lc = dict(np.load(npz))
+    system = read_system(out)
+    assert system.components["planner"].every == 10 and system.components["plant"].every == 1
+    system.coupling = "jacobi"
+    system.stop = steps * 1e-3
+    ours = simulate(system)
+    assert ours.completed and len(ours.data) == steps
+    d = _position_difference(ours, lc)
+    assert d.max() <= 1e-9, f"max position difference {d.max():.3g} m"  # measured 3.8e-15 m
+    system.coupling = "gs"  # the comparison can tell the couplings apart (measured 14 mm)
+    assert _position_difference(simulate(system), lc).max() > 1e-4
+
+
 if __name__ == "__main__":
     run_libcosim(sys.argv[1], int(sys.argv[2]), sys.argv[3])

@@ -62,11 +62,27 @@ def test_slow_block_steps_every_n_with_n_times_the_step_and_holds_its_outputs(pr
     assert run_record(r, {})["every"] == {"fast": 1, "slow": 5, "after": 1}  # into metrics.json
 
 
-def test_jacobi_slow_block_reads_the_previous_communication_point(probe_fmu):
+def test_jacobi_slow_block_reads_the_previous_point_and_publishes_when_its_step_ends(probe_fmu):
     r = simulate(probe_system(probe_fmu, 5, coupling="jacobi"))
-    k = np.arange(50) // 5
-    # at base step 5k the fast block's last published output is its t_end at t = 5k h
-    assert r.column("slow.u_seen") == pytest.approx(5 * k * H, abs=1e-12)
+    n = np.arange(50)  # row n = after base step n, at t = (n + 1) h
+    done = (n + 1) // 5  # slow steps completed by t = (n + 1) h
+    # its outputs appear at the communication point where its 5h step ends (as in libcosim)
+    # and are held until the next one: 0 (start value) before the first end at 5h
+    assert r.column("slow.t_end") == pytest.approx(done * 5 * H, abs=1e-12)
+    assert np.array_equal(r.column("slow.steps"), done.astype(float))
+    # the step that started at 5j read the fast block's output of the previous point, t = 5j h
+    seen = np.where(done > 0, 5 * (done - 1) * H, 0.0)
+    assert r.column("slow.u_seen") == pytest.approx(seen, abs=1e-12)
+    # the block after it reads, one base step later, what the slow block had published
+    assert np.array_equal(r.column("after.u_seen")[1:], r.column("slow.t_end")[:-1])
+
+
+def test_jacobi_every_n_everywhere_equals_a_base_step_n_times_longer(probe_fmu):
+    a = simulate(probe_system(probe_fmu, None, step=H, stop=0.06, coupling="jacobi", all_every=3))
+    b = simulate(probe_system(probe_fmu, None, step=3 * H, stop=0.06, coupling="jacobi", all_every=1))
+    # at the communication points of b (rows 2, 5, 8, ... of a) both runs agree, up to the
+    # rounding of n*h + 3h against m*(3h) + 3h (1e-15 s, tolerance 1e-12)
+    assert a.data[2::3] == pytest.approx(b.data, abs=1e-12)
 
 
 def test_every_n_everywhere_equals_a_base_step_n_times_longer(probe_fmu):
