@@ -147,7 +147,10 @@ def make_parser():
     from .system import TRAJECTORIES
     p = _Parser(prog="python -m orchestrator",
                 description="FMI co-simulation of AGV trajectory-tracking control "
-                            "(Lyapunov and PID trackers, PI wheel-speed loops, hybrid AGV plant).")
+                            "(Lyapunov and PID trackers, PI wheel-speed loops, hybrid AGV plant).",
+                epilog="exit codes: 0 done; 1 run not completed (track lost, diverged, FMU "
+                       "fault) or build failed; 2 bad input (nothing run or written); "
+                       "130 interrupted (finished work saved)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     r = sub.add_parser("run", help="simulate one trajectory and write results/<trajectory>-<controller>/",
