@@ -145,3 +145,10 @@ def test_empty_scenario_needs_a_trajectory(fmu_dir, tmp_path):
     path.write_text("")
     with pytest.raises(ConfigError, match="no trajectory given"):
         build_system(args(scenario=str(path)), None)
+
+
+def test_fast_outer_loop_preset_sets_the_rates(fmu_dir):
+    from orchestrator.system import ROOT
+    s = check(args(scenario=str(ROOT / "scenarios" / "fast_outer_loop.toml")), trajectory=None)
+    assert {n: c.every for n, c in s.components.items()} == {
+        "planner": 10, "tracker": 10, "ik": 10, "pi_left": 1, "pi_right": 1, "plant": 1}
