@@ -65,3 +65,27 @@ def error_line(stderr):
     errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1, stderr
     return errors[0]
+
+
+_EXIT_STATUS = []
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """End the test process the way the CLI ends (orchestrator/__main__.py): after hundreds
+    of in-process simulations, pythonfmu 0.7.0's teardown at interpreter exit has aborted
+    intermittently with heap corruption, after every result was in. Run the Python exit
+    handlers, flush, and leave with pytest's own exit status."""
+    import atexit
+    import os
+    import sys
+    if not _EXIT_STATUS or os.environ.get("AGV_NORMAL_EXIT"):
+        return
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT_STATUS[-1])
