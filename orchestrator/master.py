@@ -11,7 +11,11 @@ outputs of the previous communication point.
 Multi-rate: a component with ``every = N`` steps at ``n = 0, N, 2N, ...`` with
 step size ``N*h``; between its steps its outputs are held (they stay in ``y``)
 and its inputs are not read. A block that reads a slower block sees the held
-value; a slow block reads its inputs when it steps (sample and hold).
+value; a slow block reads its inputs when it steps (sample and hold). Its new
+outputs are published in the base step where it stepped (Gauss-Seidel: the
+blocks after it see them at once) or, in Jacobi coupling, in the last base step
+of its long step, so they appear at the communication point where that step
+ends, as in libcosim (see ``_due``).
 
 All outputs live in one float64 array ``y``; each FMU writes its outputs into
 its slice with one ``fmi2GetReal`` and reads its inputs with one ``fmi2SetReal``,
