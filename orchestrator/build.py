@@ -10,7 +10,6 @@ import fcntl
 import hashlib
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -135,9 +134,3 @@ def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whatever is missing or stale; return the list built."""
     todo = stale(fmu_dir)
     return (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
-
-
-def clean_pycache():
-    """Remove __pycache__ under sources/ so it never lands in an FMU."""
-    for p in SOURCES.rglob("__pycache__"):
-        shutil.rmtree(p, ignore_errors=True)

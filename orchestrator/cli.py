@@ -100,14 +100,13 @@ def cmd_run(args):
     from .master import simulate
     from .metrics import result_metrics
     from .results import write_run
-    from .system import RESULTS_DIR, validate
+    from .system import RESULTS_DIR
     system = build_system(args, args.trajectory)
     if _uses_project_fmus(system):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
-    validate(system)
     announced = []
 
     def progress(done, total):  # first call: every FMU instantiated and initialised

@@ -266,8 +266,3 @@ def output_values(p, x):
     hitch = math.hypot(xh - xb - L_b * cb, yh - yb - L_b * sb)
     return (V - w * half, V + w * half, V, xh, yh, phi_h, w, xb, yb, phi_b, gamma, V * w,
             res_10, res_11, hitch)
-
-
-def outputs(p, x):
-    """Output signals of the plant for state ``x`` (see AgvPlant.fmu), by name."""
-    return dict(zip(OUTPUT_NAMES, output_values(p, x)))
