@@ -115,7 +115,8 @@ def cmd_run(args):
             print(f"simulating {system.label}: {system.stop:g} s in steps of {system.step:g} s",
                   file=sys.stderr, flush=True)
 
-    result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress)
+    result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
+                      loop=args.loop)
     result.label = system.label
     metrics = result_metrics(result)
     write_run(out, result, metrics, plot=not args.no_plot, command=sys.argv)
@@ -132,7 +133,8 @@ def _summary(result, metrics, out):
     if metrics:
         print("  " + "  ".join(f"{k} {metrics[k]:.5g}" for k in ("MAE", "RMSE", "ME", "STD", "MAX"))
               + f" [m]  YAR {metrics['YAR']:.5g} [rad/s]")
-    print(f"  loop wall time {result.wall_loop:.3f} s, real-time factor {rtf:.1f}; results in {out}")
+    print(f"  loop wall time {result.wall_loop:.3f} s ({result.loop} loop), real-time factor {rtf:.1f}; "
+          f"results in {out}")
 
 
 def cmd_build(args):
@@ -163,6 +165,9 @@ def make_parser():
                         "or a .ssp (see export-ssp); --set/--replace/--stop/--step/--coupling apply")
     r.add_argument("--out", metavar="DIR", help="results directory (default results/<trajectory>-<controller>)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    r.add_argument("--loop", choices=("auto", "c", "python"), default="auto",
+                   help="stepping loop: the C kernel (c), the Python loop (python), or the kernel "
+                        "when a C compiler is available (auto, default); the results are the same")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("build", help="build all FMUs from sources/ into fmus/",
                        description="Build every FMU from sources/ into fmus/ (each in a subprocess).")

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernel as _kernel
 from .errors import ConfigError, FmuCallError, StepTimeout
 from .fmi import Slave, extraction_for
 from .recording import CHUNK_ROWS, Recording
@@ -66,6 +67,7 @@ class RunResult:
     wall_loop: float = 0.0  # [s] wall time of the stepping loop
     wall_init: float = 0.0  # [s] load, instantiate, initialise
     recording: object = None  # the Recording behind ``data`` (None for a result built by hand)
+    loop: str = ""  # "c" (orchestrator/csrc/agv_kernel.c) or "python": what stepped the run
     component_times: dict = field(default_factory=dict)  # [s] per component, instrumented runs
 
     def column(self, name):
@@ -92,8 +94,24 @@ def _vrs(refs):
     return arr
 
 
+LOOPS = ("auto", "c", "python")
+
+
+class _StopFlag(list):
+    """``[reason]``: False, True (a signal) or a StepTimeout; mirrored into ``self.c``, a C
+    int that the kernel polls after every step."""
+
+    def __init__(self):
+        super().__init__([False])
+        self.c = ctypes.c_int(0)
+
+    def __setitem__(self, i, value):
+        super().__setitem__(i, value)
+        self.c.value = 1 if value else 0
+
+
 def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS,
-             instrument=False):
+             instrument=False, loop="auto"):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
 
     ``lock`` (a context-manager factory) is held while the FMU files are read,
@@ -104,16 +122,30 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     timed copy of the loop instead (nothing recorded, no stop checks) and puts the
     wall time of each component's calls into ``result.component_times`` (used by
     ``bench``; the normal loop carries no timers).
+
+    ``loop``: "c" steps with the C kernel (:mod:`orchestrator.kernel`; ConfigError if it
+    cannot be compiled here), "python" with the Python loop, "auto" (default) with the
+    kernel when it is available. Both make the same FMI calls with the same arguments in
+    the same order, so they give bitwise the same results (tested); ``result.loop`` says
+    which one ran.
     """
+    if loop not in LOOPS:
+        raise ConfigError(f"unknown loop {loop!r}; allowed: {', '.join(LOOPS)}")
+    lib = None
+    if loop != "python":
+        lib = _kernel.load()
+        if lib is None and loop == "c":
+            raise ConfigError(f"the C stepping kernel is not available: {_kernel.unavailable()}")
     slaves = {}
-    stop = [False]  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
+    stop = _StopFlag()  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
     t_wall0 = _time.perf_counter()
     with _deferred_interrupts(stop):  # never raise KeyboardInterrupt inside an FMU call
         return _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop,
-                         t_wall0)
+                         t_wall0, lib)
 
 
-def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, t_wall0):
+def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, t_wall0,
+              lib):
     try:
         with (lock() if lock else contextlib.nullcontext()):
             files = validate(system)
@@ -148,8 +180,9 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
             _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps,
                         result)
         else:
+            result.loop = "c" if lib is not None else "python"
             _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-                  progress, record, chunk_rows, stop)
+                  progress, record, chunk_rows, stop, lib)
         return result
     finally:
         for s in slaves.values():
@@ -269,104 +302,199 @@ def _schedule(plan, everies, jacobi=False, limit=1000):
 
 
 def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-          progress, record, chunk_rows, stop):
+          progress, record, chunk_rows, stop, lib=None):
     """Step ``n_steps`` times. The body is, per due component: gather, set, doStep,
-    get, each status checked; then per step: record, divergence and monitor checks."""
+    get, each status checked; then per step: record, divergence and monitor checks.
+    With ``lib`` (the C kernel) the same body runs in C, a chunk of steps per call."""
     h = system.step
     y_prev = y.copy()
     plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
     everies = [system.components[n].every for n in order]
     jacobi = system.coupling == "jacobi"
-    schedule = _schedule(plan, everies, jacobi)
-    period = len(schedule) if schedule else 0
     mon_comp, mon_var, e_max = system.monitor
     mon = index.get(f"{mon_comp}.{mon_var}")
     mon = -1 if mon is None else mon
     e_max = float(e_max)
     rec = Recording(len(y) + 1, h, chunk_rows if record else 1)
-    rows, cap, i = rec.buf, len(rec.buf), 0
-    copyto = np.copyto
-    dot = y.dot
-    bound2 = BOUND * BOUND
     report_every = max(1, n_steps // 100) if progress is not None else n_steps + 1
-    done = 0
-    mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
+    state = [0, 0]  # [steps done, rows in rec.buf]
+    if lib is not None:
+        cmark = (ctypes.c_long * 2)(0, -1)
+        by_index = [None] + [p[-1] for p in plan]
+        where = lambda: (by_index[cmark[0]], cmark[1])  # noqa: E731
+        body = _kernel_steps
+        args = (lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
+                report_every, progress, stop, cmark, result, mon_comp, mon_var)
+    else:
+        mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
+        where = lambda: (mark[0], mark[1])  # noqa: E731
+        body = _python_steps
+        args = (plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
+                report_every, progress, stop, mark, result, mon_comp, mon_var)
     t0 = _time.perf_counter()
     try:
-        with _watchdog(system.step_timeout, mark, stop, h):
-            for n in range(n_steps):
-                t = n * h
-                mark[1] = n
-                if jacobi:
-                    copyto(y_prev, y)
-                due = schedule[n % period] if schedule is not None else _due(plan, everies, n, jacobi)
-                for (comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
-                     nout, out_ptr, h_i, slave), steps, gets in due:
-                    mark[0] = slave
-                    if steps:
-                        if nin:
-                            if gather is not None:
-                                gather(idx, out=in_buf)
-                            st = set_(comp, in_vr, nin, in_ptr)
-                            if st > 1:
-                                slave.time = t
-                                slave.fail("fmi2SetReal", st)
-                        st = step_(comp, t, h_i, 1)
-                        if st > 1:
-                            slave.time = t
-                            slave.fail("fmi2DoStep", st)
-                    if gets and nout:
-                        st = get_(comp, out_vr, nout, out_ptr)
-                        if st > 1:
-                            slave.time = t + h
-                            slave.fail("fmi2GetReal", st)
-                done = n + 1
-                if record:
-                    rows[i, 1:] = y
-                    i += 1
-                    if i == cap:
-                        rec.flush(i)
-                        i = 0
-                if not dot(y) < bound2 and _diverged(result, y, done * h):
-                    break
-                if mon >= 0 and not y[mon] <= e_max:
-                    result.reason = "track_lost"
-                    result.message = (f"{mon_comp}.{mon_var} = {y[mon]:.4g} m exceeded "
-                                      f"{e_max} m at t = {done * h:.6g} s")
-                    break
-                if done % report_every == 0:
-                    progress(done, n_steps)
-                if stop[0]:
-                    if isinstance(stop[0], StepTimeout):
-                        result.reason = "fault"
-                        result.message = str(stop[0])
-                    else:
-                        result.reason = "interrupted"
-                        result.message = f"interrupted at t = {done * h:.6g} s"
-                    break
-            else:
+        with _watchdog(system.step_timeout, where, stop, h):
+            if body(state, *args):
                 result.completed = True
                 result.reason = "finished"
     except FmuCallError as exc:
         # An FMU that fails on a non-finite or exploding input (Gauss-Seidel hands a bad
         # value downstream within the step) is a divergence, reported with the fault.
-        if not _diverged(result, y, (done + 1) * h):
+        if not _diverged(result, y, (state[0] + 1) * h):
             result.reason = "fault"
             result.message = str(exc)
         else:
             result.message += f"; then {exc}"
     except KeyboardInterrupt:
         result.reason = "interrupted"
-        result.message = f"interrupted at t = {done * h:.6g} s"
+        result.message = f"interrupted at t = {state[0] * h:.6g} s"
     finally:
         result.wall_loop = _time.perf_counter() - t0
-        result.t_end = done * h
+        result.t_end = state[0] * h
         if record:
-            rec.finish(i)
+            rec.finish(state[1])
             result.recording = rec
             result.data = rec.array()
         else:
             rec.close()
+
+
+def _track_lost(result, y, mon, e_max, mon_comp, mon_var, t):
+    result.reason = "track_lost"
+    result.message = (f"{mon_comp}.{mon_var} = {y[mon]:.4g} m exceeded {e_max} m "
+                      f"at t = {t:.6g} s")
+
+
+def _stopped(result, stop, t):
+    """Set the outcome for a stop request (a signal, or the watchdog's StepTimeout)."""
+    if isinstance(stop[0], StepTimeout):
+        result.reason = "fault"
+        result.message = str(stop[0])
+    else:
+        result.reason = "interrupted"
+        result.message = f"interrupted at t = {t:.6g} s"
+
+
+def _python_steps(state, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
+                  report_every, progress, stop, mark, result, mon_comp, mon_var):
+    """The stepping loop in Python; True if it ran to the end. ``state`` = [done, rows]."""
+    schedule = _schedule(plan, everies, jacobi)
+    period = len(schedule) if schedule else 0
+    rows, cap, i = rec.buf, len(rec.buf), 0
+    copyto = np.copyto
+    dot = y.dot
+    bound2 = BOUND * BOUND
+    for n in range(n_steps):
+        t = n * h
+        mark[1] = n
+        if jacobi:
+            copyto(y_prev, y)
+        due = schedule[n % period] if schedule is not None else _due(plan, everies, n, jacobi)
+        for (comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
+             nout, out_ptr, h_i, slave), steps, gets in due:
+            mark[0] = slave
+            if steps:
+                if nin:
+                    if gather is not None:
+                        gather(idx, out=in_buf)
+                    st = set_(comp, in_vr, nin, in_ptr)
+                    if st > 1:
+                        slave.time = t
+                        slave.fail("fmi2SetReal", st)
+                st = step_(comp, t, h_i, 1)
+                if st > 1:
+                    slave.time = t
+                    slave.fail("fmi2DoStep", st)
+            if gets and nout:
+                st = get_(comp, out_vr, nout, out_ptr)
+                if st > 1:
+                    slave.time = t + h
+                    slave.fail("fmi2GetReal", st)
+        done = state[0] = n + 1
+        if record:
+            rows[i, 1:] = y
+            i += 1
+            if i == cap:
+                rec.flush(i)
+                i = 0
+            state[1] = i
+        if not dot(y) < bound2 and _diverged(result, y, done * h):
+            return False
+        if mon >= 0 and not y[mon] <= e_max:
+            _track_lost(result, y, mon, e_max, mon_comp, mon_var, done * h)
+            return False
+        if done % report_every == 0:
+            progress(done, n_steps)
+        if stop[0]:
+            _stopped(result, stop, done * h)
+            return False
+    return True
+
+
+def _kernel_components(plan, everies):
+    """The plan as the C kernel's array of agv_component (pointers into the plan's arrays,
+    which the caller keeps alive)."""
+    K = _kernel.Component
+    arr = (K * len(plan))()
+    lp = ctypes.POINTER(ctypes.c_long)
+    for c, ((comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr, nout,
+             out_ptr, h_i, _), e) in enumerate(zip(plan, everies)):
+        arr[c] = K(comp, _kernel.address(set_), _kernel.address(step_), _kernel.address(get_),
+                   ctypes.cast(in_vr, ctypes.POINTER(ctypes.c_uint)), nin, in_ptr,
+                   ctypes.cast(idx.ctypes.data, lp) if gather is not None else None,
+                   _ptr(in_buf), ctypes.cast(out_vr, ctypes.POINTER(ctypes.c_uint)), nout,
+                   out_ptr, h_i, e)
+    return arr
+
+
+def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon,
+                  e_max, report_every, progress, stop, cmark, result, mon_comp, mon_var):
+    """The stepping loop in C, one chunk per call (up to the next full recording chunk or
+    progress report); the outcomes are decided here exactly as in ``_python_steps``."""
+    assert all(p[8].dtype == np.intp and np.intp(0).itemsize == ctypes.sizeof(ctypes.c_long)
+               for p in plan)
+    comps = _kernel_components(plan, everies)
+    run = lib.agv_run
+    event = (ctypes.c_long * 3)()
+    y_p, yp_p = _ptr(y), _ptr(y_prev)
+    ny, ncols = len(y), rec.ncols
+    cap = len(rec.buf)
+    cstop = ctypes.byref(stop.c)
+    bound2 = BOUND * BOUND
+    while state[0] < n_steps:
+        done, i = state
+        n1 = min(n_steps, (done // report_every + 1) * report_every, done + (cap - i))
+        rows = _ptr(rec.buf, i * ncols) if record else None
+        k = run(comps, len(plan), y_p, yp_p, ny, jacobi, h, done, n1, rows, ncols, bound2, mon,
+                e_max, cstop, cmark, event)
+        done = state[0] = done + k
+        if record:
+            i += k
+            if i == cap:
+                rec.flush(i)
+                i = 0
+            state[1] = i
+        what = event[0]
+        if what in (_kernel.SET, _kernel.STEP, _kernel.GET):
+            slave = plan[event[1]][-1]
+            slave.time = done * h + (h if what == _kernel.GET else 0.0)
+            slave.fail(_kernel.FUNCTION[what], event[2])
+        if what == _kernel.BOUND:
+            if _diverged(result, y, done * h):
+                return False
+            if mon >= 0 and not y[mon] <= e_max:  # the rest of the step's checks
+                what = _kernel.MONITOR
+            elif stop[0]:
+                what = _kernel.STOP
+        if what == _kernel.MONITOR:
+            _track_lost(result, y, mon, e_max, mon_comp, mon_var, done * h)
+            return False
+        if done % report_every == 0:
+            progress(done, n_steps)
+        if what == _kernel.STOP or stop[0]:
+            _stopped(result, stop, done * h)
+            return False
+    return True
 
 
 def _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps, result):
@@ -409,9 +537,9 @@ def _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_st
 
 
 @contextlib.contextmanager
-def _watchdog(limit, mark, stop, h):
+def _watchdog(limit, where, stop, h):
     """With a per-step wall-time ``limit`` [s], a thread watches which FMU call the loop is
-    in (``mark``); one that lasts longer than ``limit`` sets ``stop[0]`` to a StepTimeout
+    in (``where()``: (slave or None, step)); one that lasts longer than ``limit`` sets ``stop[0]`` to a StepTimeout
     naming the component, and the loop ends after that call returns. (A call that never
     returns cannot be broken from Python; a second Ctrl-C interrupts at once.)"""
     if not limit:
@@ -424,7 +552,7 @@ def _watchdog(limit, mark, stop, h):
         seen, since = None, _time.perf_counter()
         while not done.wait(limit / 4):
             now = _time.perf_counter()
-            cur = (mark[0], mark[1])
+            cur = where()
             if cur != seen:
                 seen, since = cur, now
             elif cur[0] is not None and now - since > limit and not stop[0]:

@@ -103,6 +103,7 @@ def run_record(result, metrics, command=None):
                      "guid": g, "sha256": sha256(p)} for n, (p, g) in result.fmus.items()},
         "versions": versions(),
         "command": command,
+        "loop": result.loop,
         "wall_time_loop": result.wall_loop,
         "real_time_factor": result.t_end / result.wall_loop if result.wall_loop > 0 else None,
     })

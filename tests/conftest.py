@@ -52,6 +52,18 @@ def open_fmu(path, instance="test", parameters=None, start=0.0):
             fmu.fmi2FreeInstance(fmu.component)
 
 
+@pytest.fixture(params=["c", "python"])
+def both_loops(request, monkeypatch):
+    """Run a test once with the C stepping kernel and once with the Python loop (what
+    ``simulate``'s default ``loop="auto"`` picks with and without a C compiler)."""
+    from orchestrator import kernel
+    if request.param == "python":
+        monkeypatch.setattr(kernel, "load", lambda: None)
+    else:
+        assert kernel.load() is not None, kernel.unavailable()
+    return request.param
+
+
 @pytest.fixture
 def fmu_instance():
     """Factory fixture: ``with fmu_instance(path, parameters=...) as (fmu, vr)``."""

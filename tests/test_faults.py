@@ -43,13 +43,14 @@ def error_fmu(fmu_dir, tmp_path_factory):
     return fmu
 
 
-def test_fmu_returning_fmi2error_stops_the_run_and_is_freed(error_fmu, tmp_path):
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_fmu_returning_fmi2error_stops_the_run_and_is_freed(error_fmu, tmp_path, loop):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "out"
     proc = subprocess.run(
         [sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "2", "--no-plot",
-         "--replace", f"pi_right={error_fmu}", "--out", str(out)],
+         "--replace", f"pi_right={error_fmu}", "--out", str(out), "--loop", loop],
         cwd=ROOT, capture_output=True, text=True, timeout=120, env=dict(os.environ, TMPDIR=str(tmp)))
     assert proc.returncode == 1, proc.stderr
     m = json.loads((out / "metrics.json").read_text())
@@ -60,7 +61,7 @@ def test_fmu_returning_fmi2error_stops_the_run_and_is_freed(error_fmu, tmp_path)
     assert list(tmp.iterdir()) == []
 
 
-def run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.5, extra=()):
+def run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.5, extra=(), loop="auto"):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "out"
@@ -68,7 +69,7 @@ def run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.5, extra=()):
     proc = subprocess.run(
         [sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "2", "--no-plot",
          "--replace", f"pi_left={fault_fmu}", "--set", f"pi_left.fault_mode={mode}",
-         "--set", f"pi_left.fault_time={t_fault}", "--out", str(out), *extra],
+         "--set", f"pi_left.fault_time={t_fault}", "--out", str(out), "--loop", loop, *extra],
         cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
     return proc, out, tmp
 
@@ -82,8 +83,10 @@ def rows(out):
     (1, "fmi2Discard", "injected discard"),
     (2, "fmi2Fatal", "injected fault at t = 0.500 s"),
 ])
-def test_fmu_status_fault_stops_the_run_and_saves_steps_before_it(fault_fmu, tmp_path, mode, status, log):
-    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, mode)
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_fmu_status_fault_stops_the_run_and_saves_steps_before_it(fault_fmu, tmp_path, mode, status,
+                                                                 log, loop):
+    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, mode, loop=loop)
     assert proc.returncode == 1, proc.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["completed"] is False and m["reason"] == "fault"
@@ -105,8 +108,10 @@ def test_fmu_status_fault_stops_the_run_and_saves_steps_before_it(fault_fmu, tmp
     # still classified as divergence, with the plant's fault appended
     (5, 0.300, "then plant: fmi2DoStep returned fmi2Fatal"),
 ])
-def test_non_finite_or_exploding_output_stops_with_diverged(fault_fmu, tmp_path, mode, t_end, tail):
-    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.3)
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_non_finite_or_exploding_output_stops_with_diverged(fault_fmu, tmp_path, mode, t_end, tail,
+                                                            loop):
+    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, mode, t_fault=0.3, loop=loop)
     assert proc.returncode == 1, proc.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["reason"] == "diverged" and m["completed"] is False
@@ -133,9 +138,10 @@ def test_unstable_pi_gains_diverge_before_the_stop_time(fmu_dir, tmp_path):
     assert m["t_end"] < 5.0
 
 
-def test_fmu_sleeping_past_the_step_time_limit_is_a_fault(fault_fmu, tmp_path):
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_fmu_sleeping_past_the_step_time_limit_is_a_fault(fault_fmu, tmp_path, loop):
     # the fault FMU sleeps 1.5 s in its step at t = 0.5 s; the limit is 0.4 s
-    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, 4, extra=(
+    proc, out, tmp = run_with_fault(fault_fmu, tmp_path, 4, loop=loop, extra=(
         "--set", "pi_left.sleep_s=1.5", "--step-timeout", "0.4"))
     assert proc.returncode == 1, proc.stderr
     m = json.loads((out / "metrics.json").read_text())

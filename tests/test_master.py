@@ -19,6 +19,9 @@ from orchestrator.master import simulate
 from orchestrator.results import run_record, write_csv
 from orchestrator.system import Component, Connection, System, figure2_system
 
+# every test here runs with the C kernel and with the Python loop
+pytestmark = pytest.mark.usefixtures("both_loops")
+
 PROBE_SRC = Path(__file__).resolve().parent / "rate_fmu" / "rate_probe.py"
 H = 1e-3
 

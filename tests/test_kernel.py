@@ -1,0 +1,138 @@
+"""The C stepping kernel (orchestrator/kernel.py, orchestrator/csrc/agv_kernel.c).
+
+The kernel is a second implementation of the master's loop. It must make the same FMI
+calls with the same arguments in the same order as the Python loop, so every comparison
+here is exact (``np.array_equal``, no tolerance): any difference in call order, time
+values, held outputs, gathers or Jacobi buffering would show up as a different bit in
+some output of the closed loop within a few steps.
+"""
+
+import numpy as np
+import pytest
+
+from orchestrator import kernel
+from orchestrator.errors import BuildError, ConfigError
+from orchestrator.master import simulate
+from orchestrator.system import figure2_system
+
+
+def system(trajectory="lemniscate", stop=2.0, **changes):
+    s = figure2_system(trajectory)
+    s.stop = stop
+    every = changes.pop("every", {})
+    for name, n in every.items():
+        s.components[name].every = n
+    for k, v in changes.items():
+        setattr(s, k, v)
+    return s
+
+
+def both(s, **kw):
+    a = simulate(s.copy(), loop="python", **kw)
+    b = simulate(s.copy(), loop="c", **kw)
+    assert (a.loop, b.loop) == ("python", "c")
+    return a, b
+
+
+def same_run(a, b):
+    assert (a.reason, a.completed, a.message) == (b.reason, b.completed, b.message)
+    assert a.t_end == b.t_end
+    assert a.columns == b.columns
+    assert np.array_equal(a.data, b.data)
+
+
+@pytest.mark.parametrize("coupling", ["gs", "jacobi"])
+@pytest.mark.parametrize("every", [{}, {"planner": 10, "tracker": 10, "ik": 10},
+                                   {"planner": 3, "tracker": 7, "pi_left": 2}])
+def test_kernel_and_python_loop_give_bitwise_the_same_run(fmu_dir, coupling, every):
+    # tracker inputs are gathered from two blocks (planner, plant): the gather path is used
+    a, b = both(system(coupling=coupling, every=every))
+    assert a.reason == "finished" and len(a.data) == 2000
+    same_run(a, b)
+
+
+def test_kernel_chunks_at_recording_and_progress_boundaries(fmu_dir):
+    # 7-row chunks (many spills to disk) and a progress report every 10 steps: the kernel
+    # returns to Python at both kinds of boundary and must not lose or repeat a row
+    calls = {"c": [], "python": []}
+    s = system(stop=1.0)
+    a = simulate(s.copy(), loop="python", chunk_rows=7,
+                 progress=lambda d, n: calls["python"].append(d))
+    b = simulate(s.copy(), loop="c", chunk_rows=7, progress=lambda d, n: calls["c"].append(d))
+    same_run(a, b)
+    assert b.recording.spilled and len(b.recording) == 1000
+    assert calls["c"] == calls["python"] == list(range(10, 1001, 10))
+
+
+def test_kernel_without_recording_ends_with_the_same_state(fmu_dir):
+    a = simulate(system(stop=0.5), loop="python", record=False)
+    b = simulate(system(stop=0.5), loop="c", record=False)
+    assert (a.reason, a.t_end) == (b.reason, b.t_end) == ("finished", 0.5)
+    assert len(b.data) == 0
+
+
+def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
+    # the LPC starts a = 8 cm off the curve (e = 0.08 m at t = 0); a 5 cm limit trips at once
+    s = system(stop=1.0, monitor=("tracker", "e", 0.05))
+    a, b = both(s)
+    assert a.reason == "track_lost"
+    assert 0 < a.t_end < 1.0 and "exceeded 0.05 m" in a.message
+    same_run(a, b)
+
+
+def test_divergence_stops_both_loops_at_the_same_step(fmu_dir):
+    # PI gain far beyond the sampled-loop bound Kp < 2 m R_h / h (MODEL.md): the wheel loop
+    # oscillates with growing amplitude until some output passes 1e12 or becomes non-finite
+    s = system(stop=2.0)
+    for pi in ("pi_left", "pi_right"):
+        s.components[pi].parameters["Kp"] = 1e5
+    a, b = both(s)
+    assert a.reason == "diverged" and a.t_end < 2.0
+    same_run(a, b)
+
+
+def test_unknown_loop_is_a_config_error():
+    with pytest.raises(ConfigError, match=r"unknown loop 'fast'; allowed: auto, c, python"):
+        simulate(system(), loop="fast")
+
+
+def test_loop_c_without_a_kernel_is_a_config_error_and_auto_falls_back(fmu_dir, monkeypatch):
+    monkeypatch.setattr(kernel, "load", lambda: None)
+    monkeypatch.setattr(kernel, "_reason", ["no C compiler found"])
+    with pytest.raises(ConfigError, match="C stepping kernel is not available: no C compiler"):
+        simulate(system(stop=0.01), loop="c")
+    r = simulate(system(stop=0.01))
+    assert r.loop == "python" and r.reason == "finished"
+
+
+def test_kernel_that_does_not_compile_is_a_build_error(tmp_path, monkeypatch):
+    bad = tmp_path / "agv_kernel.c"
+    bad.write_text("this is not C\n")
+    monkeypatch.setattr(kernel, "SOURCE", bad)
+    monkeypatch.setattr(kernel, "KERNEL_DIR", tmp_path / "k")
+    with pytest.raises(BuildError, match=r"compiling agv_kernel\.c failed: .*error"):
+        kernel.compile_kernel()
+    assert [p.name for p in (tmp_path / "k").iterdir()] == []  # no partial library left
+
+
+def test_kernel_library_name_follows_its_source(tmp_path, monkeypatch):
+    # a changed source compiles to a new file: a stale library is never loaded
+    src = tmp_path / "agv_kernel.c"
+    src.write_bytes(kernel.SOURCE.read_bytes())
+    monkeypatch.setattr(kernel, "SOURCE", src)
+    monkeypatch.setattr(kernel, "KERNEL_DIR", tmp_path / "k")
+    first = kernel.compile_kernel()
+    assert first.is_file() and kernel.compile_kernel() == first
+    src.write_bytes(src.read_bytes() + b"\n/* changed */\n")
+    second = kernel.compile_kernel()
+    assert second != first and second.is_file()
+
+
+def test_component_struct_matches_the_c_layout(fmu_dir):
+    # kernel.Component mirrors agv_component by hand; load() refuses a library whose layout
+    # differs, and here the two are compared field by field (LP64: 14 fields of 8 bytes)
+    lib = kernel.load()
+    assert lib is not None, kernel.unavailable()
+    size, offsets = kernel.layout(lib)
+    assert (size, offsets) == kernel.python_layout()
+    assert size == 14 * 8 and offsets == [8 * i for i in range(14)]
