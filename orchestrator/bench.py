@@ -3,14 +3,16 @@
 Prints, in one run on this machine:
 
 - the 40 s lemniscate run at the default settings (Figure 2 system, every block every
-  1 ms, the FMUs' default gains so that the MAE is a fixed reference): stepping-loop
-  wall time, real-time factor, microseconds per communication step, and each FMU's share
-  (from a separate instrumented pass, so the timed loop carries no timers); the same with
-  the outer loop (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
+  1 ms, the C stepping loop, the FMUs' default gains so that the MAE is a fixed
+  reference): stepping-loop wall time, real-time factor, microseconds per communication
+  step, and each FMU's share (timed inside the kernel in a separate pass, so the timed
+  loop carries no timers); the same with the Python loop; the same with the outer loop
+  (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
 - the whole ``python -m orchestrator run lemniscate --no-plot`` process time;
 - the FMI floor: a bare loop of fmi2SetReal/fmi2DoStep/fmi2GetReal on trivial FMUs with
   the same interfaces whose do_step does nothing (built from ``benchmarks/null_slave.py``),
-  our master's loop on those FMUs as a ratio to it, and the real step as a multiple of it;
+  run from C (the kernel's ``agv_floor``), our master's loop on those FMUs as a ratio to
+  it, and the real step as a multiple of it; the same pair for a loop written in Python;
 - peak RSS of a 40 s run and of a one-hour simulated run (recorded and written).
 
 Every measurement runs in a fresh subprocess (``python -m orchestrator.bench --worker``),
@@ -141,12 +143,18 @@ def _null_system(paths):
 
 # ---------------------------------------------------------------- workers (subprocess side)
 
-def _floor_loop(system, n_steps):
+def _floor_loop(system, n_steps, in_c):
     """Bare FMI loop on ``system``'s FMUs: per step and FMU one set (constant inputs),
-    one doStep, one get; no gather, no status checks, no recording. Seconds."""
+    one doStep, one get; no gather, no status checks, no recording. Seconds.
+
+    ``in_c``: the loop is the kernel's ``agv_floor`` (C calling the FMUs' function pointers:
+    the least any master can pay); else a Python loop over the same ctypes prototypes the
+    Python master uses (the least a master written in Python can pay)."""
     import ctypes
+    from . import kernel
     from .fmi import FmuFile, Slave, extraction_for
     slaves, plan = [], []
+    D, U = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_uint)
     try:
         for name, comp in system.components.items():
             f = FmuFile(comp.fmu)
@@ -165,6 +173,19 @@ def _floor_loop(system, n_steps):
                          (ctypes.c_uint * max(1, len(outs)))(*outs), len(outs),
                          (ctypes.c_double * max(1, len(outs)))()))
         h = system.step
+        if in_c:
+            lib = kernel.load()
+            if lib is None:
+                raise BuildError(f"the C kernel is not available: {kernel.unavailable()}")
+            comps = (kernel.Component * len(plan))()
+            for i, (comp, set_, step_, get_, ivr, nin, ibuf, ovr, nout, obuf) in enumerate(plan):
+                comps[i] = kernel.Component(
+                    comp, kernel.address(set_), kernel.address(step_), kernel.address(get_),
+                    ctypes.cast(ivr, U), nin, ctypes.cast(ibuf, D), None, ctypes.cast(ibuf, D),
+                    ctypes.cast(ovr, U), nout, ctypes.cast(obuf, D), h, 1)
+            t0 = time.perf_counter()
+            lib.agv_floor(comps, len(plan), h, n_steps)
+            return time.perf_counter() - t0
         t0 = time.perf_counter()
         for n in range(n_steps):
             t = n * h
@@ -183,15 +204,18 @@ def _work_real(args):
     from .master import simulate
     from .metrics import result_metrics
     from .system import figure2_system
-    out = {"loop": [], "multirate_loop": []}
+    out = {"loop": [], "python_loop": [], "multirate_loop": []}
     for _ in range(args["repeat"]):
-        r = simulate(figure2_system("lemniscate"))
+        r = simulate(figure2_system("lemniscate"), loop="c")
         out["loop"].append(r.wall_loop)
         out["mae"], out["n_steps"], out["t_end"] = result_metrics(r)["MAE"], len(r.data), r.t_end
         out["reason"] = r.reason
+        r = simulate(figure2_system("lemniscate"), loop="python")
+        out["python_loop"].append(r.wall_loop)
+        out["python_mae"] = result_metrics(r)["MAE"]
     s = figure2_system("lemniscate")
     s.stop = args["instrument_stop"]
-    r = simulate(s, instrument=True)
+    r = simulate(s, instrument=True, loop="c")
     out["instrumented_steps"] = round(s.stop / s.step)
     out["instrumented_loop"] = r.wall_loop
     out["components"] = r.component_times
@@ -199,7 +223,7 @@ def _work_real(args):
         s = figure2_system("lemniscate")
         for c in OUTER:
             s.components[c].every = args["every"]
-        r = simulate(s)
+        r = simulate(s, loop="c")
         out["multirate_loop"].append(r.wall_loop)
         out["multirate_mae"], out["multirate_reason"] = result_metrics(r)["MAE"], r.reason
     return out
@@ -208,16 +232,20 @@ def _work_real(args):
 def _work_floor(args):
     from .master import simulate
     paths = {m: Path(p) for m, p in args["paths"].items()}
-    out = {"floor": [], "master": []}
+    out = {"floor": [], "master": [], "py_floor": [], "py_master": []}
     for _ in range(args["repeat"]):
-        s = _null_system(paths)
-        s.stop = args["stop"]
-        out["floor"].append(_floor_loop(s, round(s.stop / s.step)))
-        s = _null_system(paths)
-        s.stop = args["stop"]
-        r = simulate(s)
-        out["master"].append(r.wall_loop)
-        out["n_steps"] = round(s.stop / s.step)
+        for in_c, floor_key, master_key in ((True, "floor", "master"),
+                                             (False, "py_floor", "py_master")):
+            if not in_c and not args.get("python", True):
+                continue
+            s = _null_system(paths)
+            s.stop = args["stop"]
+            out[floor_key].append(_floor_loop(s, round(s.stop / s.step), in_c))
+            s = _null_system(paths)
+            s.stop = args["stop"]
+            r = simulate(s, loop="c" if in_c else "python")
+            out[master_key].append(r.wall_loop)
+            out["n_steps"] = round(s.stop / s.step)
     return out
 
 
@@ -305,13 +333,16 @@ def cmd_bench(args):
                                 "instrument_stop": floor_stop})
     loop, n = min(real["loop"]), real["n_steps"]
     us = loop / n * 1e6
-    print(f"40 s lemniscate, default (every 1 ms, FMU default gains): loop {loop:.3f} s, "
+    print(f"40 s lemniscate, default (C loop, every 1 ms, FMU default gains): loop {loop:.3f} s, "
           f"real-time factor {real['t_end'] / loop:.1f}, {us:.1f} us/step, "
           f"MAE {real['mae'] * 1e3:.4f} mm "
           f"[{_mark(loop <= TARGETS['loop_s'])} <= {TARGETS['loop_s']} s]")
+    py = min(real["python_loop"])
+    print(f"  the same with the Python loop (--loop python): loop {py:.3f} s, "
+          f"{py / n * 1e6:.1f} us/step, MAE {real['python_mae'] * 1e3:.4f} mm")
     comps, ni = real["components"], real["instrumented_steps"]
     total = sum(comps.values())
-    print(f"  per FMU, from a separate instrumented pass over {floor_stop:g} s simulated "
+    print(f"  per FMU, timed in the kernel over a separate pass of {floor_stop:g} s simulated "
           f"({total / ni * 1e6:.1f} us/step inside the FMU calls): us/step and share")
     for name, sec in sorted(comps.items(), key=lambda kv: -kv[1]):
         print(f"    {name:10s} {sec / ni * 1e6:6.1f} us  {100 * sec / total:5.1f} %")
@@ -328,22 +359,23 @@ def cmd_bench(args):
     paths = build_null_fmus(log=lambda m: print(m, file=sys.stderr))
     fl = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
                                "paths": {m: str(p) for m, p in paths.items()}})
-    floor, master, nf = min(fl["floor"]), min(fl["master"]), fl["n_steps"]
-    f_us, m_us = floor / nf * 1e6, master / nf * 1e6
+    nf = fl["n_steps"]
+    f_us, m_us = min(fl["floor"]) / nf * 1e6, min(fl["master"]) / nf * 1e6
+    pf_us, pm_us = min(fl["py_floor"]) / nf * 1e6, min(fl["py_master"]) / nf * 1e6
     ratio = m_us / f_us
-    print(f"FMI floor (trivial FMUs, same interfaces, {floor_stop:g} s): {f_us:.1f} us/step "
-          f"= {f_us * 40000 / 1e6:.2f} s per 40 s run")
-    print(f"  our master on the trivial FMUs: {m_us:.1f} us/step = {ratio:.2f} x floor "
+    print(f"FMI floor (trivial FMUs, same interfaces, {floor_stop:g} s), raw calls from C: "
+          f"{f_us:.1f} us/step = {f_us * 40000 / 1e6:.2f} s per 40 s run")
+    print(f"  our master (C loop) on the trivial FMUs: {m_us:.1f} us/step = {ratio:.2f} x floor "
           f"[{_mark(ratio <= TARGETS['master_ratio'])} <= {TARGETS['master_ratio']}]")
-    print(f"  real system: {us:.1f} us/step = {us / f_us:.2f} x floor")
-    if f_us * 40000 / 1e6 > TARGETS["loop_s"]:
-        print(f"  note: the floor alone exceeds the {TARGETS['loop_s']} s loop target at 1 ms "
-              "everywhere: pythonfmu's per-call cost bounds it")
+    print(f"  real system: {us:.1f} us/step = {us / f_us:.2f} x floor; the FMUs' own work "
+          f"(model, control law, outputs) is the {us - m_us:.1f} us/step above the master")
+    print(f"  Python: raw ctypes calls from a Python loop {pf_us:.1f} us/step; our Python "
+          f"loop {pm_us:.1f} us/step = {pm_us / pf_us:.2f} x that")
     if not (args.quick or args.no_stock):
         sp = build_null_fmus(stock=True, log=lambda m: print(m, file=sys.stderr))
-        st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
+        st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop, "python": False,
                                    "paths": {m: str(p) for m, p in sp.items()}})
-        print(f"  reference: floor with pythonfmu's own get_real/set_real "
+        print(f"  reference: floor from C with pythonfmu's own get_real/set_real "
               f"{min(st['floor']) / st['n_steps'] * 1e6:.1f} us/step")
 
     short = floor_stop if args.quick else 40.0

@@ -106,7 +106,8 @@ def _load():
     run.restype = c_long
     run.argtypes = [POINTER(Component), c_long, POINTER(c_double), POINTER(c_double), c_long,
                     c_int, c_double, c_long, c_long, POINTER(c_double), c_long, c_double,
-                    c_long, c_double, POINTER(c_int), POINTER(c_long), POINTER(c_long)]
+                    c_long, c_double, POINTER(c_int), POINTER(c_long), POINTER(c_long),
+                    POINTER(c_double)]
     floor = lib.agv_floor
     floor.restype = None
     floor.argtypes = [POINTER(Component), c_long, c_double, c_long]

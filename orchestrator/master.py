@@ -176,7 +176,14 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
         result.wall_init = _time.perf_counter() - t_wall0
         if stop[0]:  # a signal during loading or initialisation
             raise KeyboardInterrupt
-        if instrument:
+        if instrument and lib is not None:  # the kernel times each component's calls in C
+            result.loop = "c"
+            spent = np.zeros(len(order))
+            _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
+                  None, False, chunk_rows, stop, lib, spent)
+            result.component_times = dict(zip(order, spent.tolist()))
+        elif instrument:
+            result.loop = "python"
             _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps,
                         result)
         else:
@@ -302,7 +309,7 @@ def _schedule(plan, everies, jacobi=False, limit=1000):
 
 
 def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-          progress, record, chunk_rows, stop, lib=None):
+          progress, record, chunk_rows, stop, lib=None, spent=None):
     """Step ``n_steps`` times. The body is, per due component: gather, set, doStep,
     get, each status checked; then per step: record, divergence and monitor checks.
     With ``lib`` (the C kernel) the same body runs in C, a chunk of steps per call."""
@@ -324,7 +331,7 @@ def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, r
         where = lambda: (by_index[cmark[0]], cmark[1])  # noqa: E731
         body = _kernel_steps
         args = (lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
-                report_every, progress, stop, cmark, result, mon_comp, mon_var)
+                report_every, progress, stop, cmark, result, mon_comp, mon_var, spent)
     else:
         mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
         where = lambda: (mark[0], mark[1])  # noqa: E731
@@ -448,7 +455,8 @@ def _kernel_components(plan, everies):
 
 
 def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon,
-                  e_max, report_every, progress, stop, cmark, result, mon_comp, mon_var):
+                  e_max, report_every, progress, stop, cmark, result, mon_comp, mon_var,
+                  spent=None):
     """The stepping loop in C, one chunk per call (up to the next full recording chunk or
     progress report); the outcomes are decided here exactly as in ``_python_steps``."""
     assert all(p[8].dtype == np.intp and np.intp(0).itemsize == ctypes.sizeof(ctypes.c_long)
@@ -461,12 +469,13 @@ def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec,
     cap = len(rec.buf)
     cstop = ctypes.byref(stop.c)
     bound2 = BOUND * BOUND
+    spent_p = _ptr(spent) if spent is not None else None
     while state[0] < n_steps:
         done, i = state
         n1 = min(n_steps, (done // report_every + 1) * report_every, done + (cap - i))
         rows = _ptr(rec.buf, i * ncols) if record else None
         k = run(comps, len(plan), y_p, yp_p, ny, jacobi, h, done, n1, rows, ncols, bound2, mon,
-                e_max, cstop, cmark, event)
+                e_max, cstop, cmark, event, spent_p)
         done = state[0] = done + k
         if record:
             i += k

@@ -12,8 +12,10 @@
  * It is loaded with ctypes.PyDLL, i.e. called with the GIL held; the Python FMUs
  * re-enter the interpreter through PyGILState_Ensure, which is then cheap.
  */
+#define _POSIX_C_SOURCE 199309L
 #include <stddef.h>
 #include <string.h>
+#include <time.h>
 
 typedef int (*agv_set_fn)(void *c, const unsigned int *vr, size_t nvr, const double *v);
 typedef int (*agv_get_fn)(void *c, const unsigned int *vr, size_t nvr, double *v);
@@ -50,10 +52,20 @@ enum {
 /* Run base steps n0 .. n1-1. ``rows`` (or NULL) receives one row per completed step,
  * y in columns 1..ny (column 0, time, is filled by the Recording), ``ncols`` apart.
  * ``mark`` = {component index + 1 being called (0 = none), step n} for the watchdog.
- * ``event`` = {what (AGV_*), component index, status}. Returns the steps completed. */
+ * ``event`` = {what (AGV_*), component index, status}. ``spent`` (or NULL) accumulates
+ * the wall time [s] of each component's calls (bench's per-FMU shares). Returns the
+ * steps completed. */
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 long agv_run(agv_component *cs, long nc, double *y, double *y_prev, long ny, int jacobi,
              double h, long n0, long n1, double *rows, long ncols, double bound2, long mon,
-             double e_max, const volatile int *stop, volatile long *mark, long *event)
+             double e_max, const volatile int *stop, volatile long *mark, long *event,
+             double *spent)
 {
     event[0] = AGV_END;
     event[1] = -1;
@@ -71,6 +83,7 @@ long agv_run(agv_component *cs, long nc, double *y, double *y_prev, long ny, int
             if (!steps && !gets)
                 continue;
             mark[0] = k + 1;
+            const double c0 = spent ? now() : 0.0;
             if (steps) {
                 if (c->nin) {
                     if (c->gather) {
@@ -97,6 +110,8 @@ long agv_run(agv_component *cs, long nc, double *y, double *y_prev, long ny, int
                     return n - n0;
                 }
             }
+            if (spent)
+                spent[k] += now() - c0;
         }
         mark[0] = 0;
         if (rows)

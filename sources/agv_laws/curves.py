@@ -2,16 +2,14 @@
 
 The desired point moves along the curve at speed ``v_refd(t) = V_amp*|sin(omega_v t)|``
 (section 6), so its arc length is ``s(t)``, integrated in closed form, and the curve
-parameter is found by inverting the arc length (Gauss-Legendre table + Newton).
+parameter is found by inverting the arc length (Gauss-Legendre table, Newton at
+Chebyshev points, a polynomial per segment).
 """
 
 import bisect
 import math
 
 TWO_PI = 2.0 * math.pi
-# A Newton step this small [rad] leaves an error of order |c''/(2c')| step**2 < 1e-13 rad
-# on these curves, so tau_at accepts it without one more arc-length evaluation.
-NEWTON_SMALL_STEP = 1e-7
 # 5-point Gauss-Legendre nodes and weights on [-1, 1]
 _GL = (
     (0.0, 0.5688888888888889),
@@ -23,19 +21,32 @@ _GL = (
 
 
 def circle(a):
-    """(37)-(38): returns ``(point, derivative)`` functions of the parameter tau [rad]."""
+    """(37)-(38): ``(point, deriv, frame)`` functions of the parameter tau [rad]; ``frame``
+    returns point, first and second derivative at once (one sin/cos)."""
+    def frame(t):
+        s, c = math.sin(t), math.cos(t)
+        return a * c, a * s, -a * s, a * c, -a * c, -a * s
+
     return (lambda t: (a * math.cos(t), a * math.sin(t)),
-            lambda t: (-a * math.sin(t), a * math.cos(t)))
+            lambda t: (-a * math.sin(t), a * math.cos(t)), frame)
 
 
 def ellipse(a, b):
     """(39)-(40)."""
+    def frame(t):
+        s, c = math.sin(t), math.cos(t)
+        return a * c, b * s, -a * s, b * c, -a * c, -b * s
+
     return (lambda t: (a * math.cos(t), b * math.sin(t)),
-            lambda t: (-a * math.sin(t), b * math.cos(t)))
+            lambda t: (-a * math.sin(t), b * math.cos(t)), frame)
 
 
 def lemniscate(a):
-    """(41)-(42), Bernoulli's lemniscate with k = sqrt(2)*a: (x^2+y^2)^2 = k^2 (x^2-y^2)."""
+    """(41)-(42), Bernoulli's lemniscate with k = sqrt(2)*a: (x^2+y^2)^2 = k^2 (x^2-y^2).
+
+    With u = sin(tau): x' = -k u (3 - u^2)/(1+u^2)^2, y' = k (1 - 3u^2)/(1+u^2)^2 and, by
+    the chain rule (du/dtau = cos tau), x'' = -k cos(tau) (3 - 12u^2 + u^4)/(1+u^2)^3,
+    y'' = k cos(tau) (6u^3 - 10u)/(1+u^2)^3."""
     k = math.sqrt(2.0) * a
 
     def point(t):
@@ -49,7 +60,16 @@ def lemniscate(a):
         d2 = (1.0 + s2) ** 2
         return -k * s * (3.0 - s2) / d2, k * (1.0 - 3.0 * s2) / d2
 
-    return point, deriv
+    def frame(t):
+        s, c = math.sin(t), math.cos(t)
+        s2 = s * s
+        d = 1.0 + s2
+        d2 = d * d
+        kc3 = k * c / (d2 * d)
+        return (k * c / d, k * c * s / d, -k * s * (3.0 - s2) / d2, k * (1.0 - 3.0 * s2) / d2,
+                -kc3 * (3.0 - 12.0 * s2 + s2 * s2), kc3 * (6.0 * s2 - 10.0) * s)
+
+    return point, deriv, frame
 
 
 def arc_length_closed_form(t, V_amp, omega_v):
@@ -59,11 +79,22 @@ def arc_length_closed_form(t, V_amp, omega_v):
 
 
 class ArcLengthCurve:
-    """A closed curve parameterised by arc length."""
+    """A closed curve parameterised by arc length.
 
-    def __init__(self, point, deriv, segments=512):
+    The arc length of each of ``segments`` equal parameter segments is integrated by
+    5-point Gauss-Legendre (``cum``). Its inverse, the parameter at arc length ``s``, is
+    found once per segment at ``nodes`` Chebyshev points by Newton iteration to full
+    precision (``tau_newton``) and interpolated by a polynomial of degree ``nodes - 1``
+    in the segment (``tau_at``): tau(s) is analytic where the curve's speed is > 0, so
+    the interpolation error is at rounding level (tests/test_curves.py: < 1e-13 rad
+    against Newton at random points on each curve). Evaluating it costs one bisection
+    and one Horner sum per step instead of 1-2 Newton iterations of the quadrature.
+    """
+
+    def __init__(self, point, deriv, frame, segments=128, nodes=8):
         self.point = point
         self.deriv = deriv
+        self.frame = frame
         self._length = _gauss_legendre_length(deriv)
         self.knots = [TWO_PI * i / segments for i in range(segments + 1)]
         cum = [0.0]
@@ -71,63 +102,79 @@ class ArcLengthCurve:
             cum.append(cum[-1] + self._length(t0, t1))
         self.cum = cum
         self.perimeter = cum[-1]  # [m]
-        self._last = None  # (laps, segment, parameter, r) of the previous tau_at: warm start
+        self._inverse = [self._segment_inverse(i, nodes) for i in range(segments)]
 
     def speed(self, t):
         """|c'(t)| [m/rad]."""
         dx, dy = self.deriv(t)
         return math.hypot(dx, dy)
 
-    def tau_at(self, s):
-        """Curve parameter [rad] at arc length ``s`` [m] (any s, the curve repeats).
+    def _segment(self, r):
+        return min(max(bisect.bisect_right(self.cum, r) - 1, 0), len(self.knots) - 2)
 
-        Newton on ``cum[i] + length(knot_i, t) = r`` inside the segment ``i`` that
-        holds ``r``. The desired point moves monotonically, so when ``r`` is in the
-        segment of the previous call, the linear first guess is taken from the
-        previous point instead of the segment's start (about 1.5 Gauss-Legendre
-        evaluations per call instead of 2.4). The result differs from the cold
-        start only inside Newton's tolerance (|f| <= 1e-12 m).
-        """
+    def tau_newton(self, s):
+        """Curve parameter [rad] at arc length ``s`` [m] by Newton iteration on
+        ``cum[i] + length(knot_i, t) = r`` in the segment ``i`` holding ``r``, iterated
+        until the step is below 1e-15 rad (the reference for ``tau_at``)."""
         laps = math.floor(s / self.perimeter)
         r = s - laps * self.perimeter
-        cum, knots = self.cum, self.knots
-        i = min(max(bisect.bisect_right(cum, r) - 1, 0), len(knots) - 2)
-        t0 = knots[i]
-        last = self._last
-        if last is not None and last[0] == laps and last[1] == i:
-            t, r0 = last[2], last[3]  # linear guess from the previous point
-        else:
-            t, r0 = t0, cum[i]  # linear guess from the segment's start
-        t = t + (r - r0) / max(self.speed(t), 1e-300)
-        t = min(max(t, t0), knots[i + 1])
-        length, speed, c_i = self._length, self.speed, cum[i]
-        for _ in range(8):
-            f = c_i + length(t0, t) - r  # [m]
-            if abs(f) <= 1e-12:
-                break
-            step = f / speed(t)
+        i = self._segment(r)
+        t0, t1, c_i = self.knots[i], self.knots[i + 1], self.cum[i]
+        t = min(max(t0 + (r - c_i) / max(self.speed(t0), 1e-300), t0), t1)
+        for _ in range(50):
+            step = (c_i + self._length(t0, t) - r) / self.speed(t)
             t -= step
-            if abs(step) <= NEWTON_SMALL_STEP:
-                break  # quadratic convergence: the error left is ~step**2, far below 1e-12 m
-        self._last = (laps, i, t, r)
+            if abs(step) <= 1e-15:
+                break
+        return laps * TWO_PI + t
+
+    def _segment_inverse(self, i, n):
+        """(middle [m], 2/width [1/m], monomial coefficients) of the degree n-1 polynomial
+        in u = (r - middle)*2/width that interpolates tau(r) at n Chebyshev points."""
+        a, b = self.cum[i], self.cum[i + 1]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        angles = [math.pi * (j + 0.5) / n for j in range(n)]
+        values = [self.tau_newton(mid + half * math.cos(x)) for x in angles]
+        cheb = [(2.0 if k else 1.0) / n * sum(v * math.cos(k * x) for v, x in zip(values, angles))
+                for k in range(n)]
+        return mid, 1.0 / half, tuple(_chebyshev_to_monomial(cheb))
+
+    def tau_at(self, s):
+        """Curve parameter [rad] at arc length ``s`` [m] (any s, the curve repeats)."""
+        laps = math.floor(s / self.perimeter)
+        r = s - laps * self.perimeter
+        mid, scale, coeffs = self._inverse[self._segment(r)]
+        u = (r - mid) * scale
+        t = 0.0
+        for c in reversed(coeffs):
+            t = t * u + c
         return laps * TWO_PI + t
 
     def sample(self, s, v):
         """Desired point at arc length ``s`` [m] moving at speed ``v`` [m/s].
 
         Returns ``(x, y, phi, dx, dy, kappa)``: position [m], tangent angle in
-        (-pi, pi] [rad], velocity [m/s], signed curvature [1/m].
+        (-pi, pi] [rad], velocity [m/s], signed curvature
+        ``(x'y'' - y'x'')/|c'|^3`` [1/m] from the analytic derivatives.
         """
-        t = self.tau_at(s)
-        x, y = self.point(t)
-        dx, dy = self.deriv(t)
+        x, y, dx, dy, ddx, ddy = self.frame(self.tau_at(s))
         sp = math.hypot(dx, dy)
-        d = 1e-5
-        ax, ay = self.deriv(t + d)
-        bx, by = self.deriv(t - d)
-        ddx, ddy = (ax - bx) / (2 * d), (ay - by) / (2 * d)
-        kappa = (dx * ddy - dy * ddx) / sp ** 3
+        kappa = (dx * ddy - dy * ddx) / (sp * sp * sp)
         return x, y, math.atan2(dy, dx), v * dx / sp, v * dy / sp, kappa
+
+
+def _chebyshev_to_monomial(cheb):
+    """Coefficients of sum_k cheb[k] T_k(u) in powers of u (lowest first)."""
+    n = len(cheb)
+    T = [[1.0], [0.0, 1.0]][:n]
+    while len(T) < n:  # T_k = 2u T_{k-1} - T_{k-2}
+        prev, prev2 = T[-1], T[-2] + [0.0, 0.0]
+        T.append([2.0 * p - q for p, q in zip([0.0] + prev, prev2)])
+    mono = [0.0] * n
+    for c, poly in zip(cheb, T):
+        for j, x in enumerate(poly):
+            mono[j] += c * x
+    return mono
 
 
 def _gauss_legendre_length(deriv):
