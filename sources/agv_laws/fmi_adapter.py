@@ -91,7 +91,13 @@ def _real_names(slave, vrs, setting):
 
 
 def fast_get_real(self, vrs):
-    """fmi2GetReal: the values of the Real variables ``vrs``, as a list."""
+    """fmi2GetReal: the values of the Real variables ``vrs``, as a list.
+
+    The first call with a reference list also installs, as this instance's own
+    ``get_real``, a closure that answers that same list (the master asks the same one
+    every step) with one list comparison and one ``itemgetter`` on the instance
+    dictionary, without the method binding, the tuple key or the cache look-up; any
+    other list goes through the cache below."""
     key = tuple(vrs)
     try:
         getter, single = self._fast_get[key]
@@ -102,12 +108,31 @@ def fast_get_real(self, vrs):
         getter = operator.itemgetter(*names) if names else (lambda d: ())
         single = len(names) == 1
         _remember(self, "_fast_get", key, (getter, single))
+        if "get_real" not in self.__dict__:
+            self.get_real = _specialised_get(self, list(vrs), getter, single)
     values = getter(self.__dict__)
     return [values] if single else list(values)
 
 
+def _specialised_get(slave, known, getter, single):
+    d = slave.__dict__
+
+    if single:
+        def get_real(vrs):
+            if vrs == known:
+                return [getter(d)]
+            return fast_get_real(slave, vrs)
+    else:
+        def get_real(vrs):
+            if vrs == known:
+                return list(getter(d))
+            return fast_get_real(slave, vrs)
+    return get_real
+
+
 def fast_set_real(self, vrs, values):
-    """fmi2SetReal: set the Real variables ``vrs`` to ``values``."""
+    """fmi2SetReal: set the Real variables ``vrs`` to ``values`` (the first list seen is
+    specialised as in ``fast_get_real``)."""
     key = tuple(vrs)
     try:
         names = self._fast_set[key]
@@ -116,7 +141,20 @@ def fast_set_real(self, vrs, values):
         if names is None:
             return Fmi2Slave.set_real(self, vrs, values)
         _remember(self, "_fast_set", key, names)
+        if "set_real" not in self.__dict__:
+            self.set_real = _specialised_set(self, list(vrs), names)
     self.__dict__.update(zip(names, values))
+
+
+def _specialised_set(slave, known, names):
+    update = slave.__dict__.update
+
+    def set_real(vrs, values):
+        if vrs == known:
+            update(zip(names, values))
+        else:
+            fast_set_real(slave, vrs, values)
+    return set_real
 
 
 def _remember(slave, attr, key, value):
