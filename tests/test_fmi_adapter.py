@@ -1,0 +1,82 @@
+"""The FMU adapters' fast fmi2GetReal/fmi2SetReal (sources/agv_laws/fmi_adapter.py).
+
+A unit test on the adapter in-process (the FMUs run the same code through pythonfmu's C++
+wrapper, tested end to end everywhere else). Every answer of the fast path is compared with
+pythonfmu's own ``Fmi2Slave.get_real`` on the same instance: the independent route.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+from pythonfmu import Fmi2Slave
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
+from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real,  # noqa: E402
+                                  fast_set_real, register)
+
+
+class Probe(Fmi2Slave):
+    get_real = fast_get_real
+    set_real = fast_set_real
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.k = 2.0
+        self.n = 3
+        self.a = self.b = self.c = 0.0
+        self.y1 = self.y2 = 0.0
+        register(self, (Var("k", PARAMETER, "1", "gain"), Var("n", PARAMETER, "1", "count"),
+                        Var("a", INPUT, "m", "a"), Var("b", INPUT, "m", "b"),
+                        Var("c", INPUT, "m", "c"), Var("y1", OUTPUT, "m", "k*a"),
+                        Var("y2", OUTPUT, "m", "b+c")))
+
+    def do_step(self, t, h):
+        self.y1 = self.k * self.a
+        self.y2 = self.b + self.c
+        return True
+
+
+@pytest.fixture
+def probe():
+    p = Probe(instance_name="probe", resources=".", logger=None)
+    p.vr = {v.name: v.value_reference for v in p.vars.values()}
+    return p
+
+
+def reference(p, names):
+    return Fmi2Slave.get_real(p, [p.vr[n] for n in names])
+
+
+def test_repeated_list_is_specialised_and_reads_live_values(probe):
+    ins = [probe.vr[n] for n in ("a", "b", "c")]
+    outs = [probe.vr[n] for n in ("y1", "y2")]
+    for step in range(3):  # the master's pattern: same lists every step, new values
+        probe.set_real(list(ins), [1.0 + step, 2.0, 0.5 * step])
+        probe.do_step(0.0, 1e-3)
+        assert probe.get_real(list(outs)) == reference(probe, ["y1", "y2"])
+        assert probe.get_real(list(outs)) == [2.0 * (1.0 + step), 2.0 + 0.5 * step]
+    # after the first call each accessor is the instance's own closure
+    assert "get_real" in probe.__dict__ and "set_real" in probe.__dict__
+
+
+def test_other_lists_after_the_first_still_answer_correctly(probe):
+    probe.set_real([probe.vr["a"], probe.vr["b"], probe.vr["c"]], [1.0, 2.0, 3.0])
+    probe.do_step(0.0, 1e-3)
+    assert probe.get_real([probe.vr["y1"], probe.vr["y2"]]) == [2.0, 5.0]
+    for names in (["y2"], ["y2", "y1"], ["a", "y1", "c"], ["k"]):
+        assert probe.get_real([probe.vr[n] for n in names]) == reference(probe, names)
+    probe.set_real([probe.vr["c"], probe.vr["a"]], [10.0, -1.0])  # another list, reordered
+    assert (probe.a, probe.b, probe.c) == (-1.0, 2.0, 10.0)
+    probe.set_real([probe.vr["b"]], [7.0])
+    assert probe.get_real([probe.vr["b"], probe.vr["c"]]) == [7.0, 10.0]
+
+
+def test_errors_are_those_of_pythonfmu(probe):
+    probe.get_real([probe.vr["y1"]])  # specialise first: the closure must not hide errors
+    with pytest.raises(TypeError, match=r"valueReference=\d+ is not of type Real"):
+        probe.get_real([probe.vr["n"]])
+    with pytest.raises(KeyError):
+        probe.get_real([999])
+    with pytest.raises(KeyError):
+        probe.set_real([999], [1.0])
