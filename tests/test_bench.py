@@ -25,18 +25,23 @@ def test_bench_quick_reports_every_figure(fmu_dir):
     out = proc.stdout
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    loop = number(r"default \(every 1 ms, FMU default gains\): loop ([\d.]+) s", out)
+    loop = number(r"default \(C loop, every 1 ms, FMU default gains\): loop ([\d.]+) s", out)
     rtf = number(r"real-time factor ([\d.]+), [\d.]+ us/step", out)
     assert loop > 0 and abs(rtf - 40.0 / loop) <= 0.01 * rtf + 0.05  # both printed rounded
     # the default run is the paper's figure: MAE 2.4910 mm (printed to 0.1 um)
     assert number(r"us/step, MAE ([\d.]+) mm", out) == 2.4910
+    # the Python loop runs the same FMI calls: the same MAE to the printed digit
+    assert number(r"--loop python\): loop [\d.]+ s, [\d.]+ us/step, MAE ([\d.]+) mm", out) == 2.4910
     # one share line per FMU, the shares add up to 100 % (rounding of 6 lines: 0.3 %)
     shares = [float(s) for s in re.findall(r"^\s+\w+\s+[\d.]+ us\s+([\d.]+) %$", out, re.M)]
     assert len(shares) == 6 and abs(sum(shares) - 100.0) <= 0.3
     # the outer loop every 10 ms is a different, deterministic run
     assert number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out) == 2.9261
-    floor = number(r"FMI floor .*: ([\d.]+) us/step", out)
+    floor = number(r"FMI floor .*raw calls from C: ([\d.]+) us/step", out)
     ratio = number(r"trivial FMUs: [\d.]+ us/step = ([\d.]+) x floor", out)
     multiple = number(r"real system: [\d.]+ us/step = ([\d.]+) x floor", out)
     assert floor > 0 and 0.3 < ratio < 10 and multiple > ratio * 0.5
+    # the same calls from a Python loop cost more than from C (ctypes per call)
+    py_floor = number(r"raw ctypes calls from a Python loop ([\d.]+) us/step", out)
+    assert py_floor > floor
     assert number(r"peak RSS, 5 s run .*: ([\d.]+) MB", out) > 10

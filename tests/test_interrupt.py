@@ -13,16 +13,18 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.parametrize("loop", ["c", "python"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig):
+def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig, loop):
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.json").write_text('{"earlier": true}')  # replaced only by a complete result
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "lemniscate", "--no-plot",
-                             "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                             "--stop", "400", "--loop", loop, "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # wait until the stepping loop is about to start (the CLI says so on stderr), then let it
-    # run for a while: the whole 40 s run takes seconds, so the signal lands mid-run
+    # run for a while: 400 s simulated take 9 s (C loop) to 16 s (Python loop) on the project
+    # machine, so the signal lands mid-run
     first = proc.stderr.readline()
     while first and not first.startswith("simulating"):
         first = proc.stderr.readline()
@@ -34,7 +36,7 @@ def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig):
     assert "Traceback" not in stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["completed"] is False and m["reason"] == "interrupted"
-    assert 0.0 < m["t_end"] < 40.0
+    assert 0.0 < m["t_end"] < 400.0
     lines = (out / "timeseries.csv").read_text().splitlines()
     # every finished step is there, one row each, the last one at t_end
     assert len(lines) - 1 == round(m["t_end"] / 0.001)
