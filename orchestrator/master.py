@@ -77,12 +77,16 @@ class RunResult:
             return self.recording.column(j)
         return self.data[:, j]
 
-    def chunks(self):
-        """The rows as consecutive 2-D blocks (bounded memory for long runs)."""
+    def chunks(self, rows=None):
+        """The rows as consecutive 2-D blocks of at most ``rows`` rows (default: the
+        recording's chunk size; bounded memory for long runs)."""
         if self.recording is not None:
-            yield from self.recording.chunks()
-        else:
+            yield from self.recording.chunks(rows)
+        elif rows is None:
             yield self.data
+        else:
+            for start in range(0, len(self.data), rows):
+                yield self.data[start:start + rows]
 
 
 def _ptr(array, offset=0):

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+METRIC_ROWS = 1 << 13  # rows per block read back for the metrics (8192 x 38 x 8 B = 2.5 MB)
+
 
 def tracking_metrics(e, phi_h_dot, dt=None):
     """MAE, RMSE, ME, STD (about ME), MAX of the tracking error ``e`` [m] and YAR [rad/s].
@@ -25,8 +27,43 @@ def tracking_metrics(e, phi_h_dot, dt=None):
     }
 
 
+def block_metrics(blocks, n, je, jy):
+    """``tracking_metrics`` with equal weights over row blocks, in bounded memory.
+
+    ``blocks()`` yields 2-D arrays of rows (called twice: ME first, then the spread about
+    it, as in (48)); ``n`` is the total number of rows; ``je`` and ``jy`` are the columns of
+    the tracking error and the yaw rate. With one block this is exactly
+    ``tracking_metrics`` (the same dot products on the same arrays); over several blocks
+    the sums are taken block by block, which changes only the rounding."""
+    if n == 0:
+        return tracking_metrics([], [])
+    s_abs = s_e = s_e2 = s_yar = 0.0
+    maxima = []  # one per block; np.max of them propagates a NaN as np.max of all would
+    for b in blocks():
+        e = b[:, je]
+        w = np.full(len(e), 1.0 / n)  # = ones/n, the weights of tracking_metrics
+        s_abs += np.dot(w, np.abs(e))
+        s_e += np.dot(w, e)
+        s_e2 += np.dot(w, e * e)
+        s_yar += np.dot(w, np.abs(b[:, jy]))
+        maxima.append(np.max(np.abs(e)))
+    me = float(s_e)
+    s_var = 0.0
+    for b in blocks():
+        e = b[:, je]
+        s_var += np.dot(np.full(len(e), 1.0 / n), (e - me) ** 2)
+    return {"MAE": float(s_abs), "RMSE": float(np.sqrt(s_e2)), "ME": me,
+            "STD": float(np.sqrt(s_var)), "MAX": float(np.max(maxima)), "YAR": float(s_yar)}
+
+
 def result_metrics(result):
-    """Metrics of a RunResult (needs tracker.e and plant.phi_h_dot columns)."""
+    """Metrics of a RunResult (needs tracker.e and plant.phi_h_dot columns), computed
+    chunk by chunk of the recording, so a long run needs no whole column in memory."""
     if "tracker.e" not in result.columns or "plant.phi_h_dot" not in result.columns:
         return {}
-    return tracking_metrics(result.column("tracker.e"), result.column("plant.phi_h_dot"))
+    rec = result.recording
+    n = len(rec) if rec is not None else len(result.data)
+    # a spilled recording is read back in small blocks; rows in memory are one block
+    rows = METRIC_ROWS if rec is not None and rec.spilled else None
+    return block_metrics(lambda: result.chunks(rows), n, result.columns.index("tracker.e"),
+                         result.columns.index("plant.phi_h_dot"))

@@ -130,7 +130,8 @@ def write_run(out_dir, result, metrics, plot=True, command=None):
     """Write the run into ``out_dir`` atomically; return the path."""
     with atomic_dir(out_dir) as tmp:
         chunks = getattr(result, "chunks", None)  # bounded memory for long runs
-        write_csv(tmp / "timeseries.csv", result.columns, chunks() if chunks else result.data)
+        write_csv(tmp / "timeseries.csv", result.columns,
+                  chunks(CSV_BLOCK_ROWS) if chunks else result.data)
         record = run_record(result, metrics, command)
         if plot and len(result.data):
             from .plots import run_plots

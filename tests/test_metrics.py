@@ -1,0 +1,69 @@
+"""Tracking metrics (45)-(49) and YAR (orchestrator/metrics.py).
+
+Hand-derived values on a small error signal, and the two routes to the metrics of a run
+(whole columns through ``tracking_metrics``, chunk by chunk through ``block_metrics``, the
+one ``result_metrics`` uses so that long runs need no whole column in memory).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.master import simulate
+from orchestrator.metrics import block_metrics, result_metrics, tracking_metrics
+from orchestrator.system import figure2_system
+
+
+def test_hand_derived_values():
+    # e = (0.1, 0.3, 0.2, 0.4) m: MAE = ME = 0.25, RMSE = sqrt(0.30/4) = sqrt(0.075),
+    # STD = sqrt((0.0225 + 0.0025 + 0.0025 + 0.0225)/4) = sqrt(0.0125), MAX 0.4;
+    # YAR = mean |(1, -1, 2, -2)| = 1.5 rad/s. Exact to a few ulps (1e-15).
+    e = [0.1, 0.3, 0.2, 0.4]
+    m = tracking_metrics(e, [1.0, -1.0, 2.0, -2.0])
+    expected = {"MAE": 0.25, "ME": 0.25, "RMSE": math.sqrt(0.075), "STD": math.sqrt(0.0125),
+                "MAX": 0.4, "YAR": 1.5}
+    for k, v in expected.items():
+        assert m[k] == pytest.approx(v, abs=1e-15), k
+    data = np.column_stack([np.arange(4.0), e, [1.0, -1.0, 2.0, -2.0]])
+    for rows in (1, 2, 3, 4):  # any blocking gives the same values to rounding
+        blocks = lambda: (data[i:i + rows] for i in range(0, 4, rows))  # noqa: E731
+        b = block_metrics(blocks, 4, 1, 2)
+        for k, v in expected.items():
+            assert b[k] == pytest.approx(v, abs=1e-15), (rows, k)
+
+
+def test_non_finite_error_gives_nan_max_and_mean():
+    data = np.array([[0.0, 0.1, 0.0], [1.0, math.nan, 0.0], [2.0, 0.2, 0.0]])
+    for rows in (1, 3):
+        b = block_metrics(lambda: (data[i:i + rows] for i in range(0, 3, rows)), 3, 1, 2)
+        assert math.isnan(b["MAX"]) and math.isnan(b["MAE"])
+
+
+def test_empty_run_gives_nan():
+    b = block_metrics(lambda: iter(()), 0, 1, 2)
+    assert all(math.isnan(v) for v in b.values())
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_dir):
+    s = figure2_system("lemniscate")
+    s.stop = 5.0
+    return simulate(s.copy()), simulate(s.copy(), chunk_rows=777)
+
+
+def test_run_metrics_in_one_chunk_are_bitwise_the_whole_column_metrics(runs):
+    r, _ = runs
+    assert not r.recording.spilled
+    whole = tracking_metrics(r.column("tracker.e"), r.column("plant.phi_h_dot"))
+    assert result_metrics(r) == whole
+
+
+def test_run_metrics_over_spilled_chunks_agree_to_rounding(runs):
+    # 5000 rows in 7 blocks: only the order of the sums differs; 1e-14 relative is ~50 ulps
+    r, spilled = runs
+    assert spilled.recording.spilled
+    a, b = result_metrics(r), result_metrics(spilled)
+    assert b["MAX"] == a["MAX"]
+    for k in ("MAE", "RMSE", "ME", "STD", "YAR"):
+        assert b[k] == pytest.approx(a[k], rel=1e-14), k
