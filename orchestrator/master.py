@@ -122,10 +122,9 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     unzipped and instantiated, so a concurrent build cannot swap a file between
     reading its model description and loading its binary. ``chunk_rows`` is the
     number of recorded rows kept in memory; beyond it rows spill to a temporary
-    file (see :mod:`orchestrator.recording`). ``instrument=True`` runs a separate,
-    timed copy of the loop instead (nothing recorded, no stop checks) and puts the
-    wall time of each component's calls into ``result.component_times`` (used by
-    ``bench``; the normal loop carries no timers).
+    file (see :mod:`orchestrator.recording`). ``instrument=True`` runs the kernel with a
+    timer around each component's calls (nothing recorded) and puts their wall time into
+    ``result.component_times`` (used by ``bench``; the normal loop carries no timers).
 
     ``loop``: "c" steps with the C kernel (:mod:`orchestrator.kernel`; ConfigError if it
     cannot be compiled here), "python" with the Python loop, "auto" (default) with the
@@ -135,10 +134,13 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     """
     if loop not in LOOPS:
         raise ConfigError(f"unknown loop {loop!r}; allowed: {', '.join(LOOPS)}")
+    if instrument and loop == "python":
+        raise ConfigError("instrument=True times the calls inside the C kernel; loop must be "
+                          "'c' or 'auto', got 'python'")
     lib = None
     if loop != "python":
         lib = _kernel.load()
-        if lib is None and loop == "c":
+        if lib is None and (loop == "c" or instrument):
             raise ConfigError(f"the C stepping kernel is not available: {_kernel.unavailable()}")
     slaves = {}
     stop = _StopFlag()  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
@@ -180,16 +182,12 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
         result.wall_init = _time.perf_counter() - t_wall0
         if stop[0]:  # a signal during loading or initialisation
             raise KeyboardInterrupt
-        if instrument and lib is not None:  # the kernel times each component's calls in C
+        if instrument:  # the kernel times each component's calls in C
             result.loop = "c"
             spent = np.zeros(len(order))
             _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
                   None, False, chunk_rows, stop, lib, spent)
             result.component_times = dict(zip(order, spent.tolist()))
-        elif instrument:
-            result.loop = "python"
-            _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps,
-                        result)
         else:
             result.loop = "c" if lib is not None else "python"
             _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
@@ -508,45 +506,6 @@ def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec,
             _stopped(result, stop, done * h)
             return False
     return True
-
-
-def _loop_timed(system, order, files, slaves, y, offsets, out_names, index, n_steps, result):
-    """The calls of ``_loop`` with a timer around each component's gather/set/doStep/get."""
-    h = system.step
-    y_prev = y.copy()
-    plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
-    everies = [system.components[n].every for n in order]
-    spent = [0.0] * len(plan)
-    clock = _time.perf_counter
-    jacobi = system.coupling == "jacobi"
-    t0 = clock()
-    for n in range(n_steps):
-        t = n * h
-        if jacobi:
-            np.copyto(y_prev, y)
-        for k, ((comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr,
-                 nout, out_ptr, h_i, slave), e) in enumerate(zip(plan, everies)):
-            if n % e:
-                continue
-            c0 = clock()
-            if nin:
-                if gather is not None:
-                    gather(idx, out=in_buf)
-                st = set_(comp, in_vr, nin, in_ptr)
-                if st > 1:
-                    slave.fail("fmi2SetReal", st)
-            st = step_(comp, t, h_i, 1)
-            if st > 1:
-                slave.fail("fmi2DoStep", st)
-            if nout:
-                st = get_(comp, out_vr, nout, out_ptr)
-                if st > 1:
-                    slave.fail("fmi2GetReal", st)
-            spent[k] += clock() - c0
-    result.wall_loop = clock() - t0
-    result.t_end = n_steps * h
-    result.completed, result.reason = True, "finished"
-    result.component_times = dict(zip(order, spent))
 
 
 @contextlib.contextmanager

@@ -136,3 +136,14 @@ def test_component_struct_matches_the_c_layout(fmu_dir):
     size, offsets = kernel.layout(lib)
     assert (size, offsets) == kernel.python_layout()
     assert size == 14 * 8 and offsets == [8 * i for i in range(14)]
+
+
+def test_instrumented_pass_times_every_component_inside_the_loop(fmu_dir):
+    # the timers sit inside the stepping loop, so their sum cannot exceed the loop's wall time
+    r = simulate(system(stop=0.5), instrument=True)
+    assert r.loop == "c" and r.reason == "finished" and r.t_end == 0.5
+    assert set(r.component_times) == set(r.order)
+    assert all(t > 0 for t in r.component_times.values())
+    assert sum(r.component_times.values()) <= r.wall_loop
+    with pytest.raises(ConfigError, match="instrument=True times the calls inside the C kernel"):
+        simulate(system(stop=0.5), instrument=True, loop="python")
