@@ -392,5 +392,6 @@ def cmd_bench(args):
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
-        sys.exit(_worker_main(sys.argv[2:]))
+        from .fmi import exit_process
+        exit_process(_worker_main(sys.argv[2:]))
     sys.exit("usage: python -m orchestrator bench (this module's --worker is internal)")

@@ -66,6 +66,22 @@ def _callback_functions():
 _CALLBACK_STRUCTS = []
 
 
+def exit_process(code):
+    """Leave the process without interpreter finalisation, exit status ``code``.
+
+    pythonfmu 0.7.0's binaries keep Python objects and threads in C++ statics; after
+    many simulations in one process, tearing them down at interpreter exit has
+    aborted with heap corruption ("corrupted double-linked list"), intermittently and
+    after every result was written. So the Python-level exit handlers run (temporary
+    FMU directories are removed), the streams are flushed, and the process ends with
+    ``os._exit``. Used by the CLI, the bench workers and the test process."""
+    import sys
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code if isinstance(code, int) else 1)
+
+
 class FmuFile:
     """A checked FMU file: its model description and variables by name."""
 

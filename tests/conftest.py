@@ -92,12 +92,8 @@ def pytest_unconfigure(config):
     of in-process simulations, pythonfmu 0.7.0's teardown at interpreter exit has aborted
     intermittently with heap corruption, after every result was in. Run the Python exit
     handlers, flush, and leave with pytest's own exit status."""
-    import atexit
     import os
-    import sys
+    from orchestrator.fmi import exit_process
     if not _EXIT_STATUS or os.environ.get("AGV_NORMAL_EXIT"):
         return
-    atexit._run_exitfuncs()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(_EXIT_STATUS[-1])
+    exit_process(_EXIT_STATUS[-1])
