@@ -43,6 +43,9 @@ from .recording import CHUNK_ROWS, Recording
 from .system import topological_order, validate
 
 BOUND = 1e12  # |value| beyond which an output counts as diverged
+# Most base steps the C kernel runs per call: it returns to Python at least this often, so
+# signal handlers and the watchdog thread run even when no FMU runs Python code (C FMUs)
+KERNEL_STEPS = 1024
 
 
 class InitError(ConfigError):
@@ -459,8 +462,9 @@ def _kernel_components(plan, everies):
 def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon,
                   e_max, report_every, progress, stop, cmark, result, mon_comp, mon_var,
                   spent=None):
-    """The stepping loop in C, one chunk per call (up to the next full recording chunk or
-    progress report); the outcomes are decided here exactly as in ``_python_steps``."""
+    """The stepping loop in C, one chunk per call (up to the next full recording chunk,
+    progress report or KERNEL_STEPS steps); the outcomes are decided here exactly as in
+    ``_python_steps``."""
     assert all(p[8].dtype == np.intp and np.intp(0).itemsize == ctypes.sizeof(ctypes.c_long)
                for p in plan)
     comps = _kernel_components(plan, everies)
@@ -474,7 +478,8 @@ def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec,
     spent_p = _ptr(spent) if spent is not None else None
     while state[0] < n_steps:
         done, i = state
-        n1 = min(n_steps, (done // report_every + 1) * report_every, done + (cap - i))
+        n1 = min(n_steps, (done // report_every + 1) * report_every,
+                 done + (cap - i) if record else n_steps, done + KERNEL_STEPS)
         rows = _ptr(rec.buf, i * ncols) if record else None
         k = run(comps, len(plan), y_p, yp_p, ny, jacobi, h, done, n1, rows, ncols, bound2, mon,
                 e_max, cstop, cmark, event, spent_p)

@@ -84,3 +84,38 @@ def test_signal_during_paper_writes_nothing(fmu_dir, tmp_path):
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert list(tmp_path.iterdir()) == []  # neither results/paper nor a temporary directory
+
+
+INTERRUPT_C_ONLY = """
+import math, sys
+from orchestrator.master import simulate
+from orchestrator.system import Component, System
+fmu = sys.argv[1]
+s = System(components={"pi": Component("pi", fmu)}, connections=[], loop_breakers=(),
+           step=1e-3, stop=1e6, monitor=("none", "none", math.inf), label="c-only")
+print("start", flush=True)
+r = simulate(s, record=False)
+print(r.reason, r.t_end, flush=True)
+"""
+
+
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_signal_reaches_a_loop_of_c_fmus_only(fmu_dir, loop):
+    # No FMU runs Python code, so the signal handler runs only when the loop itself returns
+    # to Python: the kernel does so every KERNEL_STEPS (1024) steps, i.e. every few ms here.
+    # 1e9 steps would take about an hour; the interrupt must end it within seconds.
+    script = INTERRUPT_C_ONLY.replace("simulate(s, record=False)",
+                                      f"simulate(s, record=False, loop={loop!r})")
+    proc = subprocess.Popen([sys.executable, "-c", script, str(fmu_dir / "PiSpeedControllerC.fmu")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "start"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=20)
+    finally:
+        proc.kill()  # never leave an hour-long run behind when the check fails
+        proc.wait()
+    reason, t_end = stdout.split()
+    assert reason == "interrupted", stderr
+    assert 0.0 < float(t_end) < 1e6
