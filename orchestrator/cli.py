@@ -117,6 +117,10 @@ def cmd_run(args):
 
     result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
                       loop=args.loop)
+    if result.loop == "python" and args.loop == "auto":
+        from .kernel import unavailable
+        print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
+              file=sys.stderr)
     result.label = system.label
     metrics = result_metrics(result)
     write_run(out, result, metrics, plot=not args.no_plot, command=sys.argv)

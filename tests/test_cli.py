@@ -167,3 +167,22 @@ def test_fmu_whose_guid_does_not_match_its_binary(fmu_dir, tmp_path):
     assert proc.returncode == 0, proc.stderr
     m = json.loads((tmp_path / "o2" / "metrics.json").read_text())
     assert m["completed"] and m["fmus"]["tracker"]["guid"] == "{00000000-1111-2222-3333-444444444444}"
+
+
+def test_without_a_c_compiler_run_uses_the_python_loop_and_says_so(fmu_dir, tmp_path):
+    # PATH without gcc/cc (and no $CC): the kernel cannot be compiled; the FMUs are built
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    env["PATH"] = str(tmp_path / "empty")
+    run = lambda *a: subprocess.run([sys.executable, "-m", "orchestrator", "run", "circle",  # noqa: E731
+                                     "--stop", "0.2", "--no-plot", *a], cwd=ROOT,
+                                    capture_output=True, text=True, timeout=120, env=env)
+    proc = run("--out", str(tmp_path / "auto"))
+    assert proc.returncode == 0, proc.stderr
+    assert "note: stepped with the Python loop (same results, slower): no C compiler found" \
+        in proc.stderr
+    assert json.loads((tmp_path / "auto" / "metrics.json").read_text())["loop"] == "python"
+    proc = run("--loop", "c", "--out", str(tmp_path / "c"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        "error: the C stepping kernel is not available: no C compiler found")
+    assert "Traceback" not in proc.stderr and not (tmp_path / "c").exists()
