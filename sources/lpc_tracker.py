@@ -5,14 +5,18 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
-from agv_laws.control import controlled_point, lpc, tracking_errors
-from agv_laws.fmi_adapter import PARAMETER, Var, fast_get_real, fast_set_real, register
+from agv_laws.control import lpc_step
+from agv_laws.fmi_adapter import (OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, publish,
+                                  register)
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 INTERFACE = (
     Var("K", PARAMETER, "1/s", "gain k of K = k*I, (26)"),
     Var("a", PARAMETER, "m", "offset of the controlled point, (22)"),
 ) + TRACKER_SIGNALS
+
+
+OUTPUTS = tuple(v.name for v in TRACKER_SIGNALS if v.kind == OUTPUT)  # lpc_step's order
 
 
 class LpcTracker(Fmi2Slave):
@@ -36,9 +40,7 @@ class LpcTracker(Fmi2Slave):
             raise ValueError(f"K must be finite and > 0 1/s, got {self.K!r}")
 
     def do_step(self, current_time, step_size):
-        self.u, self.w = lpc(self.x_d, self.y_d, self.dx_d, self.dy_d,
-                             self.x_h, self.y_h, self.phi_h, self.K, self.a)
-        hx, hy = controlled_point(self.x_h, self.y_h, self.phi_h, self.a)
-        self.e, self.e_x, self.e_y, self.e_lat, self.V = tracking_errors(
-            self.x_d, self.y_d, self.phi_d, hx, hy)
+        # (26) for u, w and the errors of the controlled point (22), (34): agv_laws.control
+        publish(self, OUTPUTS, lpc_step(self.x_d, self.y_d, self.phi_d, self.dx_d, self.dy_d,
+                                        self.x_h, self.y_h, self.phi_h, self.K, self.a))
         return True

@@ -78,6 +78,21 @@ def lpc(x_d, y_d, dx_d, dy_d, x_h, y_h, phi_h, K, a):
     return c * vx + s * vy, (-s * vx + c * vy) / a
 
 
+def lpc_step(x_d, y_d, phi_d, dx_d, dy_d, x_h, y_h, phi_h, K, a):
+    """One step of the LPC tracker FMU: ``lpc`` and ``tracking_errors`` of the controlled
+    point (22) with cos/sin of the heading taken once (the same expressions, so the same
+    floats; tests/test_control_laws.py). Returns ``(u, w, e, e_x, e_y, e_lat, V)``."""
+    cos, sin = math.cos, math.sin
+    c, s = cos(phi_h), sin(phi_h)
+    ex = x_d - (x_h + a * c)
+    ey = y_d - (y_h + a * s)
+    vx = dx_d + K * ex
+    vy = dy_d + K * ey
+    e_lat = -sin(phi_d) * ex + cos(phi_d) * ey
+    return (c * vx + s * vy, (-s * vx + c * vy) / a, math.hypot(ex, ey), ex, ey, e_lat,
+            0.5 * (ex * ex + ey * ey))
+
+
 class PidTracker:
     """PID (43) on the signed lateral error ``e_lat`` [m]; output ``w`` [rad/s], ``u = v_refd``."""
 

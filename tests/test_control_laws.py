@@ -1,0 +1,39 @@
+"""The LPC tracker FMU's fused step equals the readable laws bit for bit
+(sources/agv_laws/control.py: ``lpc_step`` against ``lpc``, ``controlled_point`` and
+``tracking_errors``). A unit test on the laws (the orchestrator never imports them)."""
+
+import math
+import random
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
+from agv_laws import control  # noqa: E402
+from agv_laws.fmi_adapter import OUTPUT  # noqa: E402
+from agv_laws.tracker_interface import TRACKER_SIGNALS  # noqa: E402
+
+
+def test_lpc_step_is_bitwise_the_readable_laws():
+    # exact equality: the fused step evaluates the same expressions in the same order, only
+    # cos/sin of the heading are taken once; any reordering would show in some of 5000 draws
+    rng = random.Random(5)
+    for _ in range(5000):
+        x_d, y_d, x_h, y_h = (rng.uniform(-3, 3) for _ in range(4))
+        phi_d, phi_h = rng.uniform(-10, 10), rng.uniform(-10, 10)
+        dx_d, dy_d = rng.uniform(-1, 1), rng.uniform(-1, 1)
+        K, a = rng.uniform(0.1, 3), rng.uniform(0.01, 0.5)
+        u, w = control.lpc(x_d, y_d, dx_d, dy_d, x_h, y_h, phi_h, K, a)
+        hx, hy = control.controlled_point(x_h, y_h, phi_h, a)
+        errors = control.tracking_errors(x_d, y_d, phi_d, hx, hy)
+        assert control.lpc_step(x_d, y_d, phi_d, dx_d, dy_d, x_h, y_h, phi_h, K, a) == \
+            (u, w) + errors
+
+
+def test_lpc_step_returns_the_tracker_outputs_in_interface_order():
+    # the FMU publishes lpc_step's tuple under the interface's output names, in order
+    names = [v.name for v in TRACKER_SIGNALS if v.kind == OUTPUT]
+    assert names == ["u", "w", "e", "e_x", "e_y", "e_lat", "V"]
+    # on the path, heading along x, point a ahead: no error, u = dx_d, w = dy_d / a
+    out = control.lpc_step(1.08, 0.0, 0.0, 0.3, 0.1, 1.0, 0.0, 0.0, 2.0, 0.08)
+    assert out[2:] == (0.0, 0.0, 0.0, 0.0, 0.0)
+    assert out[0] == 0.3 and math.isclose(out[1], 0.1 / 0.08, rel_tol=1e-15)
