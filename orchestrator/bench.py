@@ -60,6 +60,8 @@ def register(subparsers):
                    help="skip the floor with pythonfmu's own get/set (reference line)")
     p.add_argument("--every", type=int, default=10, metavar="N",
                    help="outer-loop multiple for the multi-rate comparison (default 10)")
+    p.add_argument("--json", metavar="FILE",
+                   help="also write every figure, the targets, versions and git commit to FILE")
     p.set_defaults(func=cmd_bench)
 
 
@@ -325,8 +327,11 @@ def cmd_bench(args):
         raise ConfigError(f"--every must be >= 1, got {args.every}")
     if not (math.isfinite(args.hour) and args.hour > 0):
         raise ConfigError(f"--hour must be finite and > 0, got {args.hour}")
+    if args.json and not Path(args.json).resolve().parent.is_dir():
+        raise ConfigError(f"--json: directory of {args.json} does not exist")
     floor_stop = 5.0 if args.quick else 40.0  # [s] simulated, floor and instrumented pass
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
+    fig = {"repeat": repeat, "quick": args.quick, "cpus": os.cpu_count()}  # for --json
     print(f"bench: {os.cpu_count()} CPU(s), Python {sys.version.split()[0]}, best of {repeat}")
 
     real = _run_worker("real", {"repeat": repeat, "every": args.every,
@@ -346,13 +351,16 @@ def cmd_bench(args):
           f"({total / ni * 1e6:.1f} us/step inside the FMU calls): us/step and share")
     for name, sec in sorted(comps.items(), key=lambda kv: -kv[1]):
         print(f"    {name:10s} {sec / ni * 1e6:6.1f} us  {100 * sec / total:5.1f} %")
+    fig.update(loop_s=loop, us_per_step=us, mae_m=real["mae"], python_loop_s=py,
+               components_us={k: v / ni * 1e6 for k, v in comps.items()})
     mr = min(real["multirate_loop"])
+    fig.update(multirate_every=args.every, multirate_loop_s=mr, multirate_mae_m=real["multirate_mae"])
     print(f"  outer loop every {args.every} ms ({', '.join(OUTER)}): loop {mr:.3f} s, "
           f"real-time factor {real['t_end'] / mr:.1f}, MAE {real['multirate_mae'] * 1e3:.4f} mm "
           f"({real['multirate_reason']})")
 
     if not args.quick:
-        pt = _process_time(repeat)
+        pt = fig["process_s"] = _process_time(repeat)
         print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
               f"[{_mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
 
@@ -363,6 +371,8 @@ def cmd_bench(args):
     f_us, m_us = min(fl["floor"]) / nf * 1e6, min(fl["master"]) / nf * 1e6
     pf_us, pm_us = min(fl["py_floor"]) / nf * 1e6, min(fl["py_master"]) / nf * 1e6
     ratio = m_us / f_us
+    fig.update(floor_us=f_us, master_us=m_us, master_ratio=ratio, python_floor_us=pf_us,
+               python_master_us=pm_us)
     print(f"FMI floor (trivial FMUs, same interfaces, {floor_stop:g} s), raw calls from C: "
           f"{f_us:.1f} us/step = {f_us * 40000 / 1e6:.2f} s per 40 s run")
     print(f"  our master (C loop) on the trivial FMUs: {m_us:.1f} us/step = {ratio:.2f} x floor "
@@ -375,19 +385,42 @@ def cmd_bench(args):
         sp = build_null_fmus(stock=True, log=lambda m: print(m, file=sys.stderr))
         st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop, "python": False,
                                    "paths": {m: str(p) for m, p in sp.items()}})
+        fig["stock_floor_us"] = min(st['floor']) / st['n_steps'] * 1e6
         print(f"  reference: floor from C with pythonfmu's own get_real/set_real "
-              f"{min(st['floor']) / st['n_steps'] * 1e6:.1f} us/step")
+              f"{fig['stock_floor_us']:.1f} us/step")
 
     short = floor_stop if args.quick else 40.0
     rss40 = _run_worker("rss", {"stop": short})
+    fig.update(rss_short_stop_s=short, rss_short_mb=rss40["rss_peak_mb"])
     print(f"peak RSS, {short:g} s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
           f"(after imports {rss40['rss_before_mb']:.0f} MB)")
     if not (args.quick or args.no_hour):
         hr = _run_worker("rss", {"stop": args.hour})
+        fig.update(rss_long_stop_s=args.hour, rss_long_mb=hr["rss_peak_mb"])
         print(f"peak RSS, {args.hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
               f"loop {hr['loop']:.0f} s, write {hr['write_s']:.0f} s): {hr['rss_peak_mb']:.0f} MB "
               f"[{_mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
+    if args.json:
+        _write_json(args.json, fig)
     return 0
+
+
+def _write_json(path, fig):
+    """The figures with the targets, whether each is met, versions and commit (atomic)."""
+    from .results import git_commit, versions
+    met = {"loop_s": fig["loop_s"] <= TARGETS["loop_s"],
+           "master_ratio": fig["master_ratio"] <= TARGETS["master_ratio"]}
+    if "process_s" in fig:
+        met["process_s"] = fig["process_s"] <= TARGETS["process_s"]
+    if "rss_long_mb" in fig:
+        met["rss_mb"] = fig["rss_long_mb"] <= TARGETS["rss_mb"]
+    record = {"figures": fig, "targets": TARGETS, "met": met, "versions": versions(),
+              "git_commit": git_commit(), "command": sys.argv}
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(record, f, indent=1, sort_keys=True)
+    os.replace(tmp, path)
+    print(f"figures written to {path}")
 
 
 if __name__ == "__main__":

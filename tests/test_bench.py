@@ -5,6 +5,7 @@ not asserted (benchmarks are not timed tests; the bench itself checks the target
 MAEs it prints are deterministic and must be those of the default and multi-rate runs.
 """
 
+import json
 import re
 import subprocess
 import sys
@@ -19,9 +20,10 @@ def number(pattern, text):
     return float(m.group(1))
 
 
-def test_bench_quick_reports_every_figure(fmu_dir):
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
+    out_json = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick", "--json",
+                           str(out_json)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     out = proc.stdout
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -45,3 +47,11 @@ def test_bench_quick_reports_every_figure(fmu_dir):
     py_floor = number(r"raw ctypes calls from a Python loop ([\d.]+) us/step", out)
     assert py_floor > floor
     assert number(r"peak RSS, 5 s run .*: ([\d.]+) MB", out) > 10
+    # --json holds the same figures unrounded, the targets and the versions
+    rec = json.loads(out_json.read_text())
+    fig = rec["figures"]
+    assert round(fig["loop_s"], 3) == loop and round(fig["mae_m"] * 1e3, 4) == 2.4910
+    assert round(fig["floor_us"], 1) == floor and round(fig["master_ratio"], 2) == ratio
+    assert set(fig["components_us"]) == {"planner", "tracker", "ik", "pi_left", "pi_right", "plant"}
+    assert rec["met"]["loop_s"] == (fig["loop_s"] <= rec["targets"]["loop_s"])
+    assert rec["versions"]["pythonfmu"] == "0.7.0" and "command" in rec
