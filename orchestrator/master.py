@@ -24,6 +24,12 @@ a preallocated buffer. Every row is copied into a preallocated chunk of a
 :class:`~orchestrator.recording.Recording`, which spills full chunks to a
 temporary file, so memory is bounded for any run length. Nothing is allocated
 inside the loop except when a chunk is full.
+
+The loop body runs in C (:mod:`orchestrator.kernel`, ``csrc/agv_kernel.c``) when a C
+compiler is available, else in Python (``_python_steps``). The kernel makes the same FMI
+calls with the same arguments in the same order and returns to Python for every decision
+(a bad status, divergence, track loss, a stop request, a full chunk, a progress report),
+so both give bitwise the same results (tests/test_kernel.py).
 """
 
 import contextlib
