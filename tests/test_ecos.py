@@ -96,4 +96,6 @@ def test_ecos_matches_the_jacobi_master_within_1e_9_m(ecos_run):
 
 
 if __name__ == "__main__":
+    from orchestrator.fmi import exit_process
     run_ecos(sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4])
+    exit_process(0)  # results are saved; skip the interpreter teardown (see exit_process)

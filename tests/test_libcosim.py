@@ -132,4 +132,6 @@ def test_multi_rate_outputs_appear_when_the_slow_step_ends_as_in_libcosim(fmu_di
 
 
 if __name__ == "__main__":
+    from orchestrator.fmi import exit_process
     run_libcosim(sys.argv[1], int(sys.argv[2]), sys.argv[3])
+    exit_process(0)  # results are saved; skip the interpreter teardown (see exit_process)
