@@ -70,6 +70,23 @@ def fmu_instance():
     return open_fmu
 
 
+def run_host_script(script, *args, timeout=300):
+    """Run ``script`` (a test file's ``__main__``: another FMI host such as libcosim or
+    Ecos) in a subprocess with this checkout on PYTHONPATH; assert it succeeded. Hosts that
+    load and unload FMU libraries themselves must not run inside the test process (see
+    orchestrator.fmi.Extraction)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        filter(None, [str(root), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def error_line(stderr):
     """The one ``error:`` line of a failed command (progress lines may precede it), and
     no traceback."""

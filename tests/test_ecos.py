@@ -7,19 +7,17 @@ step size (it is passed explicitly) and applies a parameter set only when it is 
 ``init`` (FMI_NOTES.md); the exported .ssv files carry the system's label as their name.
 """
 
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_host_script
 
 from orchestrator.cli import main
 from orchestrator.master import simulate
 from orchestrator.ssp import read_system
 
-ROOT = Path(__file__).resolve().parent.parent
 STEPS = 40_000  # 40 s at 1 ms
 STEP = 1e-3  # [s]
 
@@ -61,11 +59,7 @@ def ecos_run(fmu_dir, tmp_path_factory):
     out = base / "lemniscate"
     assert main(["export-ssp", "lemniscate", "--out", str(out)]) == 0
     npz = base / "ecos.npz"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, __file__, str(out / "lemniscate-lpc.ssp"), str(STEPS),
-                           "lemniscate-lpc", str(npz)],
-                          capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    run_host_script(__file__, out / "lemniscate-lpc.ssp", STEPS, "lemniscate-lpc", npz, timeout=600)
     return out, dict(np.load(npz))
 
 

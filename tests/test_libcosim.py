@@ -6,19 +6,16 @@ libraries itself, and a Python FMU's library must not be unloaded inside an inte
 that goes on running (see orchestrator.fmi.Extraction).
 """
 
-import os
-import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_host_script
 
 from orchestrator.cli import main
 from orchestrator.master import simulate
 from orchestrator.ssp import read_system
 
-ROOT = Path(__file__).resolve().parent.parent
 STEPS = 40_000  # 40 s at 1 ms
 STEP_NS = 1_000_000  # libcosim time is integer nanoseconds
 OBSERVED = ("x_h", "y_h")
@@ -55,10 +52,7 @@ def lemniscate(fmu_dir, tmp_path_factory):
     out = base / "lemniscate"
     assert main(["export-ssp", "lemniscate", "--out", str(out)]) == 0
     npz = base / "libcosim.npz"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, __file__, str(out / "lemniscate-lpc.ssp"), str(STEPS), str(npz)],
-                          capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    run_host_script(__file__, out / "lemniscate-lpc.ssp", STEPS, npz)
     return out, dict(np.load(npz))
 
 
@@ -114,10 +108,7 @@ def test_multi_rate_outputs_appear_when_the_slow_step_ends_as_in_libcosim(fmu_di
     every = ["--every", "planner=10", "--every", "tracker=10", "--every", "ik=10"]
     assert main(["export-ssp", "lemniscate", "--out", str(out), *every]) == 0
     npz = tmp_path / "libcosim.npz"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, __file__, str(out / "lemniscate-lpc.ssp"), str(steps), str(npz)],
-                          capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    run_host_script(__file__, out / "lemniscate-lpc.ssp", steps, npz)
     lc = dict(np.load(npz))
     system = read_system(out)
     assert system.components["planner"].every == 10 and system.components["plant"].every == 1
