@@ -5,7 +5,8 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, publish, register
+from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
+                                  register, tuple_outputs)
 from agv_laws.plant import OUTPUT_NAMES, PlantParams, advance_fast, constants, initial_state, output_values
 
 INTERFACE = (
@@ -50,6 +51,7 @@ INTERFACE = (
 )
 
 
+@tuple_outputs(OUTPUT_NAMES)  # outputs: one tuple per step (agv_laws.fmi_adapter)
 class AgvPlant(Fmi2Slave):
     author = "agv-cosim"
     description = "Hybrid tricycle-differential AGV plant, eqs (1)-(11)"
@@ -71,11 +73,8 @@ class AgvPlant(Fmi2Slave):
         self._p = None
         self._k = None  # constants(self._p) for advance_fast
         self._x = None
+        self._y = output_values(defaults, initial_state(defaults, 0.0, 0.0, 0.0))
         register(self, INTERFACE)
-        self._publish(initial_state(defaults, 0.0, 0.0, 0.0), defaults)
-
-    def _publish(self, x, p):
-        publish(self, OUTPUT_NAMES, output_values(p, x))
 
     def exit_initialization_mode(self):
         p = PlantParams(**{n: float(getattr(self, n)) for n in PlantParams.__dataclass_fields__})
@@ -89,9 +88,9 @@ class AgvPlant(Fmi2Slave):
         self._p = p
         self._k = constants(p)
         self._x = initial_state(p, self.x0, self.y0, self.phi0)
-        self._publish(self._x, p)
+        self._y = output_values(p, self._x)
 
     def do_step(self, current_time, step_size):
         self._x = advance_fast(self._k, self._x, self.M_L, self.M_R, step_size, self.dt_max)
-        self._publish(self._x, self._p)
+        self._y = output_values(self._p, self._x)
         return True

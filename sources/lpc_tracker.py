@@ -6,8 +6,8 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.control import lpc_step
-from agv_laws.fmi_adapter import (OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, publish,
-                                  register)
+from agv_laws.fmi_adapter import (OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register,
+                                  tuple_outputs)
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 INTERFACE = (
@@ -19,6 +19,7 @@ INTERFACE = (
 OUTPUTS = tuple(v.name for v in TRACKER_SIGNALS if v.kind == OUTPUT)  # lpc_step's order
 
 
+@tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
 class LpcTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "Lyapunov trajectory tracking controller, eqs (22)-(26), (34)"
@@ -30,7 +31,9 @@ class LpcTracker(Fmi2Slave):
         self.K = P.LPC_K
         self.a = P.LPC_A
         for v in TRACKER_SIGNALS:
-            setattr(self, v.name, 0.0)
+            if v.kind != OUTPUT:
+                setattr(self, v.name, 0.0)
+        self._y = (0.0,) * len(OUTPUTS)
         register(self, INTERFACE)
 
     def exit_initialization_mode(self):
@@ -41,6 +44,6 @@ class LpcTracker(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         # (26) for u, w and the errors of the controlled point (22), (34): agv_laws.control
-        publish(self, OUTPUTS, lpc_step(self.x_d, self.y_d, self.phi_d, self.dx_d, self.dy_d,
-                                        self.x_h, self.y_h, self.phi_h, self.K, self.a))
+        self._y = lpc_step(self.x_d, self.y_d, self.phi_d, self.dx_d, self.dy_d,
+                           self.x_h, self.y_h, self.phi_h, self.K, self.a)
         return True

@@ -7,7 +7,8 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.curves import ArcLengthCurve, arc_length_closed_form, circle, ellipse, lemniscate, unwrap
-from agv_laws.fmi_adapter import OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
+from agv_laws.fmi_adapter import (OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register,
+                                  tuple_outputs)
 
 INTERFACE = (
     Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
@@ -29,6 +30,10 @@ INTERFACE = (
 )
 
 
+OUTPUTS = tuple(v.name for v in INTERFACE if v.kind == OUTPUT)
+
+
+@tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
 class TrajectoryPlanner(Fmi2Slave):
     author = "agv-cosim"
     description = "Reference trajectory sampled at the arc length of v_refd"
@@ -44,8 +49,7 @@ class TrajectoryPlanner(Fmi2Slave):
         self.a_lem = P.A_LEM
         self.V_amp = P.V_AMP
         self.omega_v = P.OMEGA_V
-        for name in ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd", "s", "kappa_d", "w_d"):
-            setattr(self, name, 0.0)
+        self._y = (0.0,) * len(OUTPUTS)
         self._path = None
         self._t0 = 0.0
         register(self, INTERFACE)
@@ -75,9 +79,8 @@ class TrajectoryPlanner(Fmi2Slave):
         v = self.V_amp * abs(math.sin(self.omega_v * t))
         s = arc_length_closed_form(t, self.V_amp, self.omega_v)
         x, y, phi, dx, dy, kappa = self._path.sample(s, v)
-        self.x_d, self.y_d, self.dx_d, self.dy_d = x, y, dx, dy
-        self.phi_d = unwrap(self.phi_d, phi)
-        self.v_refd, self.s, self.kappa_d, self.w_d = v, s, kappa, v * kappa
+        # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d
+        self._y = (x, y, unwrap(self.phi_d, phi), dx, dy, v, s, kappa, v * kappa)
 
     def do_step(self, current_time, step_size):
         self._publish(current_time + step_size - self._t0)

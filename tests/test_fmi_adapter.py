@@ -13,7 +13,7 @@ from pythonfmu import Fmi2Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real,  # noqa: E402
-                                  fast_set_real, register)
+                                  fast_set_real, register, tuple_outputs)
 
 
 class Probe(Fmi2Slave):
@@ -80,3 +80,49 @@ def test_errors_are_those_of_pythonfmu(probe):
         probe.get_real([999])
     with pytest.raises(KeyError):
         probe.set_real([999], [1.0])
+
+
+@tuple_outputs(("y1", "y2"))
+class TupleProbe(Fmi2Slave):
+    """Probe with its outputs in one tuple (agv_laws.fmi_adapter.tuple_outputs)."""
+    get_real = fast_get_real
+    set_real = fast_set_real
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.a = 0.0
+        self._y = (0.0, 0.0)
+        register(self, (Var("a", INPUT, "m", "a"), Var("y1", OUTPUT, "m", "a"),
+                        Var("y2", OUTPUT, "m", "2a")))
+
+    def do_step(self, t, h):
+        self._y = (self.a, 2.0 * self.a)
+        return True
+
+
+@pytest.fixture
+def tprobe():
+    p = TupleProbe(instance_name="tprobe", resources=".", logger=None)
+    p.vr = {v.name: v.value_reference for v in p.vars.values()}
+    return p
+
+
+def test_tuple_outputs_answer_every_request_like_pythonfmu(tprobe):
+    p, vr = tprobe, tprobe.vr
+    full = [vr["y1"], vr["y2"]]
+    for a in (1.5, -2.0):
+        p.set_real([vr["a"]], [a])
+        p.do_step(0.0, 1e-3)
+        assert p.get_real(list(full)) == [a, 2.0 * a] == Fmi2Slave.get_real(p, full)
+        # other lists (reordered, partial, mixed with an input) take pythonfmu's path
+        for names in (["y2", "y1"], ["y2"], ["a", "y1"]):
+            refs = [vr[n] for n in names]
+            assert p.get_real(refs) == Fmi2Slave.get_real(p, refs)
+        assert (p.y1, p.y2) == (a, 2.0 * a)  # properties of the tuple
+
+
+def test_tuple_output_start_values_can_be_set_before_initialisation(tprobe):
+    # FMI 2.0 lets a host set outputs with initial="exact" before initialisation
+    p, vr = tprobe, tprobe.vr
+    p.set_real([vr["y2"]], [7.0])
+    assert p._y == (0.0, 7.0) and p.get_real([vr["y1"], vr["y2"]]) == [0.0, 7.0]

@@ -66,6 +66,37 @@ def publish(slave, names, values):
     slave.__dict__.update(zip(names, values))
 
 
+def tuple_outputs(names):
+    """Class decorator: the outputs ``names`` live in one tuple ``self._y`` (in this order),
+    which ``do_step`` replaces once per step (``self._y = values``) instead of setting one
+    attribute per output. Each name becomes a property of that tuple (readable and, for
+    the start values FMI 2.0 lets a host set before initialisation, writable), and
+    ``fast_get_real`` answers a request for exactly these outputs, in this order (what the
+    master asks every step), with ``list(self._y)``. The instance must set ``self._y``
+    before ``register``."""
+    def decorate(cls):
+        for i, name in enumerate(names):
+            def get(self, i=i):
+                return self._y[i]
+
+            def set_(self, value, i=i):
+                y = self._y
+                self._y = y[:i] + (value,) + y[i + 1:]
+            setattr(cls, name, property(get, set_))
+        cls._TUPLE_OUTPUTS = tuple(names)
+        return cls
+    return decorate
+
+
+def _is_output_tuple(slave, key):
+    """True if the reference list ``key`` is the class's tuple outputs, in order."""
+    names = getattr(type(slave), "_TUPLE_OUTPUTS", None)
+    try:
+        return names is not None and tuple(slave.vars[vr].name for vr in key) == names
+    except KeyError:  # an unknown reference: pythonfmu's path raises the error
+        return False
+
+
 # Faster fmi2GetReal / fmi2SetReal for slaves whose variables are plain attributes
 # (every variable registered by ``register``). pythonfmu's own versions look up,
 # type-check and call a getter/setter lambda per value on every call; these resolve
@@ -102,11 +133,14 @@ def fast_get_real(self, vrs):
     try:
         getter, single = self._fast_get[key]
     except (AttributeError, KeyError):
-        names = _real_names(self, key, False)
-        if names is None:
-            return Fmi2Slave.get_real(self, vrs)
-        getter = operator.itemgetter(*names) if names else (lambda d: ())
-        single = len(names) == 1
+        if _is_output_tuple(self, key):  # see tuple_outputs
+            getter, single = operator.itemgetter("_y"), False
+        else:
+            names = _real_names(self, key, False)
+            if names is None:
+                return Fmi2Slave.get_real(self, vrs)
+            getter = operator.itemgetter(*names) if names else (lambda d: ())
+            single = len(names) == 1
         _remember(self, "_fast_get", key, (getter, single))
         if "get_real" not in self.__dict__:
             self.get_real = _specialised_get(self, list(vrs), getter, single)
