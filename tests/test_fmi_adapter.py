@@ -37,11 +37,16 @@ class Probe(Fmi2Slave):
         return True
 
 
-@pytest.fixture
-def probe():
-    p = Probe(instance_name="probe", resources=".", logger=None)
+def instance(cls):
+    """An in-process instance of slave class ``cls`` with ``vr``: name -> value reference."""
+    p = cls(instance_name=cls.__name__, resources=".", logger=None)
     p.vr = {v.name: v.value_reference for v in p.vars.values()}
     return p
+
+
+@pytest.fixture
+def probe():
+    return instance(Probe)
 
 
 def reference(p, names):
@@ -102,9 +107,7 @@ class TupleProbe(Fmi2Slave):
 
 @pytest.fixture
 def tprobe():
-    p = TupleProbe(instance_name="tprobe", resources=".", logger=None)
-    p.vr = {v.name: v.value_reference for v in p.vars.values()}
-    return p
+    return instance(TupleProbe)
 
 
 def test_tuple_outputs_answer_every_request_like_pythonfmu(tprobe):
