@@ -8,6 +8,7 @@ The zip is written in a temporary directory and moved into ``fmus/`` under the
 same lock and manifest as the Python FMUs (see :mod:`orchestrator.build`).
 """
 
+import functools
 import hashlib
 import os
 import shutil
@@ -49,6 +50,7 @@ def fmi_headers():
     return d
 
 
+@functools.lru_cache(maxsize=None)  # asked by the C FMU build check and by the kernel loader
 def _compiler_version(cc):
     try:
         out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
