@@ -156,7 +156,6 @@ def _floor_loop(system, n_steps, in_c):
     from . import kernel
     from .fmi import FmuFile, Slave, extraction_for
     slaves, plan = [], []
-    D, U = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_uint)
     try:
         for name, comp in system.components.items():
             f = FmuFile(comp.fmu)
@@ -181,10 +180,8 @@ def _floor_loop(system, n_steps, in_c):
                 raise BuildError(f"the C kernel is not available: {kernel.unavailable()}")
             comps = (kernel.Component * len(plan))()
             for i, (comp, set_, step_, get_, ivr, nin, ibuf, ovr, nout, obuf) in enumerate(plan):
-                comps[i] = kernel.Component(
-                    comp, kernel.address(set_), kernel.address(step_), kernel.address(get_),
-                    ctypes.cast(ivr, U), nin, ctypes.cast(ibuf, D), None, ctypes.cast(ibuf, D),
-                    ctypes.cast(ovr, U), nout, ctypes.cast(obuf, D), h, 1)
+                comps[i] = kernel.component(comp, set_, step_, get_, ivr, nin, ibuf, None, ibuf,
+                                            ovr, nout, obuf, h, 1)
             t0 = time.perf_counter()
             lib.agv_floor(comps, len(plan), h, n_steps)
             return time.perf_counter() - t0

@@ -79,6 +79,12 @@ def _model_info(xml_path):
     return root.get("guid"), cs.get("modelIdentifier")
 
 
+def first_error(proc):
+    """The compiler's first line that mentions an error (else its last line)."""
+    lines = (proc.stderr or proc.stdout).strip().splitlines() or ["no output"]
+    return next((ln for ln in lines if "error" in ln), lines[-1])
+
+
 def build_one(fmu_name, out_dir, cc):
     """Compile ``fmu_name`` into ``out_dir``; return the FMU path."""
     xml, sources = C_FMUS[fmu_name]
@@ -90,9 +96,7 @@ def build_one(fmu_name, out_dir, cc):
            *[str(C_SOURCES / s) for s in sources], "-o", str(so), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0 or not so.is_file():
-        lines = (proc.stderr or proc.stdout).strip().splitlines() or ["no output"]
-        first_error = next((ln for ln in lines if "error" in ln), lines[-1])
-        raise BuildError(f"compiling {fmu_name} failed: {first_error}")
+        raise BuildError(f"compiling {fmu_name} failed: {first_error(proc)}")
     fmu = Path(out_dir) / fmu_name
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(C_SOURCES / xml, "modelDescription.xml")

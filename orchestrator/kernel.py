@@ -53,11 +53,6 @@ def unavailable():
     return _reason[0]
 
 
-def _compiler():
-    from .build_c import compiler
-    return compiler()
-
-
 def _library_path(cc):
     from .build_c import _compiler_version
     h = hashlib.sha256(SOURCE.read_bytes())
@@ -68,8 +63,9 @@ def _library_path(cc):
 
 def compile_kernel():
     """Path of the compiled kernel, compiling it first if needed (BuildError on failure)."""
+    from .build_c import compiler, first_error
     from .errors import BuildError
-    cc = _compiler()
+    cc = compiler()
     so = _library_path(cc)
     if so.is_file():
         return so
@@ -83,9 +79,7 @@ def compile_kernel():
         proc = subprocess.run([cc, *CFLAGS, str(SOURCE), "-o", tmp], capture_output=True,
                               text=True)
         if proc.returncode != 0:
-            lines = (proc.stderr or proc.stdout).strip().splitlines() or ["no output"]
-            raise BuildError(f"compiling {SOURCE.name} failed: "
-                             f"{next((ln for ln in lines if 'error' in ln), lines[-1])}")
+            raise BuildError(f"compiling {SOURCE.name} failed: {first_error(proc)}")
         os.replace(tmp, so)
     finally:
         if os.path.exists(tmp):
@@ -140,3 +134,16 @@ def load():
 def address(fn):
     """The C address of a ctypes function pointer."""
     return ctypes.cast(fn, c_void_p).value
+
+
+def component(comp, set_, step_, get_, in_vr, nin, in_ptr, gather, in_buf, out_vr, nout,
+              out_ptr, h_i, every):
+    """A ``Component`` from ctypes objects: the function prototypes of one FMU, its value
+    reference arrays, pointers (or arrays) to its input and output values, and ``gather``
+    (a numpy intp index array, or None when the inputs are read at ``in_ptr`` directly)."""
+    uint_p, double_p = POINTER(c_uint), POINTER(c_double)
+    return Component(comp, address(set_), address(step_), address(get_),
+                     ctypes.cast(in_vr, uint_p), nin, ctypes.cast(in_ptr, double_p),
+                     None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
+                     ctypes.cast(in_buf, double_p), ctypes.cast(out_vr, uint_p), nout,
+                     ctypes.cast(out_ptr, double_p), h_i, every)

@@ -452,16 +452,12 @@ def _python_steps(state, plan, everies, jacobi, y, y_prev, h, n_steps, rec, reco
 def _kernel_components(plan, everies):
     """The plan as the C kernel's array of agv_component (pointers into the plan's arrays,
     which the caller keeps alive)."""
-    K = _kernel.Component
-    arr = (K * len(plan))()
-    lp = ctypes.POINTER(ctypes.c_long)
+    arr = (_kernel.Component * len(plan))()
     for c, ((comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr, nout,
              out_ptr, h_i, _), e) in enumerate(zip(plan, everies)):
-        arr[c] = K(comp, _kernel.address(set_), _kernel.address(step_), _kernel.address(get_),
-                   ctypes.cast(in_vr, ctypes.POINTER(ctypes.c_uint)), nin, in_ptr,
-                   ctypes.cast(idx.ctypes.data, lp) if gather is not None else None,
-                   _ptr(in_buf), ctypes.cast(out_vr, ctypes.POINTER(ctypes.c_uint)), nout,
-                   out_ptr, h_i, e)
+        arr[c] = _kernel.component(comp, set_, step_, get_, in_vr, nin, in_ptr,
+                                   idx if gather is not None else None, _ptr(in_buf), out_vr,
+                                   nout, out_ptr, h_i, e)
     return arr
 
 
