@@ -61,11 +61,6 @@ def register(slave, interface):
         slave.register_variable(var)
 
 
-def publish(slave, names, values):
-    """Set the attributes ``names`` of ``slave`` to ``values`` in one call (per-step outputs)."""
-    slave.__dict__.update(zip(names, values))
-
-
 def tuple_outputs(names):
     """Class decorator: the outputs ``names`` live in one tuple ``self._y`` (in this order),
     which ``do_step`` replaces once per step (``self._y = values``) instead of setting one
