@@ -4,13 +4,10 @@
 
 import math
 import random
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
-from agv_laws import control  # noqa: E402
-from agv_laws.fmi_adapter import OUTPUT  # noqa: E402
-from agv_laws.tracker_interface import TRACKER_SIGNALS  # noqa: E402
+from agv_laws import control
+from agv_laws.fmi_adapter import OUTPUT
+from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 
 def test_lpc_step_is_bitwise_the_readable_laws():

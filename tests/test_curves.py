@@ -9,14 +9,11 @@ checked against finite differences and closed-form curvatures.
 
 import math
 import random
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
-from agv_laws import curves  # noqa: E402
-from agv_laws import params as P  # noqa: E402
+from agv_laws import curves
+from agv_laws import params as P
 
 SHAPES = {
     "circle": lambda: curves.circle(P.A_CIR),

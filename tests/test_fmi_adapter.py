@@ -5,14 +5,11 @@ wrapper, tested end to end everywhere else). Every answer of the fast path is co
 pythonfmu's own ``Fmi2Slave.get_real`` on the same instance: the independent route.
 """
 
-import sys
-from pathlib import Path
 
 import pytest
 from pythonfmu import Fmi2Slave
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
-from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real,  # noqa: E402
+from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real,
                                   fast_set_real, register, tuple_outputs)
 
 

@@ -4,13 +4,10 @@ laws in sources/agv_laws (the orchestrator never imports them; the tests may).""
 
 import math
 import random
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
-from agv_laws import plant  # noqa: E402
+from agv_laws import plant
 
 
 @pytest.mark.parametrize("limits", [(-math.inf, math.inf), (-math.pi / 2, math.pi / 2)])
