@@ -4,6 +4,13 @@ A build writes into a temporary directory and moves each finished FMU into
 place with ``os.replace`` under a lock, so a run that reads ``fmus/`` never
 sees a half-written file. ``fmus/manifest.json`` records the hash of the
 sources each FMU was built from; ``ensure_built`` rebuilds only what is stale.
+
+pythonfmu 0.7.0 cannot declare units or a default experiment: each built FMU's
+modelDescription.xml is rewritten before it is installed
+(:func:`orchestrator.model_description.add_metadata`: UnitDefinitions, ``unit`` on every
+Real variable from its description's "[unit]", DefaultExperiment). A full build then
+compiles the native twins (:mod:`orchestrator.build_c`), whose interfaces are generated
+from these model descriptions.
 """
 
 import fcntl
@@ -14,10 +21,12 @@ import signal
 import subprocess
 import sys
 import tempfile
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from . import build_c
+from . import model_description
 from .errors import BuildError
 from .system import FMU_DIR, ROOT
 
@@ -43,10 +52,11 @@ def _files_hash(paths):
 
 
 def source_hash(fmu_name):
-    """Hash of the script, the bundled law package and the pythonfmu version used."""
+    """Hash of the script, the bundled law package, the metadata post-processing and the
+    pythonfmu version used."""
     script = SOURCES / PYTHON_FMUS[fmu_name]
     laws = sorted(p for p in LAWS.glob("*.py"))
-    h = hashlib.sha256(_files_hash([script] + laws).encode())
+    h = hashlib.sha256(_files_hash([script] + laws + [Path(model_description.__file__)]).encode())
     h.update(_pythonfmu_version().encode())
     return h.hexdigest()
 
@@ -109,11 +119,27 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             if proc.returncode != 0 or not out.is_file():
                 last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
                 raise BuildError(f"building {name} from {script.name} failed: {last[0]}")
+            add_metadata(out)
             built[name] = source_hash(name)
             if log:
                 log(f"built {name}")
         install(built, tmp, fmu_dir)
     return list(built) + (build_c.build(fmu_dir=fmu_dir, log=log) if full else [])
+
+
+def add_metadata(fmu):
+    """Rewrite the modelDescription.xml in the FMU zip ``fmu`` with units and the default
+    experiment (:func:`orchestrator.model_description.add_metadata`); every other member is
+    copied unchanged."""
+    fmu = Path(fmu)
+    tmp = fmu.with_name(fmu.name + ".tmp")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = model_description.add_metadata(data)
+            zout.writestr(item, data)
+    os.replace(tmp, fmu)
 
 
 def install(built, tmp, fmu_dir):

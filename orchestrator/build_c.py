@@ -1,11 +1,27 @@
-"""Build the C FMUs from ``sources/c/`` into ``fmus/`` with the system C compiler.
+"""Build the native (C) FMUs from ``sources/c/`` into ``fmus/`` with the system C compiler.
 
-Each C FMU is one model description (``sources/c/<Name>.xml``) and its C
-sources, compiled against the FMI 2.0 headers that fmpy ships
-(``fmpy/c-code``) into ``binaries/linux64/<Name>.so``. The GUID is read from
-the model description and passed to the compiler, so the two cannot disagree.
-The zip is written in a temporary directory and moved into ``fmus/`` under the
-same lock and manifest as the Python FMUs (see :mod:`orchestrator.build`).
+Every Python FMU has a native twin (``NATIVE_TWINS``): ``<Name>C.fmu``, modelIdentifier
+``<Name>C``, the same interface and law, no Python at run time. A twin is one model file
+``sources/c/<Name>C.c`` plus the common runtime (``agv_fmu.c``: every FMI 2.0 function,
+``agv_pymath.c``: CPython's hypot and repr). Its interface is generated, never written by
+hand: the model description is the Python FMU's (built first), renamed
+(``orchestrator.model_description.native_description``), and the C header ``fmu_vars.h``
+with the GUID, value references and start values is generated from that
+(``c_header``), so an interface change of a Python FMU reaches its twin at the next
+build, and the binary checks the GUID of its own model description.
+
+Binaries: ``binaries/linux64/<Name>C.so`` with ``$CC``/gcc/cc, and
+``binaries/win64/<Name>C.dll`` cross-compiled with MinGW-w64
+(``x86_64-w64-mingw32-gcc``, Debian package gcc-mingw-w64-x86-64) when it is installed;
+without it the FMUs are linux64-only and the build says so. Without any C compiler the
+native FMUs are skipped with a note (the Python FMUs work alone). Both compilers get
+``-ffp-contract=off`` (no fused multiply-add: the C arithmetic rounds exactly like the
+Python FMUs'). The FMU also carries its C sources (``sources/``).
+
+The zips are written in a temporary directory and moved into ``fmus/`` under the same lock
+and manifest as the Python FMUs (see :mod:`orchestrator.build`); the manifest hash covers
+the model file, the runtime, the Python twin's interface, this module's generator, the
+flags and both compilers' versions.
 """
 
 import functools
@@ -14,22 +30,55 @@ import os
 import shutil
 import subprocess
 import tempfile
-import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from . import model_description as MD
 from .errors import BuildError
 from .system import FMU_DIR, ROOT
 
 C_SOURCES = ROOT / "sources" / "c"
-# FMU file name -> (model description, C sources), all in sources/c/
-C_FMUS = {
-    "PiSpeedControllerC.fmu": ("PiSpeedControllerC.xml", ("PiSpeedControllerC.c",)),
+# Python FMU file name -> its native twin (same interface, value references and law). The
+# native set of a system is this table applied to each component's FMU file name.
+NATIVE_TWINS = {
+    "TrajectoryPlanner.fmu": "TrajectoryPlannerC.fmu",
+    "LpcTracker.fmu": "LpcTrackerC.fmu",
+    "PidTracker.fmu": "PidTrackerC.fmu",
+    "InverseKinematics.fmu": "InverseKinematicsC.fmu",
+    "PiSpeedController.fmu": "PiSpeedControllerC.fmu",
+    "AgvPlant.fmu": "AgvPlantC.fmu",
 }
-# -ffp-contract=off: no fused multiply-add, so the C arithmetic rounds exactly
-# like the Python FMU's (same IEEE double operations in the same order).
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=default",
+PYTHON_TWINS = {native: python for python, native in NATIVE_TWINS.items()}
+# the common runtime, compiled into every native FMU (headers are shipped in sources/ too)
+RUNTIME = ("agv_fmu.c", "agv_pymath.c")
+RUNTIME_HEADERS = ("agv_fmu.h", "agv_pymath.h")
+# -ffp-contract=off: no fused multiply-add, so the C arithmetic rounds exactly like the
+# Python FMU's (same IEEE double operations in the same order). -fvisibility=hidden: only
+# the FMI functions are exported, so FMUs loaded into one process never bind each other's
+# runtime symbols.
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden",
           "-Wall", "-Wextra")
+# win64: a DLL exports exactly the FMI2_Export (dllexport) functions; libgcc linked in, so
+# the DLL needs only KERNEL32.dll and msvcrt.dll, present on every Windows
+WIN64_CFLAGS = ("-std=c99", "-O2", "-shared", "-ffp-contract=off", "-static-libgcc",
+                "-Wall", "-Wextra")
+MINGW_CC = "x86_64-w64-mingw32-gcc"
+MINGW_HINT = "apt-get install gcc-mingw-w64-x86-64"
+
+
+def native_name(fmu_name):
+    """The native twin's file name of Python FMU ``fmu_name`` (KeyError if it has none)."""
+    return NATIVE_TWINS[fmu_name]
+
+
+def model_source(fmu_name):
+    """``sources/c/<Name>C.c`` of native FMU ``fmu_name``."""
+    return C_SOURCES / (Path(fmu_name).stem + ".c")
+
+
+def available():
+    """The native FMUs whose model file exists (a twin without one is not built)."""
+    return [n for n in PYTHON_TWINS if model_source(n).is_file()]
 
 
 def compiler():
@@ -39,6 +88,13 @@ def compiler():
         if path:
             return path
     raise BuildError("no C compiler found (install gcc, e.g. apt-get install gcc, or set CC)")
+
+
+def mingw():
+    """The MinGW-w64 cross compiler for win64 ($AGV_MINGW_CC or x86_64-w64-mingw32-gcc), or
+    None."""
+    name = os.environ.get("AGV_MINGW_CC", MINGW_CC)
+    return shutil.which(name) if name else None
 
 
 def fmi_headers():
@@ -59,24 +115,33 @@ def _compiler_version(cc):
     return (out.splitlines() or ["unknown"])[0]
 
 
-def source_hash(fmu_name, cc=None):
-    """Hash of the model description, the C sources, the headers and the compiler."""
-    xml, sources = C_FMUS[fmu_name]
+def _twin_description(fmu_name, fmu_dir):
+    """The Python twin's (post-processed) modelDescription.xml, bytes."""
+    twin = Path(fmu_dir) / PYTHON_TWINS[fmu_name]
+    try:
+        with zipfile.ZipFile(twin) as z:
+            return z.read("modelDescription.xml")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        raise BuildError(f"{fmu_name} is generated from {twin.name}, which is missing or "
+                         f"unreadable in {fmu_dir}: build the Python FMUs first") from None
+
+
+def source_hash(fmu_name, cc=None, fmu_dir=FMU_DIR, win=None):
+    """Hash of everything a native FMU is made of: model file, runtime, its Python twin's
+    interface, the generator (model_description.py), headers, flags and compilers."""
+    cc = cc or compiler()
+    win = mingw() if win is None else win
     h = hashlib.sha256()
-    for p in [C_SOURCES / xml] + [C_SOURCES / s for s in sources] + [fmi_headers() / "fmi2Functions.h"]:
+    files = [model_source(fmu_name)] + [C_SOURCES / f for f in RUNTIME + RUNTIME_HEADERS]
+    files += [Path(MD.__file__), fmi_headers() / "fmi2Functions.h"]
+    for p in files:
         h.update(p.name.encode())
         h.update(p.read_bytes())
-    h.update(" ".join(CFLAGS).encode())
-    h.update(_compiler_version(cc or compiler()).encode())
+    h.update(MD.interface_key(_twin_description(fmu_name, fmu_dir)).encode())
+    h.update(" ".join(CFLAGS + WIN64_CFLAGS).encode())
+    h.update(_compiler_version(cc).encode())
+    h.update((_compiler_version(win) if win else "no win64").encode())
     return h.hexdigest()
-
-
-def _model_info(xml_path):
-    root = ET.parse(xml_path).getroot()
-    cs = root.find("CoSimulation")
-    if cs is None or not root.get("guid"):
-        raise BuildError(f"{xml_path.name}: needs a guid and a CoSimulation element")
-    return root.get("guid"), cs.get("modelIdentifier")
 
 
 def first_error(proc):
@@ -85,24 +150,45 @@ def first_error(proc):
     return next((ln for ln in lines if "error" in ln), lines[-1])
 
 
-def build_one(fmu_name, out_dir, cc):
-    """Compile ``fmu_name`` into ``out_dir``; return the FMU path."""
-    xml, sources = C_FMUS[fmu_name]
-    guid, model_id = _model_info(C_SOURCES / xml)
-    if f"{model_id}.fmu" != fmu_name:
-        raise BuildError(f"{xml}: modelIdentifier {model_id!r} does not match {fmu_name}")
-    so = Path(out_dir) / f"{model_id}.so"
-    cmd = [cc, *CFLAGS, f'-DMODEL_GUID="{guid}"', f"-I{fmi_headers()}",
-           *[str(C_SOURCES / s) for s in sources], "-o", str(so), "-lm"]
+def _compile(cmd, fmu_name, target):
     proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0 or not so.is_file():
-        raise BuildError(f"compiling {fmu_name} failed: {first_error(proc)}")
+    if proc.returncode != 0 or not Path(cmd[cmd.index("-o") + 1]).is_file():
+        raise BuildError(f"compiling {fmu_name} for {target} failed: {first_error(proc)}")
+
+
+def build_one(fmu_name, out_dir, cc, fmu_dir=FMU_DIR, win=None, defines=()):
+    """Generate and compile native FMU ``fmu_name`` into ``out_dir``; return its path.
+    ``win``: the MinGW-w64 compiler (None: no win64 binary); ``defines``: extra -D macros
+    (test builds, e.g. AGV_FAULT_ERROR_AT=0.5)."""
+    model_id = Path(fmu_name).stem
+    src = model_source(fmu_name)
+    if not src.is_file():
+        raise BuildError(f"{fmu_name}: no model file {src.relative_to(ROOT)}")
+    sources = (src.name,) + RUNTIME
+    xml = MD.native_description(_twin_description(fmu_name, fmu_dir), model_id,
+                                sources + RUNTIME_HEADERS + ("fmu_vars.h",))
+    gen = Path(out_dir) / f"{model_id}-generated"
+    gen.mkdir(parents=True, exist_ok=True)
+    (gen / "modelDescription.xml").write_bytes(xml)
+    (gen / "fmu_vars.h").write_text(MD.c_header(xml, PYTHON_TWINS[fmu_name]))
+    paths = [str(C_SOURCES / s) for s in sources]
+    macros = [f"-D{d}" for d in defines]
+    includes = [f"-I{gen}", f"-I{C_SOURCES}", f"-I{fmi_headers()}"]
+    so = gen / f"{model_id}.so"
+    _compile([cc, *CFLAGS, *macros, *includes, *paths, "-o", str(so), "-lm"], fmu_name, "linux64")
+    dll = None
+    if win:
+        dll = gen / f"{model_id}.dll"
+        _compile([win, *WIN64_CFLAGS, *macros, *includes, *paths, "-o", str(dll)], fmu_name, "win64")
     fmu = Path(out_dir) / fmu_name
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(C_SOURCES / xml, "modelDescription.xml")
+        z.writestr("modelDescription.xml", xml)
         z.write(so, f"binaries/linux64/{model_id}.so")
-        for s in sources:
+        if dll is not None:
+            z.write(dll, f"binaries/win64/{model_id}.dll")
+        for s in sources + RUNTIME_HEADERS:
             z.write(C_SOURCES / s, f"sources/{s}")
+        z.write(gen / "fmu_vars.h", "sources/fmu_vars.h")
     return fmu
 
 
@@ -112,44 +198,58 @@ def _compiler_or_none(log):
         return compiler()
     except BuildError as exc:
         if log:
-            log(f"skipped the C FMUs ({', '.join(C_FMUS)}): {exc}")
+            log(f"skipped the native FMUs ({', '.join(available())}): {exc}")
         return None
 
 
 def stale(fmu_dir=FMU_DIR, log=None):
-    """Names of the C FMUs that are missing or older than their sources ([] without a compiler)."""
+    """Names of the native FMUs that are missing or older than their sources ([] without a
+    compiler)."""
     from .build import _manifest
-    manifest = _manifest(fmu_dir)
     cc = _compiler_or_none(log)
     if cc is None:
         return []
-    return [n for n in C_FMUS
-            if not (Path(fmu_dir) / n).is_file() or manifest.get(n) != source_hash(n, cc)]
+    manifest = _manifest(fmu_dir)
+    win = mingw()
+    out = []
+    for n in available():
+        try:
+            fresh = manifest.get(n) == source_hash(n, cc, fmu_dir, win)
+        except BuildError:  # the Python twin is missing: building will say so
+            fresh = False
+        if not fresh or not (Path(fmu_dir) / n).is_file():
+            out.append(n)
+    return out
 
 
 def build(names=None, fmu_dir=FMU_DIR, log=None):
-    """Build ``names`` (default: all C FMUs) into ``fmu_dir``; return the list built."""
+    """Build ``names`` (default: every native FMU) into ``fmu_dir``; return the list built."""
     from .build import install
-    names = list(C_FMUS) if names is None else [n for n in names if n in C_FMUS]
+    names = available() if names is None else [n for n in names if n in available()]
     if not names:
         return []
     cc = _compiler_or_none(log)
     if cc is None:
         return []
+    win = mingw()
+    if log and not win:
+        log(f"native FMUs get linux64 binaries only: {MINGW_CC} not found ({MINGW_HINT} "
+            "for win64 binaries)")
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="agv-build-c-") as tmp:
         built = {}
         for name in names:
-            build_one(name, tmp, cc)
-            built[name] = source_hash(name, cc)
+            build_one(name, tmp, cc, fmu_dir, win)
+            built[name] = source_hash(name, cc, fmu_dir, win)
             if log:
-                log(f"built {name} (C, {os.path.basename(cc)})")
+                targets = "linux64" + (" + win64" if win else "")
+                log(f"built {name} (native C, {targets})")
         install(built, tmp, fmu_dir)
     return list(built)
 
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):
-    """Build whichever C FMU is missing or stale; return the list built."""
+    """Build whichever native FMU is missing or stale; return the list built."""
     todo = stale(fmu_dir, log)
     return build(todo, fmu_dir, log) if todo else []

@@ -1,0 +1,220 @@
+/* AgvPlantC: the hybrid tricycle-differential AGV, equations (1)-(11) and Algorithm 1's
+ * steering limit (9), the native twin of AgvPlant.fmu (sources/agv_plant.py): the same
+ * interface (fmu_vars.h is generated from that FMU's model description) and the same
+ * arithmetic as agv_laws.plant (constants, advance_fast, output_values, initial_state),
+ * operation for operation and in Python's left-to-right order, so the same doubles.
+ *
+ * State x = [V_h, w_h, x_h, y_h, phi_h, x_b, y_b, phi_b]: longitudinal speed [m/s], yaw
+ * rate [rad/s], drive-unit pose [m, m, rad], body (rear-axle) pose [m, m, rad]. Each
+ * communication step of length h is integrated by classical RK4 in
+ * n = max(1, ceil(h/dt_max - 1e-9)) equal sub-steps with the torques held.
+ */
+#include <math.h>
+
+#include "fmu_vars.h"
+#include "agv_fmu.h"
+#include "agv_pymath.h"
+
+#define G 9.8 /* [m/s^2] gravity as printed in (3), agv_laws.params.G */
+
+typedef struct {
+    /* agv_laws.plant.constants: each the leading sub-product of an expression of
+     * derivatives(), so that the inlined RK4 rounds exactly as the readable one */
+    double half;     /* [m] 0.5*L_h */
+    double F_sw, F_vw, R_h, v_eps;
+    double k_aero;   /* [kg/m] 0.5*rho_air*S_agv*C_aero, (3) */
+    double k_roll;   /* [N] G*m*C_roll, (3) */
+    double F_vh, F_sh, two_R_h, L_h, m, I_h, L_b;
+    int limited;     /* a finite steering limit (9) */
+    double gamma_min, gamma_max;
+    double x[8];     /* the state */
+} State;
+
+/* PlantParams.check, then the checks of AgvPlant.exit_initialization_mode: same order, same
+ * messages. */
+static int check(agv_instance *c) {
+    static const int positive[] = {VR_L_h, VR_L_b, VR_R_h, VR_m, VR_I_h, VR_v_eps};
+    static const char *positive_n[] = {"L_h", "L_b", "R_h", "m", "I_h", "v_eps"};
+    static const int nonneg[] = {VR_C_roll, VR_C_aero, VR_F_sh, VR_F_vh, VR_F_sw, VR_F_vw, VR_rho_air, VR_S_agv};
+    static const char *nonneg_n[] = {"C_roll", "C_aero", "F_sh", "F_vh", "F_sw", "F_vw", "rho_air", "S_agv"};
+    static const int pose[] = {VR_x0, VR_y0, VR_phi0, VR_dt_max};
+    static const char *pose_n[] = {"x0", "y0", "phi0", "dt_max"};
+    const double *r = c->r;
+    char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
+    int k;
+    for (k = 0; k < 14; k++) {
+        int vr = k < 6 ? positive[k] : nonneg[k - 6];
+        if (!isfinite(r[vr]))
+            return agv_fail(c, "%s must be finite, got %s", k < 6 ? positive_n[k] : nonneg_n[k - 6],
+                            agv_repr(r[vr], b1));
+    }
+    for (k = 0; k < 6; k++)
+        if (r[positive[k]] <= 0.0)
+            return agv_fail(c, "%s must be > 0, got %s", positive_n[k], agv_repr(r[positive[k]], b1));
+    for (k = 0; k < 8; k++)
+        if (r[nonneg[k]] < 0.0)
+            return agv_fail(c, "%s must be >= 0, got %s", nonneg_n[k], agv_repr(r[nonneg[k]], b1));
+    if (isnan(r[VR_gamma_min]) || isnan(r[VR_gamma_max]) || r[VR_gamma_min] > r[VR_gamma_max])
+        return agv_fail(c, "gamma_min <= gamma_max required, got %s > %s", agv_repr(r[VR_gamma_min], b1),
+                        agv_repr(r[VR_gamma_max], b2));
+    for (k = 0; k < 4; k++)
+        if (!isfinite(r[pose[k]]))
+            return agv_fail(c, "%s must be finite, got %s", pose_n[k], agv_repr(r[pose[k]], b1));
+    if (r[VR_dt_max] <= 0.0)
+        return agv_fail(c, "dt_max must be > 0 s, got %s", agv_repr(r[VR_dt_max], b1));
+    return 0;
+}
+
+/* output_values(p, x), in OUTPUT_NAMES order */
+static void outputs(agv_instance *c) {
+    const State *st = (const State *)c->model;
+    double *r = c->r;
+    double V = st->x[0], w = st->x[1], xh = st->x[2], yh = st->x[3], phi_h = st->x[4];
+    double xb = st->x[5], yb = st->x[6], phi_b = st->x[7];
+    double half = 0.5 * r[VR_L_h], L_b = r[VR_L_b];
+    double gamma = phi_h - phi_b;                        /* (9) */
+    double cg = cos(gamma), cb = cos(phi_b), sb = sin(phi_b);
+    double Vc = V * cg;
+    double xb_dot = Vc * cb, yb_dot = Vc * sb;           /* (7) */
+    double phib_dot = V * sin(gamma) / L_b;
+    r[VR_v_L] = V - w * half;                            /* (5)-(6) */
+    r[VR_v_R] = V + w * half;
+    r[VR_V_h] = V;
+    r[VR_x_h] = xh;
+    r[VR_y_h] = yh;
+    r[VR_phi_h] = phi_h;
+    r[VR_phi_h_dot] = w;
+    r[VR_x_b] = xb;
+    r[VR_y_b] = yb;
+    r[VR_phi_b] = phi_b;
+    r[VR_gamma] = gamma;
+    r[VR_a_lat] = V * w;                                 /* [m/s^2] */
+    r[VR_res_10] = xb_dot * sb - yb_dot * cb;            /* (10) */
+    r[VR_res_11] = xb_dot * sin(phi_b + gamma) - yb_dot * cos(phi_b + gamma) - phib_dot * L_b * cg; /* (11) */
+    r[VR_hitch] = agv_hypot(xh - xb - L_b * cb, yh - yb - L_b * sb);
+}
+
+static int initialize(agv_instance *c) {
+    State *st = (State *)c->model;
+    const double *r = c->r;
+    double x0 = r[VR_x0], y0 = r[VR_y0], phi0 = r[VR_phi0];
+    if (check(c) != 0) return -1;
+    st->half = 0.5 * r[VR_L_h];
+    st->F_sw = r[VR_F_sw];
+    st->F_vw = r[VR_F_vw];
+    st->R_h = r[VR_R_h];
+    st->v_eps = r[VR_v_eps];
+    st->k_aero = 0.5 * r[VR_rho_air] * r[VR_S_agv] * r[VR_C_aero];
+    st->k_roll = G * r[VR_m] * r[VR_C_roll];
+    st->F_vh = r[VR_F_vh];
+    st->F_sh = r[VR_F_sh];
+    st->two_R_h = 2.0 * r[VR_R_h];
+    st->L_h = r[VR_L_h];
+    st->m = r[VR_m];
+    st->I_h = r[VR_I_h];
+    st->L_b = r[VR_L_b];
+    st->limited = r[VR_gamma_max] != INFINITY || r[VR_gamma_min] != -INFINITY;
+    st->gamma_min = r[VR_gamma_min];
+    st->gamma_max = r[VR_gamma_max];
+    /* initial_state: at rest, body aligned behind the drive unit (gamma = 0) */
+    st->x[0] = 0.0;
+    st->x[1] = 0.0;
+    st->x[2] = x0;
+    st->x[3] = y0;
+    st->x[4] = phi0;
+    st->x[5] = x0 - r[VR_L_b] * cos(phi0);
+    st->x[6] = y0 - r[VR_L_b] * sin(phi0);
+    st->x[7] = phi0;
+    outputs(c);
+    return 0;
+}
+
+/* The right-hand side of (1)-(8) at (V, w, phi_h, phi_b) for the torques M_L, M_R, as in
+ * advance_fast's stages: dV (2), dw (2), dx_h, dy_h (6), dx_b, dy_b, dphi_b (7). */
+#define STAGE(V, w, p, q, a, b, cx, dy, f, e, hb)                                             \
+    do {                                                                                       \
+        double v_R = V + w * half, v_L = V - w * half;                      /* (5)-(6) */      \
+        double Me_R = M_R - F_sw * tanh(v_R / v_eps) - F_vw * v_R / R_h;    /* (1) */          \
+        double Me_L = M_L - F_sw * tanh(v_L / v_eps) - F_vw * v_L / R_h;                       \
+        double s_V = tanh(V / v_eps);                                                          \
+        double g_ = p - q, Vc_;                                             /* (9) */          \
+        a = ((Me_R + Me_L) / two_R_h - (k_aero * V * V * s_V + k_roll * s_V)) / m;  /* (2),(3) */ \
+        b = ((Me_R - Me_L) * L_h / two_R_h - (F_vh * w + F_sh * tanh(w * half / v_eps))) / I_h; /* (2),(4) */ \
+        Vc_ = V * cos(g_);                                                                     \
+        cx = V * cos(p);                                                    /* (6) */          \
+        dy = V * sin(p);                                                                       \
+        f = Vc_ * cos(q);                                                   /* (7) */          \
+        e = Vc_ * sin(q);                                                                      \
+        hb = V * sin(g_) / L_b;                                                                \
+    } while (0)
+
+static int step(agv_instance *c, double t, double h) {
+    State *st = (State *)c->model;
+    const double half = st->half, F_sw = st->F_sw, F_vw = st->F_vw, R_h = st->R_h, v_eps = st->v_eps;
+    const double k_aero = st->k_aero, k_roll = st->k_roll, F_vh = st->F_vh, F_sh = st->F_sh;
+    const double two_R_h = st->two_R_h, L_h = st->L_h, m = st->m, I_h = st->I_h, L_b = st->L_b;
+    const double M_L = c->r[VR_M_L], M_R = c->r[VR_M_R]; /* [N m] held over the step */
+    double V = st->x[0], w = st->x[1], xh = st->x[2], yh = st->x[3];
+    double ph = st->x[4], xb = st->x[5], yb = st->x[6], pb = st->x[7];
+    double n_real = ceil(h / c->r[VR_dt_max] - 1e-9), dt, hdt, c6;
+    long n, k;
+    (void)t;
+    if (!(n_real <= 1e9)) { /* Python's int(ceil(...)) would overflow or loop for ever */
+        char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
+        return agv_fail(c, "step %s s needs too many RK4 sub-steps of dt_max = %s s", agv_repr(h, b1),
+                        agv_repr(c->r[VR_dt_max], b2));
+    }
+    n = n_real < 1.0 ? 1 : (long)n_real;
+    dt = h / (double)n;
+    hdt = 0.5 * dt;
+    c6 = dt / 6.0;
+    for (k = 0; k < n; k++) {
+        double V1, w1, V2, w2, V3, w3, V4, w4, p2, q2, p3, q3, p4, q4;
+        double a1, b1, c1, d1, f1, e1, h1, a2, b2, c2, d2, f2, e2, h2;
+        double a3, b3, c3, d3, f3, e3, h3, a4, b4, c4, d4, f4, e4, h4;
+        V1 = V; /* stage 1: state x */
+        w1 = w;
+        STAGE(V1, w1, ph, pb, a1, b1, c1, d1, f1, e1, h1);
+        V2 = V + hdt * a1; /* stage 2: x + dt/2 k1 */
+        w2 = w + hdt * b1;
+        p2 = ph + hdt * w1;
+        q2 = pb + hdt * h1;
+        STAGE(V2, w2, p2, q2, a2, b2, c2, d2, f2, e2, h2);
+        V3 = V + hdt * a2; /* stage 3: x + dt/2 k2 */
+        w3 = w + hdt * b2;
+        p3 = ph + hdt * w2;
+        q3 = pb + hdt * h2;
+        STAGE(V3, w3, p3, q3, a3, b3, c3, d3, f3, e3, h3);
+        V4 = V + dt * a3; /* stage 4: x + dt k3 */
+        w4 = w + dt * b3;
+        p4 = ph + dt * w3;
+        q4 = pb + dt * h3;
+        STAGE(V4, w4, p4, q4, a4, b4, c4, d4, f4, e4, h4);
+        V = V + c6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+        w = w + c6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+        xh = xh + c6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4);
+        yh = yh + c6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+        ph = ph + c6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4);
+        xb = xb + c6 * (f1 + 2.0 * f2 + 2.0 * f3 + f4);
+        yb = yb + c6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4);
+        pb = pb + c6 * (h1 + 2.0 * h2 + 2.0 * h3 + h4);
+        if (st->limited) { /* clamp_steering, Algorithm 1 / (9) */
+            if (ph > pb + st->gamma_max)
+                ph = pb + st->gamma_max;
+            else if (ph < pb + st->gamma_min)
+                ph = pb + st->gamma_min;
+        }
+    }
+    st->x[0] = V;
+    st->x[1] = w;
+    st->x[2] = xh;
+    st->x[3] = yh;
+    st->x[4] = ph;
+    st->x[5] = xb;
+    st->x[6] = yb;
+    st->x[7] = pb;
+    outputs(c);
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step)

@@ -1,0 +1,36 @@
+/* InverseKinematicsC: the wheel-speed references (14) of the differential drive unit, the
+ * native twin of InverseKinematics.fmu (sources/inverse_kinematics.py): the same interface
+ * (fmu_vars.h is generated from that FMU's model description) and the same law as
+ * agv_laws.control.inverse_kinematics, operation for operation:
+ *
+ *     half = 0.5*L_h*w;  v_L_ref = u - half;  v_R_ref = u + half      (14)
+ */
+#include <math.h>
+
+#include "fmu_vars.h"
+#include "agv_fmu.h"
+#include "agv_pymath.h"
+
+typedef struct {
+    int unused;
+} State;
+
+static int initialize(agv_instance *c) {
+    double L_h = c->r[VR_L_h]; /* [m] drive-unit track, Table 1 */
+    char buf[AGV_REPR_SIZE];
+    if (!(isfinite(L_h) && L_h > 0.0))
+        return agv_fail(c, "L_h must be finite and > 0 m, got %s", agv_repr(L_h, buf));
+    return 0;
+}
+
+static int step(agv_instance *c, double t, double h) {
+    double *r = c->r;
+    double half = 0.5 * r[VR_L_h] * r[VR_w]; /* [m/s] */
+    (void)t;
+    (void)h;
+    r[VR_v_L_ref] = r[VR_u] - half; /* [m/s] (14) */
+    r[VR_v_R_ref] = r[VR_u] + half;
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step)

@@ -1,0 +1,80 @@
+/* agv_fmu: the common runtime of this project's native FMI 2.0 co-simulation FMUs.
+ *
+ * The runtime (agv_fmu.c) implements every FMI 2.0 function once: the instance, the state
+ * machine, logging, fmi2Get/Set{Real,Integer} through the value-reference table, and the
+ * refusals of what the FMUs do not support. A model file supplies only its law:
+ *
+ *     #include "fmu_vars.h"    generated from the Python twin's modelDescription.xml by
+ *                              orchestrator/model_description.py: AGV_GUID, AGV_N_VARS,
+ *                              the value references VR_<name>, the variable table
+ *     #include "agv_fmu.h"
+ *     typedef struct { ... } State;                        per-instance state, zeroed
+ *     static int initialize(agv_instance *c) { ... }       fmi2ExitInitializationMode:
+ *                                                          check the parameters, set up
+ *     static int step(agv_instance *c, double t, double h) { ... }     fmi2DoStep
+ *     AGV_MODEL(State, initialize, step)
+ *
+ * Both functions return 0, or agv_fail(...) (which logs one line with fmi2Error and
+ * returns -1); the instance is then in the error state. Values live in c->r[VR_x] (Real)
+ * and c->i[VR_x] (Integer), indexed by value reference, start values set at
+ * fmi2Instantiate and fmi2Reset; the model's state is c->model.
+ */
+#ifndef AGV_FMU_H
+#define AGV_FMU_H
+
+#include <stddef.h>
+
+#include "fmi2Functions.h"
+
+#ifndef AGV_N_VARS
+#error "include the generated fmu_vars.h before agv_fmu.h"
+#endif
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#define AGV_INTERNAL __attribute__((visibility("hidden")))
+#else
+#define AGV_INTERNAL
+#endif
+
+enum { AGV_REAL = 0, AGV_INTEGER = 1 };
+enum { AGV_UNUSED = 0, AGV_PARAMETER, AGV_INPUT, AGV_OUTPUT, AGV_LOCAL };
+
+typedef struct {
+    const char *name;  /* NULL: no variable has this value reference */
+    int type;          /* AGV_REAL or AGV_INTEGER */
+    int causality;     /* AGV_PARAMETER (fixed), AGV_INPUT, AGV_OUTPUT (initial exact), AGV_LOCAL */
+    double start;      /* start value (an Integer's too) */
+} agv_variable;
+
+typedef enum { AGV_INSTANTIATED, AGV_INITIALIZATION, AGV_STEPPING, AGV_TERMINATED, AGV_ERROR } agv_state;
+
+typedef struct agv_instance {
+    double r[AGV_N_VARS]; /* Real values by value reference */
+    int i[AGV_N_VARS];    /* Integer values by value reference */
+    void *model;          /* the model's State, zeroed at fmi2Instantiate and fmi2Reset */
+    double start_time;    /* [s] of fmi2SetupExperiment (0 if it was not called) */
+    agv_state state;
+    int logging;
+    char *name;
+    fmi2CallbackFunctions cb;
+} agv_instance;
+
+typedef struct {
+    size_t state_size;
+    int (*initialize)(agv_instance *c);
+    int (*step)(agv_instance *c, double t, double h);
+} agv_model;
+
+#define AGV_MODEL(State, initialize, step) \
+    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step};
+
+AGV_INTERNAL extern const agv_model agv_this_model;
+
+/* Log a one-line fmi2Error message (printf format) and return -1. */
+AGV_INTERNAL int agv_fail(agv_instance *c, const char *fmt, ...)
+#ifdef __GNUC__
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+#endif

@@ -1,0 +1,165 @@
+/* agv_pymath: CPython's own float operations, for bit-identical native FMUs (see agv_pymath.h).
+ *
+ * tests/test_native_math.py compiles this file and compares every function with CPython's
+ * on millions of random arguments and on the special values (tolerance 0).
+ */
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "agv_pymath.h"
+
+/* x*x = *hi + *lo exactly (Dekker's product with Veltkamp's split at 2^27 + 1). Every
+ * operation of the split and of the error term is exact for |x| < 2^995, so the pair is the
+ * unique exact one, whatever order or method (fma or split) computes it. */
+static void exact_square(double x, double *hi, double *lo) {
+    double t = x * 134217729.0;
+    double xh = t - (t - x), xl = x - xh;
+    *hi = x * x;
+    *lo = ((xh * xh - *hi) + 2.0 * xh * xl) + xl * xl;
+}
+
+/* math.hypot(x, y) as CPython (3.10 to 3.12) computes it: both magnitudes scaled by the
+ * power of two that brings the larger into [0.5, 1), squared exactly, summed onto a
+ * starting 1.0 with the rounding errors of the sum and of the squares collected
+ * separately, the square root of that sum, and one differential (Newton) correction
+ * computed from the exact square of the root. */
+static double norm2(double ax, double ay, double max) {
+    double scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, hi, lo, sum, h, x;
+    double v[2];
+    int max_e, i;
+    frexp(max, &max_e);
+    if (max_e < -1023) /* scaling by 2^-max_e would overflow: lift subnormals first */
+        return DBL_MIN * norm2(ax / DBL_MIN, ay / DBL_MIN, max / DBL_MIN);
+    scale = ldexp(1.0, -max_e);
+    v[0] = ax;
+    v[1] = ay;
+    for (i = 0; i < 2; i++) {
+        x = v[i] * scale;                /* lossless scaling */
+        exact_square(x, &hi, &lo);
+        sum = csum + hi;                 /* |csum| >= |hi|: fast two-sum, error exact */
+        frac2 += (csum - sum) + hi;
+        csum = sum;
+        frac1 += lo;
+    }
+    h = sqrt(csum - 1.0 + (frac1 + frac2));
+    exact_square(h, &hi, &lo);           /* subtract h*h exactly: the residual */
+    hi = -hi;
+    lo = -lo;
+    sum = csum + hi;
+    frac2 += (csum - sum) + hi;
+    csum = sum;
+    frac1 += lo;
+    x = csum - 1.0 + (frac1 + frac2);
+    h += x / (2.0 * h);                  /* differential correction of the root */
+    return h / scale;
+}
+
+double agv_hypot(double x, double y) {
+    double ax = fabs(x), ay = fabs(y), max = 0.0;
+    if (ax > max) max = ax;
+    if (ay > max) max = ay;
+    if (isinf(max)) return max; /* an infinity wins over a NaN, as in Python */
+    if (isnan(ax) || isnan(ay)) return NAN;
+    if (max == 0.0) return max;
+    return norm2(ax, ay, max);
+}
+
+double agv_remainder(double x, double y) {
+    /* The IEEE 754 remainder x - n*y (n the nearest integer, even on a tie) is exact, so any
+     * correct implementation, CPython's and the C library's, returns the same double, the
+     * sign of a zero result included (that of x). Python raises ValueError where this
+     * returns NaN (y = 0 or x infinite). */
+    if (isfinite(x) && isfinite(y)) return y == 0.0 ? NAN : remainder(x, y);
+    if (isnan(x)) return x;
+    if (isnan(y)) return y;
+    if (isinf(x)) return NAN;
+    return x; /* finite x, infinite y */
+}
+
+/* Through a volatile pointer: GCC rewrites pow(x, 2.0) as x*x, which is the same double only
+ * where the C library's pow is correctly rounded. CPython's float ** float calls pow() (for
+ * the positive bases used here; it negates pow(-x, y) itself for negative ones). */
+static double (*volatile libm_pow)(double, double) = pow;
+
+double agv_pow(double x, double y) { return libm_pow(x, y); }
+
+/* The decimal digits (without trailing zeros) and exponent of the shortest string that
+ * reads back as x (finite): the correctly rounded string with the fewest digits that
+ * round-trips, or one unit of its last digit away from it (at a power of two the
+ * round-trip interval below x is half as wide as above, so the nearest p-digit string
+ * can miss it while its neighbour above does not). */
+static int shortest_digits(double x, char digits[24], int *exp10) {
+    char tmp[48];
+    int prec, n = 0;
+    for (prec = 1; prec <= 17; prec++) {
+        const char *p;
+        unsigned long long m = 0;
+        int e, d;
+        snprintf(tmp, sizeof tmp, "%.*e", prec - 1, fabs(x));
+        for (p = tmp; *p && *p != 'e'; p++)
+            if (*p >= '0' && *p <= '9') m = 10 * m + (unsigned long long)(*p - '0');
+        e = atoi(p + 1);
+        if (strtod(tmp, NULL) == fabs(x)) {
+            snprintf(digits, 24, "%llu", m);
+            *exp10 = e;
+            break;
+        }
+        for (d = -1; d <= 1; d += 2) { /* the neighbours m - 1 and m + 1 */
+            unsigned long long c = m + (unsigned long long)d;
+            snprintf(tmp, sizeof tmp, "%llue%d", c, e - (prec - 1));
+            if (strtod(tmp, NULL) == fabs(x)) {
+                int len = snprintf(digits, 24, "%llu", c);
+                *exp10 = e + (len - prec); /* 99..9 + 1 = 100..0 has one digit more */
+                prec = 99;
+                break;
+            }
+        }
+        if (prec == 99) break;
+    }
+    n = (int)strlen(digits);
+    while (n > 1 && digits[n - 1] == '0') n--;
+    digits[n] = '\0';
+    return n;
+}
+
+/* repr(x) of a Python float: the shortest digit string that reads back as x, positional
+ * for decimal exponents -5 < e < 16 (with ".0" if integral), else d.ddde+XX. */
+const char *agv_repr(double x, char buf[AGV_REPR_SIZE]) {
+    char digits[24];
+    int exp10, n, i;
+    char *o = buf;
+    if (isnan(x)) return strcpy(buf, "nan");
+    if (isinf(x)) return strcpy(buf, x > 0 ? "inf" : "-inf");
+    n = shortest_digits(x, digits, &exp10);
+    if (signbit(x)) *o++ = '-';
+    if (exp10 < -4 || exp10 >= 16) {
+        *o++ = digits[0];
+        if (n > 1) {
+            *o++ = '.';
+            for (i = 1; i < n; i++) *o++ = digits[i];
+        }
+        *o++ = 'e';
+        *o++ = exp10 < 0 ? '-' : '+';
+        exp10 = exp10 < 0 ? -exp10 : exp10; /* at most 324 */
+        if (exp10 >= 100) *o++ = (char)('0' + exp10 / 100);
+        *o++ = (char)('0' + exp10 / 10 % 10);
+        *o++ = (char)('0' + exp10 % 10);
+    } else if (exp10 < 0) {
+        *o++ = '0';
+        *o++ = '.';
+        for (i = 0; i < -exp10 - 1; i++) *o++ = '0';
+        for (i = 0; i < n; i++) *o++ = digits[i];
+    } else {
+        for (i = 0; i <= exp10; i++) *o++ = i < n ? digits[i] : '0';
+        *o++ = '.';
+        if (n > exp10 + 1)
+            for (i = exp10 + 1; i < n; i++) *o++ = digits[i];
+        else
+            *o++ = '0';
+    }
+    *o = '\0';
+    return buf;
+}

@@ -1,0 +1,24 @@
+/* agv_pymath: the few operations where CPython does not simply call the C library, written
+ * so that the native FMUs compute the same doubles as the Python FMUs (agv_laws) do.
+ *
+ *   agv_hypot(x, y)      math.hypot(x, y): CPython's own algorithm, not libm's hypot()
+ *   agv_remainder(x, y)  math.remainder(x, y): the IEEE 754 remainder (exact, so libm's
+ *                        remainder() gives the same double; the special cases are Python's)
+ *   agv_pow(x, y)        x ** y: libm's pow(), called so that the compiler cannot replace
+ *                        pow(x, 2.0) by x*x (the same double only if pow is correctly rounded)
+ *   agv_repr(x, buf)     repr(x) of a float, for error messages identical to the Python FMUs'
+ *
+ * math.sin, cos, tanh, atan2, floor, ceil, sqrt are libm calls in CPython too; the native
+ * FMUs call the same functions, so on the same C library they give the same doubles.
+ */
+#ifndef AGV_PYMATH_H
+#define AGV_PYMATH_H
+
+#define AGV_REPR_SIZE 32
+
+double agv_hypot(double x, double y);
+double agv_remainder(double x, double y);
+double agv_pow(double x, double y);
+const char *agv_repr(double x, char buf[AGV_REPR_SIZE]);
+
+#endif
