@@ -1,0 +1,65 @@
+/* PidTrackerC: the PID trajectory tracker (43), the paper's comparison arm, the native twin of
+ * PidTracker.fmu (sources/pid_tracker.py): the same interface (fmu_vars.h is generated from
+ * that FMU's model description) and the same arithmetic as agv_laws.control
+ * (controlled_point, tracking_errors, PidTracker.step), operation for operation:
+ *
+ *     h = (x_h + a*cos(phi_h), y_h + a*sin(phi_h))               controlled point (22)
+ *     e_x = x_d - h_x;  e_y = y_d - h_y;  e = hypot(e_x, e_y)
+ *     e_lat = -sin(phi_d)*e_x + cos(phi_d)*e_y;  V = 0.5*(e_x^2 + e_y^2)     (34)
+ *     I += e_lat*h;  D = 0 on the first step, else (e_lat - e_lat_prev)/h
+ *     w = Kp*e_lat + Ki*I + Kd*D;  u = v_refd                                 (43)
+ */
+#include <math.h>
+
+#include "fmu_vars.h"
+#include "agv_fmu.h"
+#include "agv_pymath.h"
+
+typedef struct {
+    double integral; /* [m s] integral of e_lat */
+    double previous; /* [m] e_lat of the previous step */
+    int has_previous;
+} State;
+
+static int initialize(agv_instance *c) {
+    static const int gains[] = {VR_Kp, VR_Ki, VR_Kd};
+    static const char *names[] = {"Kp", "Ki", "Kd"};
+    State *st = (State *)c->model;
+    double a = c->r[VR_a]; /* [m] offset of the controlled point, (22) */
+    char buf[AGV_REPR_SIZE];
+    int k;
+    for (k = 0; k < 3; k++) /* Kp [rad/(s m)], Ki [rad/(s^2 m)], Kd [rad/m] */
+        if (!isfinite(c->r[gains[k]]))
+            return agv_fail(c, "%s must be a finite gain, got %s", names[k], agv_repr(c->r[gains[k]], buf));
+    if (!(isfinite(a) && a >= 0.0))
+        return agv_fail(c, "a must be finite and >= 0 m (offset of the controlled point), got %s",
+                        agv_repr(a, buf));
+    st->integral = 0.0;
+    st->has_previous = 0;
+    return 0;
+}
+
+static int step(agv_instance *c, double t, double h) {
+    State *st = (State *)c->model;
+    double *r = c->r;
+    double a = r[VR_a], phi_h = r[VR_phi_h], phi_d = r[VR_phi_d];
+    double hx = r[VR_x_h] + a * cos(phi_h), hy = r[VR_y_h] + a * sin(phi_h); /* [m] (22) */
+    double ex = r[VR_x_d] - hx, ey = r[VR_y_d] - hy;
+    double e_lat = -sin(phi_d) * ex + cos(phi_d) * ey; /* [m] */
+    double deriv;                                      /* [m/s] */
+    (void)t;
+    r[VR_e] = agv_hypot(ex, ey);
+    r[VR_e_x] = ex;
+    r[VR_e_y] = ey;
+    r[VR_e_lat] = e_lat;
+    r[VR_V] = 0.5 * (ex * ex + ey * ey); /* [m^2] (34) */
+    st->integral += e_lat * h;
+    deriv = st->has_previous ? (e_lat - st->previous) / h : 0.0;
+    st->previous = e_lat;
+    st->has_previous = 1;
+    r[VR_w] = r[VR_Kp] * e_lat + r[VR_Ki] * st->integral + r[VR_Kd] * deriv; /* [rad/s] (43) */
+    r[VR_u] = r[VR_v_refd];                                                  /* [m/s] */
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step)

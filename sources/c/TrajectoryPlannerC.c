@@ -1,0 +1,251 @@
+/* TrajectoryPlannerC: the reference curves (37)-(42) sampled at the arc length s(t) of the
+ * speed profile v_refd = V_amp*|sin(omega_v t)| (sections 4 and 6), the native twin of
+ * TrajectoryPlanner.fmu (sources/trajectory_planner.py): the same interface (fmu_vars.h is
+ * generated from that FMU's model description) and the same arithmetic as agv_laws.curves
+ * (circle, ellipse, lemniscate, arc_length_closed_form, ArcLengthCurve, unwrap), operation
+ * for operation and in Python's left-to-right order:
+ *
+ *   - at initialisation the curve's arc length is integrated per 1/128 of the parameter
+ *     range by 5-point Gauss-Legendre (cum), and the parameter at arc length r is found per
+ *     segment at 8 Chebyshev points by Newton's method and interpolated by a degree-7
+ *     polynomial in monomial form (ArcLengthCurve._segment_inverse);
+ *   - each step: s(t) in closed form, tau(s) by one bisection and one Horner sum, the
+ *     point, tangent angle (unwrapped to be continuous), velocity and curvature from the
+ *     analytic first and second derivatives (ArcLengthCurve.sample).
+ *
+ * Python's sum() of floats (CPython 3.11) adds left to right from 0; CPython 3.12 adds with
+ * compensation instead, so the Python planner's Chebyshev coefficients, and only they,
+ * may differ in the last bits when it runs in a 3.12 interpreter.
+ */
+#include <math.h>
+
+#include "fmu_vars.h"
+#include "agv_fmu.h"
+#include "agv_pymath.h"
+
+#define PI 3.141592653589793 /* math.pi */
+#define TWO_PI (2.0 * PI)    /* agv_laws.curves.TWO_PI */
+#define SEGMENTS 128         /* ArcLengthCurve(segments=128) */
+#define NODES 8              /* ArcLengthCurve(nodes=8): degree-7 polynomials */
+
+enum { CIRCLE = 1, ELLIPSE = 2, LEMNISCATE = 3 }; /* agv_laws.params.CURVES */
+
+typedef struct {
+    int curve;
+    double a, b;   /* [m] circle radius a; ellipse semi-axes a, b; lemniscate k = sqrt(2)*a_lem */
+    double knots[SEGMENTS + 1]; /* [rad] */
+    double cum[SEGMENTS + 1];   /* [m] arc length at each knot */
+    double perimeter;           /* [m] */
+    double mid[SEGMENTS], scale[SEGMENTS]; /* [m], [1/m] */
+    double coeffs[SEGMENTS][NODES];        /* monomial coefficients, lowest power first */
+} State;
+
+/* ---- the curves: derivative and frame (point, first and second derivative) -------- */
+
+static void deriv(const State *p, double t, double *dx, double *dy) {
+    if (p->curve == LEMNISCATE) { /* (41)-(42) with k = sqrt(2)*a */
+        double k = p->a, s = sin(t), s2 = s * s;
+        double d2 = agv_pow(1.0 + s2, 2.0); /* (1.0 + s2) ** 2 */
+        *dx = -k * s * (3.0 - s2) / d2;
+        *dy = k * (1.0 - 3.0 * s2) / d2;
+    } else { /* circle (37)-(38): b = a; ellipse (39)-(40) */
+        *dx = -p->a * sin(t);
+        *dy = p->b * cos(t);
+    }
+}
+
+static void frame(const State *p, double t, double f[6]) {
+    double s = sin(t), c = cos(t);
+    if (p->curve == LEMNISCATE) {
+        double k = p->a, s2 = s * s, d = 1.0 + s2, d2 = d * d;
+        double kc3 = k * c / (d2 * d);
+        f[0] = k * c / d;
+        f[1] = k * c * s / d;
+        f[2] = -k * s * (3.0 - s2) / d2;
+        f[3] = k * (1.0 - 3.0 * s2) / d2;
+        f[4] = -kc3 * (3.0 - 12.0 * s2 + s2 * s2);
+        f[5] = kc3 * (6.0 * s2 - 10.0) * s;
+    } else {
+        double a = p->a, b = p->b;
+        f[0] = a * c;
+        f[1] = b * s;
+        f[2] = -a * s;
+        f[3] = b * c;
+        f[4] = -a * c;
+        f[5] = -b * s;
+    }
+}
+
+static double speed(const State *p, double t) { /* [m/rad] |c'(t)| */
+    double dx, dy;
+    deriv(p, t, &dx, &dy);
+    return agv_hypot(dx, dy);
+}
+
+/* _gauss_legendre_length: arc length [m] from t0 to t1, nodes in the order of _GL */
+static double length(const State *p, double t0, double t1) {
+    static const double x[5] = {0.0, -0.5384693101056831, 0.5384693101056831, -0.9061798459386640,
+                                0.9061798459386640};
+    static const double w[5] = {0.5688888888888889, 0.4786286704993665, 0.4786286704993665,
+                                0.2369268850561891, 0.2369268850561891};
+    double mid = 0.5 * (t0 + t1), half = 0.5 * (t1 - t0), v[5];
+    int j;
+    for (j = 0; j < 5; j++) v[j] = speed(p, mid + half * x[j]);
+    return half * (w[0] * v[0] + w[1] * v[1] + w[2] * v[2] + w[3] * v[3] + w[4] * v[4]);
+}
+
+/* ---- arc length -> parameter ------------------------------------------------- */
+
+/* ArcLengthCurve._segment: bisect.bisect_right(cum, r) - 1, clamped to a segment */
+static int segment(const State *p, double r) {
+    int lo = 0, hi = SEGMENTS + 1;
+    while (lo < hi) {
+        int m = (lo + hi) / 2;
+        if (r < p->cum[m])
+            hi = m;
+        else
+            lo = m + 1;
+    }
+    lo -= 1;
+    return lo < 0 ? 0 : lo > SEGMENTS - 1 ? SEGMENTS - 1 : lo;
+}
+
+/* Python's max(a, b) and min(a, b): the first argument unless the second is larger / smaller */
+static double py_max(double a, double b) { return b > a ? b : a; }
+static double py_min(double a, double b) { return b < a ? b : a; }
+
+/* ArcLengthCurve.tau_newton: the parameter [rad] at arc length s [m] by Newton's method */
+static double tau_newton(const State *p, double s) {
+    double laps = floor(s / p->perimeter);
+    double r = s - laps * p->perimeter;
+    int i = segment(p, r), it;
+    double t0 = p->knots[i], t1 = p->knots[i + 1], c_i = p->cum[i];
+    double t = py_min(py_max(t0 + (r - c_i) / py_max(speed(p, t0), 1e-300), t0), t1);
+    for (it = 0; it < 50; it++) {
+        double step = (c_i + length(p, t0, t) - r) / speed(p, t);
+        t -= step;
+        if (fabs(step) <= 1e-15) break;
+    }
+    return laps * TWO_PI + t;
+}
+
+/* ArcLengthCurve._segment_inverse and _chebyshev_to_monomial for segment i */
+static void segment_inverse(State *p, int i) {
+    double a = p->cum[i], b = p->cum[i + 1];
+    double mid = 0.5 * (a + b), half = 0.5 * (b - a);
+    double angles[NODES], values[NODES], cheb[NODES], T[NODES][NODES];
+    int j, k;
+    for (j = 0; j < NODES; j++) {
+        angles[j] = PI * (j + 0.5) / NODES;
+        values[j] = tau_newton(p, mid + half * cos(angles[j]));
+    }
+    for (k = 0; k < NODES; k++) {
+        double sum = 0.0; /* sum() of CPython 3.11: left to right */
+        for (j = 0; j < NODES; j++) sum += values[j] * cos(k * angles[j]);
+        cheb[k] = (k ? 2.0 : 1.0) / NODES * sum;
+    }
+    /* T_0 = 1, T_1 = u, T_k = 2u T_(k-1) - T_(k-2): T[k][0..k], exact small integers */
+    for (k = 0; k < NODES; k++)
+        for (j = 0; j < NODES; j++) T[k][j] = 0.0;
+    T[0][0] = 1.0;
+    T[1][1] = 1.0;
+    for (k = 2; k < NODES; k++)
+        for (j = 0; j <= k; j++) T[k][j] = 2.0 * (j ? T[k - 1][j - 1] : 0.0) - (j <= k - 2 ? T[k - 2][j] : 0.0);
+    for (j = 0; j < NODES; j++) p->coeffs[i][j] = 0.0;
+    for (k = 0; k < NODES; k++)
+        for (j = 0; j <= k; j++) p->coeffs[i][j] += cheb[k] * T[k][j];
+    p->mid[i] = mid;
+    p->scale[i] = 1.0 / half;
+}
+
+/* ArcLengthCurve.tau_at: the parameter [rad] at arc length s [m] */
+static double tau_at(const State *p, double s) {
+    double laps = floor(s / p->perimeter);
+    double r = s - laps * p->perimeter;
+    int i = segment(p, r), k;
+    double u = (r - p->mid[i]) * p->scale[i], t = 0.0;
+    for (k = NODES - 1; k >= 0; k--) t = t * u + p->coeffs[i][k];
+    return laps * TWO_PI + t;
+}
+
+/* ArcLengthCurve.sample: x, y [m], phi [rad], dx, dy [m/s], kappa [1/m] at arc length s
+ * [m] moving at speed v [m/s] */
+static void sample(const State *p, double s, double v, double out[6]) {
+    double f[6], sp;
+    frame(p, tau_at(p, s), f);
+    sp = agv_hypot(f[2], f[3]);
+    out[0] = f[0];
+    out[1] = f[1];
+    out[2] = atan2(f[3], f[2]);
+    out[3] = v * f[2] / sp;
+    out[4] = v * f[3] / sp;
+    out[5] = (f[2] * f[5] - f[3] * f[4]) / (sp * sp * sp);
+}
+
+/* arc_length_closed_form: s(t) = integral_0^t V_amp |sin(omega_v tau)| dtau [m], t >= 0 */
+static double arc_length(double t, double V_amp, double omega_v) {
+    double n = floor(omega_v * t / PI);
+    return V_amp / omega_v * (2.0 * n + 1.0 - cos(omega_v * t - n * PI));
+}
+
+/* TrajectoryPlanner._publish: the outputs at time t [s] since the start */
+static void publish(agv_instance *c, double t) {
+    const State *p = (const State *)c->model;
+    double *r = c->r;
+    double V_amp = r[VR_V_amp], omega_v = r[VR_omega_v];
+    double v = V_amp * fabs(sin(omega_v * t)); /* [m/s] v_refd, section 6 */
+    double s = arc_length(t, V_amp, omega_v);
+    double q[6];
+    sample(p, s, v, q);
+    r[VR_x_d] = q[0];
+    r[VR_y_d] = q[1];
+    r[VR_phi_d] = r[VR_phi_d] + agv_remainder(q[2] - r[VR_phi_d], TWO_PI); /* unwrap */
+    r[VR_dx_d] = q[3];
+    r[VR_dy_d] = q[4];
+    r[VR_v_refd] = v;
+    r[VR_s] = s;
+    r[VR_kappa_d] = q[5];
+    r[VR_w_d] = v * q[5];
+}
+
+static int initialize(agv_instance *c) {
+    static const int positive[] = {VR_a_cir, VR_a_eli, VR_b_eli, VR_a_lem, VR_omega_v};
+    static const char *names[] = {"a_cir", "a_eli", "b_eli", "a_lem", "omega_v"};
+    State *p = (State *)c->model;
+    const double *r = c->r;
+    int curve = c->i[VR_curve], k;
+    double q[6];
+    char buf[AGV_REPR_SIZE];
+    if (curve != CIRCLE && curve != ELLIPSE && curve != LEMNISCATE)
+        return agv_fail(c, "curve must be one of [1, 2, 3] (circle, ellipse, lemniscate), got %d", curve);
+    for (k = 0; k < 5; k++)
+        if (!(isfinite(r[positive[k]]) && r[positive[k]] > 0.0))
+            return agv_fail(c, "%s must be finite and > 0, got %s", names[k], agv_repr(r[positive[k]], buf));
+    if (!(isfinite(r[VR_V_amp]) && r[VR_V_amp] >= 0.0))
+        return agv_fail(c, "V_amp must be finite and >= 0 m/s, got %s", agv_repr(r[VR_V_amp], buf));
+    p->curve = curve;
+    if (curve == CIRCLE) {
+        p->a = p->b = r[VR_a_cir];
+    } else if (curve == ELLIPSE) {
+        p->a = r[VR_a_eli];
+        p->b = r[VR_b_eli];
+    } else {
+        p->a = sqrt(2.0) * r[VR_a_lem];
+    }
+    for (k = 0; k <= SEGMENTS; k++) p->knots[k] = TWO_PI * k / SEGMENTS;
+    p->cum[0] = 0.0;
+    for (k = 0; k < SEGMENTS; k++) p->cum[k + 1] = p->cum[k] + length(p, p->knots[k], p->knots[k + 1]);
+    p->perimeter = p->cum[SEGMENTS];
+    for (k = 0; k < SEGMENTS; k++) segment_inverse(p, k);
+    sample(p, 0.0, 0.0, q);
+    c->r[VR_phi_d] = q[2];
+    publish(c, 0.0);
+    return 0;
+}
+
+static int step(agv_instance *c, double t, double h) {
+    publish(c, t + h - c->start_time);
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step)
