@@ -6,10 +6,11 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from orchestrator import build
+from orchestrator import build, build_c
 
-EXPECTED = ("TrajectoryPlanner.fmu", "LpcTracker.fmu", "PidTracker.fmu", "InverseKinematics.fmu",
-            "PiSpeedController.fmu", "AgvPlant.fmu", "PiSpeedControllerC.fmu")
+# every Python FMU and its native twin (built when a C compiler is present: the test
+# machines have one, and a missing twin fails the validation test below)
+EXPECTED = tuple(build.PYTHON_FMUS) + tuple(build_c.NATIVE_TWINS.values())
 
 
 @pytest.mark.parametrize("name", EXPECTED)

@@ -51,9 +51,10 @@ def test_c_fmu_has_the_python_fmus_interface(fmu_dir, c_fmu):
     md_py = read_model_description(str(fmu_dir / PY_FMU), validate=False)
     assert md_c.coSimulation.modelIdentifier == "PiSpeedControllerC"
     assert not md_c.coSimulation.needsExecutionTool
-    # GUID in the same (RFC 4122 time-based) style, but a different component
-    uuid = r"[0-9a-f]{8}-[0-9a-f]{4}-1[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}"
-    assert re.fullmatch(uuid, md_c.guid) and re.fullmatch(uuid, md_py.guid)
+    # RFC 4122 GUIDs: pythonfmu's time-based (version 1), the native one name-based on its
+    # interface (version 5, see orchestrator.model_description), and different
+    uuid = r"[0-9a-f]{8}-[0-9a-f]{4}-%s[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}"
+    assert re.fullmatch(uuid % "5", md_c.guid) and re.fullmatch(uuid % "1", md_py.guid)
     assert md_c.guid != md_py.guid
 
 

@@ -24,23 +24,12 @@ def fault_fmu(fmu_dir, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def error_fmu(fmu_dir, tmp_path_factory):
-    """The C PiSpeedController compiled with AGV_FAULT_ERROR_AT=0.5: fmi2Error from t = 0.5 s.
-    (pythonfmu cannot return fmi2Error: a Python exception becomes fmi2Fatal.)"""
-    import zipfile
+    """The native PiSpeedControllerC compiled with AGV_FAULT_ERROR_AT=0.5: fmi2Error from
+    t = 0.5 s. (pythonfmu cannot return fmi2Error: a Python exception becomes fmi2Fatal.)"""
     from orchestrator import build_c
     out = tmp_path_factory.mktemp("error_fmu")
-    xml = build_c.C_SOURCES / "PiSpeedControllerC.xml"
-    guid, model_id = build_c._model_info(xml)
-    so = out / f"{model_id}.so"
-    subprocess.run([build_c.compiler(), *build_c.CFLAGS, f'-DMODEL_GUID="{guid}"',
-                    "-DAGV_FAULT_ERROR_AT=0.5", f"-I{build_c.fmi_headers()}",
-                    str(build_c.C_SOURCES / "PiSpeedControllerC.c"), "-o", str(so), "-lm"],
-                   check=True, capture_output=True)
-    fmu = out / "PiSpeedControllerFault.fmu"
-    with zipfile.ZipFile(fmu, "w") as z:
-        z.write(xml, "modelDescription.xml")
-        z.write(so, f"binaries/linux64/{model_id}.so")
-    return fmu
+    return build_c.build_one("PiSpeedControllerC.fmu", out, build_c.compiler(), fmu_dir,
+                             defines=("AGV_FAULT_ERROR_AT=0.5",))
 
 
 @pytest.mark.parametrize("loop", ["c", "python"])

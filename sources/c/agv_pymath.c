@@ -3,7 +3,6 @@
  * tests/test_native_math.py compiles this file and compares every function with CPython's
  * on millions of random arguments and on the special values (tolerance 0).
  */
-#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,14 +24,24 @@ static void exact_square(double x, double *hi, double *lo) {
  * power of two that brings the larger into [0.5, 1), squared exactly, summed onto a
  * starting 1.0 with the rounding errors of the sum and of the squares collected
  * separately, the square root of that sum, and one differential (Newton) correction
- * computed from the exact square of the root. */
+ * computed from the exact square of the root. (Below 2^-1024 the CPython 3.11 fallback.) */
 static double norm2(double ax, double ay, double max) {
     double scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, hi, lo, sum, h, x;
     double v[2];
     int max_e, i;
     frexp(max, &max_e);
-    if (max_e < -1023) /* scaling by 2^-max_e would overflow: lift subnormals first */
-        return DBL_MIN * norm2(ax / DBL_MIN, ay / DBL_MIN, max / DBL_MIN);
+    if (max_e < -1023) { /* max < 2^-1024: 2^-max_e would overflow; CPython 3.11 then divides
+                            by max and sums with a single error term instead */
+        v[0] = ax / max;
+        v[1] = ay / max;
+        for (i = 0; i < 2; i++) {
+            x = v[i] * v[i];
+            sum = csum + x;
+            frac1 += (csum - sum) + x;
+            csum = sum;
+        }
+        return max * sqrt(csum - 1.0 + frac1);
+    }
     scale = ldexp(1.0, -max_e);
     v[0] = ax;
     v[1] = ay;

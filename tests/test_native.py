@@ -1,0 +1,312 @@
+"""The native (C) FMUs, block by block: each has its Python twin's interface, refuses the
+same bad parameters with the same one-line message and fmi2Error, and computes the same
+doubles step by step (tolerance 0: the C code performs the same IEEE double operations in
+the same order, compiled without FMA contraction, and calls the same libm)."""
+
+import math
+import random
+import re
+import xml.etree.ElementTree as ET
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from agv_laws import params as P
+from agv_laws.plant import PlantParams
+from orchestrator import build_c
+from orchestrator.errors import FmuCallError
+from orchestrator.fmi import FmuFile, Slave, extraction_for
+
+PAIRS = sorted(build_c.NATIVE_TWINS.items())
+
+
+@pytest.fixture(scope="module")
+def native_dir(fmu_dir):
+    missing = [n for n in build_c.PYTHON_TWINS if not (fmu_dir / n).is_file()]
+    if missing:
+        build_c.compiler()  # BuildError names the missing tool; else the build failed
+        pytest.fail(f"native FMUs not built: {missing}")
+    return fmu_dir
+
+
+@pytest.mark.parametrize("python, native", PAIRS)
+def test_native_fmu_validates_and_needs_no_python(native_dir, python, native):
+    path = native_dir / native
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert md.coSimulation.modelIdentifier == native[:-4]
+    assert not md.coSimulation.needsExecutionTool
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        so = z.read(f"binaries/linux64/{native[:-4]}.so")
+    assert not any(n.startswith("resources/") for n in names)  # no Python script or package
+    assert b"libpython" not in so and b"Py_Initialize" not in so
+
+
+def _interface(path):
+    md = read_model_description(str(path))
+    variables = [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
+                  None if v.start is None else str(v.start), v.unit, v.description)
+                 for v in md.modelVariables]
+    units = [(u.name, str(u.baseUnit)) for u in md.unitDefinitions]
+    structure = ([(u.variable.name, [d.name for d in u.dependencies or []]) for u in md.outputs],
+                 [u.variable.name for u in md.initialUnknowns])
+    experiment = (md.defaultExperiment.startTime, md.defaultExperiment.stopTime,
+                  md.defaultExperiment.stepSize)
+    return variables, units, structure, experiment
+
+
+@pytest.mark.parametrize("python, native", PAIRS)
+def test_native_interface_is_the_python_twins(native_dir, python, native):
+    """Names, value references, types, causality, variability, initial, start values, units,
+    descriptions, unit definitions, model structure and default experiment: identical, so
+    either FMU replaces the other in any importer or SSD without remapping."""
+    assert _interface(native_dir / native) == _interface(native_dir / python)
+    md_c = read_model_description(str(native_dir / native))
+    md_py = read_model_description(str(native_dir / python))
+    assert md_c.guid != md_py.guid and md_c.modelName == native[:-4]
+
+
+def test_an_interface_change_reaches_the_native_twin(native_dir, tmp_path):
+    """The native model description and C header are generated from the Python twin's model
+    description: a new variable there (here: appended to the plant) appears in both, with
+    its value reference, and changes the GUID and the build hash."""
+    from orchestrator import model_description as MD
+    twin = native_dir / "AgvPlant.fmu"
+    with zipfile.ZipFile(twin) as z:
+        xml = z.read("modelDescription.xml")
+    root = ET.fromstring(xml)
+    mv = root.find("ModelVariables")
+    n = len(mv)
+    sv = ET.SubElement(mv, "ScalarVariable", name="mu", valueReference=str(n),
+                       description="tyre friction coefficient [1]", causality="parameter",
+                       variability="fixed")
+    ET.SubElement(sv, "Real", start="0.8", unit="1")
+    changed = ET.tostring(root)
+    before = MD.native_description(xml, "AgvPlantC", ["AgvPlantC.c"])
+    after = MD.native_description(changed, "AgvPlantC", ["AgvPlantC.c"])
+    header = MD.c_header(after, "AgvPlant.fmu")
+    assert f"VR_mu = {n}," in header and f'{{"mu", AGV_REAL, AGV_PARAMETER, 0.8}}' in header
+    assert ET.fromstring(before).get("guid") != ET.fromstring(after).get("guid")
+    assert MD.interface_key(xml) != MD.interface_key(changed)
+    # the same interface gives the same GUID (name-based), whatever pythonfmu's own GUID
+    again = xml.replace(root.get("guid").encode(), b"00000000-0000-1000-8000-000000000000")
+    assert MD.native_description(again, "AgvPlantC", ["AgvPlantC.c"]) == before
+
+
+# Every parameter default of the FMUs, written against agv_laws.params (the one table of the
+# paper's numbers): the model descriptions publish them as start values, and the native
+# binaries start from them (their start values are compiled from the generated header).
+DEFAULTS = {
+    "TrajectoryPlannerC.fmu": {"curve": 3, "a_cir": P.A_CIR, "a_eli": P.A_ELI, "b_eli": P.B_ELI,
+                               "a_lem": P.A_LEM, "V_amp": P.V_AMP, "omega_v": P.OMEGA_V},
+    "LpcTrackerC.fmu": {"K": P.LPC_K, "a": P.LPC_A},
+    "PidTrackerC.fmu": {"Kp": P.PID_KP, "Ki": P.PID_KI, "Kd": P.PID_KD, "a": P.LPC_A},
+    "InverseKinematicsC.fmu": {"L_h": P.L_H},
+    "PiSpeedControllerC.fmu": {"Kp": P.PI_KP, "Ki": P.PI_KI, "M_max": P.PI_M_MAX},
+    "AgvPlantC.fmu": {**{n: getattr(PlantParams(), n) for n in PlantParams.__dataclass_fields__},
+                      "R_b": P.R_B, "x0": 0.0, "y0": 0.0, "phi0": 0.0, "dt_max": P.DT_MAX},
+}
+
+
+def _slave(path, name="t"):
+    f = FmuFile(path)
+    return f, Slave(name, f, extraction_for(f))
+
+
+@pytest.mark.parametrize("native", sorted(DEFAULTS))
+def test_native_defaults_are_agv_laws_params(native_dir, native):
+    f, s = _slave(native_dir / native)
+    try:
+        params = [v for v in f.md.modelVariables if v.causality == "parameter"]
+        assert {v.name for v in params} == set(DEFAULTS[native])
+        for v in params:
+            assert float(v.start) == DEFAULTS[native][v.name], v.name
+        # the binary holds the same start values for every variable, before initialisation
+        reals = [v for v in f.md.modelVariables if v.type == "Real"]
+        values = s.fmu.getReal([v.valueReference for v in reals])
+        assert values == [float(v.start) for v in reals]
+        ints = [v for v in f.md.modelVariables if v.type == "Integer"]
+        if ints:
+            assert s.fmu.getInteger([v.valueReference for v in ints]) == [int(v.start) for v in ints]
+    finally:
+        s.free()
+
+
+def test_plant_gravity_is_agv_laws_params_G():
+    text = (build_c.C_SOURCES / "AgvPlantC.c").read_text()
+    assert float(re.search(r"#define G ([0-9.eE+-]+)", text).group(1)) == P.G
+
+
+# ---- bad parameters: the same one-line message as the Python FMU, and fmi2Error ----------
+
+BAD = [
+    ("TrajectoryPlanner.fmu", {"curve": 4}),
+    ("TrajectoryPlanner.fmu", {"a_eli": 0.0}),
+    ("TrajectoryPlanner.fmu", {"omega_v": -math.inf}),
+    ("TrajectoryPlanner.fmu", {"V_amp": -1e-7}),
+    ("LpcTracker.fmu", {"a": 0.0}),
+    ("LpcTracker.fmu", {"K": math.nan}),
+    ("PidTracker.fmu", {"Kd": math.inf}),
+    ("PidTracker.fmu", {"a": -0.08}),
+    ("InverseKinematics.fmu", {"L_h": -0.3}),
+    ("PiSpeedController.fmu", {"Ki": math.nan}),
+    ("PiSpeedController.fmu", {"M_max": 0.0}),
+    ("AgvPlant.fmu", {"m": -1.0}),
+    ("AgvPlant.fmu", {"I_h": math.inf}),
+    ("AgvPlant.fmu", {"F_vw": -5e-4}),
+    ("AgvPlant.fmu", {"gamma_min": 0.5, "gamma_max": 0.25}),
+    ("AgvPlant.fmu", {"x0": math.nan}),
+    ("AgvPlant.fmu", {"dt_max": 0.0}),
+]
+
+
+def _init_error(path, parameters):
+    """(status, log line) of fmi2ExitInitializationMode with ``parameters`` set."""
+    f, s = _slave(path)
+    try:
+        s.call("setupExperiment", None, 0.0, 1.0)
+        for name, value in parameters.items():
+            var = f.variables[name]
+            if var.type == "Integer":
+                s.call("setInteger", [var.valueReference], [int(value)])
+            else:
+                s.call("setReal", [var.valueReference], [float(value)])
+        s.call("enterInitializationMode")
+        with pytest.raises(FmuCallError) as info:
+            s.call("exitInitializationMode")
+        return info.value.status, info.value.log
+    finally:
+        s.free()
+
+
+@pytest.mark.parametrize("python, parameters", BAD)
+def test_native_refuses_bad_parameters_like_the_python_twin(native_dir, python, parameters):
+    py_status, py_msg = _init_error(native_dir / python, parameters)
+    c_status, c_msg = _init_error(native_dir / build_c.NATIVE_TWINS[python], parameters)
+    assert py_msg and "\n" not in c_msg
+    assert c_msg == py_msg  # e.g. "m must be > 0, got -1.0": same text, same repr of the value
+    assert c_status == "fmi2Error"  # pythonfmu reports its exception as fmi2Fatal
+    assert py_status in ("fmi2Error", "fmi2Fatal")
+
+
+def test_native_state_machine_refuses_what_fmi_forbids(native_dir):
+    f, s = _slave(native_dir / "LpcTrackerC.fmu")
+    vr = {v.name: v.valueReference for v in f.md.modelVariables}
+    try:
+        with pytest.raises(FmuCallError, match="fmi2DoStep before initialization ended"):
+            s.call("doStep", 0.0, 1e-3)
+        s.call("setupExperiment", None, 0.0, 1.0)
+        s.call("enterInitializationMode")
+        s.call("exitInitializationMode")
+        s.initialized = True
+        with pytest.raises(FmuCallError, match="K is a fixed parameter, settable only before"):
+            s.call("setReal", [vr["K"]], [2.0])
+        with pytest.raises(FmuCallError, match="no Real variable with value reference 99"):
+            s.call("getReal", [99])
+        with pytest.raises(FmuCallError, match="no Integer variable with value reference 0"):
+            s.call("getInteger", [vr["K"]])
+        s.call("setReal", [vr["x_d"]], [1.0])  # inputs: at any time
+        s.call("doStep", 0.0, 1e-3)
+        s.failed = False
+    finally:
+        s.free()
+
+
+# ---- step by step: the same doubles as the Python twin ------------------------------------
+
+def _pair(native_dir, python, parameters, start=0.0):
+    out = []
+    for name in (python, build_c.NATIVE_TWINS[python]):
+        f, s = _slave(native_dir / name)
+        s.call("setupExperiment", None, start, 1e3)
+        for k, v in parameters.items():
+            var = f.variables[k]
+            if var.type == "Integer":
+                s.call("setInteger", [var.valueReference], [int(v)])
+            else:
+                s.call("setReal", [var.valueReference], [float(v)])
+        s.call("enterInitializationMode")
+        s.call("exitInitializationMode")
+        s.initialized = True
+        out.append((f, s))
+    return out
+
+
+def _compare(native_dir, python, parameters, inputs, steps, rng, start=0.0, hs=(1e-3,)):
+    """Step the twins with the same random inputs (``inputs``: name -> (low, high)) and step
+    sizes; every output must be the same double after initialisation and after each step."""
+    (f, py), (_, c) = _pair(native_dir, python, parameters, start)
+    try:
+        ins = [f.variables[n].valueReference for n in inputs]
+        outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
+        names = [v.name for v in f.md.modelVariables if v.causality == "output"]
+        first_py, first_c = py.call("getReal", outs), c.call("getReal", outs)
+        assert first_c == first_py, "initial outputs differ"
+        t = start
+        for k in range(steps):
+            u = [rng.uniform(*inputs[n]) for n in inputs]
+            h = rng.choice(hs)
+            for s in (py, c):
+                if ins:
+                    s.call("setReal", ins, u)
+                s.call("doStep", t, h)
+            a, b = py.call("getReal", outs), c.call("getReal", outs)
+            if a != b:
+                bad = [(n, x, y) for n, x, y in zip(names, a, b) if x != y]
+                pytest.fail(f"step {k} (t = {t}, h = {h}): {bad[:3]}")
+            t = t + h
+        return a
+    finally:
+        py.free()
+        c.free()
+
+
+TRACKER_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1, 1),
+                  "dy_d": (-1, 1), "v_refd": (0, 1), "x_h": (-3, 3), "y_h": (-3, 3),
+                  "phi_h": (-7, 7)}
+
+
+@pytest.mark.parametrize("python, parameters", [
+    ("LpcTracker.fmu", {}),
+    ("LpcTracker.fmu", {"K": 0.3, "a": 0.5}),
+    ("PidTracker.fmu", {}),
+    ("PidTracker.fmu", {"Kp": -3.0, "Ki": 40.0, "Kd": 0.01, "a": 0.0}),
+])
+def test_trackers_compute_the_same_doubles(native_dir, python, parameters):
+    rng = random.Random(hash(repr(parameters)) & 0xFFFF)
+    _compare(native_dir, python, parameters, TRACKER_INPUTS, 4000, rng, hs=(1e-3, 2e-3, 7e-4))
+
+
+def test_inverse_kinematics_computes_the_same_doubles(native_dir):
+    _compare(native_dir, "InverseKinematics.fmu", {"L_h": 0.47}, {"u": (-2, 2), "w": (-9, 9)},
+             3000, random.Random(5))
+
+
+@pytest.mark.parametrize("parameters", [
+    {},
+    {"gamma_min": -0.35, "gamma_max": 0.3, "dt_max": 3e-4, "phi0": 2.0, "x0": 1.0},
+    {"rho_air": 0.0, "F_sh": 0.0, "v_eps": 0.05, "m": 40.0},
+])
+def test_plant_computes_the_same_doubles(native_dir, parameters):
+    """Random torques, step sizes that need 1 to 7 RK4 sub-steps, the steering limit hit:
+    the whole state and every output signal, bitwise."""
+    rng = random.Random(len(parameters))
+    last = _compare(native_dir, "AgvPlant.fmu", parameters, {"M_L": (-6, 9), "M_R": (-6, 9)},
+                    3000, rng, hs=(1e-3, 2e-3, 5e-4, 2.1e-3))
+    assert any(x != 0.0 for x in last)  # it moved
+
+
+@pytest.mark.parametrize("parameters, start", [
+    ({"curve": 1}, 0.0),
+    ({"curve": 2, "a_eli": 2.1, "b_eli": 0.4, "V_amp": 1.7}, 0.0),
+    ({"curve": 3}, 0.0),
+    ({"curve": 3, "a_lem": 0.9, "omega_v": 1.9, "V_amp": 2.5}, 3.25),
+])
+def test_planner_computes_the_same_doubles(native_dir, parameters, start):
+    """The arc-length tables and polynomials built at initialisation, the unwrapped heading,
+    a start time other than 0, several laps (about 100 s) and uneven step sizes."""
+    _compare(native_dir, "TrajectoryPlanner.fmu", parameters, {}, 6000, random.Random(7),
+             start=start, hs=(1e-3, 0.037, 0.011))
