@@ -1,0 +1,116 @@
+"""A system as a plan for the plain C host ``sources/c/tools/agv_system_host.c``.
+
+``write_plan(system, out_dir)`` writes ``out_dir/plan.txt`` and unzips every FMU the system
+uses into ``out_dir/fmus/<modelIdentifier>/``, so that the folder runs anywhere the FMUs'
+binaries run, with no Python (``agv_system_host out_dir/plan.txt out.csv``). The plan holds
+what this project's master would do: the component order (Gauss-Seidel, plant as loop
+breaker), parameters, the start bindings (the plant starts at the planner's first point),
+the connections as indices into the output array, the coupling, multi-rate ``every``, the
+track-loss monitor. The C host then makes the same FMI calls in the same order as the
+master, so a run of native FMUs gives the master's numbers (tests/test_system_host.py).
+
+    python -m orchestrator.plan lemniscate --native --out my_plan
+    sources/c/tools/agv_system_host my_plan/plan.txt my_plan/timeseries.csv
+"""
+
+import argparse
+import os
+import shutil
+import sys
+import zipfile
+from pathlib import Path
+
+from .errors import AgvCosimError, ConfigError
+from .system import topological_order, validate
+
+
+def write_plan(system, out_dir):
+    """Write the plan of ``system`` and its unzipped FMUs into ``out_dir``; return the path
+    of plan.txt. ConfigError/FmuFileError for an invalid system (nothing written)."""
+    system = system.copy()
+    files = validate(system)
+    order = topological_order(system)
+    out_dir = Path(out_dir)
+    index, offset = {}, 0
+    outputs = {}
+    for name in order:
+        outs = [v for v in files[name].md.modelVariables
+                if v.causality == "output" and v.type == "Real"]
+        outputs[name] = outs
+        for i, v in enumerate(outs):
+            index[f"{name}.{v.name}"] = offset + i
+        offset += len(outs)
+    n_steps = round(system.stop / system.step)
+    lines = ["agv-plan 1", f"# {system.label}: {', '.join(order)}", f"step {system.step!r}",
+             f"steps {n_steps}", f"stop {system.stop!r}", f"coupling {system.coupling}"]
+    comp, var, limit = system.monitor
+    if f"{comp}.{var}" in index:
+        lines.append(f"monitor {index[f'{comp}.{var}']} {float(limit)!r}")
+    dirs = {}
+    for name in order:
+        f = files[name]
+        c = system.components[name]
+        model = f.model_identifier
+        dirs.setdefault(os.path.realpath(f.path), model)
+        lines.append(f"component {name} {model} {f.md.guid} fmus/{dirs[os.path.realpath(f.path)]} "
+                     f"{c.every}")
+        for pname, value in c.parameters.items():
+            v = f.variables[pname]
+            if v.type == "Integer":
+                lines.append(f"  integer {v.valueReference} {int(value)}")
+            else:
+                lines.append(f"  real {v.valueReference} {float(value)!r}")
+        for b in system.start_bindings:
+            if b.dst == name and b.dst_var not in c.parameters:
+                lines.append(f"  bind {f.variables[b.dst_var].valueReference} "
+                             f"{index[f'{b.src}.{b.src_var}']}")
+        for v in outputs[name]:
+            lines.append(f"  output {v.valueReference} {v.name}")
+        for conn in system.connections:
+            if conn.dst == name:
+                lines.append(f"  input {f.variables[conn.dst_var].valueReference} "
+                             f"{index[f'{conn.src}.{conn.src_var}']}")
+    lines.append("end")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for path, model in dirs.items():
+        target = out_dir / "fmus" / model
+        shutil.rmtree(target, ignore_errors=True)
+        with zipfile.ZipFile(path) as z:
+            z.extractall(target)
+    plan = out_dir / "plan.txt"
+    tmp = out_dir / f".plan.txt.{os.getpid()}"
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, plan)
+    return plan
+
+
+def main(argv=None):
+    from .build_c import NATIVE_TWINS
+    from .system import CONTROLLERS, TRAJECTORIES, figure2_system
+    from .tune import apply_gains
+    p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
+                                description="Write a Figure 2 system as a plan for "
+                                            "sources/c/tools/agv_system_host.c")
+    p.add_argument("trajectory", choices=list(TRAJECTORIES))
+    p.add_argument("--controller", choices=list(CONTROLLERS), default="lpc")
+    p.add_argument("--coupling", choices=("gs", "jacobi"), default="gs")
+    p.add_argument("--stop", type=float, default=40.0)
+    p.add_argument("--native", action="store_true", help="the native (C) twin of every FMU")
+    p.add_argument("--out", required=True, help="output folder (plan.txt, fmus/)")
+    args = p.parse_args(argv)
+    try:
+        system = figure2_system(args.trajectory, args.controller)
+        apply_gains(system, "tuned", args.trajectory, args.controller)
+        system.coupling, system.stop = args.coupling, args.stop
+        if args.native:
+            for c in system.components.values():
+                c.fmu = str(Path(c.fmu).with_name(NATIVE_TWINS[Path(c.fmu).name]))
+        print(write_plan(system, args.out))
+    except (AgvCosimError, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

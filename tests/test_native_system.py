@@ -1,0 +1,74 @@
+"""The all-native Figure 2 system against the Python one: for every curve, both controllers
+(PID with the tuned gains, as the CLI applies them) and both couplings, the timeseries are
+equal bit for bit (np.array_equal, tolerance 0: every native block computes the same doubles
+as its twin, tests/test_native.py, so the closed loop does too). Mixed systems, some
+blocks native, give the same numbers as well."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import build_c
+from orchestrator.master import simulate
+from orchestrator.system import figure2_system
+from orchestrator.tune import apply_gains
+
+
+def _system(trajectory, controller="lpc", coupling="gs", native=(), stop=40.0):
+    s = figure2_system(trajectory, controller)
+    apply_gains(s, "tuned", trajectory, controller)
+    s.coupling, s.stop = coupling, stop
+    for name in native:
+        comp = s.components[name]
+        comp.fmu = str(Path(comp.fmu).with_name(build_c.NATIVE_TWINS[Path(comp.fmu).name]))
+    return s
+
+
+ALL = ("planner", "tracker", "ik", "pi_left", "pi_right", "plant")
+# PID under Jacobi coupling loses the track (e > 0.40 m) on the ellipse and the lemniscate
+# with the tuned gains (found under Gauss-Seidel): the runs must stop at the same step
+LOST = {("ellipse", "pid", "jacobi"): 2638, ("lemniscate", "pid", "jacobi"): 2857}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("coupling", ["gs", "jacobi"])
+@pytest.mark.parametrize("controller", ["lpc", "pid"])
+@pytest.mark.parametrize("trajectory", ["circle", "ellipse", "lemniscate"])
+def test_native_system_equals_the_python_system_bit_for_bit(fmu_dir, trajectory, controller,
+                                                             coupling):
+    py = simulate(_system(trajectory, controller, coupling))
+    nat = simulate(_system(trajectory, controller, coupling, native=ALL))
+    assert all(Path(p).stem.endswith("C") for p, _ in nat.fmus.values())
+    assert nat.columns == py.columns
+    assert (nat.reason, nat.t_end) == (py.reason, py.t_end)
+    rows = LOST.get((trajectory, controller, coupling), 40000)
+    assert len(py.data) == rows
+    assert np.array_equal(nat.data, py.data)
+    # the run did something: the drive unit moved along the curve
+    x = py.column("plant.x_h")
+    assert x.max() - x.min() > (0.1 if rows < 40000 else 1.0)
+
+
+@pytest.mark.parametrize("native", [
+    ("planner",), ("plant",), ("tracker", "pi_left"), ("planner", "tracker", "ik", "pi_left", "pi_right"),
+])
+def test_mixed_systems_give_the_python_numbers(fmu_dir, native):
+    """10 s of the lemniscate with some blocks native: the master needs no change, and the
+    numbers are those of the all-Python system (tolerance 0)."""
+    py = simulate(_system("lemniscate", stop=10.0))
+    mixed = simulate(_system("lemniscate", native=native, stop=10.0))
+    assert mixed.completed and len(mixed.data) == 10000
+    assert {n for n, (p, _) in mixed.fmus.items() if Path(p).stem.endswith("C")} == set(native)
+    assert np.array_equal(mixed.data, py.data)
+
+
+def test_mixed_pid_system_under_jacobi_and_multi_rate(fmu_dir):
+    """PID, Jacobi coupling, planner/tracker/IK every 5 ms: native tracker and plant only."""
+    def system(native):
+        s = _system("circle", "pid", "jacobi", native=native, stop=5.0)
+        for c in ("planner", "tracker", "ik"):
+            s.components[c].every = 5
+        return s
+    py, mixed = simulate(system(())), simulate(system(("tracker", "plant")))
+    assert py.completed and np.array_equal(mixed.data, py.data)
