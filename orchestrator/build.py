@@ -14,6 +14,7 @@ from these model descriptions.
 """
 
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -61,6 +62,7 @@ def source_hash(fmu_name):
     return h.hexdigest()
 
 
+@functools.lru_cache(maxsize=None)
 def _pythonfmu_version():
     try:
         from importlib.metadata import version

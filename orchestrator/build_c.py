@@ -60,7 +60,7 @@ CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibil
           "-Wall", "-Wextra")
 # win64: a DLL exports exactly the FMI2_Export (dllexport) functions; libgcc linked in, so
 # the DLL needs only KERNEL32.dll and msvcrt.dll, present on every Windows
-WIN64_CFLAGS = ("-std=c99", "-O2", "-shared", "-ffp-contract=off", "-static-libgcc",
+WIN64_CFLAGS = ("-std=c99", "-O2", "-shared", "-ffp-contract=off", "-static-libgcc", "-s",
                 "-Wall", "-Wextra")
 MINGW_CC = "x86_64-w64-mingw32-gcc"
 MINGW_HINT = "apt-get install gcc-mingw-w64-x86-64"
@@ -115,6 +115,13 @@ def _compiler_version(cc):
     return (out.splitlines() or ["unknown"])[0]
 
 
+def _file_identity(path):
+    """A cheap identity of an installed tool (path, size, modification time): asking the
+    cross compiler for its version would cost a subprocess in every run's staleness check."""
+    st = os.stat(path)
+    return f"{os.path.realpath(path)} {st.st_size} {st.st_mtime_ns}"
+
+
 def _twin_description(fmu_name, fmu_dir):
     """The Python twin's (post-processed) modelDescription.xml, bytes."""
     twin = Path(fmu_dir) / PYTHON_TWINS[fmu_name]
@@ -140,7 +147,7 @@ def source_hash(fmu_name, cc=None, fmu_dir=FMU_DIR, win=None):
     h.update(MD.interface_key(_twin_description(fmu_name, fmu_dir)).encode())
     h.update(" ".join(CFLAGS + WIN64_CFLAGS).encode())
     h.update(_compiler_version(cc).encode())
-    h.update((_compiler_version(win) if win else "no win64").encode())
+    h.update(_file_identity(win).encode() if win else b"no win64")
     return h.hexdigest()
 
 

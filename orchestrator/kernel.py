@@ -25,6 +25,12 @@ from pathlib import Path
 from .system import ROOT
 
 SOURCE = Path(__file__).resolve().parent / "csrc" / "agv_kernel.c"
+# compiled into the same library: the CSV number formatter of results.write_csv
+CSV_SOURCE = SOURCE.with_name("agv_csv.c")
+
+
+def _sources():
+    return (SOURCE, CSV_SOURCE)  # looked up at call time (tests swap SOURCE)
 KERNEL_DIR = ROOT / "build" / "kernel"
 # -ffp-contract=off: the kernel does no model arithmetic, but keep it from fusing anyway
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra")
@@ -55,7 +61,9 @@ def unavailable():
 
 def _library_path(cc):
     from .build_c import _compiler_version
-    h = hashlib.sha256(SOURCE.read_bytes())
+    h = hashlib.sha256()
+    for src in _sources():
+        h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode())
     h.update(_compiler_version(cc).encode())
     return KERNEL_DIR / f"agv_kernel-{h.hexdigest()[:16]}.so"
@@ -76,7 +84,7 @@ def compile_kernel():
     except OSError as exc:
         raise BuildError(f"cannot write the C kernel into {KERNEL_DIR}: {exc}") from None
     try:
-        proc = subprocess.run([cc, *CFLAGS, str(SOURCE), "-o", tmp], capture_output=True,
+        proc = subprocess.run([cc, *CFLAGS, *map(str, _sources()), "-o", tmp, "-lm"], capture_output=True,
                               text=True)
         if proc.returncode != 0:
             raise BuildError(f"compiling {SOURCE.name} failed: {first_error(proc)}")
@@ -105,6 +113,9 @@ def _load():
     floor = lib.agv_floor
     floor.restype = None
     floor.argtypes = [POINTER(Component), c_long, c_double, c_long]
+    csv = lib.agv_csv_g10
+    csv.restype = c_long
+    csv.argtypes = [POINTER(c_double), c_long, c_long, ctypes.c_char_p, c_long]
     lib.agv_layout.restype = c_long
     lib.agv_layout.argtypes = [POINTER(c_long)]
     if layout(lib) != python_layout():  # a mismatch would pass garbage pointers to the FMUs

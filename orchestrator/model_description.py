@@ -120,16 +120,15 @@ def _serialise(root):
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
 
 
+_IDENTITY = re.compile(rb'\s(?:guid|generationDateAndTime)="[^"]*"')
+
+
 def interface_key(xml_bytes):
-    """The interface part of a model description as canonical text: unit definitions,
-    default experiment, variables and model structure (no names, GUID or dates)."""
-    root = ET.fromstring(xml_bytes)
-    parts = []
-    for tag in ("UnitDefinitions", "DefaultExperiment", "ModelVariables", "ModelStructure"):
-        el = root.find(tag)
-        if el is not None:
-            parts.append(ET.canonicalize(ET.tostring(el, encoding="unicode"), strip_text=True))
-    return "\n".join(parts)
+    """The model description without what changes at every pythonfmu build (its GUID and
+    generation date): what a native twin is generated from, so its GUID and build hash."""
+    head, sep, rest = xml_bytes.partition(b">")  # the XML declaration ...
+    head2, sep2, rest2 = rest.partition(b">")   # ... and the root element's start tag
+    return (head + sep + _IDENTITY.sub(b"", head2) + sep2 + rest2).decode("utf-8")
 
 
 def native_description(xml_bytes, model_identifier, sources):

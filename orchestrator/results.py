@@ -5,6 +5,7 @@ swapped into place at the end, so a failed or interrupted run never leaves a
 half-written directory and never touches earlier results.
 """
 
+import ctypes
 import fcntl
 import hashlib
 import json
@@ -73,16 +74,39 @@ def write_csv(path, columns, data):
 
     ``data`` is a 2-D array or an iterable of 2-D row blocks (``RunResult.chunks()``
     of a long run), written block by block. The text is what ``np.savetxt(f, data,
-    fmt="%.10g", delimiter=",")`` writes, formatted a block of rows at a time.
+    fmt="%.10g", delimiter=",")`` writes, formatted a block of rows at a time: by the C
+    kernel's formatter (``csrc/agv_csv.c``, byte for byte Python's ``'%.10g' % x``,
+    tests/test_results_csv.py) when the kernel is available, else by Python.
     """
     blocks = [data] if isinstance(data, np.ndarray) else data
+    fmt = _c_formatter(len(columns))
     row = ",".join(["%.10g"] * len(columns)) + "\n"
-    with open(path, "w", newline="\n") as f:
-        f.write(",".join(columns) + "\n")
+    with open(path, "wb") as f:
+        f.write((",".join(columns) + "\n").encode())
         for block in blocks:
             for start in range(0, len(block), CSV_BLOCK_ROWS):
                 part = block[start:start + CSV_BLOCK_ROWS]
-                f.write((row * len(part)) % tuple(part.ravel().tolist()))
+                text = fmt(part) if fmt else None
+                f.write(text if text is not None
+                        else ((row * len(part)) % tuple(part.ravel().tolist())).encode())
+
+
+def _c_formatter(ncols):
+    """``format(block) -> bytes`` through the kernel's agv_csv_g10, or None without it."""
+    from . import kernel
+    lib = kernel.load()
+    if lib is None or ncols == 0:
+        return None
+    buf = ctypes.create_string_buffer(CSV_BLOCK_ROWS * ncols * 34 + 64)
+
+    def format_block(block):
+        block = np.ascontiguousarray(block, dtype=np.float64)
+        if block.ndim != 2 or block.shape[1] != ncols:
+            return None
+        n = lib.agv_csv_g10(block.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), block.shape[0],
+                            ncols, buf, len(buf))
+        return buf.raw[:n] if n >= 0 else None
+    return format_block
 
 
 def run_record(result, metrics, command=None):
