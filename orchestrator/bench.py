@@ -13,7 +13,9 @@ Prints, in one run on this machine:
   the same interfaces whose do_step does nothing (built from ``benchmarks/null_slave.py``),
   run from C (the kernel's ``agv_floor``), our master's loop on those FMUs as a ratio to
   it, and the real step as a multiple of it; the same pair for a loop written in Python;
-- peak RSS of a 40 s run and of a one-hour simulated run (recorded and written).
+- peak RSS of a 40 s run and of a one-hour simulated run (recorded and written);
+- the native FMUs beside these (:mod:`orchestrator.bench_native`): the same run, its
+  process, the monolithic plain-Python reference, libcosim and Ecos on the same FMUs.
 
 Every measurement runs in a fresh subprocess (``python -m orchestrator.bench --worker``),
 so runs do not share loaded FMUs, caches or memory high-water marks. Timings are the best
@@ -60,6 +62,8 @@ def register(subparsers):
                    help="skip the floor with pythonfmu's own get/set (reference line)")
     p.add_argument("--every", type=int, default=10, metavar="N",
                    help="outer-loop multiple for the multi-rate comparison (default 10)")
+    p.add_argument("--no-native", action="store_true",
+                   help="skip the native-FMU figures (orchestrator/bench_native.py)")
     p.add_argument("--json", metavar="FILE",
                    help="also write every figure, the targets, versions and git commit to FILE")
     p.set_defaults(func=cmd_bench)
@@ -360,6 +364,9 @@ def cmd_bench(args):
         pt = fig["process_s"] = _process_time(repeat)
         print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
               f"[{_mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
+    if not args.no_native:
+        from . import bench_native
+        bench_native.report(repeat, args.quick, fig, real["mae"], us)
 
     paths = build_null_fmus(log=lambda m: print(m, file=sys.stderr))
     fl = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
@@ -411,7 +418,11 @@ def _write_json(path, fig):
         met["process_s"] = fig["process_s"] <= TARGETS["process_s"]
     if "rss_long_mb" in fig:
         met["rss_mb"] = fig["rss_long_mb"] <= TARGETS["rss_mb"]
-    record = {"figures": fig, "targets": TARGETS, "met": met, "versions": versions(),
+    from .bench_native import TARGETS as NATIVE
+    for key in NATIVE:
+        if key in fig:
+            met[key] = fig[key] <= NATIVE[key]
+    record = {"figures": fig, "targets": {**TARGETS, **NATIVE}, "met": met, "versions": versions(),
               "git_commit": git_commit(), "command": sys.argv}
     tmp = f"{path}.tmp-{os.getpid()}"
     with open(tmp, "w") as f:

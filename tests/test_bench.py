@@ -55,3 +55,25 @@ def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
     assert set(fig["components_us"]) == {"planner", "tracker", "ik", "pi_left", "pi_right", "plant"}
     assert rec["met"]["loop_s"] == (fig["loop_s"] <= rec["targets"]["loop_s"])
     assert rec["versions"]["pythonfmu"] == "0.7.0" and "command" in rec
+
+
+def test_bench_quick_reports_the_native_figures(fmu_dir, tmp_path):
+    """The native lines of the same --quick run: the native run's MAE is the pythonfmu
+    system's (bit-identical runs), the monolithic loop gives the same tracking errors, and
+    --json holds the figures and the native targets."""
+    out_json = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick", "--no-stock",
+                           "--json", str(out_json)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    out = proc.stdout
+    assert proc.returncode == 0, proc.stderr
+    loop = number(r"native FMUs \(C loop\): loop ([\d.]+) s", out)
+    assert "identical to the pythonfmu system's" in out
+    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == 2.4910
+    assert re.search(r"per FMU \(ns/step, instrumented pass\): (\w+ \d+(, )?){6}$", out, re.M)
+    assert "tracking errors identical to the FMU system's" in out
+    rec = json.loads(out_json.read_text())
+    fig = rec["figures"]
+    assert round(fig["native_loop_s"], 4) == loop and fig["monolithic_equal"] is True
+    assert rec["met"]["native_loop_s"] == (fig["native_loop_s"] <= rec["targets"]["native_loop_s"])
+    assert fig["native_floor_us"] > 0 and fig["native_master_us"] > 0
