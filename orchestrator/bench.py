@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 from .errors import BuildError, ConfigError
-from .system import FMU_DIR, ROOT
+from .paths import FMU_DIR, ROOT
 
 BENCH_DIR = ROOT / "build" / "bench"  # generated null-FMU scripts and their FMUs (cached)
 TEMPLATE = ROOT / "benchmarks" / "null_slave.py"

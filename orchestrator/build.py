@@ -19,7 +19,7 @@ from pathlib import Path
 
 from . import build_c
 from .errors import BuildError
-from .system import FMU_DIR, ROOT
+from .paths import FMU_DIR, ROOT
 
 SOURCES = ROOT / "sources"
 LAWS = SOURCES / "agv_laws"
@@ -128,6 +128,13 @@ def install(built, tmp, fmu_dir):
         tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
         tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
         os.replace(tmp_manifest, fmu_dir / "manifest.json")
+
+
+def uses_project_fmus(system, fmu_dir=FMU_DIR):
+    """True if some component of ``system`` uses an FMU file of ``fmu_dir`` (then it must be
+    built and up to date before the run)."""
+    d = Path(fmu_dir).resolve()
+    return any(Path(c.fmu).resolve().parent == d for c in system.components.values())
 
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):

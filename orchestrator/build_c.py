@@ -19,7 +19,7 @@ import zipfile
 from pathlib import Path
 
 from .errors import BuildError
-from .system import FMU_DIR, ROOT
+from .paths import FMU_DIR, ROOT
 
 C_SOURCES = ROOT / "sources" / "c"
 # FMU file name -> (model description, C sources), all in sources/c/

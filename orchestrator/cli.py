@@ -1,23 +1,25 @@
-"""Command line: ``python -m orchestrator {run,build,...}``.
+"""Command line: ``python -m orchestrator {run,build,export-ssp,tune,tune-bench,paper,studies,bench}``.
 
-Exit codes: 0 run finished (or command succeeded); 1 the run did not complete
-(track lost, diverged, FMU fault) or a build failed; 2 bad input (nothing
-simulated, nothing written); 130 interrupted (what was finished is saved).
+argparse only: each command turns its arguments into a keyword call of a library function
+(:func:`orchestrator.api.simulate`, :func:`orchestrator.tune.tune`,
+:func:`orchestrator.paper.run_paper`, ...) and prints the outcome; the defaults shown in
+the help come from :data:`orchestrator.config.OPTIONS`. No library module imports this one.
+
+Exit codes: 0 run finished (or command succeeded); 1 the run did not complete (track lost,
+diverged, FMU fault), a build failed or a cluster was lost; 2 bad input (nothing simulated,
+nothing written); 130 interrupted (what was finished is saved).
 """
 
 import argparse
-import importlib
-import os
 import signal
 import sys
 import time
 from pathlib import Path
 
+from .config import DEFAULTS, OPTION, help_text, parse_assignments
 from .errors import AgvCosimError, BuildError, ConfigError
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-# Modules that add subcommands: each has register(subparsers) setting func=.
-COMMAND_MODULES = ["tune", "ssp", "paper", "studies", "bench"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,86 +29,101 @@ class _Parser(argparse.ArgumentParser):
         raise ConfigError(message)
 
 
-def _add_system_options(p):
-    from .system import COUPLINGS
-    p.add_argument("--controller", default=None, choices=("lpc", "pid"),
-                   help="trajectory tracker: lpc (Lyapunov, default) or pid")
-    p.add_argument("--gains", default="tuned", metavar="paper|tuned|FILE",
-                   help="PID tracker and PI gains: tuned (gains/tuned.toml, default), paper "
-                        "(Table 2, gains/paper.toml) or a TOML file; --set and scenarios override")
+def _number(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _integer(text):
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _add_system_options(p, trajectory=True):
+    """The options of :func:`orchestrator.config.make_system`, shared by every command that
+    configures a run."""
+    if trajectory:
+        from .system import TRAJECTORIES
+        p.add_argument("trajectory", nargs="?", metavar="TRAJECTORY",
+                       help=f"one of: {', '.join(TRAJECTORIES)} (or given by --scenario)")
+    p.add_argument("--controller", choices=OPTION["controller"].choices,
+                   help=help_text("controller"))
+    p.add_argument("--gains", metavar="paper|tuned|FILE", help=help_text("gains"))
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="COMP.VAR=VALUE",
-                   help="override a parameter, e.g. --set plant.L_b=1.2 --set tracker.K=1.0 (repeatable)")
+                   help="override a parameter, e.g. --set plant.L_b=1.2 --set tracker.K=1.0 "
+                        "(repeatable; highest precedence)")
     p.add_argument("--replace", action="append", default=[], metavar="COMP=PATH.fmu",
                    help="use another FMU file for a component, e.g. --replace pi_left=my_pi.fmu")
     p.add_argument("--scenario", metavar="FILE.toml",
-                   help="TOML file with trajectory, controller, stop, step, coupling, "
-                        "[parameters.COMP], [fmus], [every] (see README)")
-    p.add_argument("--stop", type=float, default=None, help="stop time [s] (default 40)")
-    p.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
-    p.add_argument("--coupling", choices=COUPLINGS, default=None,
-                   help="gs: Gauss-Seidel in Figure 2 order (default); jacobi: all on previous outputs")
-    p.add_argument("--step-timeout", type=float, default=None, metavar="SECONDS",
-                   help="stop with a fault when one FMU call takes longer than this wall time")
+                   help="TOML file with the run's settings, [parameters.COMP], [fmus], [every] "
+                        "(see README)")
+    p.add_argument("--stop", type=_number, help=help_text("stop"))
+    p.add_argument("--step", type=_number, help=help_text("step"))
+    p.add_argument("--coupling", choices=OPTION["coupling"].choices, help=help_text("coupling"))
+    p.add_argument("--e-max", dest="e_max", type=_number, metavar="METRES",
+                   help=help_text("e_max"))
+    p.add_argument("--step-timeout", dest="step_timeout", type=_number, metavar="SECONDS",
+                   help=help_text("step_timeout"))
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
                    help="step COMP every N base steps (multi-rate), e.g. --every planner=10")
 
 
-def apply_overrides(system, args):
-    """Apply --replace, --set, --every, --stop, --step, --coupling, --step-timeout."""
-    from . import system as S
-    for r in getattr(args, "replace", None) or []:
-        S.apply_replace(system, r)
-    for a in getattr(args, "sets", None) or []:
-        S.apply_set(system, a)
-    for a in getattr(args, "every", None) or []:
-        comp, _, n = a.partition("=")
-        try:
-            k = int(n)
-        except ValueError:
-            raise ConfigError(f"--every expects COMP=N with an integer N >= 1, got {a!r}") from None
-        S._component(system, comp.strip()).every = k
-    for attr in ("stop", "step", "coupling", "step_timeout"):
-        if getattr(args, attr, None) is not None:
-            setattr(system, attr, getattr(args, attr))
+def _every(text):
+    try:
+        n = int(text)
+    except ValueError:
+        raise ConfigError(f"--every expects COMP=N with an integer N >= 1, got {text!r}") from None
+    return n
 
 
-def build_system(args, trajectory):
-    """The System for parsed CLI options (validated later by the master)."""
-    from . import system as S
-    if getattr(args, "system", None):  # run --system PATH: an SSD/SSP (orchestrator.ssp)
-        from .ssp import system_from_args
-        return system_from_args(args)
-    scenario = S.load_scenario(args.scenario) if args.scenario else {}
-    trajectory = trajectory or scenario.get("trajectory")
-    if trajectory is None:
-        raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
-    controller = args.controller or scenario.get("controller", "lpc")
-    sysm = S.figure2_system(trajectory, controller)
-    base = os.path.dirname(os.path.abspath(args.scenario)) if args.scenario else "."
-    S.apply_scenario(sysm, scenario, base)
-    apply_overrides(sysm, args)
-    from .tune import gains_for_run  # gains fill what the scenario and --set leave unset
-    gains_for_run(args, sysm, trajectory, controller)
-    return sysm
+def system_options(args, trajectory=True):
+    """The keywords of make_system from the shared options (None = not given)."""
+    out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
+           "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max,
+           "step_timeout": args.step_timeout,
+           "parameters": parse_assignments(args.sets, "--set"),
+           "replace": parse_assignments(args.replace, "--replace", str),
+           "every": parse_assignments(args.every, "--every", _every)}
+    if getattr(args, "system", None):
+        out["system"] = args.system
+    return out
 
 
-def _uses_project_fmus(system):
-    from .system import FMU_DIR
-    return any(Path(c.fmu).resolve().parent == FMU_DIR.resolve() for c in system.components.values())
+def _summary(run, out):
+    r = run.result
+    rtf = r.t_end / r.wall_loop if r.wall_loop > 0 else float("inf")
+    print(f"{run.system.label}: {r.reason} at t = {r.t_end:g} s" + (f" ({r.message})" if r.message else ""))
+    for name, m in run.errors.items():
+        print(f"  {name} error: " + "  ".join(f"{k} {m[k]:.5g}" for k in ("MAE", "RMSE", "ME", "STD", "MAX"))
+              + f" [m]  YAR {m['YAR']:.5g} [rad/s]")
+    print(f"  loop wall time {r.wall_loop:.3f} s ({r.loop} loop), real-time factor {rtf:.1f}; "
+          f"results in {out}")
+
+
+def _command():
+    return ["python", "-m", "orchestrator", *sys.argv[1:]]
 
 
 def cmd_run(args):
     from . import build as B
+    from .api import Run
+    from .config import make_system
+    from .files import check_output_dir
     from .master import simulate
-    from .metrics import result_metrics
-    from .results import write_run
-    from .system import RESULTS_DIR
-    system = build_system(args, args.trajectory)
-    if _uses_project_fmus(system):
+    from .paths import RESULTS_DIR
+    from .results import RUN_FILES
+    from .signals import deferred_signals
+    system = make_system(args.trajectory, **system_options(args))
+    out = Path(args.out) if args.out else RESULTS_DIR / system.label
+    check_output_dir(out, RUN_FILES)  # before anything is simulated
+    if B.uses_project_fmus(system):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
-    out = Path(args.out) if args.out else RESULTS_DIR / system.label
     announced = []
 
     def progress(done, total):  # first call: every FMU instantiated and initialised
@@ -122,52 +139,203 @@ def cmd_run(args):
         print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
               file=sys.stderr)
     result.label = system.label
-    metrics = result_metrics(result)
-    write_run(out, result, metrics, plot=not args.no_plot, command=sys.argv)
-    _summary(result, metrics, out)
-    if result.reason == "interrupted":
+    run = Run(system, result)
+    with deferred_signals() as interrupted:  # the finished steps are saved, whatever comes
+        run.save(out, plot=not args.no_plot, command=_command())
+    _summary(run, out)
+    if result.reason == "interrupted" or interrupted[0]:
+        if interrupted[0]:
+            print("interrupted while saving; the results were completed first", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK if result.completed else EXIT_INCOMPLETE
-
-
-def _summary(result, metrics, out):
-    rtf = result.t_end / result.wall_loop if result.wall_loop > 0 else float("inf")
-    print(f"{result.label}: {result.reason} at t = {result.t_end:g} s"
-          + (f" ({result.message})" if result.message else ""))
-    if metrics:
-        print("  " + "  ".join(f"{k} {metrics[k]:.5g}" for k in ("MAE", "RMSE", "ME", "STD", "MAX"))
-              + f" [m]  YAR {metrics['YAR']:.5g} [rad/s]")
-    print(f"  loop wall time {result.wall_loop:.3f} s ({result.loop} loop), real-time factor {rtf:.1f}; "
-          f"results in {out}")
 
 
 def cmd_build(args):
     from . import build as B
     names = B.build(log=lambda m: print(m))
-    print(f"{len(names)} FMU(s) in {B.FMU_DIR}")
+    print(f"{len(names)} FMU(s) in fmus/")
     return EXIT_OK
 
 
-def make_parser():
+def cmd_export(args):
+    from . import build as B
+    from .config import make_system
+    from .paths import RESULTS_DIR, relative
+    from .ssp_export import export_ssp
+    system = make_system(args.trajectory, **system_options(args))
+    out = Path(args.out) if args.out else RESULTS_DIR / "ssp" / system.label
+    if B.uses_project_fmus(system):
+        B.ensure_built(log=lambda m: print(m))
+    with B.fmu_lock(shared=True):
+        paths = export_ssp(system, out)
+    print(f"{system.label}: {relative(paths['ssd'])}")
+    print(f"  archive {relative(paths['ssp'])}; run it with: python -m orchestrator run "
+          f"--system {relative(paths['dir'])}")
+    return EXIT_OK
+
+
+def _bounds(items):
+    out = {}
+    for item in items:
+        name, eq, rng = item.partition("=")
+        lo, colon, hi = rng.partition(":")
+        if not eq or not colon:
+            raise ConfigError(f"--bounds expects NAME=LOW:HIGH, e.g. Kp=0:100, got {item!r}")
+        try:
+            out[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise ConfigError(f"--bounds {name.strip()}: LOW and HIGH must be numbers, "
+                              f"got {rng!r}") from None
+    return out
+
+
+def _security(args):
+    if not (args.tls_ca_file or args.tls_cert or args.tls_key):
+        return None
+    if not (args.tls_ca_file and args.tls_cert and args.tls_key):
+        raise ConfigError("TLS needs --tls-ca-file, --tls-cert and --tls-key together")
+    for f in (args.tls_ca_file, args.tls_cert, args.tls_key):
+        if not Path(f).is_file():
+            raise ConfigError(f"TLS file not found: {f}")
+    from distributed.security import Security
+    return Security(tls_ca_file=args.tls_ca_file, tls_client_cert=args.tls_cert,
+                    tls_client_key=args.tls_key, require_encryption=True)
+
+
+def cmd_tune(args):
+    from .paths import relative
+    from .tune import tune
+    r = tune(args.kind, args.trajectory or "lemniscate", out=args.out,
+             gains_out=None if args.gains_out in (None, "none") else args.gains_out,
+             accept_worse=args.accept_worse, resume=args.resume, force=args.force,
+             workers=args.workers, scheduler=args.scheduler,
+             connect_timeout=args.connect_timeout, security=_security(args),
+             bounds=_bounds(args.bounds), population=args.population,
+             generations=args.generations, crossover=args.crossover, mutation=args.mutation,
+             elite=args.elite, seed=args.seed, **system_options(args, trajectory=False))
+    print(f"{r['label']}: best {', '.join(f'{k} = {v:.6g}' for k, v in r['best'].items())}: "
+          f"fitness {r['fitness']:.6g} ({r['reason']} at t = {r['t_end']:g} s); "
+          f"{r['evaluations']} simulations in {r['wall_time_s']:.1f} s")
+    written = r["gains_written"]
+    where = ("not written (no --gains-out)" if written is None else
+             f"written to {relative(args.gains_out)}" if written["written"] else
+             f"kept in {relative(args.gains_out)} (better there)")
+    print(f"  gains {where}; history, convergence plot and checkpoint in {relative(r['out'])}")
+    return EXIT_OK
+
+
+def cmd_tune_bench(args):
+    from .tune import tune_bench
+    tune_bench(args.trajectory or "lemniscate", args.evaluations, tuple(args.workers),
+               **system_options(args, trajectory=False))
+    return EXIT_OK
+
+
+def cmd_paper(args):
+    from .paper import run_paper
+    from .paths import relative
+    rows, results, wall, out = run_paper(curves=args.only or None, gains=args.gains, out=args.out,
+                                         progress=not args.no_progress)
+    for r in rows:
+        print(f"{r['trajectory']:>10}: MAE LPC {r['MAE_lpc_cm']:.3g} cm, PID {r['MAE_pid_cm']:.3g} cm "
+              f"({r['MAE_improvement_pct']:+.1f} %)")
+    print(f"wrote {relative(out)} in {wall:.1f} s")
+    return EXIT_OK
+
+
+def cmd_studies(args):
+    from .paths import relative
+    from .studies import STUDIES, STUDIES_DIR, run_studies
     from .system import TRAJECTORIES
+    out = args.out or STUDIES_DIR
+    meta = run_studies(curves=args.only or tuple(TRAJECTORIES), studies=args.study or STUDIES,
+                       samples=args.samples, seed=args.seed, workers=args.workers,
+                       scheduler=args.scheduler, security=_security(args), out=out,
+                       progress=not args.no_progress,
+                       **({"gains": args.gains} if args.gains else {}))
+    print(f"wrote {relative(out)}; wall time {meta['wall_s']:.1f} s")
+    return EXIT_OK
+
+
+def _add_cluster_options(p):
+    from .evaluators import CONNECT_TIMEOUT
+    p.add_argument("--workers", type=_integer, default=None,
+                   help="worker processes of the local Dask cluster (default: one per core; "
+                        "0 = evaluate in this process without Dask)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT|tls://HOST:PORT",
+                   help="use this existing Dask scheduler (it runs what its clients send: "
+                        "trust it)")
+    p.add_argument("--connect-timeout", type=_number, default=CONNECT_TIMEOUT,
+                   help=f"seconds to reach --scheduler (default {CONNECT_TIMEOUT:g})")
+    p.add_argument("--tls-ca-file", metavar="FILE", help="CA certificate for a tls:// scheduler")
+    p.add_argument("--tls-cert", metavar="FILE", help="client certificate for a tls:// scheduler")
+    p.add_argument("--tls-key", metavar="FILE", help="client key for a tls:// scheduler")
+
+
+def _register_tune(sub):
+    from . import ga
+    from .system import TRAJECTORIES
+    d = ga.DEFAULTS
+    p = sub.add_parser(
+        "tune", help="GA tuning of the PID tracker (fitness (44)) or the PI gains (19)",
+        description="Tune the PID tracker gains Kp, Ki, Kd on one trajectory with fitness (44), "
+                    "or the PI wheel-speed gains Kp, Ki with fitness (19), by a genetic algorithm "
+                    "(DEAP) whose fitness evaluations run on Dask workers.")
+    p.add_argument("kind", choices=("pid", "pi"), help="pid: tracker gains, (44); pi: wheel-speed gains, (19)")
+    p.add_argument("--trajectory", help=f"one of {', '.join(TRAJECTORIES)} (default lemniscate)")
+    p.add_argument("--generations", type=_integer, default=None,
+                   help=f"generations after the initial population (default {d['generations']}; "
+                        "the paper gives none)")
+    p.add_argument("--population", type=_integer, help=f"individuals (default {d['population']}, the paper's)")
+    p.add_argument("--crossover", type=_number, help=f"crossover fraction (default {d['crossover']})")
+    p.add_argument("--mutation", type=_number, help=f"mutation rate (default {d['mutation']})")
+    p.add_argument("--elite", type=_number, help=f"elite fraction (default {d['elite']} = 5 %%)")
+    p.add_argument("--seed", type=_integer, help=f"random seed (default {d['seed']})")
+    p.add_argument("--bounds", action="append", default=[], metavar="NAME=LOW:HIGH",
+                   help="gain bounds (repeatable); defaults: " + "; ".join(
+                       f"{k} " + " ".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in b.items())
+                       for k, b in ga.DEFAULT_BOUNDS.items()))
+    _add_cluster_options(p)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    p.add_argument("--force", action="store_true", help="start over even if a checkpoint exists")
+    p.add_argument("--out", metavar="DIR", help="output directory (default results/tune-<kind>-<trajectory>)")
+    p.add_argument("--gains-out", metavar="FILE",
+                   help="gains file to update with the best gains if they beat the ones there "
+                        "(e.g. gains/tuned.toml; default: write none)")
+    p.add_argument("--accept-worse", action="store_true",
+                   help="with --gains-out: write the new gains even if worse than those there")
+    _add_system_options(p, trajectory=False)
+    p.set_defaults(func=cmd_tune)
+    b = sub.add_parser(
+        "tune-bench", help="fitness evaluations per minute with 1 and 2 Dask workers",
+        description="Time a batch of PID fitness evaluations (one closed-loop simulation each) "
+                    "on a local Dask cluster with each worker count.")
+    b.add_argument("--trajectory", help="curve (default lemniscate)")
+    b.add_argument("--evaluations", type=_integer, default=8, help="evaluations per worker count (default 8)")
+    b.add_argument("--workers", type=_integer, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
+    _add_system_options(b, trajectory=False)
+    b.set_defaults(func=cmd_tune_bench)
+
+
+def make_parser():
     p = _Parser(prog="python -m orchestrator",
                 description="FMI co-simulation of AGV trajectory-tracking control "
                             "(Lyapunov and PID trackers, PI wheel-speed loops, hybrid AGV plant).",
                 epilog="exit codes: 0 done; 1 run not completed (track lost, diverged, FMU "
-                       "fault) or build failed; 2 bad input (nothing run or written); "
-                       "130 interrupted (finished work saved)")
+                       "fault), build failed or cluster lost; 2 bad input (nothing run or "
+                       "written); 130 interrupted (finished work saved)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    r = sub.add_parser("run", help="simulate one trajectory and write results/<trajectory>-<controller>/",
-                       description="Simulate the Figure 2 system and write timeseries.csv, "
-                                   "metrics.json and plots.")
-    r.add_argument("trajectory", nargs="?", metavar="TRAJECTORY",
-                   help=f"one of: {', '.join(TRAJECTORIES)} (or given by --scenario)")
+    r = sub.add_parser("run", help="simulate one trajectory and write results/<label>/",
+                       description="Simulate the Figure 2 system (or an SSP system) and write "
+                                   "timeseries.csv, metrics.json and plots.")
     _add_system_options(r)
     r.add_argument("--system", metavar="PATH",
                    help="run an SSP system instead of TRAJECTORY: SystemStructure.ssd, its folder "
                         "or a .ssp (see export-ssp); --set/--replace/--stop/--step/--coupling apply")
-    r.add_argument("--out", metavar="DIR", help="results directory (default results/<trajectory>-<controller>)")
+    r.add_argument("--out", metavar="DIR",
+                   help="results directory: new, empty or an earlier result (default results/<label>: "
+                        "<trajectory>-<controller>, the scenario's or the system's name, +replacements)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     r.add_argument("--loop", choices=("auto", "c", "python"), default="auto",
                    help="stepping loop: the C kernel (c), the Python loop (python), or the kernel "
@@ -176,8 +344,44 @@ def make_parser():
     b = sub.add_parser("build", help="build all FMUs from sources/ into fmus/",
                        description="Build every FMU from sources/ into fmus/ (each in a subprocess).")
     b.set_defaults(func=cmd_build)
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"orchestrator.{name}").register(sub)
+    e = sub.add_parser(
+        "export-ssp", help="write the system as SSP 1.0 (SystemStructure.ssd, FMUs, .ssv, .ssp)",
+        description="Write the Figure 2 system as an SSP 1.0 folder (SystemStructure.ssd, "
+                    "resources/*.fmu, one .ssv per component) and a zipped .ssp, loadable by "
+                    "libcosim, ecos and `run --system`.")
+    _add_system_options(e)
+    e.add_argument("--out", metavar="DIR", help="output folder: new, empty or an earlier export "
+                                                "(default results/ssp/<label>)")
+    e.set_defaults(func=cmd_export)
+    _register_tune(sub)
+    pp = sub.add_parser("paper", help="reproduce the paper: Table 3, Figures 7-18, REPORT.md",
+                        description="Regenerate results/paper/: Table 3 next to the paper's, "
+                                    "figures in the spirit of Figures 7-18, REPORT.md.")
+    pp.add_argument("--only", action="append", metavar="TRAJECTORY",
+                    help="only these trajectories (repeatable; default all three)")
+    pp.add_argument("--gains", default=DEFAULTS["gains"], metavar="paper|tuned|FILE",
+                    help=help_text("gains"))
+    pp.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
+    pp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pp.set_defaults(func=cmd_paper)
+    st = sub.add_parser("studies", help="coupling and friction Monte-Carlo studies",
+                        description="Studies beyond the paper: communication step and "
+                                    "coupling; friction Monte-Carlo through Dask.")
+    from .studies import DEFAULT_SAMPLES, DEFAULT_SEED, STUDIES
+    st.add_argument("--study", action="append", choices=STUDIES,
+                    help="run only this study (repeatable; default both)")
+    st.add_argument("--only", action="append", metavar="TRAJECTORY", help="only these trajectories")
+    st.add_argument("--samples", type=_integer, default=DEFAULT_SAMPLES,
+                    help=f"Monte-Carlo samples per controller and curve (default {DEFAULT_SAMPLES})")
+    st.add_argument("--seed", type=_integer, default=DEFAULT_SEED,
+                    help=f"sampling seed (default {DEFAULT_SEED})")
+    _add_cluster_options(st)
+    st.add_argument("--gains", metavar="paper|tuned|FILE", help=help_text("gains"))
+    st.add_argument("--out", metavar="DIR", help="output directory (default results/studies)")
+    st.add_argument("--no-progress", action="store_true")
+    st.set_defaults(func=cmd_studies)
+    from . import bench
+    bench.register(sub)
     return p
 
 
@@ -193,16 +397,26 @@ def main(argv=None):
         args = make_parser().parse_args(argv)
         return args.func(args)
     except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except BuildError as exc:
-        print(f"build error: {exc}", file=sys.stderr)
+        print(f"build error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INCOMPLETE
     except AgvCosimError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INCOMPLETE
     except KeyboardInterrupt:
         print(f"interrupted after {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+MAX_ERROR = 400  # characters of an error line
+
+
+def _one_line(exc):
+    """The exception's text on one bounded line."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= MAX_ERROR else text[:MAX_ERROR - 4] + " ..."
+

@@ -22,7 +22,7 @@ import tempfile
 from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
 from pathlib import Path
 
-from .system import ROOT
+from .paths import ROOT
 
 SOURCE = Path(__file__).resolve().parent / "csrc" / "agv_kernel.c"
 KERNEL_DIR = ROOT / "build" / "kernel"

@@ -35,10 +35,10 @@ so both give bitwise the same results (tests/test_kernel.py).
 import contextlib
 import ctypes
 import math
-import signal
 import threading
 import time as _time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,7 +46,8 @@ from . import kernel as _kernel
 from .errors import ConfigError, FmuCallError, StepTimeout
 from .fmi import Slave, extraction_for
 from .recording import CHUNK_ROWS, Recording
-from .system import topological_order, validate
+from .signals import StopFlag, deferred_signals
+from .system import split_name, start_values, topological_order, validate
 
 BOUND = 1e12  # |value| beyond which an output counts as diverged
 # Most base steps the C kernel runs per call: it returns to Python at least this often, so
@@ -74,10 +75,10 @@ class RunResult:
     coupling: str = "gs"
     every: dict = field(default_factory=dict)
     wall_loop: float = 0.0  # [s] wall time of the stepping loop
-    wall_init: float = 0.0  # [s] load, instantiate, initialise
     recording: object = None  # the Recording behind ``data`` (None for a result built by hand)
     loop: str = ""  # "c" (orchestrator/csrc/agv_kernel.c) or "python": what stepped the run
     component_times: dict = field(default_factory=dict)  # [s] per component, instrumented runs
+    monitor: tuple = ()  # (component, variable, e_max) of the track-loss test
 
     def column(self, name):
         """One column by name; reads a long run's file chunk by chunk, not all of ``data``."""
@@ -110,19 +111,6 @@ def _vrs(refs):
 LOOPS = ("auto", "c", "python")
 
 
-class _StopFlag(list):
-    """``[reason]``: False, True (a signal) or a StepTimeout; mirrored into ``self.c``, a C
-    int that the kernel polls after every step."""
-
-    def __init__(self):
-        super().__init__([False])
-        self.c = ctypes.c_int(0)
-
-    def __setitem__(self, i, value):
-        super().__setitem__(i, value)
-        self.c.value = 1 if value else 0
-
-
 def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS,
              instrument=False, loop="auto"):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
@@ -152,15 +140,42 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
         if lib is None and (loop == "c" or instrument):
             raise ConfigError(f"the C stepping kernel is not available: {_kernel.unavailable()}")
     slaves = {}
-    stop = _StopFlag()  # set by SIGINT/SIGTERM (see _deferred_interrupts) or the watchdog
-    t_wall0 = _time.perf_counter()
-    with _deferred_interrupts(stop):  # never raise KeyboardInterrupt inside an FMU call
+    stop = StopFlag()  # set by SIGINT/SIGTERM (orchestrator.signals) or the watchdog
+    with deferred_signals(stop):  # never raise KeyboardInterrupt inside an FMU call
         return _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop,
-                         t_wall0, lib)
+                         lib)
 
 
-def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, t_wall0,
-              lib):
+@dataclass
+class Layout:
+    """Where the outputs live: every Real output of every component, in ``order``, one
+    float64 each in ``y``; ``index["comp.var"]`` is its position, ``columns`` the recorded
+    names (``time`` first)."""
+
+    order: list
+    offsets: dict  # component -> first index in y
+    outputs: dict  # component -> its Real output variables (fmpy ScalarVariable)
+    index: dict
+    columns: list
+
+    @classmethod
+    def of(cls, order, files):
+        offsets, outputs, columns, k = {}, {}, ["time"], 0
+        for name in order:
+            outs = [v for v in files[name].md.modelVariables
+                    if v.causality == "output" and v.type == "Real"]
+            offsets[name], outputs[name] = k, outs
+            columns += [f"{name}.{v.name}" for v in outs]
+            k += len(outs)
+        index = {f"{n}.{v.name}": offsets[n] + i for n in order for i, v in enumerate(outputs[n])}
+        return cls(order, offsets, outputs, index, columns)
+
+    @property
+    def size(self):
+        return len(self.columns) - 1
+
+
+def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, lib):
     try:
         with (lock() if lock else contextlib.nullcontext()):
             files = validate(system)
@@ -168,46 +183,31 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
             for name in order:
                 f = files[name]
                 slaves[name] = Slave(name, f, extraction_for(f))
-        h = system.step
-        n_steps = round(system.stop / h)
-        # output layout: every Real output of every component, in order
-        offsets, out_names, columns = {}, {}, ["time"]
-        k = 0
-        for name in order:
-            outs = [v for v in files[name].md.modelVariables
-                    if v.causality == "output" and v.type == "Real"]
-            offsets[name] = k
-            out_names[name] = outs
-            columns += [f"{name}.{v.name}" for v in outs]
-            k += len(outs)
-        y = np.zeros(k)
-        index = {f"{n}.{v.name}": offsets[n] + i for n in order for i, v in enumerate(out_names[n])}
-        params = _initialise(system, order, files, slaves, y, offsets, out_names, index)
-        result = RunResult(columns=columns, data=np.empty((0, len(columns))), completed=False,
-                           reason="fault", t_end=0.0, parameters=params, order=order,
-                           fmus={n: (files[n].path, files[n].md.guid) for n in order},
-                           step=h, stop=system.stop, coupling=system.coupling,
-                           every={n: system.components[n].every for n in order})
-        result.wall_init = _time.perf_counter() - t_wall0
+        layout = Layout.of(order, files)
+        y = np.zeros(layout.size)
+        params = _initialise(system, files, slaves, y, layout)
+        result = RunResult(columns=layout.columns, data=np.empty((0, len(layout.columns))),
+                           completed=False, reason="fault", t_end=0.0, parameters=params,
+                           order=order, fmus={n: (files[n].path, files[n].md.guid) for n in order},
+                           step=system.step, stop=system.stop, coupling=system.coupling,
+                           every={n: system.components[n].every for n in order},
+                           monitor=tuple(system.monitor))
         if stop[0]:  # a signal during loading or initialisation
             raise KeyboardInterrupt
-        if instrument:  # the kernel times each component's calls in C
-            result.loop = "c"
-            spent = np.zeros(len(order))
-            _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-                  None, False, chunk_rows, stop, lib, spent)
+        result.loop = "c" if lib is not None else "python"
+        spent = np.zeros(len(order)) if instrument else None  # the kernel times each component
+        ctx = _context(system, files, slaves, y, layout, result, stop, chunk_rows,
+                       None if instrument else progress, record and not instrument, spent)
+        _loop(ctx, lib)
+        if instrument:
             result.component_times = dict(zip(order, spent.tolist()))
-        else:
-            result.loop = "c" if lib is not None else "python"
-            _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-                  progress, record, chunk_rows, stop, lib)
         return result
     finally:
         for s in slaves.values():
             s.free()
 
 
-def _set_parameters(slave, f, parameters, time):
+def _set_parameters(slave, f, parameters):
     reals = [(f.variables[n].valueReference, v) for n, v in parameters.items()
              if f.variables[n].type == "Real"]
     ints = [(f.variables[n].valueReference, v) for n, v in parameters.items()
@@ -218,27 +218,31 @@ def _set_parameters(slave, f, parameters, time):
         slave.call("setInteger", [r for r, _ in ints], [int(v) for _, v in ints])
 
 
-def _initialise(system, order, files, slaves, y, offsets, out_names, index):
-    """setupExperiment, parameters, start bindings, initialisation mode, initial outputs."""
+def _initialise(system, files, slaves, y, layout):
+    """setupExperiment, parameters, the start pose, initialisation mode, initial outputs.
+
+    The components are initialised in ``layout.order``, so the start pose's source (the
+    planner) is initialised, and its first point is in ``y``, before its target (the plant)."""
     params = {}
-    for name in order:
+    first = lambda name: y[layout.index[name]]  # noqa: E731  an output at t0, once initialised
+    sp_target = split_name(system.start_pose.target[0])[0] if system.start_pose else None
+    for name in layout.order:
         comp, f, s = system.components[name], files[name], slaves[name]
         values = dict(comp.parameters)
-        for b in system.start_bindings:
-            if b.dst == name and b.dst_var not in comp.parameters:
-                values[b.dst_var] = float(y[index[f"{b.src}.{b.src_var}"]])
+        if name == sp_target:
+            values.update(start_values(system, files, first).get(name, {}))
         try:
             s.call("setupExperiment", None, 0.0, system.stop)
-            _set_parameters(s, f, values, 0.0)
+            _set_parameters(s, f, values)
             s.call("enterInitializationMode")
             s.call("exitInitializationMode")
         except FmuCallError as exc:
             raise InitError(f"{name} rejected its parameters: {exc.log or exc}") from None
         s.initialized = True
-        outs = out_names[name]
+        outs = layout.outputs[name]
         if outs:
             vals = s.call("getReal", [v.valueReference for v in outs])
-            y[offsets[name]:offsets[name] + len(outs)] = vals
+            y[layout.offsets[name]:layout.offsets[name] + len(outs)] = vals
         params[name] = _read_parameters(s, f)
     return params
 
@@ -264,33 +268,51 @@ def _contiguous(idx):
     return None
 
 
-def _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index):
-    """Per-component call data for the stepping loop, prepared once.
+class Entry(NamedTuple):
+    """One component's call data for the stepping loop, prepared once (:func:`_plan`).
 
-    Entry: ``(comp, set, step, get, in_vr, nin, in_ptr, gather, idx, in_buf,
-    out_vr, nout, out_ptr, h_i, slave)``. Inputs that are consecutive outputs
-    in ``y`` are passed to ``fmi2SetReal`` straight from ``y`` (``gather`` is
-    None); others are gathered into ``in_buf`` first.
-    """
+    Inputs that are consecutive outputs in ``y`` are passed to ``fmi2SetReal`` straight
+    from ``y`` (``gather`` is None); others are gathered into ``in_buf`` first
+    (``gather(idx, out=in_buf)``). The Python loop unpacks an entry in field order."""
+
+    comp: object  # the fmi2Component handle
+    set: object  # fmi2SetReal, fmi2DoStep, fmi2GetReal of the FMU's library (fmi.Slave.fast_calls)
+    step: object
+    get: object
+    in_vr: object  # input value references (ctypes array)
+    nin: int
+    in_ptr: object  # where fmi2SetReal reads the inputs
+    gather: object
+    idx: np.ndarray  # positions in y of the inputs' sources
+    in_buf: np.ndarray
+    out_vr: object  # output value references
+    nout: int
+    out_ptr: object  # this component's slice of y
+    h_i: float  # its step size [s] (every * h)
+    slave: Slave
+
+
+def _plan(system, files, slaves, y, y_prev, layout):
+    """An :class:`Entry` per component, in ``layout.order``."""
     plan = []
     source = y_prev if system.coupling == "jacobi" else y
-    for name in order:
+    for name in layout.order:
         f, s = files[name], slaves[name]
         conns = [c for c in system.connections if c.dst == name]
-        in_vr = _vrs([f.variables[c.dst_var].valueReference for c in conns])
-        idx = np.array([index[f"{c.src}.{c.src_var}"] for c in conns], dtype=np.intp)
+        idx = np.array([layout.index[f"{c.src}.{c.src_var}"] for c in conns], dtype=np.intp)
         in_buf = np.zeros(max(1, len(conns)))
         first = _contiguous(idx)
         if first is not None:
             gather, in_ptr = None, _ptr(source, first)
         else:
             gather, in_ptr = source.take, _ptr(in_buf)
-        outs = out_names[name]
-        out_vr = _vrs([v.valueReference for v in outs])
-        set_, step_, get_ = s.fast_calls()
-        every = system.components[name].every
-        plan.append((s.fmu.component, set_, step_, get_, in_vr, len(conns), in_ptr, gather, idx,
-                     in_buf, out_vr, len(outs), _ptr(y, offsets[name]), every * system.step, s))
+        outs = layout.outputs[name]
+        plan.append(Entry(s.fmu.component, *s.fast_calls(),
+                          _vrs([f.variables[c.dst_var].valueReference for c in conns]),
+                          len(conns), in_ptr, gather, idx, in_buf,
+                          _vrs([v.valueReference for v in outs]), len(outs),
+                          _ptr(y, layout.offsets[name]),
+                          system.components[name].every * system.step, s))
     return plan
 
 
@@ -319,68 +341,100 @@ def _schedule(plan, everies, jacobi=False, limit=1000):
     return [_due(plan, everies, k, jacobi) for k in range(period)]
 
 
-def _loop(system, order, files, slaves, y, offsets, out_names, index, n_steps, result,
-          progress, record, chunk_rows, stop, lib=None, spent=None):
-    """Step ``n_steps`` times. The body is, per due component: gather, set, doStep,
+@dataclass
+class Loop:
+    """Everything the stepping loop reads, prepared once (:func:`_context`), and its
+    progress: ``done`` steps completed, ``rows`` of them still in ``rec.buf``."""
+
+    plan: list  # Entry per component, in order
+    everies: list
+    jacobi: bool
+    y: np.ndarray  # the outputs now
+    y_prev: np.ndarray  # the outputs of the previous communication point (Jacobi)
+    h: float  # [s] base step
+    n_steps: int
+    rec: Recording
+    record: bool
+    mon: int  # position in y of the monitored output (-1: none)
+    e_max: float  # [m] |y[mon]| above this: track lost
+    mon_name: str
+    report_every: int
+    progress: object  # progress(done, n_steps) or None
+    stop: object  # signals.StopFlag
+    result: RunResult
+    timeout: float = None  # [s] per FMU call (watchdog)
+    spent: np.ndarray = None  # [s] per component, instrumented runs
+    done: int = 0
+    rows: int = 0
+
+
+def _context(system, files, slaves, y, layout, result, stop, chunk_rows, progress, record,
+             spent):
+    n_steps = round(system.stop / system.step)
+    y_prev = y.copy()
+    mon_comp, mon_var, e_max = system.monitor
+    mon = layout.index.get(f"{mon_comp}.{mon_var}", -1)
+    return Loop(plan=_plan(system, files, slaves, y, y_prev, layout),
+                everies=[system.components[n].every for n in layout.order],
+                jacobi=system.coupling == "jacobi", y=y, y_prev=y_prev, h=system.step,
+                n_steps=n_steps, rec=Recording(len(y) + 1, system.step, chunk_rows if record else 1),
+                record=record, mon=mon, e_max=float(e_max), mon_name=f"{mon_comp}.{mon_var}",
+                report_every=max(1, n_steps // 100) if progress is not None else n_steps + 1,
+                progress=progress, stop=stop, result=result, timeout=system.step_timeout,
+                spent=spent)
+
+
+def _loop(ctx, lib=None):
+    """Step ``ctx.n_steps`` times. The body is, per due component: gather, set, doStep,
     get, each status checked; then per step: record, divergence and monitor checks.
     With ``lib`` (the C kernel) the same body runs in C, a chunk of steps per call."""
-    h = system.step
-    y_prev = y.copy()
-    plan = _plan(system, order, files, slaves, y, y_prev, offsets, out_names, index)
-    everies = [system.components[n].every for n in order]
-    jacobi = system.coupling == "jacobi"
-    mon_comp, mon_var, e_max = system.monitor
-    mon = index.get(f"{mon_comp}.{mon_var}")
-    mon = -1 if mon is None else mon
-    e_max = float(e_max)
-    rec = Recording(len(y) + 1, h, chunk_rows if record else 1)
-    report_every = max(1, n_steps // 100) if progress is not None else n_steps + 1
-    state = [0, 0]  # [steps done, rows in rec.buf]
+    result, h = ctx.result, ctx.h
     if lib is not None:
         cmark = (ctypes.c_long * 2)(0, -1)
-        by_index = [None] + [p[-1] for p in plan]
+        by_index = [None] + [p.slave for p in ctx.plan]
         where = lambda: (by_index[cmark[0]], cmark[1])  # noqa: E731
-        body = _kernel_steps
-        args = (lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
-                report_every, progress, stop, cmark, result, mon_comp, mon_var, spent)
+        body = lambda: _kernel_steps(ctx, lib, cmark)  # noqa: E731
     else:
-        mark = [None, -1]  # [plan entry being called, step]: what the watchdog looks at
+        mark = [None, -1]  # [slave being called, step]: what the watchdog looks at
         where = lambda: (mark[0], mark[1])  # noqa: E731
-        body = _python_steps
-        args = (plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
-                report_every, progress, stop, mark, result, mon_comp, mon_var)
+        body = lambda: _python_steps(ctx, mark)  # noqa: E731
     t0 = _time.perf_counter()
     try:
-        with _watchdog(system.step_timeout, where, stop, h):
-            if body(state, *args):
+        with _watchdog(ctx.timeout, where, ctx.stop, h):
+            if body():
                 result.completed = True
                 result.reason = "finished"
     except FmuCallError as exc:
+        if ctx.stop[0] is True:
+            # a second signal raised KeyboardInterrupt inside an FMU's code, which reported it
+            # as an error: the run was interrupted, not faulted
+            _stopped(result, ctx.stop, ctx.done * h)
         # An FMU that fails on a non-finite or exploding input (Gauss-Seidel hands a bad
         # value downstream within the step) is a divergence, reported with the fault.
-        if not _diverged(result, y, (state[0] + 1) * h):
+        elif not _diverged(result, ctx.y, (ctx.done + 1) * h):
             result.reason = "fault"
             result.message = str(exc)
         else:
             result.message += f"; then {exc}"
     except KeyboardInterrupt:
         result.reason = "interrupted"
-        result.message = f"interrupted at t = {state[0] * h:.6g} s"
+        result.message = f"interrupted at t = {ctx.done * h:.6g} s"
     finally:
         result.wall_loop = _time.perf_counter() - t0
-        result.t_end = state[0] * h
-        if record:
-            rec.finish(state[1])
-            result.recording = rec
-            result.data = rec.array()
+        result.t_end = ctx.done * h
+        if ctx.record:
+            ctx.rec.finish(ctx.rows)
+            result.recording = ctx.rec
+            result.data = ctx.rec.array()
         else:
-            rec.close()
+            ctx.rec.close()
 
 
-def _track_lost(result, y, mon, e_max, mon_comp, mon_var, t):
-    result.reason = "track_lost"
-    result.message = (f"{mon_comp}.{mon_var} = {y[mon]:.4g} m exceeded {e_max} m "
-                      f"at t = {t:.6g} s")
+def _track_lost(ctx):
+    ctx.result.reason = "track_lost"
+    t = ctx.done * ctx.h
+    ctx.result.message = (f"|{ctx.mon_name}| = {abs(ctx.y[ctx.mon]):.4g} m exceeded "
+                          f"{ctx.e_max:g} m at t = {t:.6g} s")
 
 
 def _stopped(result, stop, t):
@@ -393,9 +447,11 @@ def _stopped(result, stop, t):
         result.message = f"interrupted at t = {t:.6g} s"
 
 
-def _python_steps(state, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon, e_max,
-                  report_every, progress, stop, mark, result, mon_comp, mon_var):
-    """The stepping loop in Python; True if it ran to the end. ``state`` = [done, rows]."""
+def _python_steps(ctx, mark):
+    """The stepping loop in Python; True if it ran to the end."""
+    plan, everies, jacobi, y, y_prev, h = ctx.plan, ctx.everies, ctx.jacobi, ctx.y, ctx.y_prev, ctx.h
+    rec, record, mon, e_max, stop = ctx.rec, ctx.record, ctx.mon, ctx.e_max, ctx.stop
+    progress, report_every, n_steps = ctx.progress, ctx.report_every, ctx.n_steps
     schedule = _schedule(plan, everies, jacobi)
     period = len(schedule) if schedule else 0
     rows, cap, i = rec.buf, len(rec.buf), 0
@@ -428,23 +484,23 @@ def _python_steps(state, plan, everies, jacobi, y, y_prev, h, n_steps, rec, reco
                 if st > 1:
                     slave.time = t + h
                     slave.fail("fmi2GetReal", st)
-        done = state[0] = n + 1
+        done = ctx.done = n + 1
         if record:
             rows[i, 1:] = y
             i += 1
             if i == cap:
                 rec.flush(i)
                 i = 0
-            state[1] = i
-        if not dot(y) < bound2 and _diverged(result, y, done * h):
+            ctx.rows = i
+        if not dot(y) < bound2 and _diverged(ctx.result, y, done * h):
             return False
-        if mon >= 0 and not y[mon] <= e_max:
-            _track_lost(result, y, mon, e_max, mon_comp, mon_var, done * h)
+        if mon >= 0 and not abs(y[mon]) <= e_max:
+            _track_lost(ctx)
             return False
         if done % report_every == 0:
             progress(done, n_steps)
         if stop[0]:
-            _stopped(result, stop, done * h)
+            _stopped(ctx.result, stop, done * h)
             return False
     return True
 
@@ -453,64 +509,61 @@ def _kernel_components(plan, everies):
     """The plan as the C kernel's array of agv_component (pointers into the plan's arrays,
     which the caller keeps alive)."""
     arr = (_kernel.Component * len(plan))()
-    for c, ((comp, set_, step_, get_, in_vr, nin, in_ptr, gather, idx, in_buf, out_vr, nout,
-             out_ptr, h_i, _), e) in enumerate(zip(plan, everies)):
-        arr[c] = _kernel.component(comp, set_, step_, get_, in_vr, nin, in_ptr,
-                                   idx if gather is not None else None, _ptr(in_buf), out_vr,
-                                   nout, out_ptr, h_i, e)
+    for c, (p, e) in enumerate(zip(plan, everies)):
+        arr[c] = _kernel.component(p.comp, p.set, p.step, p.get, p.in_vr, p.nin, p.in_ptr,
+                                   p.idx if p.gather is not None else None, _ptr(p.in_buf),
+                                   p.out_vr, p.nout, p.out_ptr, p.h_i, e)
     return arr
 
 
-def _kernel_steps(state, lib, plan, everies, jacobi, y, y_prev, h, n_steps, rec, record, mon,
-                  e_max, report_every, progress, stop, cmark, result, mon_comp, mon_var,
-                  spent=None):
+def _kernel_steps(ctx, lib, cmark):
     """The stepping loop in C, one chunk per call (up to the next full recording chunk,
     progress report or KERNEL_STEPS steps); the outcomes are decided here exactly as in
     ``_python_steps``."""
-    assert all(p[8].dtype == np.intp and np.intp(0).itemsize == ctypes.sizeof(ctypes.c_long)
-               for p in plan)
-    comps = _kernel_components(plan, everies)
+    assert all(p.idx.dtype == np.intp and np.intp(0).itemsize == ctypes.sizeof(ctypes.c_long)
+               for p in ctx.plan)
+    comps = _kernel_components(ctx.plan, ctx.everies)
     run = lib.agv_run
     event = (ctypes.c_long * 3)()
-    y_p, yp_p = _ptr(y), _ptr(y_prev)
-    ny, ncols = len(y), rec.ncols
-    cap = len(rec.buf)
+    y, h, rec, record, stop = ctx.y, ctx.h, ctx.rec, ctx.record, ctx.stop
+    y_p, yp_p = _ptr(y), _ptr(ctx.y_prev)
+    ncols, cap = rec.ncols, len(rec.buf)
     cstop = ctypes.byref(stop.c)
     bound2 = BOUND * BOUND
-    spent_p = _ptr(spent) if spent is not None else None
-    while state[0] < n_steps:
-        done, i = state
-        n1 = min(n_steps, (done // report_every + 1) * report_every,
-                 done + (cap - i) if record else n_steps, done + KERNEL_STEPS)
+    spent_p = _ptr(ctx.spent) if ctx.spent is not None else None
+    while ctx.done < ctx.n_steps:
+        done, i = ctx.done, ctx.rows
+        n1 = min(ctx.n_steps, (done // ctx.report_every + 1) * ctx.report_every,
+                 done + (cap - i) if record else ctx.n_steps, done + KERNEL_STEPS)
         rows = _ptr(rec.buf, i * ncols) if record else None
-        k = run(comps, len(plan), y_p, yp_p, ny, jacobi, h, done, n1, rows, ncols, bound2, mon,
-                e_max, cstop, cmark, event, spent_p)
-        done = state[0] = done + k
+        k = run(comps, len(ctx.plan), y_p, yp_p, len(y), ctx.jacobi, h, done, n1, rows, ncols,
+                bound2, ctx.mon, ctx.e_max, cstop, cmark, event, spent_p)
+        done = ctx.done = done + k
         if record:
             i += k
             if i == cap:
                 rec.flush(i)
                 i = 0
-            state[1] = i
+            ctx.rows = i
         what = event[0]
         if what in (_kernel.SET, _kernel.STEP, _kernel.GET):
-            slave = plan[event[1]][-1]
+            slave = ctx.plan[event[1]].slave
             slave.time = done * h + (h if what == _kernel.GET else 0.0)
             slave.fail(_kernel.FUNCTION[what], event[2])
         if what == _kernel.BOUND:
-            if _diverged(result, y, done * h):
+            if _diverged(ctx.result, y, done * h):
                 return False
-            if mon >= 0 and not y[mon] <= e_max:  # the rest of the step's checks
+            if ctx.mon >= 0 and not abs(y[ctx.mon]) <= ctx.e_max:  # the rest of the step's checks
                 what = _kernel.MONITOR
             elif stop[0]:
                 what = _kernel.STOP
         if what == _kernel.MONITOR:
-            _track_lost(result, y, mon, e_max, mon_comp, mon_var, done * h)
+            _track_lost(ctx)
             return False
-        if done % report_every == 0:
-            progress(done, n_steps)
+        if done % ctx.report_every == 0:
+            ctx.progress(done, ctx.n_steps)
         if what == _kernel.STOP or stop[0]:
-            _stopped(result, stop, done * h)
+            _stopped(ctx.result, stop, done * h)
             return False
     return True
 
@@ -524,7 +577,6 @@ def _watchdog(limit, where, stop, h):
     if not limit:
         yield
         return
-    import threading
     done = threading.Event()
 
     def watch():
@@ -544,34 +596,6 @@ def _watchdog(limit, where, stop, h):
     finally:
         done.set()
         thread.join()
-
-
-@contextlib.contextmanager
-def _deferred_interrupts(flag):
-    """While a simulation runs (loading, initialisation, the loop, freeing), SIGINT/SIGTERM
-    set ``flag[0]`` and the loop stops after the current step ("interrupted"), instead of raising KeyboardInterrupt inside an
-    FMU's Python code (where pythonfmu turns it into fmi2Fatal, a "fault"). A second
-    signal raises KeyboardInterrupt at once, so a hung FMU can still be broken into.
-    Only Python-level handlers are replaced (an ignored or default signal is left
-    alone); the previous handlers are restored afterwards."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        if flag[0]:
-            raise KeyboardInterrupt
-        flag[0] = True
-
-    old = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            if callable(signal.getsignal(sig)):
-                old[sig] = signal.signal(sig, handler)
-        yield
-    finally:
-        for sig, previous in old.items():
-            signal.signal(sig, previous)
 
 
 def _diverged(result, y, t):

@@ -1,6 +1,21 @@
-"""Tracking metrics (45)-(49) and the yaw-rate figure YAR, time-weighted by the step."""
+"""Tracking metrics (45)-(49) and the yaw-rate figure YAR, time-weighted by the step.
+
+Two error definitions, each a recorded column (README, "Model choices"):
+
+- ``tracking``: ``tracker.e``, the Euclidean distance of the controlled point from the
+  moving reference point hd(t) (a distance, so ME equals MAE);
+- ``guidance``: ``planner.e_gui``, the signed distance of the controlled point from the
+  path itself (the closest point of the curve; positive with the path on the left), the
+  "guidance error" of AGV practice: its ME is the mean offset and STD the spread about it.
+
+Every run reports the metrics of each definition its columns allow; the run's own error
+(the one its track-loss test watches) gives the top-level figures of ``metrics.json``.
+"""
 
 import numpy as np
+
+ERRORS = {"tracking": "tracker.e", "guidance": "planner.e_gui"}  # definition -> column
+YAW_RATE = "plant.phi_h_dot"
 
 METRIC_ROWS = 1 << 13  # rows per block read back for the metrics (8192 x 38 x 8 B = 2.5 MB)
 
@@ -56,14 +71,32 @@ def block_metrics(blocks, n, je, jy):
             "STD": float(np.sqrt(s_var)), "MAX": float(np.max(maxima)), "YAR": float(s_yar)}
 
 
-def result_metrics(result):
-    """Metrics of a RunResult (needs tracker.e and plant.phi_h_dot columns), computed
-    chunk by chunk of the recording, so a long run needs no whole column in memory."""
-    if "tracker.e" not in result.columns or "plant.phi_h_dot" not in result.columns:
+def error_of(result):
+    """The error definition of a run: the one whose column its track-loss test watches
+    (``tracking`` if it watches none of them)."""
+    monitor = getattr(result, "monitor", None)
+    if monitor:
+        for name, column in ERRORS.items():
+            if column == f"{monitor[0]}.{monitor[1]}":
+                return name
+    return "tracking"
+
+
+def result_metrics(result, error=None):
+    """Metrics of a RunResult for the error definition ``error`` (default: the run's own,
+    :func:`error_of`), computed chunk by chunk of the recording, so a long run needs no
+    whole column in memory. Empty if the run lacks the columns."""
+    column = ERRORS[error or error_of(result)]
+    if column not in result.columns or YAW_RATE not in result.columns:
         return {}
     rec = result.recording
     n = len(rec) if rec is not None else len(result.data)
     # a spilled recording is read back in small blocks; rows in memory are one block
     rows = METRIC_ROWS if rec is not None and rec.spilled else None
-    return block_metrics(lambda: result.chunks(rows), n, result.columns.index("tracker.e"),
-                         result.columns.index("plant.phi_h_dot"))
+    return block_metrics(lambda: result.chunks(rows), n, result.columns.index(column),
+                         result.columns.index(YAW_RATE))
+
+
+def all_metrics(result):
+    """``{definition: metrics}`` for every error definition the run has the column of."""
+    return {name: m for name in ERRORS if (m := result_metrics(result, name))}

@@ -11,14 +11,18 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
-from .system import E_MAX, RESULTS_DIR, TRAJECTORIES, check_trajectories
+from .paths import RESULTS_DIR
+from .system import E_MAX, TRAJECTORIES, check_trajectories
 
 PAPER_DIR = RESULTS_DIR / "paper"
+PAPER_FILES = ("REPORT.md", "summary.json", "table3.csv", "table3.md", "lyapunov.png",
+               "steering_limit.png") + tuple(
+    f"fig{n}_{c}_{kind}.png" for kind, first in (("poor_pid", 7), ("path_errors", 10),
+                                                 ("dynamics", 13), ("k_sensitivity", 16))
+    for n, c in enumerate(("circle", "ellipse", "lemniscate"), first))
 CURVES = tuple(TRAJECTORIES)
 CONTROLLERS = ("lpc", "pid")
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
@@ -38,19 +42,15 @@ POOR_PID = {"Kp": 10.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only,
 GAMMA_LIMIT = math.pi / 2  # [rad] steering-limit finding of MODEL.md
 
 
-def system_for(trajectory, controller="lpc", gains="tuned", sets=(), stop=None, step=None,
-               coupling=None, monitor=True):
-    """The System a ``run`` command with these options would simulate.
-
-    ``monitor=False`` disables the track-lost stop (off-path starts begin beyond e_MAX)."""
-    from .cli import build_system
-    args = SimpleNamespace(scenario=None, controller=controller, gains=gains, replace=[],
-                           sets=list(sets), every=[], stop=stop, step=step, coupling=coupling,
-                           system=None)
-    system = build_system(args, trajectory)
+def system_for(trajectory, controller="lpc", gains="tuned", parameters=None, monitor=True,
+               **options):
+    """The System a ``run`` with these options would simulate (the configuration layer).
+    ``monitor=False`` switches the track-loss stop off (off-path starts begin beyond e_MAX)."""
+    from .config import make_system
     if not monitor:
-        system.monitor = (system.monitor[0], system.monitor[1], math.inf)
-    return system
+        options["e_max"] = math.inf
+    return make_system(trajectory, controller=controller, gains=gains, parameters=parameters,
+                       **options)
 
 
 def simulate_quiet(system):
@@ -89,12 +89,12 @@ def jobs(curves, gains):
         x0, y0 = OFF_PATH_START[c]
         for k in K_VALUES:
             out.append(Job(("ksens", c, k), system_for(
-                c, "lpc", gains, [f"tracker.K={k}", f"plant.x0={x0}", f"plant.y0={y0}"],
+                c, "lpc", gains, {"tracker.K": k, "plant.x0": x0, "plant.y0": y0},
                 monitor=False)))
         out.append(Job(("poor", c, "pid"), system_for(
-            c, "pid", gains, [f"tracker.{n}={v}" for n, v in POOR_PID.items()])))
+            c, "pid", gains, {f"tracker.{n}": v for n, v in POOR_PID.items()})))
         out.append(Job(("steer", c, "lpc"), system_for(
-            c, "lpc", gains, [f"plant.gamma_max={GAMMA_LIMIT}", f"plant.gamma_min={-GAMMA_LIMIT}"])))
+            c, "lpc", gains, {"plant.gamma_max": GAMMA_LIMIT, "plant.gamma_min": -GAMMA_LIMIT})))
     return out
 
 
@@ -388,8 +388,15 @@ def report(results, curves, rows, gains_path, wall):
     return "\n".join(L)
 
 
-def run_paper(curves=CURVES, gains="tuned", out=PAPER_DIR, progress=True):
-    """Run everything, write ``out`` atomically; return (rows, results, wall)."""
+def run_paper(curves=None, gains="tuned", out=None, progress=True):
+    """Run everything, write ``out`` (default results/paper) atomically; return
+    ``(rows, results, wall, out)``."""
+    from . import build as B
+    from .files import atomic_dir, check_output_dir
+    from .gains import load_gains
+    curves = check_trajectories(curves) if curves else CURVES
+    out = check_output_dir(out if out is not None else PAPER_DIR, PAPER_FILES)
+    B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
     todo = jobs(curves, gains)
     results = {}
@@ -407,9 +414,7 @@ def run_paper(curves=CURVES, gains="tuned", out=PAPER_DIR, progress=True):
         if bar:
             bar.close()
     rows = table3_rows(results, curves)
-    from .results import atomic_dir
-    from .tune import load_gains
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, PAPER_FILES) as tmp:
         write_table3(rows, tmp)
         _plots(results, curves, tmp)
         wall = time.perf_counter() - t0
@@ -418,30 +423,4 @@ def run_paper(curves=CURVES, gains="tuned", out=PAPER_DIR, progress=True):
                                                            ("metrics", "completed", "reason", "t_end")}
                             for key, r in results.items()}}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
-    return rows, results, time.perf_counter() - t0
-
-
-def cmd_paper(args):
-    from . import build as B
-    curves = check_trajectories(args.only) if args.only else tuple(TRAJECTORIES)
-    B.ensure_built(log=lambda m: print(m, file=sys.stderr))
-    out = Path(args.out) if args.out else PAPER_DIR
-    rows, results, wall = run_paper(curves, args.gains, out, progress=not args.no_progress)
-    for r in rows:
-        print(f"{r['trajectory']:>10}: MAE LPC {r['MAE_lpc_cm']:.3g} cm, PID {r['MAE_pid_cm']:.3g} cm "
-              f"({r['MAE_improvement_pct']:+.1f} %)")
-    print(f"wrote {out} in {wall:.1f} s")
-    return 0
-
-
-def register(subparsers):
-    p = subparsers.add_parser("paper", help="reproduce the paper: Table 3, Figures 7-18, REPORT.md",
-                              description="Regenerate results/paper/: Table 3 next to the paper's, "
-                                          "figures in the spirit of Figures 7-18, REPORT.md.")
-    p.add_argument("--only", action="append", metavar="TRAJECTORY",
-                   help="only these trajectories (repeatable; default all three)")
-    p.add_argument("--gains", default="tuned", metavar="paper|tuned|FILE",
-                   help="gains for the PID and PI controllers (default tuned)")
-    p.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_paper)
+    return rows, results, time.perf_counter() - t0, out

@@ -1,48 +1,62 @@
-"""Writing a run's results atomically: timeseries.csv, metrics.json, plots.
+"""A run's results: provenance, timeseries.csv, metrics.json, plots, written atomically.
 
-Everything is written into a fresh temporary directory next to the target and
-swapped into place at the end, so a failed or interrupted run never leaves a
-half-written directory and never touches earlier results.
+Everything is written into a fresh temporary directory next to the target and swapped into
+place at the end (:func:`orchestrator.files.atomic_dir`), so a failed or interrupted write
+never leaves a half-written directory, and a directory holding anything this project did
+not write is never replaced. Project files are named relative to the project root.
 """
 
-import fcntl
+import functools
 import hashlib
 import json
 import math
-import os
 import platform
-import shutil
 import subprocess
-import tempfile
-from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .system import ROOT
+from .files import atomic_dir
+from .paths import ROOT, relative
+
+RUN_FILES = ("timeseries.csv", "metrics.json", "tracking.png", "dynamics.png")
 
 
 def versions():
-    """Versions of the interpreter and the packages that produced a result."""
+    """Versions of the interpreter and the packages that produced a result, and the git
+    commit of the project with whether its tree had uncommitted changes."""
     out = {"python": platform.python_version(), "orchestrator": __version__}
     for pkg in ("numpy", "fmpy", "pythonfmu", "pandas", "matplotlib"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = None
-    out["git_commit"] = git_commit()
+    out["git_commit"], out["git_dirty"] = git_state()
     return out
 
 
-def git_commit():
+@functools.lru_cache(maxsize=None)
+def git_state():
+    """``(commit, dirty)`` of the project's checkout (``(None, None)`` outside one). Dirty:
+    a tracked file differs from the commit (results/ itself, which commands rewrite, and
+    untracked files do not count)."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True,
+                              timeout=10)
     try:
-        proc = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
-                              capture_output=True, text=True, timeout=5)
-        return proc.stdout.strip() or None
+        head = git("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return None, None
+        status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!results")
+        return head.stdout.strip() or None, bool(status.stdout.strip())
     except (OSError, subprocess.SubprocessError):
-        return None
+        return None, None
+
+
+def git_commit():
+    return git_state()[0]
 
 
 def sha256(path):
@@ -53,15 +67,19 @@ def sha256(path):
     return h.hexdigest()
 
 
-def _jsonable(x):
+def jsonable(x):
+    """``x`` with non-finite floats as strings ("inf", "-inf", "nan": JSON has no literal
+    for them), tuples as lists and numpy scalars as Python numbers."""
     if isinstance(x, float) and not math.isfinite(x):
-        return str(x)  # "inf", "-inf", "nan": JSON has no literal for them
+        return str(x)
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.generic):
-        return _jsonable(x.item())
+        return jsonable(x.item())
+    if isinstance(x, Path):
+        return relative(x)
     return x
 
 
@@ -85,10 +103,16 @@ def write_csv(path, columns, data):
                 f.write((row * len(part)) % tuple(part.ravel().tolist()))
 
 
-def run_record(result, metrics, command=None):
-    """The metrics.json content of a RunResult."""
+def run_record(result, metrics, command=None, errors=None, settings=None):
+    """The metrics.json content of a RunResult: ``metrics`` (the run's own error
+    definition) at the top, ``errors`` (every definition), the outcome, every parameter as
+    the FMUs report it, the FMU files (relative to the project root), versions, the
+    commit and the command."""
+    from .metrics import error_of
     rec = dict(metrics)
     rec.update({
+        "error": error_of(result),
+        "errors": errors or {},
         "completed": result.completed,
         "reason": result.reason,
         "message": result.message,
@@ -98,64 +122,29 @@ def run_record(result, metrics, command=None):
         "coupling": result.coupling,
         "every": result.every,
         "order": result.order,
+        "e_max": result.monitor[2] if result.monitor else None,
+        "settings": settings or {},
         "parameters": result.parameters,
-        "fmus": {n: {"path": os.path.relpath(p, ROOT) if p.startswith(str(ROOT)) else p,
-                     "guid": g, "sha256": sha256(p)} for n, (p, g) in result.fmus.items()},
+        "fmus": {n: {"path": relative(p), "guid": g, "sha256": sha256(p)}
+                 for n, (p, g) in result.fmus.items()},
         "versions": versions(),
         "command": command,
         "loop": result.loop,
         "wall_time_loop": result.wall_loop,
         "real_time_factor": result.t_end / result.wall_loop if result.wall_loop > 0 else None,
     })
-    return _jsonable(rec)
+    return jsonable(rec)
 
 
-@contextmanager
-def atomic_dir(out_dir):
-    """Yield a fresh directory next to ``out_dir``; on success it replaces ``out_dir``
-    (see swap_into_place), on any exception (Ctrl-C included) it is removed."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    os.chmod(tmp, 0o755)  # mkdtemp makes it private; results are for everyone to read
-    try:
-        yield tmp
-        swap_into_place(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def write_run(out_dir, result, metrics, plot=True, command=None):
+def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, settings=None):
     """Write the run into ``out_dir`` atomically; return the path."""
-    with atomic_dir(out_dir) as tmp:
+    with atomic_dir(out_dir, RUN_FILES) as tmp:
         chunks = getattr(result, "chunks", None)  # bounded memory for long runs
         write_csv(tmp / "timeseries.csv", result.columns,
                   chunks(CSV_BLOCK_ROWS) if chunks else result.data)
-        record = run_record(result, metrics, command)
+        record = run_record(result, metrics, command, errors, settings)
         if plot and len(result.data):
             from .plots import run_plots
             record["plots"] = run_plots(result, tmp)
         (tmp / "metrics.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
     return Path(out_dir)
-
-
-def swap_into_place(tmp, target):
-    """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards).
-
-    Serialised by a lock on the parent directory, so two runs writing the same
-    target one after the other leave one complete result, never a mix.
-    """
-    target = Path(target)
-    fd = os.open(target.parent, os.O_RDONLY)  # lock the parent directory itself: no lock file
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        old = None
-        if target.exists():
-            old = target.parent / f".{target.name}.old-{os.getpid()}"
-            os.replace(target, old)
-        os.replace(tmp, target)
-    finally:
-        os.close(fd)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)

@@ -1,29 +1,33 @@
 """The co-simulated system as data: components, parameters, connections, steps.
 
-Declared once here (the paper's Figure 2) and used by the master, the CLI and
-every export. A user changes it with ``--set comp.var=value``, ``--replace
-comp=path.fmu`` or a TOML scenario file; every name is checked against the
-FMUs' model descriptions before anything is simulated.
+Declared once here (the paper's Figure 2, :func:`figure2_system`) and used by the master,
+the configuration layer (:mod:`orchestrator.config`) and every export. Every name is
+checked against the FMUs' model descriptions (:func:`validate`) before anything is
+instantiated.
+
+Besides the connections that carry signals every step, a system declares what happens
+once, before the first step:
+
+- ``start_pose`` (:class:`StartPose`): how the plant's initial pose follows from the
+  planner's first point, one of the readings in ``START_POSES`` (README, "Model choices");
+- ``links``: parameters that take another component's parameter value unless set
+  explicitly (the planner's sensor offset ``a`` is the tracker's ``a``).
 """
 
 import copy
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from .errors import ConfigError, FmuFileError
 from .fmi import FmuFile
-
-ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "fmus"
-RESULTS_DIR = ROOT / "results"
+from .paths import FMU_DIR
 
 TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve
 CONTROLLERS = {"lpc": "LpcTracker.fmu", "pid": "PidTracker.fmu"}
 COUPLINGS = ("gs", "jacobi")
-E_MAX = 0.40  # [m] tracking error at which the track is lost (section 5)
+E_MAX = 0.40  # [m] error at which the track is lost (section 5)
+INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
 
 TRACKER_INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd")
 FIGURE2_CONNECTIONS = (
@@ -40,8 +44,41 @@ FIGURE2_CONNECTIONS = (
     ("pi_left.M", "plant.M_L"),
     ("pi_right.M", "plant.M_R"),
 )
-# Initial pose of the plant = the planner's point at t0, unless the user sets it.
-START_BINDINGS = (("planner.x_d", "plant.x0"), ("planner.y_d", "plant.y0"))
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """How the plant's initial pose follows from the planner's first point at t0.
+
+    ``heading``: ``zero`` (phi0 = 0) or ``tangent`` (phi0 = the curve's tangent angle
+    phi_d(0)). ``point``: ``axle`` (the drive-unit axle centre (x0, y0) on the first point)
+    or ``controlled`` (the controlled point, ``offset`` ahead of the axle along phi0, on it:
+    (x0, y0) = (x_d, y_d) - offset (cos phi0, sin phi0)). ``offset`` is the sum of the
+    parameter values ``coef * comp.var`` of ``offset_terms``. Each of the plant's
+    ``x0, y0, phi0`` set explicitly keeps its value."""
+
+    heading: str
+    point: str
+    source: tuple = ("planner.x_d", "planner.y_d", "planner.phi_d")  # outputs at t0
+    target: tuple = ("plant.x0", "plant.y0", "plant.phi0")  # parameters
+    offset_terms: tuple = (("tracker.a", 1.0),)
+
+    def pose(self, x_d, y_d, phi_d, offset):
+        """(x0, y0, phi0) [m, m, rad] for the first point (x_d, y_d, phi_d)."""
+        phi0 = phi_d if self.heading == "tangent" else 0.0
+        if self.point == "axle":
+            return x_d, y_d, phi0
+        return x_d - offset * math.cos(phi0), y_d - offset * math.sin(phi0), phi0
+
+
+# The readings of the initial pose (README, "Model choices"; the evidence in results/paper).
+START_POSES = {
+    "axle-zero": StartPose("zero", "axle"),  # (A) drive-unit axle on the first point, heading 0
+    "point-zero": StartPose("zero", "controlled"),  # (B) controlled point on it, heading 0
+    "axle-tangent": StartPose("tangent", "axle"),  # (C) axle on it, heading along the tangent
+    "point-tangent": StartPose("tangent", "controlled"),  # (D) controlled point on it, tangent
+}
+DEFAULT_START = "axle-zero"
 
 
 @dataclass
@@ -67,14 +104,16 @@ class Connection:
 class System:
     components: dict  # name -> Component, in declaration order
     connections: list
-    start_bindings: list = field(default_factory=list)  # Connection evaluated once at t0
+    start_pose: StartPose = None  # None: the plant starts where its parameters say
+    links: list = field(default_factory=list)  # Connection parameter -> parameter, at t0
     loop_breakers: tuple = ("plant",)
     step: float = 1e-3  # [s] base communication step
     stop: float = 40.0  # [s] stop time
     coupling: str = "gs"  # "gs" Gauss-Seidel in dependency order, or "jacobi"
-    monitor: tuple = ("tracker", "e", E_MAX)  # stop with track_lost when exceeded
+    monitor: tuple = ("tracker", "e", E_MAX)  # stop with track_lost when |value| exceeds
     step_timeout: float = None  # [s] wall-time limit of one FMU call; None = no limit
     label: str = "custom"
+    settings: dict = field(default_factory=dict)  # what the configuration layer resolved
 
     def copy(self):
         return copy.deepcopy(self)
@@ -82,7 +121,7 @@ class System:
 
 def split_name(text, what="variable"):
     """'comp.var' -> ('comp', 'var'), or ConfigError."""
-    comp, dot, var = text.partition(".")
+    comp, dot, var = str(text).partition(".")
     if not dot or not comp or not var:
         raise ConfigError(f"{what} must be written component.variable, got {text!r}")
     return comp, var
@@ -93,31 +132,44 @@ def _conn(pair):
     return Connection(src, sv, dst, dv)
 
 
-def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR):
-    """The paper's Figure 2 for ``trajectory`` and ``controller``."""
+def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START):
+    """The paper's Figure 2 for ``trajectory`` and ``controller``, the plant starting as
+    the reading ``start`` (a key of ``START_POSES``) says."""
     if trajectory not in TRAJECTORIES:
         raise ConfigError(f"unknown trajectory {trajectory!r}; allowed: {', '.join(TRAJECTORIES)}")
     if controller not in CONTROLLERS:
         raise ConfigError(f"unknown controller {controller!r}; allowed: {', '.join(CONTROLLERS)}")
-    d = Path(fmu_dir)
+    if start not in START_POSES:
+        raise ConfigError(f"unknown start {start!r}; allowed: {', '.join(START_POSES)}")
+    d = os.fspath(fmu_dir)
     comps = [
-        Component("planner", str(d / "TrajectoryPlanner.fmu"), {"curve": TRAJECTORIES[trajectory]}),
-        Component("tracker", str(d / CONTROLLERS[controller])),
-        Component("ik", str(d / "InverseKinematics.fmu")),
-        Component("pi_left", str(d / "PiSpeedController.fmu")),
-        Component("pi_right", str(d / "PiSpeedController.fmu")),
-        Component("plant", str(d / "AgvPlant.fmu")),
+        Component("planner", os.path.join(d, "TrajectoryPlanner.fmu"),
+                  {"curve": TRAJECTORIES[trajectory]}),
+        Component("tracker", os.path.join(d, CONTROLLERS[controller])),
+        Component("ik", os.path.join(d, "InverseKinematics.fmu")),
+        Component("pi_left", os.path.join(d, "PiSpeedController.fmu")),
+        Component("pi_right", os.path.join(d, "PiSpeedController.fmu")),
+        Component("plant", os.path.join(d, "AgvPlant.fmu")),
     ]
     return System(
         components={c.name: c for c in comps},
         connections=[_conn(p) for p in FIGURE2_CONNECTIONS],
-        start_bindings=[_conn(p) for p in START_BINDINGS],
+        start_pose=START_POSES[start],
         label=f"{trajectory}-{controller}",
     )
 
 
+def component(system, name):
+    """The component ``name`` of ``system``, or ConfigError listing the components."""
+    if name not in system.components:
+        raise ConfigError(f"unknown component {name!r}; components: {', '.join(system.components)}")
+    return system.components[name]
+
+
 def positive_finite(name, value):
     """``value`` as a float, or ConfigError unless it is finite and > 0."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{name} must be a number > 0, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -125,59 +177,6 @@ def positive_finite(name, value):
     if not (math.isfinite(x) and x > 0.0):
         raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
     return x
-
-
-def parse_value(text):
-    """A --set value: a number (int, float, inf, nan are parsed; checks come later)."""
-    t = text.strip()
-    try:
-        return int(t)
-    except ValueError:
-        pass
-    try:
-        return float(t)
-    except ValueError:
-        raise ConfigError(f"value must be a number, got {text!r}") from None
-
-
-def apply_set(system, assignment):
-    """Apply one ``comp.var=value`` assignment."""
-    name, eq, value = assignment.partition("=")
-    if not eq:
-        raise ConfigError(f"--set expects component.variable=value, got {assignment!r}")
-    comp, var = split_name(name.strip(), "--set name")
-    _component(system, comp).parameters[var] = parse_value(value)
-
-
-def apply_replace(system, assignment):
-    """Apply one ``comp=path.fmu`` replacement."""
-    comp, eq, path = assignment.partition("=")
-    if not eq or not path.strip():
-        raise ConfigError(f"--replace expects component=path.fmu, got {assignment!r}")
-    _component(system, comp.strip()).fmu = os.path.abspath(path.strip())
-
-
-def _component(system, name):
-    if name not in system.components:
-        raise ConfigError(f"unknown component {name!r}; components: {', '.join(system.components)}")
-    return system.components[name]
-
-
-SCENARIO_KEYS = ("trajectory", "controller", "stop", "step", "coupling", "parameters", "fmus", "every",
-                 "step_timeout")
-
-
-def read_toml(path, what, hint=""):
-    """Parse the TOML file ``path``; ConfigError naming ``what`` it is if that fails."""
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} not found: {path}{hint}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
 
 
 def check_trajectories(names):
@@ -188,48 +187,6 @@ def check_trajectories(names):
     return tuple(names)
 
 
-def load_scenario(path):
-    """Read a TOML scenario file into a dict with only known keys."""
-    data = read_toml(path, "scenario file")
-    unknown = sorted(set(data) - set(SCENARIO_KEYS))
-    if unknown:
-        raise ConfigError(f"scenario file {path}: unknown key {unknown[0]!r}; "
-                          f"allowed: {', '.join(SCENARIO_KEYS)}")
-    for key in ("parameters", "fmus", "every"):
-        if key in data and not isinstance(data[key], dict):
-            raise ConfigError(f"scenario file {path}: [{key}] must be a table")
-    for key in ("trajectory", "controller", "coupling"):
-        if key in data and not isinstance(data[key], str):
-            raise ConfigError(f"scenario file {path}: {key} must be a string")
-    return data
-
-
-def apply_scenario(system, data, base_dir="."):
-    """Apply the ``parameters``/``fmus``/``every``/``step``/``stop``/``coupling`` of a scenario."""
-    for comp, table in data.get("parameters", {}).items():
-        if not isinstance(table, dict):
-            raise ConfigError(f"[parameters.{comp}] must be a table of variable = number")
-        target = _component(system, comp)
-        for var, value in table.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{comp}.{var} must be a number, got {value!r}")
-            target.parameters[var] = value
-    for comp, path in data.get("fmus", {}).items():
-        if not isinstance(path, str):
-            raise ConfigError(f"[fmus] {comp} must be a path string, got {path!r}")
-        _component(system, comp).fmu = os.path.join(base_dir, path)
-    for comp, every in data.get("every", {}).items():
-        _component(system, comp).every = every
-    if "step" in data:
-        system.step = data["step"]
-    if "stop" in data:
-        system.stop = data["stop"]
-    if "coupling" in data:
-        system.coupling = data["coupling"]
-    if "step_timeout" in data:
-        system.step_timeout = data["step_timeout"]
-
-
 def check_value(comp, var, variable, value):
     """Check a parameter value against the variable's type; return the value to set."""
     where = f"{comp}.{var}"
@@ -238,6 +195,9 @@ def check_value(comp, var, variable, value):
     if variable.type == "Integer":
         if isinstance(value, float) and not value.is_integer():
             raise ConfigError(f"{where} is an Integer, got {value!r}")
+        if not INT_RANGE[0] <= value <= INT_RANGE[1]:
+            raise ConfigError(f"{where} = {value!r} is out of the Integer range "
+                              f"[{INT_RANGE[0]}, {INT_RANGE[1]}]")
         return int(value)
     if variable.type != "Real":
         raise ConfigError(f"{where} has type {variable.type}; only Real and Integer can be set")
@@ -273,22 +233,72 @@ def topological_order(system):
     return order
 
 
-def validate(system):
-    """Check everything against the FMU files before any instance exists.
+def parameter_value(system, files, name):
+    """The value parameter ``comp.var`` will have at initialisation: the one set on the
+    component, else its FMU's start value (ConfigError if it has no such parameter)."""
+    comp, var = split_name(name, "parameter name")
+    c = component(system, comp)
+    if var in c.parameters:
+        return c.parameters[var]
+    v = files[comp].variable(var, "parameter", comp)
+    if v.start is None:
+        raise ConfigError(f"{name} has no start value in {os.path.basename(c.fmu)}; set it")
+    return int(v.start) if v.type == "Integer" else float(v.start)
 
-    Returns ``{component: FmuFile}``. Raises ConfigError (or FmuFileError).
-    """
+
+def start_offset(system, files):
+    """The controlled point's offset ahead of the drive-unit axle for ``start_pose`` [m]."""
+    return sum(coef * float(parameter_value(system, files, name))
+               for name, coef in system.start_pose.offset_terms)
+
+
+def start_values(system, files, first):
+    """The plant's initial pose as ``{component: {parameter: value}}`` for the start pose of
+    ``system``, given ``first(name)``: the value of output ``comp.var`` at t0. Parameters
+    set explicitly on the component are left out (they keep their values)."""
+    sp = system.start_pose
+    if sp is None:
+        return {}
+    offset = start_offset(system, files) if sp.point == "controlled" else 0.0
+    pose = sp.pose(*(float(first(name)) for name in sp.source), offset)
+    out = {}
+    for name, value in zip(sp.target, pose):
+        comp, var = split_name(name)
+        if var not in system.components[comp].parameters:
+            out.setdefault(comp, {})[var] = value
+    return out
+
+
+def _check_steps(system):
     system.step = positive_finite("step", system.step)
     system.stop = positive_finite("stop time", system.stop)
     n = round(system.stop / system.step)
     if abs(n * system.step - system.stop) > 1e-9 * system.stop:
-        raise ConfigError(f"stop time {system.stop} s is not a whole number of steps of {system.step} s")
+        raise ConfigError(f"stop time {system.stop:g} s is not a whole number of steps of "
+                          f"{system.step:g} s")
     if n > 10**9:
         raise ConfigError(f"{n} steps is too many (at most 1e9)")
+    for comp in system.components.values():
+        if isinstance(comp.every, bool) or not isinstance(comp.every, int) or comp.every < 1:
+            raise ConfigError(f"{comp.name}: every must be an integer >= 1 base steps, "
+                              f"got {comp.every!r}")
+        if n % comp.every:
+            raise ConfigError(f"{comp.name}: every {comp.every} base steps "
+                              f"({comp.every * system.step:g} s) does not divide the run of {n} "
+                              f"steps ({system.stop:g} s)")
     if system.step_timeout is not None:
         system.step_timeout = positive_finite("step timeout", system.step_timeout)
     if system.coupling not in COUPLINGS:
         raise ConfigError(f"unknown coupling {system.coupling!r}; allowed: {', '.join(COUPLINGS)}")
+
+
+def validate(system):
+    """Check everything against the FMU files before any instance exists, and resolve the
+    parameter links into the components' parameters.
+
+    Returns ``{component: FmuFile}``. Raises ConfigError (or FmuFileError).
+    """
+    _check_steps(system)
     files, cache = {}, {}
     for comp in system.components.values():
         path = os.path.abspath(comp.fmu)
@@ -298,16 +308,14 @@ def validate(system):
             except FmuFileError as exc:
                 raise FmuFileError(f"component {comp.name}: {exc}") from None
         files[comp.name] = cache[path]
-        if isinstance(comp.every, bool) or not isinstance(comp.every, int) or comp.every < 1:
-            raise ConfigError(f"{comp.name}: every must be an integer >= 1 base steps, got {comp.every!r}")
         for var, value in comp.parameters.items():
             v = files[comp.name].variable(var, "parameter", comp.name)
             comp.parameters[var] = check_value(comp.name, var, v, value)
-    seen = {}
-    for c in list(system.connections) + list(system.start_bindings):
+    for c in list(system.connections) + list(system.links):
         for name in (c.src, c.dst):
             if name not in system.components:
                 raise ConfigError(f"connection {c}: unknown component {name!r}")
+    seen = {}
     for c in system.connections:
         s = files[c.src].variable(c.src_var, "output", c.src)
         d = files[c.dst].variable(c.dst_var, "input", c.dst)
@@ -316,12 +324,26 @@ def validate(system):
         if (c.dst, c.dst_var) in seen:
             raise ConfigError(f"{c.dst}.{c.dst_var} is connected twice ({seen[(c.dst, c.dst_var)]} and {c})")
         seen[(c.dst, c.dst_var)] = c
+    for link in system.links:
+        dst = system.components[link.dst]
+        v = files[link.dst].variable(link.dst_var, "parameter", link.dst)
+        if link.dst_var not in dst.parameters:
+            value = parameter_value(system, files, f"{link.src}.{link.src_var}")
+            dst.parameters[link.dst_var] = check_value(link.dst, link.dst_var, v, value)
     order = topological_order(system)
-    for b in system.start_bindings:
-        files[b.src].variable(b.src_var, "output", b.src)
-        files[b.dst].variable(b.dst_var, "parameter", b.dst)
-        if order.index(b.src) > order.index(b.dst):
-            raise ConfigError(f"start binding {b}: {b.src} must come before {b.dst}")
+    if system.start_pose is not None:
+        sp = system.start_pose
+        for name in sp.source:
+            comp, var = split_name(name)
+            files[component(system, comp).name].variable(var, "output", comp)
+        for name in sp.target:
+            comp, var = split_name(name)
+            files[component(system, comp).name].variable(var, "parameter", comp)
+        src, dst = split_name(sp.source[0])[0], split_name(sp.target[0])[0]
+        if order.index(src) > order.index(dst):
+            raise ConfigError(f"start pose: {src} must come before {dst}")
+        if sp.point == "controlled":
+            start_offset(system, files)
     comp, var, _ = system.monitor
     if comp in files:
         files[comp].variable(var, "output", comp)

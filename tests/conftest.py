@@ -9,7 +9,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from orchestrator import build
 from orchestrator.fmi import FmuFile, extraction_for
-from orchestrator.system import FMU_DIR
+from orchestrator.paths import FMU_DIR
 
 
 @pytest.fixture(scope="session")

@@ -23,7 +23,7 @@ from orchestrator import build_c
 from orchestrator.cli import main
 from orchestrator.fmi import FmuFile, extraction_for
 from orchestrator.master import simulate
-from orchestrator.system import apply_replace, figure2_system
+from orchestrator.system import figure2_system
 
 C_FMU = "PiSpeedControllerC.fmu"
 PY_FMU = "PiSpeedController.fmu"
@@ -141,8 +141,8 @@ def test_swapping_in_the_c_pi_for_both_wheels_reproduces_the_lemniscate(fmu_dir,
     runs are bit-identical, see the step test above."""
     py = simulate(figure2_system("lemniscate", fmu_dir=fmu_dir))
     system = figure2_system("lemniscate", fmu_dir=fmu_dir)
-    apply_replace(system, f"pi_left={c_fmu}")
-    apply_replace(system, f"pi_right={c_fmu}")
+    system.components["pi_left"].fmu = str(c_fmu)
+    system.components["pi_right"].fmu = str(c_fmu)
     c = simulate(system)
     assert py.completed and c.completed
     assert c.fmus["pi_left"][0] == c.fmus["pi_right"][0] == str(c_fmu)

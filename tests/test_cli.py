@@ -32,7 +32,7 @@ def test_run_writes_timeseries_metrics_and_plots(two_runs):
     assert procs[0].returncode == 0, procs[0].stderr
     out = base / "a"
     assert {p.name for p in out.iterdir()} == {"timeseries.csv", "metrics.json", "tracking.png",
-                                              "dynamics.png"}
+                                              "dynamics.png", ".agv-cosim"}
     m = json.loads((out / "metrics.json").read_text())
     assert METRIC_KEYS <= set(m)
     assert m["completed"] is True and m["reason"] == "finished" and m["t_end"] == 40.0

@@ -16,7 +16,7 @@ from conftest import run_host_script
 
 from orchestrator.cli import main
 from orchestrator.master import simulate
-from orchestrator.ssp import read_system
+from orchestrator.ssp_import import read_system
 
 STEPS = 40_000  # 40 s at 1 ms
 STEP = 1e-3  # [s]

@@ -10,7 +10,8 @@ import math
 
 import pytest
 
-from orchestrator.fitness import evaluate, fitness_19, fitness_44, lost_penalty, pack_fmus
+from orchestrator.evaluators import pack_fmus, run_task
+from orchestrator.fitness import evaluate_genes, fitness_19, fitness_44, lost_penalty
 from orchestrator.system import figure2_system
 
 TOL = 1e-12
@@ -58,7 +59,7 @@ def test_evaluate_matches_the_metrics_of_the_same_run(fmu_dir):
     genes = (60.0, 100.0, 1.0)
     shipped, blobs = pack_fmus(system)
     assert all(isinstance(b, bytes) and len(b) > 1000 for b in blobs.values())
-    f, reason, t_end = evaluate(shipped, blobs, "pid", genes)
+    f, reason, t_end = run_task(evaluate_genes, shipped, blobs, ("pid", genes))
     for name, g in zip(("Kp", "Ki", "Kd"), genes):
         system.components["tracker"].parameters[name] = g
     result = simulate(system)
@@ -69,7 +70,7 @@ def test_evaluate_matches_the_metrics_of_the_same_run(fmu_dir):
     lpc = figure2_system("lemniscate", "lpc", fmu_dir)
     lpc.stop = 2.0
     shipped, blobs = pack_fmus(lpc)
-    f19, reason19, _ = evaluate(shipped, blobs, "pi", (100.0, 1000.0))
+    f19, reason19, _ = run_task(evaluate_genes, shipped, blobs, ("pi", (100.0, 1000.0)))
     result = simulate(lpc)  # the PI genes above are the PI FMU's defaults: the same run
     u, v = result.column("tracker.u"), result.column("plant.V_h")
     assert reason19 == "finished"

@@ -57,7 +57,7 @@ def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
             "--population", "4", "--generations", "6", "--stop", "1", "--workers", "0",
             "--out", str(out), "--gains-out", "none"]
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: (out / "checkpoint.pkl").exists())  # the first generation is saved
+    _wait_for(lambda: (out / "checkpoint.json").exists())  # the first generation is saved
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr

@@ -45,9 +45,10 @@ def same_run(a, b):
 @pytest.mark.parametrize("every", [{}, {"planner": 10, "tracker": 10, "ik": 10},
                                    {"planner": 3, "tracker": 7, "pi_left": 2}])
 def test_kernel_and_python_loop_give_bitwise_the_same_run(fmu_dir, coupling, every):
-    # tracker inputs are gathered from two blocks (planner, plant): the gather path is used
-    a, b = both(system(coupling=coupling, every=every))
-    assert a.reason == "finished" and len(a.data) == 2000
+    # tracker inputs are gathered from two blocks (planner, plant): the gather path is used;
+    # 2.1 s = 2100 steps is a whole number of steps of every rate (lcm(3, 7, 2) = 42)
+    a, b = both(system(stop=2.1, coupling=coupling, every=every))
+    assert a.reason == "finished" and len(a.data) == 2100
     same_run(a, b)
 
 

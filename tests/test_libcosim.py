@@ -14,7 +14,7 @@ from conftest import run_host_script
 
 from orchestrator.cli import main
 from orchestrator.master import simulate
-from orchestrator.ssp import read_system
+from orchestrator.ssp_import import read_system
 
 STEPS = 40_000  # 40 s at 1 ms
 STEP_NS = 1_000_000  # libcosim time is integer nanoseconds

@@ -98,13 +98,13 @@ def test_every_n_everywhere_equals_a_base_step_n_times_longer(probe_fmu):
 
 
 def test_phase_schedule_and_per_step_check_give_the_same_run(probe_fmu, monkeypatch):
-    system = probe_system(probe_fmu, 3)
+    system = probe_system(probe_fmu, 3, stop=0.054)  # 54 steps: whole steps of 3 and 2
     system.components["after"].every = 2
     scheduled = simulate(system.copy())
     monkeypatch.setattr(master, "_schedule", lambda plan, everies, limit=1000: None)
     checked = simulate(system.copy())  # the path taken when lcm(every) > 1000
     assert np.array_equal(scheduled.data, checked.data)
-    assert np.array_equal(checked.column("after.steps"), np.arange(50) // 2 + 1.0)
+    assert np.array_equal(checked.column("after.steps"), np.arange(54) // 2 + 1.0)
 
 
 def test_explicit_every_one_is_the_default_run(fmu_dir):

@@ -106,7 +106,7 @@ def test_default_gains_are_table_2_lemniscate_as_in_gains_paper(fmu_dir):
     # Table 2 lives in gains/paper.toml; the FMU's start values must be its lemniscate row
     import tomllib
     from fmpy import read_model_description
-    from orchestrator.system import ROOT
+    from orchestrator.paths import ROOT
     table2 = tomllib.loads((ROOT / "gains" / "paper.toml").read_text())["pid"]["lemniscate"]
     md = read_model_description(str(fmu_dir / "PidTracker.fmu"))
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}

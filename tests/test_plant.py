@@ -137,8 +137,8 @@ def test_internal_rk4_converges_at_fourth_order(fmu_dir):
 ])
 def test_plant_rejects_impossible_parameters(fmu_dir, name, value, message):
     from orchestrator.master import InitError, simulate
-    from orchestrator.system import apply_set, figure2_system
+    from orchestrator.system import figure2_system
     s = figure2_system("circle")
-    apply_set(s, f"plant.{name}={value}")
+    s.components["plant"].parameters[name] = value
     with pytest.raises(InitError, match=message):
         simulate(s)

@@ -12,7 +12,9 @@ from lxml import etree
 
 from orchestrator.cli import main
 from orchestrator.master import simulate
-from orchestrator.ssp import NS, export_ssp, read_system
+from orchestrator.ssp import NS
+from orchestrator.ssp_export import export_ssp
+from orchestrator.ssp_import import read_system
 from orchestrator.system import figure2_system
 
 from conftest import error_line
@@ -98,7 +100,8 @@ def test_start_binding_is_resolved_to_the_planners_start_point(exported):
     point from its own curve code."""
     _, paths = exported
     plant = _ssv(paths["dir"] / "resources" / "plant.ssv")
-    assert set(plant) == {"x0", "y0"}
+    assert set(plant) == {"x0", "y0", "phi0"}  # the start pose, resolved at export
+    assert plant["phi0"] == 0.0  # the default reading: heading 0
     assert plant["x0"] == pytest.approx(LEMNISCATE_X0, abs=1e-12)
     assert plant["y0"] == pytest.approx(0.0, abs=1e-12)
     assert _ssv(paths["dir"] / "resources" / "planner.ssv") == {"curve": 3.0}
@@ -125,10 +128,10 @@ def test_reading_the_export_gives_back_the_system(exported):
             assert b.every == comp.every
             expected = dict(comp.parameters)
             if name == "plant":
-                expected.update(x0=b.parameters["x0"], y0=b.parameters["y0"])
+                expected.update(x0=b.parameters["x0"], y0=b.parameters["y0"], phi0=0.0)
             assert b.parameters == expected
         assert back.connections == system.connections
-        assert back.start_bindings == system.start_bindings
+        assert back.start_pose is None  # resolved into the plant's parameter set instead
         assert (back.step, back.stop, back.coupling) == (system.step, system.stop, system.coupling)
         assert back.loop_breakers == system.loop_breakers and back.monitor == system.monitor
         assert back.label == "lemniscate-lpc"
@@ -184,7 +187,7 @@ def test_cli_export_then_run_system(fmu_dir, tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["export-ssp", "spiral"], "unknown trajectory 'spiral'"),
-    (["run", "lemniscate", "--system", "x.ssd"], "either a TRAJECTORY or --system"),
+    (["run", "lemniscate", "--system", "x.ssd"], "give either a system (--system) or a trajectory, not both"),
     (["run", "--system", "/nonexistent/x.ssp"], "system file not found"),
 ])
 def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message):
@@ -197,7 +200,8 @@ def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message
 def test_export_refuses_to_overwrite_a_folder_that_is_not_an_export(fmu_dir, tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("mine")
     assert main(["export-ssp", "lemniscate", "--out", str(tmp_path)]) == 2
-    assert "is not an SSP export" in capsys.readouterr().err
+    assert "the directory holds files this project did not write (e.g. 'keep.txt')" in \
+        capsys.readouterr().err
     assert (tmp_path / "keep.txt").read_text() == "mine"
 
 

@@ -5,14 +5,19 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.studies import FRICTION, SPREAD, friction_samples
+from orchestrator.studies import FRICTION, SPREAD, friction_samples, nominal_friction
 
 
-def test_friction_samples_are_reproducible_and_within_50_percent():
-    a, b = friction_samples(200, seed=7), friction_samples(200, seed=7)
+def test_friction_samples_are_reproducible_and_within_50_percent(fmu_dir):
+    from orchestrator.system import figure2_system
+    nominal = nominal_friction(figure2_system("circle", fmu_dir=fmu_dir))
+    # Table 1, read from the plant FMU's start values (not copied into the orchestrator)
+    assert nominal == {"F_sw": 2.94e-2, "F_vw": 5e-4, "C_roll": 0.01, "F_sh": 0.1, "F_vh": 0.01}
+    a, b = friction_samples(nominal, 200, seed=7), friction_samples(nominal, 200, seed=7)
     assert a == b  # same seed, same samples (the same for both controllers)
-    assert friction_samples(200, seed=8) != a
-    for name, nominal in FRICTION.items():
+    assert friction_samples(nominal, 200, seed=8) != a
+    assert set(a[0]) == set(FRICTION)
+    for name, nominal in nominal.items():
         ratio = np.array([s[name] for s in a]) / nominal
         assert ratio.min() >= 1 - SPREAD and ratio.max() <= 1 + SPREAD
         # 200 uniform samples cover the range: the extremes lie within 5 % of its ends
@@ -20,7 +25,7 @@ def test_friction_samples_are_reproducible_and_within_50_percent():
 
 
 @pytest.mark.parametrize("argv,words", [
-    (["studies", "--samples", "0"], "--samples must be >= 1, got 0"),
+    (["studies", "--samples", "0"], "samples must be an integer >= 1, got 0"),
     (["studies", "--only", "squircle"], "unknown trajectory 'squircle'"),
     (["studies", "--study", "weather"], "invalid choice: 'weather'"),
 ])

@@ -4,28 +4,23 @@ FMU is instantiated; every bad input is a ConfigError with a one-line message.""
 
 import math
 import string
-from types import SimpleNamespace
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.cli import build_system
+from orchestrator.cli import make_parser, system_options
+from orchestrator.config import make_system
 from orchestrator.errors import ConfigError
-from orchestrator.system import (apply_set, figure2_system, topological_order, validate)
+from orchestrator.system import figure2_system, topological_order, validate
 
 
-def args(**kw):
-    base = dict(scenario=None, controller=None, gains=None, replace=[], sets=[], every=[],
-                stop=None, step=None, coupling=None, system=None)
-    base.update(kw)
-    return SimpleNamespace(**base)
-
-
-def check(a, trajectory="circle"):
-    """build_system + validate: a System, or a ConfigError with a one-line message."""
+def check(*argv, trajectory="circle"):
+    """``run [trajectory] argv`` as the CLI parses it, through the configuration layer and
+    validation: a System, or a ConfigError with a one-line message."""
     try:
-        s = build_system(a, trajectory)
+        a = make_parser().parse_args(["run", *([trajectory] if trajectory else []), *argv])
+        s = make_system(a.trajectory, **system_options(a))
         validate(s)
         return s
     except ConfigError as exc:
@@ -48,7 +43,8 @@ def test_algebraic_loop_without_breaker_is_rejected(fmu_dir):
 
 
 def test_valid_overrides_reach_the_system(fmu_dir):
-    s = check(args(sets=["plant.L_b=1.2", "tracker.K=1", "plant.gamma_max=inf"], stop=2.0))
+    s = check("--set", "plant.L_b=1.2", "--set", "tracker.K=1", "--set", "plant.gamma_max=inf",
+              "--stop", "2.0")
     assert s.components["plant"].parameters["L_b"] == 1.2
     assert s.components["tracker"].parameters["K"] == 1.0
     assert s.components["plant"].parameters["gamma_max"] == math.inf
@@ -56,18 +52,16 @@ def test_valid_overrides_reach_the_system(fmu_dir):
 
 
 @pytest.mark.parametrize("assignment,message", [
-    ("plant.L_b", "--set expects component.variable=value"),
-    ("L_b=1", "--set name must be written component.variable"),
+    ("plant.L_b", "--set expects NAME=VALUE"),
+    ("L_b=1", "parameter name must be written component.variable"),
     ("plant.x_h=1", "has no parameter 'x_h'"),  # an output is not a parameter
     ("planner.curve=1.5", "planner.curve is an Integer, got 1.5"),
     ("plant.m=1e400", "plant.m must be finite"),
     ("plant.m=1e20", "out of range"),
 ])
 def test_bad_assignments(fmu_dir, assignment, message):
-    with pytest.raises(ConfigError, match=message):
-        s = figure2_system("circle")
-        apply_set(s, assignment)
-        validate(s)
+    out = check("--set", assignment)
+    assert isinstance(out, ConfigError) and message in str(out), out
 
 
 values = st.one_of(
@@ -84,7 +78,7 @@ names = st.sampled_from(["plant.m", "plant.L_b", "tracker.K", "tracker.a", "pi_l
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(name=names, value=values)
 def test_hostile_set_values_give_a_config_error_or_a_valid_system(fmu_dir, name, value):
-    out = check(args(sets=[f"{name}={value}"]))
+    out = check(f"--set={name}={value}")
     if not isinstance(out, ConfigError):
         comp, var = name.split(".")
         v = out.components[comp].parameters[var]
@@ -126,7 +120,7 @@ def _toml(d):
 def test_hostile_scenario_files(fmu_dir, tmp_path_factory, data):
     path = tmp_path_factory.mktemp("scen") / "s.toml"
     path.write_text(_toml(data))
-    out = check(args(scenario=str(path)), trajectory=None)
+    out = check("--scenario", str(path), trajectory=None)
     if not isinstance(out, ConfigError):
         assert out.stop > 0 and out.step > 0
 
@@ -136,19 +130,19 @@ def test_hostile_scenario_files(fmu_dir, tmp_path_factory, data):
 def test_binary_garbage_scenario_files(fmu_dir, tmp_path_factory, blob):
     path = tmp_path_factory.mktemp("bin") / "s.toml"
     path.write_bytes(blob)
-    out = check(args(scenario=str(path)), trajectory="circle")
+    out = check("--scenario", str(path), trajectory="circle")
     assert isinstance(out, (ConfigError, type(figure2_system("circle"))))
 
 
 def test_empty_scenario_needs_a_trajectory(fmu_dir, tmp_path):
     path = tmp_path / "empty.toml"
     path.write_text("")
-    with pytest.raises(ConfigError, match="no trajectory given"):
-        build_system(args(scenario=str(path)), None)
+    out = check("--scenario", str(path), trajectory=None)
+    assert isinstance(out, ConfigError) and "no trajectory given" in str(out)
 
 
 def test_fast_outer_loop_preset_sets_the_rates(fmu_dir):
-    from orchestrator.system import ROOT
-    s = check(args(scenario=str(ROOT / "scenarios" / "fast_outer_loop.toml")), trajectory=None)
+    from orchestrator.paths import ROOT
+    s = check("--scenario", str(ROOT / "scenarios" / "fast_outer_loop.toml"), trajectory=None)
     assert {n: c.every for n, c in s.components.items()} == {
         "planner": 10, "tracker": 10, "ik": 10, "pi_left": 1, "pi_right": 1, "plant": 1}

@@ -14,7 +14,7 @@ import pytest
 
 import orchestrator.fitness as fitness
 from orchestrator.cli import main
-from orchestrator.system import ROOT
+from orchestrator.paths import ROOT
 
 TINY = ["--population", "4", "--generations", "2", "--stop", "0.5"]
 
@@ -60,13 +60,11 @@ def test_unreadable_and_incomplete_gains_files(capsys, tmp_path):
 def test_gains_presets_reach_the_system():
     """--gains paper applies Table 2; the default (tuned) applies gains/tuned.toml; --set wins."""
     import tomllib
-    from orchestrator.cli import build_system, make_parser
-    args = make_parser().parse_args(["run", "ellipse", "--controller", "pid", "--gains", "paper"])
-    tracker = build_system(args, "ellipse").components["tracker"].parameters
+    from orchestrator.config import make_system
+    tracker = make_system("ellipse", controller="pid", gains="paper").components["tracker"].parameters
     assert tracker == {"Kp": 12.4902, "Ki": 1.4421, "Kd": 2.2661}
     tuned = tomllib.loads((ROOT / "gains" / "tuned.toml").read_text())
-    args = make_parser().parse_args(["run", "circle", "--controller", "pid", "--set", "tracker.Kd=0.5"])
-    system = build_system(args, "circle")
+    system = make_system("circle", controller="pid", parameters={"tracker.Kd": 0.5})
     assert system.components["tracker"].parameters["Kp"] == tuned["pid"]["circle"]["Kp"]
     assert system.components["tracker"].parameters["Kd"] == 0.5
     if "pi" in tuned:  # the tuned PI gains are the default for every run
@@ -75,7 +73,12 @@ def test_gains_presets_reach_the_system():
 
 def tune_argv(out, *extra):
     return ["tune", "pid", "--trajectory", "circle", *TINY, "--out", str(out),
-            "--gains-out", str(out / "gains.toml"), *extra]
+            "--gains-out", str(gains_file(out)), *extra]
+
+
+def gains_file(out):
+    """Where a test tuning writes its gains: beside its output directory."""
+    return out.parent / f"{out.name}-gains.toml"
 
 
 def test_resume_after_interruption_redoes_no_finished_generation(capsys, tmp_path, fmu_dir, monkeypatch):
@@ -89,15 +92,15 @@ def test_resume_after_interruption_redoes_no_finished_generation(capsys, tmp_pat
     assert len(rows) == 3 and new_per_gen[0] == 4
 
     calls = []
-    real = fitness.evaluate
+    real = fitness.evaluate_genes
 
-    def counting(*a, **k):
-        calls.append(a[-1])
+    def counting(system, item):
+        calls.append(item[1])
         if stop_after is not None and len(calls) > stop_after:
             raise KeyboardInterrupt
-        return real(*a, **k)
+        return real(system, item)
 
-    monkeypatch.setattr(fitness, "evaluate", counting)
+    monkeypatch.setattr(fitness, "evaluate_genes", counting)
     part = tmp_path / "part"
     assert sum(new_per_gen[1:]) > 0  # later generations simulate something
     stop_after = new_per_gen[0]  # interrupt at the first simulation after generation 0
@@ -197,17 +200,18 @@ def test_tuning_through_an_existing_dask_cluster(capsys, tmp_path, fmu_dir, dask
     assert "best" in err and "mean" in err  # the per-generation progress bar
     assert main(tune_argv(local, "--workers", "0")) == 0
     assert (remote / "history.csv").read_text() == (local / "history.csv").read_text()
-    for name in ("history.csv", "convergence.png", "checkpoint.pkl", "best.toml", "gains.toml"):
+    for name in ("history.csv", "convergence.png", "checkpoint.json", "best.toml"):
         assert (remote / name).stat().st_size > 0, name
     import tomllib
-    g = tomllib.loads((remote / "gains.toml").read_text())["pid"]["circle"]
+    g = tomllib.loads(gains_file(remote).read_text())["pid"]["circle"]
     assert 0 <= g["Kp"] <= 200 and 0 <= g["Ki"] <= 500 and 0 <= g["Kd"] <= 10  # inside the bounds
     assert g["fitness"] < 1.0  # the best of the population completed its 0.5 s
 
 
 def test_shipped_system_names_no_local_path(fmu_dir):
     from orchestrator.system import figure2_system
-    shipped, blobs = fitness.pack_fmus(figure2_system("circle", "pid", fmu_dir))
+    from orchestrator.evaluators import pack_fmus
+    shipped, blobs = pack_fmus(figure2_system("circle", "pid", fmu_dir))
     for comp in shipped.components.values():
         assert os.sep not in comp.fmu and comp.fmu in blobs
 
@@ -241,7 +245,7 @@ def test_a_worker_dying_mid_tuning_loses_no_generation(tmp_path, fmu_dir):
         tune = subprocess.Popen([sys.executable, "-m", "orchestrator", *tune_argv(remote, *argv),
                                  "--scheduler", addr], cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
-        while not (remote / "checkpoint.pkl").exists():
+        while not (remote / "checkpoint.json").exists():
             assert tune.poll() is None, tune.stderr.read()
             time.sleep(0.02)
         procs[1].kill()  # a worker dies in the middle of generation 1

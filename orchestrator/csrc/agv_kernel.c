@@ -13,6 +13,7 @@
  * re-enter the interpreter through PyGILState_Ensure, which is then cheap.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stddef.h>
 #include <string.h>
 #include <time.h>
@@ -45,7 +46,7 @@ enum {
     AGV_STEP = 2,     /* fmi2DoStep ... */
     AGV_GET = 3,      /* fmi2GetReal ... */
     AGV_BOUND = 4,    /* sum of squares of y not < bound2 (NaN included) */
-    AGV_MONITOR = 5,  /* y[mon] not <= e_max */
+    AGV_MONITOR = 5,  /* fabs(y[mon]) not <= e_max */
     AGV_STOP = 6      /* *stop became non-zero */
 };
 
@@ -123,7 +124,7 @@ long agv_run(agv_component *cs, long nc, double *y, double *y_prev, long ny, int
             event[0] = AGV_BOUND;
             return n - n0 + 1;
         }
-        if (mon >= 0 && !(y[mon] <= e_max)) {
+        if (mon >= 0 && !(fabs(y[mon]) <= e_max)) {
             event[0] = AGV_MONITOR;
             return n - n0 + 1;
         }

@@ -1,0 +1,237 @@
+"""One configuration layer: every run's system is built here, from keyword arguments.
+
+``make_system(trajectory, controller=..., parameters=..., ...)`` is the only place where a
+run is configured. The CLI, ``tune``, ``export-ssp``, ``paper``, ``studies``, ``bench`` and
+the Python API (:func:`orchestrator.simulate`) all call it with keywords; none of them
+passes an argparse namespace, and the help texts of the CLI read their defaults from
+``OPTIONS`` below.
+
+Precedence (highest first), the same for every setting:
+
+1. the keyword argument (on the command line: the option, ``--set``, ``--replace``,
+   ``--every``);
+2. the scenario file (``scenario=``: its keys and its ``[parameters]``, ``[fmus]``,
+   ``[every]`` tables), or the SSD/SSP system (``system=``: its parameter sets, step,
+   coupling and monitor);
+3. the gains file (``gains=``, PI and PID gains only);
+4. what a reading implies (``start``: the plant's initial pose; ``error``: the PID's error
+   signal; linked parameters such as the planner's sensor offset = the tracker's ``a``);
+5. the built-in default of ``OPTIONS``, and for component parameters the FMU's own start
+   value.
+
+A keyword given as ``None`` counts as not given.
+"""
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import ConfigError
+from .paths import FMU_DIR
+
+
+@dataclass(frozen=True)
+class Option:
+    """One run setting: its name, built-in default, allowed values and help text."""
+
+    name: str
+    default: object
+    help: str
+    choices: tuple = None
+
+
+OPTIONS = (
+    Option("controller", "lpc", "trajectory tracker", ("lpc", "pid")),
+    Option("gains", "tuned", "PID tracker and PI gains: tuned (gains/tuned.toml), paper "
+                             "(Table 2, gains/paper.toml) or a TOML file"),
+    Option("stop", 40.0, "stop time [s]"),
+    Option("step", 1e-3, "communication step [s]"),
+    Option("coupling", "gs", "gs: Gauss-Seidel in Figure 2 order; jacobi: every block on the "
+                             "outputs of the previous communication point", ("gs", "jacobi")),
+    Option("e_max", 0.40, "track-loss threshold [m] on the error (section 5); inf = never stop"),
+    Option("step_timeout", None, "stop with a fault when one FMU call takes longer than this "
+                                 "wall time [s]; none = no limit"),
+)
+OPTION = {o.name: o for o in OPTIONS}
+DEFAULTS = {o.name: o.default for o in OPTIONS}
+
+# Keys a scenario file may hold: the run settings above, the trajectory, and three tables.
+SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "fmus", "every")
+
+
+def help_text(name):
+    """The CLI help of option ``name``, ending with its built-in default."""
+    o = OPTION[name]
+    default = o.default
+    shown = "none" if default is None else (f"{default:g}" if isinstance(default, float) else default)
+    return f"{o.help} (default {shown})"
+
+
+def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
+                parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
+                coupling=None, e_max=None, step_timeout=None, fmu_dir=FMU_DIR):
+    """The :class:`~orchestrator.system.System` of one run, from keyword arguments.
+
+    Parameters
+    ----------
+    trajectory : str, optional
+        ``circle``, ``ellipse`` or ``lemniscate`` (or given by the scenario file).
+    controller : str, optional
+        ``lpc`` (default) or ``pid``.
+    scenario : str or path, optional
+        A TOML scenario file (see README); its paths are relative to the file.
+    system : str or path, optional
+        An SSD file, a folder holding ``SystemStructure.ssd`` or a ``.ssp`` archive, instead
+        of the built-in Figure 2 system (then ``trajectory``, ``controller`` and
+        ``scenario`` must not be given).
+    parameters : mapping, optional
+        ``{"component.variable": value}``: parameters to set before initialisation.
+    replace : mapping, optional
+        ``{"component": "path/to/other.fmu"}``: another FMU file for a component.
+    every : mapping, optional
+        ``{"component": n}``: step the component every ``n`` base steps (multi-rate).
+    gains : str, optional
+        ``tuned`` (default), ``paper`` or a gains file (TOML) for the PID and PI gains.
+    stop, step : float, optional
+        Stop time and communication step [s] (defaults 40 and 0.001).
+    coupling : str, optional
+        ``gs`` (default) or ``jacobi``.
+    e_max : float, optional
+        Track-loss threshold [m] (default 0.40; ``math.inf`` never stops).
+    step_timeout : float, optional
+        Wall-time limit [s] of one FMU call (default: none).
+    fmu_dir : path, optional
+        Where the built-in system's FMUs are (default the project's ``fmus/``).
+
+    Returns
+    -------
+    System
+        Not yet validated against the FMU files (the master does that before anything is
+        instantiated); ``system.label`` names the run, ``system.settings`` holds the
+        resolved settings.
+    """
+    from . import gains as G
+    from . import system as S
+    from .scenario import load_scenario
+    given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
+             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout}
+    if system is not None:
+        for name, value in (("trajectory", trajectory), ("controller", controller),
+                            ("scenario", scenario)):
+            if value is not None:
+                raise ConfigError(f"give either a system (--system) or a {name}, not both "
+                                  "(edit the SSD instead)")
+        from .ssp_import import read_system
+        sysm = read_system(system)
+        file_settings = {"stop": sysm.stop, "step": sysm.step, "coupling": sysm.coupling,
+                         "e_max": sysm.monitor[2]}
+        data, base = {}, Path(".")
+        label = _label(sysm.label)
+    else:
+        data = load_scenario(scenario) if scenario is not None else {}
+        base = Path(os.path.abspath(scenario)).parent if scenario is not None else Path(".")
+        trajectory = trajectory if trajectory is not None else data.get("trajectory")
+        if trajectory is None:
+            raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
+        file_settings = {k: data[k] for k in OPTION if k in data}
+        ctrl = _pick("controller", given, file_settings)
+        sysm = S.figure2_system(trajectory, ctrl, fmu_dir)
+        label = Path(scenario).stem if scenario is not None else sysm.label
+    settings = {name: _pick(name, given, file_settings) for name in OPTION}
+    _check_choices(settings)
+    sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
+    sysm.step_timeout = settings["step_timeout"]
+    sysm.monitor = (sysm.monitor[0], sysm.monitor[1], _e_max(settings["e_max"]))
+    # component files: keyword > scenario [fmus]
+    for comp, path in (data.get("fmus") or {}).items():
+        S.component(sysm, comp).fmu = str(base / path)
+    for comp, path in (replace or {}).items():
+        if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+            raise ConfigError(f"replace: {comp} needs a path to an .fmu file, got {path!r}")
+        S.component(sysm, comp).fmu = os.path.abspath(os.fspath(path))
+    if replace:
+        label += "+" + "+".join(f"{c}={Path(p).stem}" for c, p in sorted(replace.items()))
+    # multi-rate: keyword > scenario [every]
+    for comp, n in {**(data.get("every") or {}), **(every or {})}.items():
+        S.component(sysm, comp).every = n
+    # parameters: keyword > scenario > (SSD parameter sets, already on the components)
+    for layer in (_scenario_parameters(data), parameters or {}):  # lowest first
+        for name, value in layer.items():
+            comp, var = S.split_name(name, "parameter name")
+            S.component(sysm, comp).parameters[var] = value
+    if system is None:  # the gains file fills what is still unset
+        G.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])
+    sysm.label = _label(label)
+    sysm.settings = dict(settings, trajectory=trajectory, scenario=scenario and str(scenario),
+                         system=system and str(system))
+    return sysm
+
+
+def _pick(name, given, file_settings):
+    if given.get(name) is not None:
+        return given[name]
+    if name in file_settings:
+        return file_settings[name]
+    return DEFAULTS[name]
+
+
+def _check_choices(settings):
+    for name, value in settings.items():
+        o = OPTION[name]
+        if o.choices and value not in o.choices:
+            raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(o.choices)}")
+
+
+def _e_max(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"e_max must be a number > 0 [m] or inf, got {value!r}") from None
+    if math.isnan(value) or value <= 0.0:
+        raise ConfigError(f"e_max must be > 0 [m] (inf = never stop), got {value!r}")
+    return float(value)
+
+
+def _scenario_parameters(data):
+    out = {}
+    for comp, table in (data.get("parameters") or {}).items():
+        for var, value in table.items():
+            out[f"{comp}.{var}"] = value
+    return out
+
+
+_LABEL_CHARS = re.compile(r"[^A-Za-z0-9._+=-]+")
+
+
+def _label(text):
+    """A run's label as a safe directory name: never a path (no separators, no '..')."""
+    label = _LABEL_CHARS.sub("_", str(text)).strip("._") or "system"
+    return label[:120]
+
+
+def parse_value(text):
+    """A value written on the command line: an integer or a float (inf and nan are parsed;
+    checks against the FMU come later)."""
+    t = text.strip()
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        raise ConfigError(f"value must be a number, got {text!r}") from None
+
+
+def parse_assignments(items, what, convert=parse_value):
+    """``["name=value", ...]`` (command-line form) as ``{name: convert(value)}``."""
+    out = {}
+    for item in items or ():
+        name, eq, value = item.partition("=")
+        if not eq or not name.strip() or not value.strip():
+            raise ConfigError(f"{what} expects NAME=VALUE, got {item!r}")
+        out[name.strip()] = convert(value)
+    return out

@@ -1,0 +1,158 @@
+"""Writing files and result directories atomically, and never where the project must not.
+
+- :func:`atomic_write`: bytes through a temporary file in the same directory and
+  ``os.replace``.
+- :func:`atomic_dir`: a result directory is written into a fresh temporary directory next
+  to its target and swapped into place at the end, so a failed or interrupted command never
+  leaves a half-written directory.
+- :func:`check_output_dir`: before anything is computed, a target that exists must be a
+  directory this project wrote: it holds the marker file ``.agv-cosim`` listing what was
+  written, or only names the command itself writes. A file, or a directory holding anything
+  else (the user's files, the current directory, the project's sources), is refused with a
+  one-line error and left alone.
+- Temporary directories carry the writing process's id; one whose process is gone (killed
+  with SIGKILL) is removed by the next write beside it (:func:`remove_stale`).
+"""
+
+import fcntl
+import json
+import os
+import re
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import ConfigError
+
+MARKER = ".agv-cosim"  # in every result directory: what the project wrote there
+_STALE = re.compile(r"^\..+\.(?:tmp|old)-(\d+)-[A-Za-z0-9_]+$")
+
+
+def atomic_write(path, data):
+    """Write bytes to ``path`` through a temp file in the same directory and os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-{os.getpid()}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(parent):
+    """Remove temporary directories and files that a killed process of this project left in
+    ``parent`` (names ``.<name>.tmp-<pid>-<random>`` or ``.old-``, process gone)."""
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:
+        return
+    for e in entries:
+        m = _STALE.match(e.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            if e.is_dir(follow_symlinks=False):
+                shutil.rmtree(e.path, ignore_errors=True)
+            else:
+                try:
+                    os.unlink(e.path)
+                except OSError:
+                    pass
+
+
+def written_by_project(path, names=()):
+    """True if directory ``path`` holds only what this project writes: the entries its
+    marker lists, or ``names`` (what the command writes), plus the marker itself."""
+    try:
+        entries = set(os.listdir(path))
+    except OSError:
+        return False
+    known = set(names) | {MARKER}
+    try:
+        known |= set(json.loads((Path(path) / MARKER).read_text())["entries"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return entries <= known
+
+
+def check_output_dir(path, names=(), option="--out"):
+    """ConfigError unless ``path`` can be (re)written as a result directory: it does not
+    exist, is empty, or holds only what this project wrote there (see the module doc)."""
+    p = Path(path)
+    if not str(path).strip():
+        raise ConfigError(f"{option} needs a directory name")
+    if p.is_symlink() or (p.exists() and not p.is_dir()):
+        raise ConfigError(f"{option} {path}: exists and is not a directory; "
+                          "choose a new directory name")
+    if p.is_dir() and not written_by_project(p, names):
+        sample = sorted(set(os.listdir(p)) - set(names) - {MARKER})[:1]
+        raise ConfigError(f"{option} {path}: the directory holds files this project did not "
+                          f"write (e.g. {sample[0]!r}); choose a new or empty directory")
+    if len(p.name.encode()) > 200:
+        raise ConfigError(f"{option} {path}: the name is too long (at most 200 bytes)")
+    return p
+
+
+@contextmanager
+def atomic_dir(out_dir, names=()):
+    """Yield a fresh directory next to ``out_dir``; on success it replaces ``out_dir``
+    (checked again with :func:`check_output_dir` under the lock), on any exception (Ctrl-C
+    included) it is removed. The marker file lists what was written."""
+    out_dir = Path(os.path.abspath(out_dir))
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale(out_dir.parent)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-{os.getpid()}-",
+                                    dir=out_dir.parent))
+    except OSError as exc:
+        raise ConfigError(f"cannot write into {out_dir.parent}: {exc.strerror}") from None
+    os.chmod(tmp, 0o755)  # mkdtemp makes it private; results are for everyone to read
+    try:
+        yield tmp
+        entries = sorted(os.listdir(tmp))
+        (tmp / MARKER).write_text(json.dumps({"written_by": "agv-cosim", "entries": entries},
+                                             indent=1) + "\n")
+        swap_into_place(tmp, out_dir, names)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def swap_into_place(tmp, target, names=()):
+    """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards), if
+    ``target`` is absent or a result directory of this project (else ConfigError).
+
+    Serialised by a lock on the parent directory, so two commands writing the same
+    target one after the other leave one complete result, never a mix.
+    """
+    target = Path(target)
+    fd = os.open(target.parent, os.O_RDONLY)  # lock the parent directory itself: no lock file
+    old = None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        check_output_dir(target, names)
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-",
+                                        dir=target.parent))
+            os.replace(target, old / target.name)
+        os.replace(tmp, target)
+    finally:
+        os.close(fd)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,25 @@
+"""Where the project keeps its files: the checkout's root and the folders below it.
+
+Every other module takes these paths from here. Files the project writes name project files
+relative to ``ROOT`` (:func:`relative`), never by a path of the machine that made them.
+"""
+
+import os
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+FMU_DIR = ROOT / "fmus"  # built FMUs (not committed)
+RESULTS_DIR = ROOT / "results"  # default home of every result the project writes
+GAINS_DIR = ROOT / "gains"  # committed gains files
+SOURCES_DIR = ROOT / "sources"  # FMU sources (never imported by the orchestrator)
+BUILD_DIR = ROOT / "build"  # compiled kernel, bench FMUs (not committed)
+
+
+def relative(path):
+    """``path`` relative to the project root when it lies inside it (as a POSIX string), else
+    the path as given: what the project writes into its outputs."""
+    p = Path(os.path.abspath(path))
+    try:
+        return p.relative_to(ROOT).as_posix()
+    except ValueError:
+        return str(path)

@@ -1,0 +1,78 @@
+"""Scenario files: the choices of a run as TOML data (README, "A scenario file").
+
+A scenario holds the keys of :data:`orchestrator.config.SCENARIO_KEYS`: the trajectory, the
+run settings of :data:`orchestrator.config.OPTIONS`, and the tables ``[parameters.COMP]``
+(``variable = number``), ``[fmus]`` (``component = "path.fmu"``, relative to the file) and
+``[every]`` (``component = N``). Anything else is a one-line error naming the key; values
+of the wrong type are refused here, before anything is simulated.
+"""
+
+import tomllib
+
+from .errors import ConfigError
+
+MAX_TEXT = 80  # characters of a bad value quoted in an error line
+
+
+def quote(value):
+    """``repr(value)``, cut to ``MAX_TEXT`` characters: error lines stay one short line."""
+    text = repr(value)
+    return text if len(text) <= MAX_TEXT else text[:MAX_TEXT - 5] + " ...)"
+
+
+def read_toml(path, what, hint=""):
+    """Parse the TOML file ``path``; ConfigError naming ``what`` it is if that fails."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}{hint}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} {path} is a directory, not a TOML file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"{what} {path} is not valid TOML: {first[:MAX_TEXT]}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {path} is nested too deeply to be a scenario") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
+
+
+def _number(path, key, value, integer=False):
+    if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
+        kind = "an integer" if integer else "a number"
+        raise ConfigError(f"scenario file {path}: {key} must be {kind}, got {quote(value)}")
+    return value
+
+
+def load_scenario(path):
+    """Read a TOML scenario file into a dict with only known keys and checked types."""
+    from .config import OPTION, SCENARIO_KEYS
+    data = read_toml(path, "scenario file")
+    unknown = sorted(set(data) - set(SCENARIO_KEYS))
+    if unknown:
+        raise ConfigError(f"scenario file {path}: unknown key {quote(unknown[0])}; "
+                          f"allowed: {', '.join(SCENARIO_KEYS)}")
+    for key in ("parameters", "fmus", "every"):
+        if key in data and not isinstance(data[key], dict):
+            raise ConfigError(f"scenario file {path}: [{key}] must be a table")
+    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items() if o.choices):
+        if key in data and not isinstance(data[key], str):
+            raise ConfigError(f"scenario file {path}: {key} must be a string, got {quote(data[key])}")
+    for key in ("stop", "step", "step_timeout", "e_max"):  # TOML writes infinity as inf
+        if key in data:
+            _number(path, key, data[key])
+    for comp, table in data.get("parameters", {}).items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"scenario file {path}: [parameters.{comp}] must be a table of "
+                              "variable = number")
+        for var, value in table.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{comp}.{var} must be a number, got {quote(value)}")
+    for comp, value in data.get("fmus", {}).items():
+        if not isinstance(value, str):
+            raise ConfigError(f"scenario file {path}: [fmus] {comp} must be a path string, "
+                              f"got {quote(value)}")
+    for comp, value in data.get("every", {}).items():
+        _number(path, f"[every] {comp}", value, integer=True)
+    return data

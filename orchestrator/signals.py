@@ -1,0 +1,54 @@
+"""Signals: SIGINT and SIGTERM stop what runs at a safe point instead of inside it.
+
+While a simulation runs (loading, initialisation, the loop, freeing) or results are being
+written, SIGINT/SIGTERM set a flag and the work stops at the next safe point (the master
+after the current step: reason "interrupted"; a writer after the files are complete),
+instead of raising KeyboardInterrupt inside an FMU's Python code (where pythonfmu turns it
+into fmi2Fatal, a "fault") or between two files of a result. A second signal raises
+KeyboardInterrupt at once, so a hung FMU can still be broken into.
+"""
+
+import contextlib
+import ctypes
+import signal
+import threading
+
+
+class StopFlag(list):
+    """``[reason]``: False, True (a signal) or a StepTimeout; mirrored into ``self.c``, a C
+    int that the stepping kernel polls after every step."""
+
+    def __init__(self):
+        super().__init__([False])
+        self.c = ctypes.c_int(0)
+
+    def __setitem__(self, i, value):
+        super().__setitem__(i, value)
+        self.c.value = 1 if value else 0
+
+
+@contextlib.contextmanager
+def deferred_signals(flag=None):
+    """Within the block, SIGINT/SIGTERM set ``flag[0] = True`` (a new :class:`StopFlag` if
+    none is given; yielded) instead of interrupting; a second signal raises
+    KeyboardInterrupt. Only Python-level handlers are replaced (an ignored or default signal
+    is left alone), and only in the main thread; the previous handlers are restored."""
+    flag = StopFlag() if flag is None else flag
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum, frame):
+        if flag[0]:  # a second signal, or one after a step timeout
+            raise KeyboardInterrupt
+        flag[0] = True
+
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if callable(signal.getsignal(sig)):
+                old[sig] = signal.signal(sig, handler)
+        yield flag
+    finally:
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
