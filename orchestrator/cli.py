@@ -66,6 +66,7 @@ def _add_system_options(p, trajectory=True):
     p.add_argument("--coupling", choices=OPTION["coupling"].choices, help=help_text("coupling"))
     p.add_argument("--e-max", dest="e_max", type=_number, metavar="METRES",
                    help=help_text("e_max"))
+    p.add_argument("--start", choices=OPTION["start"].choices, help=help_text("start"))
     p.add_argument("--step-timeout", dest="step_timeout", type=_number, metavar="SECONDS",
                    help=help_text("step_timeout"))
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
@@ -83,7 +84,7 @@ def _every(text):
 def system_options(args, trajectory=True):
     """The keywords of make_system from the shared options (None = not given)."""
     out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
-           "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max,
+           "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max, "start": args.start,
            "step_timeout": args.step_timeout,
            "parameters": parse_assignments(args.sets, "--set"),
            "replace": parse_assignments(args.replace, "--replace", str),

@@ -25,53 +25,16 @@ A keyword given as ``None`` counts as not given.
 import math
 import os
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
+from .defaults import DEFAULTS, OPTION, OPTIONS, SCENARIO_KEYS, help_text  # noqa: F401
 from .errors import ConfigError
 from .paths import FMU_DIR
 
 
-@dataclass(frozen=True)
-class Option:
-    """One run setting: its name, built-in default, allowed values and help text."""
-
-    name: str
-    default: object
-    help: str
-    choices: tuple = None
-
-
-OPTIONS = (
-    Option("controller", "lpc", "trajectory tracker", ("lpc", "pid")),
-    Option("gains", "tuned", "PID tracker and PI gains: tuned (gains/tuned.toml), paper "
-                             "(Table 2, gains/paper.toml) or a TOML file"),
-    Option("stop", 40.0, "stop time [s]"),
-    Option("step", 1e-3, "communication step [s]"),
-    Option("coupling", "gs", "gs: Gauss-Seidel in Figure 2 order; jacobi: every block on the "
-                             "outputs of the previous communication point", ("gs", "jacobi")),
-    Option("e_max", 0.40, "track-loss threshold [m] on the error (section 5); inf = never stop"),
-    Option("step_timeout", None, "stop with a fault when one FMU call takes longer than this "
-                                 "wall time [s]; none = no limit"),
-)
-OPTION = {o.name: o for o in OPTIONS}
-DEFAULTS = {o.name: o.default for o in OPTIONS}
-
-# Keys a scenario file may hold: the run settings above, the trajectory, and three tables.
-SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "fmus", "every")
-
-
-def help_text(name):
-    """The CLI help of option ``name``, ending with its built-in default."""
-    o = OPTION[name]
-    default = o.default
-    shown = "none" if default is None else (f"{default:g}" if isinstance(default, float) else default)
-    return f"{o.help} (default {shown})"
-
-
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                 parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
-                coupling=None, e_max=None, step_timeout=None, fmu_dir=FMU_DIR):
+                coupling=None, e_max=None, start=None, step_timeout=None, fmu_dir=FMU_DIR):
     """The :class:`~orchestrator.system.System` of one run, from keyword arguments.
 
     Parameters
@@ -100,6 +63,10 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         ``gs`` (default) or ``jacobi``.
     e_max : float, optional
         Track-loss threshold [m] (default 0.40; ``math.inf`` never stops).
+    start : str, optional
+        The plant's initial pose: ``axle-zero`` (default), ``point-zero``,
+        ``axle-tangent`` or ``point-tangent`` (README, "Model choices"); parameters
+        ``plant.x0``, ``plant.y0``, ``plant.phi0`` set explicitly keep their values.
     step_timeout : float, optional
         Wall-time limit [s] of one FMU call (default: none).
     fmu_dir : path, optional
@@ -116,10 +83,10 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     from . import system as S
     from .scenario import load_scenario
     given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
-             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout}
+             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start}
     if system is not None:
         for name, value in (("trajectory", trajectory), ("controller", controller),
-                            ("scenario", scenario)):
+                            ("scenario", scenario), ("start", start)):
             if value is not None:
                 raise ConfigError(f"give either a system (--system) or a {name}, not both "
                                   "(edit the SSD instead)")
@@ -136,8 +103,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         if trajectory is None:
             raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
         file_settings = {k: data[k] for k in OPTION if k in data}
-        ctrl = _pick("controller", given, file_settings)
-        sysm = S.figure2_system(trajectory, ctrl, fmu_dir)
+        sysm = S.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
+                                _pick("start", given, file_settings))
         label = Path(scenario).stem if scenario is not None else sysm.label
     settings = {name: _pick(name, given, file_settings) for name in OPTION}
     _check_choices(settings)

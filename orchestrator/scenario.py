@@ -1,7 +1,7 @@
 """Scenario files: the choices of a run as TOML data (README, "A scenario file").
 
-A scenario holds the keys of :data:`orchestrator.config.SCENARIO_KEYS`: the trajectory, the
-run settings of :data:`orchestrator.config.OPTIONS`, and the tables ``[parameters.COMP]``
+A scenario holds the keys of :data:`orchestrator.defaults.SCENARIO_KEYS`: the trajectory, the
+run settings of :data:`orchestrator.defaults.OPTIONS`, and the tables ``[parameters.COMP]``
 (``variable = number``), ``[fmus]`` (``component = "path.fmu"``, relative to the file) and
 ``[every]`` (``component = N``). Anything else is a one-line error naming the key; values
 of the wrong type are refused here, before anything is simulated.
@@ -9,6 +9,7 @@ of the wrong type are refused here, before anything is simulated.
 
 import tomllib
 
+from .defaults import OPTION, SCENARIO_KEYS
 from .errors import ConfigError
 
 MAX_TEXT = 80  # characters of a bad value quoted in an error line
@@ -47,7 +48,6 @@ def _number(path, key, value, integer=False):
 
 def load_scenario(path):
     """Read a TOML scenario file into a dict with only known keys and checked types."""
-    from .config import OPTION, SCENARIO_KEYS
     data = read_toml(path, "scenario file")
     unknown = sorted(set(data) - set(SCENARIO_KEYS))
     if unknown:

@@ -19,6 +19,7 @@ import math
 import os
 from dataclasses import dataclass, field
 
+from .defaults import OPTION
 from .errors import ConfigError, FmuFileError
 from .fmi import FmuFile
 from .paths import FMU_DIR
@@ -78,7 +79,8 @@ START_POSES = {
     "axle-tangent": StartPose("tangent", "axle"),  # (C) axle on it, heading along the tangent
     "point-tangent": StartPose("tangent", "controlled"),  # (D) controlled point on it, tangent
 }
-DEFAULT_START = "axle-zero"
+DEFAULT_START = OPTION["start"].default
+assert set(START_POSES) == set(OPTION["start"].choices)
 
 
 @dataclass

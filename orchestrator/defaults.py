@@ -1,0 +1,54 @@
+"""The one table of defaults of a run's settings (:data:`OPTIONS`).
+
+The configuration layer (:func:`orchestrator.config.make_system`) falls back to these
+values when neither a keyword nor the scenario file gives a setting; the CLI's help texts
+print them (:func:`help_text`); scenario files may hold exactly these keys plus the
+trajectory and their three tables (:data:`SCENARIO_KEYS`).
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Option:
+    """One run setting: its name, built-in default, allowed values and help text."""
+
+    name: str
+    default: object
+    help: str
+    choices: tuple = None
+
+
+OPTIONS = (
+    Option("controller", "lpc", "trajectory tracker", ("lpc", "pid")),
+    Option("gains", "tuned", "PID tracker and PI gains: tuned (gains/tuned.toml), paper "
+                             "(Table 2, gains/paper.toml) or a TOML file"),
+    Option("stop", 40.0, "stop time [s]"),
+    Option("step", 1e-3, "communication step [s]"),
+    Option("coupling", "gs", "gs: Gauss-Seidel in Figure 2 order; jacobi: every block on the "
+                             "outputs of the previous communication point", ("gs", "jacobi")),
+    Option("e_max", 0.40, "track-loss threshold [m] on the error (section 5); inf = never stop"),
+    Option("start", "axle-zero", "the plant's initial pose, a reading of the paper (README, "
+                                 "'Model choices'): axle-zero (A: drive-unit axle on the first "
+                                 "desired point, heading 0), point-zero (B: the controlled point "
+                                 "there, heading 0), axle-tangent (C: axle there, heading along "
+                                 "the tangent), point-tangent (D: controlled point there, tangent)",
+           ("axle-zero", "point-zero", "axle-tangent", "point-tangent")),
+    Option("step_timeout", None, "stop with a fault when one FMU call takes longer than this "
+                                 "wall time [s]; none = no limit"),
+)
+OPTION = {o.name: o for o in OPTIONS}
+DEFAULTS = {o.name: o.default for o in OPTIONS}
+
+# Keys a scenario file may hold: the run settings above, the trajectory, and three tables.
+SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "fmus", "every")
+
+
+def help_text(name):
+    """The CLI help of option ``name``, ending with its built-in default."""
+    o = OPTION[name]
+    default = o.default
+    shown = "none" if default is None else (f"{default:g}" if isinstance(default, float) else default)
+    return f"{o.help} (default {shown})"
+
+
