@@ -152,6 +152,11 @@ def _remove_extractions():
     _EXTRACTIONS.clear()
 
 
+def loaded():
+    """True once this process has loaded an FMU library."""
+    return bool(_EXTRACTIONS)
+
+
 def extraction_for(fmu_file):
     """The process-wide Extraction of ``fmu_file`` (created on first use)."""
     st = os.stat(fmu_file.path)

@@ -8,7 +8,9 @@ import os
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "fmus"  # built FMUs (not committed)
+# built FMUs (not committed); AGV_COSIM_FMU_DIR puts them elsewhere (the tests use a
+# temporary directory, so a test session never touches the checkout's fmus/)
+FMU_DIR = Path(os.environ.get("AGV_COSIM_FMU_DIR") or ROOT / "fmus").resolve()
 RESULTS_DIR = ROOT / "results"  # default home of every result the project writes
 GAINS_DIR = ROOT / "gains"  # committed gains files
 SOURCES_DIR = ROOT / "sources"  # FMU sources (never imported by the orchestrator)

@@ -1,7 +1,16 @@
-"""Shared fixtures: built FMUs (built once per session, in a subprocess) and FMU instances
-that are always freed."""
+"""Shared fixtures: built FMUs (built once per session, in a subprocess, into a temporary
+directory: AGV_COSIM_FMU_DIR, which the CLI subprocesses of the tests inherit) and FMU
+instances that are always freed."""
 
+import atexit
+import os
+import shutil
+import tempfile
 from contextlib import contextmanager
+
+if not os.environ.get("AGV_COSIM_FMU_DIR"):  # before orchestrator.paths is imported
+    os.environ["AGV_COSIM_FMU_DIR"] = tempfile.mkdtemp(prefix="agv-test-fmus-")
+    atexit.register(shutil.rmtree, os.environ["AGV_COSIM_FMU_DIR"], True)
 
 import pytest
 from fmpy import read_model_description
@@ -14,7 +23,7 @@ from orchestrator.paths import FMU_DIR
 
 @pytest.fixture(scope="session")
 def fmu_dir():
-    """The project's fmus/ directory with every FMU built and up to date."""
+    """The session's FMU directory (AGV_COSIM_FMU_DIR) with every FMU built and up to date."""
     build.ensure_built()
     return FMU_DIR
 
@@ -94,23 +103,3 @@ def error_line(stderr):
     errors = [ln for ln in stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1, stderr
     return errors[0]
-
-
-_EXIT_STATUS = []
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """End the test process the way the CLI ends (orchestrator/__main__.py): after hundreds
-    of in-process simulations, pythonfmu 0.7.0's teardown at interpreter exit has aborted
-    intermittently with heap corruption, after every result was in. Run the Python exit
-    handlers, flush, and leave with pytest's own exit status."""
-    import os
-    from orchestrator.fmi import exit_process
-    if not _EXIT_STATUS or os.environ.get("AGV_NORMAL_EXIT"):
-        return
-    exit_process(_EXIT_STATUS[-1])
