@@ -389,8 +389,25 @@ def report(results, curves, rows, gains_path, wall):
 
 
 def run_paper(curves=None, gains="tuned", out=None, progress=True):
-    """Run everything, write ``out`` (default results/paper) atomically; return
-    ``(rows, results, wall, out)``."""
+    """Run every job of the reproduction and write ``out`` atomically.
+
+    Parameters
+    ----------
+    curves : sequence of str, optional
+        Trajectories (default all three).
+    gains : str
+        Gains file for the PID and PI controllers (``tuned``, ``paper`` or a path).
+    out : path, optional
+        Output directory (new, empty or an earlier result; default ``results/paper``).
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    tuple
+        ``(rows, results, wall, out)``: Table 3 rows, every job's result, the wall time
+        [s] and the directory written.
+    """
     from . import build as B
     from .files import atomic_dir, check_output_dir
     from .gains import load_gains

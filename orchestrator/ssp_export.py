@@ -135,10 +135,21 @@ def _write_xml(root, path):
 
 
 def export_ssp(system, out_dir):
-    """Write ``system`` as an SSP folder and ``<label>.ssp`` into ``out_dir``; return the paths.
+    """Write ``system`` as an SSP folder and ``<label>.ssp`` into ``out_dir``.
 
-    ``out_dir`` must be new, empty or an earlier export of this project (else ConfigError,
-    before anything is written)."""
+    Parameters
+    ----------
+    system : System
+        The system to export (from :func:`orchestrator.config.make_system`).
+    out_dir : path
+        New, empty or an earlier export of this project (else ConfigError, before anything
+        is written).
+
+    Returns
+    -------
+    dict
+        ``ssd``, ``ssp`` and ``dir``: the paths written.
+    """
     from .files import check_output_dir
     files = validate(system)
     ssp_name = f"{system.label}.ssp"

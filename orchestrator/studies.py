@@ -116,8 +116,35 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
                 progress=True, **options):
     """Run the studies and write ``out`` (default ``results/studies``); return the meta dict.
 
-    ``options`` are keywords of :func:`orchestrator.config.make_system` (``gains``,
-    ``start``, ``error``, ...) applied to every run."""
+    Parameters
+    ----------
+    curves : sequence of str
+        Trajectories (default all three).
+    studies : sequence of str
+        ``coupling`` and/or ``friction``.
+    samples : int
+        Monte-Carlo samples per controller and curve.
+    seed : int
+        Seed of the friction samples.
+    workers : int, optional
+        Local Dask workers for the Monte-Carlo (default one per core; 0 = in this process).
+    scheduler : str, optional
+        ``tcp://`` or ``tls://`` address of an existing Dask scheduler.
+    security : distributed.Security, optional
+        Dask's TLS settings for a ``tls://`` scheduler.
+    out : path, optional
+        Output directory (new, empty or an earlier result; default ``results/studies``).
+    progress : bool
+        Show a progress bar on stderr.
+    **options
+        Keywords of :func:`orchestrator.config.make_system` (``gains``, ``start``, ...)
+        applied to every run.
+
+    Returns
+    -------
+    dict
+        What ``study.json`` records: settings, wall time, versions.
+    """
     from . import build as B
     from .files import check_output_dir
     from .paths import relative

@@ -1,0 +1,127 @@
+"""The Python API (orchestrator.simulate, Run, make_system): it gives what `run` gives, the
+README's example test passes as written, and the documented parameters of the public
+functions are exactly their signatures (numpydoc "Parameters" sections)."""
+
+import inspect
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import orchestrator
+from orchestrator.paths import ROOT
+
+
+@pytest.mark.slow
+def test_simulate_gives_exactly_what_run_gives(fmu_dir, tmp_path):
+    """Same defaults, same gains file, same FMUs: the API's run and the CLI's metrics.json
+    agree to the last bit, and Run.save writes what the CLI writes (byte-identical CSV)."""
+    cli = subprocess.run([sys.executable, "-m", "orchestrator", "run", "ellipse", "--controller",
+                          "pid", "--no-plot", "--out", str(tmp_path / "cli")], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert cli.returncode == 0, cli.stderr
+    m = json.loads((tmp_path / "cli" / "metrics.json").read_text())
+    run = orchestrator.simulate("ellipse", controller="pid")
+    assert run.completed and run.reason == "finished"
+    for k in ("MAE", "RMSE", "ME", "STD", "MAX", "YAR"):
+        assert run.metrics[k] == m[k], k
+    # the gains file applied (no silent FMU defaults): the committed PID gains for the ellipse
+    import tomllib
+    tuned = tomllib.loads((ROOT / "gains" / "tuned.toml").read_text())
+    assert run.parameters["tracker"]["Kp"] == tuned["pid"]["ellipse"]["Kp"]
+    assert run.parameters["pi_left"]["Kp"] == tuned["pi"]["Kp"]
+    run.save(tmp_path / "api", plot=False)
+    assert (tmp_path / "api" / "timeseries.csv").read_bytes() == \
+        (tmp_path / "cli" / "timeseries.csv").read_bytes()
+
+
+def test_run_gives_columns_by_name_a_frame_and_provenance(fmu_dir):
+    run = orchestrator.simulate("circle", stop=0.5)
+    assert run.completed and run.t_end == pytest.approx(0.5)
+    e = run["tracker.e"]
+    assert isinstance(e, np.ndarray) and len(e) == 500
+    assert np.array_equal(run["time"], np.arange(1, 501) * 1e-3)  # t = h .. t_end
+    assert "tracker.e" in run and "nothing.here" not in run
+    with pytest.raises(KeyError, match="no column 'nothing.here'"):
+        run["nothing.here"]
+    df = run.frame()
+    assert df.index.name == "time" and np.array_equal(df["tracker.e"].to_numpy(), e)
+    prov = run.provenance
+    assert prov["fmus"]["tracker"]["path"] != "" and len(prov["fmus"]["tracker"]["sha256"]) == 64
+    assert {"git_commit", "git_dirty", "fmpy", "pythonfmu"} <= set(prov["versions"])
+    assert prov["settings"]["trajectory"] == "circle" and prov["settings"]["stop"] == 0.5
+    assert "circle-lpc" in repr(run)
+
+
+def test_bad_input_raises_config_error_before_anything_runs():
+    with pytest.raises(orchestrator.ConfigError, match="unknown trajectory 'square'"):
+        orchestrator.simulate("square")
+    with pytest.raises(orchestrator.ConfigError, match="unknown component 'robot'"):
+        orchestrator.make_system("circle", parameters={"robot.m": 1.0})
+
+
+def _readme_test():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Python API", 1)[1]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_example_test_passes_as_written(fmu_dir, tmp_path):
+    """A newcomer's five-line test from the README, run by pytest in another directory."""
+    code = _readme_test()
+    assert len([ln for ln in code.splitlines() if ln.strip()]) <= 8
+    (tmp_path / "test_mine.py").write_text(code)
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           str(tmp_path / "test_mine.py")], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "passed" in proc.stdout
+
+
+def documented_parameters(func):
+    """Names in the numpydoc "Parameters" section of ``func``'s docstring (``a, b : type``
+    documents both; ``**options`` documents the keyword catch-all)."""
+    doc = inspect.getdoc(func) or ""
+    m = re.search(r"^Parameters\n-+\n(.*?)(?:^\S[^\n]*\n-+\n|\Z)", doc, re.S | re.M)
+    assert m, f"{func.__qualname__} has no Parameters section"
+    names = []
+    for line in m.group(1).splitlines():
+        if line and not line.startswith(" "):
+            head = line.split(" : ")[0]
+            names += [n.strip() for n in head.split(",")]
+    return names
+
+
+def signature_parameters(func):
+    out = []
+    for p in inspect.signature(func).parameters.values():
+        if p.name == "self":
+            continue
+        out.append(("**" if p.kind is p.VAR_KEYWORD else "") + p.name)
+    return out
+
+
+def public_functions():
+    from orchestrator import config, paper, ssp_export, studies, tune
+    return [orchestrator.simulate, config.make_system, tune.tune, studies.run_studies,
+            paper.run_paper, ssp_export.export_ssp]
+
+
+@pytest.mark.parametrize("func", public_functions(), ids=lambda f: f.__qualname__)
+def test_documented_parameters_match_the_signature(func):
+    assert documented_parameters(func) == signature_parameters(func)
+
+
+def test_the_docstring_check_can_fail():
+    def f(a, b, **kw):
+        """Doc.
+
+        Parameters
+        ----------
+        a : int
+            One.
+        """
+    assert documented_parameters(f) != signature_parameters(f)
