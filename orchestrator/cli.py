@@ -116,11 +116,10 @@ def cmd_run(args):
     from .files import check_output_dir
     from .master import simulate
     from .paths import RESULTS_DIR
-    from .results import RUN_FILES
     from .signals import deferred_signals
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
-    check_output_dir(out, RUN_FILES)  # before anything is simulated
+    check_output_dir(out)  # before anything is simulated
     if B.uses_project_fmus(system):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:

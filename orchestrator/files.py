@@ -5,11 +5,11 @@
 - :func:`atomic_dir`: a result directory is written into a fresh temporary directory next
   to its target and swapped into place at the end, so a failed or interrupted command never
   leaves a half-written directory.
-- :func:`check_output_dir`: before anything is computed, a target that exists must be a
-  directory this project wrote: it holds the marker file ``.agv-cosim`` listing what was
-  written, or only names the command itself writes. A file, or a directory holding anything
-  else (the user's files, the current directory, the project's sources), is refused with a
-  one-line error and left alone.
+- :func:`check_output_dir`: before anything is computed, a target that exists must be empty
+  or a directory this project wrote: it holds the marker file ``.agv-cosim`` listing every
+  entry that was written, and nothing else. A file, or a directory holding anything else
+  (the user's files, the current directory, the project's sources, a result of an older
+  version without the marker), is refused with a one-line error and left alone.
 - Temporary directories carry the writing process's id; one whose process is gone (killed
   with SIGKILL) is removed by the next write beside it (:func:`remove_stale`).
 """
@@ -76,22 +76,29 @@ def remove_stale(parent):
                     pass
 
 
-def written_by_project(path, names=()):
-    """True if directory ``path`` holds only what this project writes: the entries its
-    marker lists, or ``names`` (what the command writes), plus the marker itself."""
+def written_by_project(path):
+    """True if directory ``path`` is empty or holds only what this project wrote there: the
+    entries its marker lists, and the marker."""
     try:
         entries = set(os.listdir(path))
     except OSError:
         return False
-    known = set(names) | {MARKER}
+    if not entries:
+        return True
     try:
-        known |= set(json.loads((Path(path) / MARKER).read_text())["entries"])
+        known = set(json.loads((Path(path) / MARKER).read_text())["entries"])
     except (OSError, ValueError, KeyError, TypeError):
-        pass
-    return entries <= known
+        return False
+    return entries <= known | {MARKER}
 
 
-def check_output_dir(path, names=(), option="--out"):
+def mark(path, entries):
+    """Write the marker of result directory ``path``: it lists ``entries``."""
+    (Path(path) / MARKER).write_text(json.dumps({"written_by": "agv-cosim",
+                                                 "entries": sorted(entries)}, indent=1) + "\n")
+
+
+def check_output_dir(path, option="--out"):
     """ConfigError unless ``path`` can be (re)written as a result directory: it does not
     exist, is empty, or holds only what this project wrote there (see the module doc)."""
     p = Path(path)
@@ -100,17 +107,18 @@ def check_output_dir(path, names=(), option="--out"):
     if p.is_symlink() or (p.exists() and not p.is_dir()):
         raise ConfigError(f"{option} {path}: exists and is not a directory; "
                           "choose a new directory name")
-    if p.is_dir() and not written_by_project(p, names):
-        sample = sorted(set(os.listdir(p)) - set(names) - {MARKER})[:1]
+    if p.is_dir() and not written_by_project(p):
+        sample = sorted(set(os.listdir(p)) - {MARKER})[:1]
         raise ConfigError(f"{option} {path}: the directory holds files this project did not "
-                          f"write (e.g. {sample[0]!r}); choose a new or empty directory")
+                          f"write (e.g. {sample[0]!r}; a result directory carries the marker "
+                          f"{MARKER}); choose a new or empty directory")
     if len(p.name.encode()) > 200:
         raise ConfigError(f"{option} {path}: the name is too long (at most 200 bytes)")
     return p
 
 
 @contextmanager
-def atomic_dir(out_dir, names=()):
+def atomic_dir(out_dir):
     """Yield a fresh directory next to ``out_dir``; on success it replaces ``out_dir``
     (checked again with :func:`check_output_dir` under the lock), on any exception (Ctrl-C
     included) it is removed. The marker file lists what was written."""
@@ -125,16 +133,14 @@ def atomic_dir(out_dir, names=()):
     os.chmod(tmp, 0o755)  # mkdtemp makes it private; results are for everyone to read
     try:
         yield tmp
-        entries = sorted(os.listdir(tmp))
-        (tmp / MARKER).write_text(json.dumps({"written_by": "agv-cosim", "entries": entries},
-                                             indent=1) + "\n")
-        swap_into_place(tmp, out_dir, names)
+        mark(tmp, os.listdir(tmp))
+        swap_into_place(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 
-def swap_into_place(tmp, target, names=()):
+def swap_into_place(tmp, target):
     """Replace directory ``target`` by ``tmp`` (the old one is removed afterwards), if
     ``target`` is absent or a result directory of this project (else ConfigError).
 
@@ -146,7 +152,7 @@ def swap_into_place(tmp, target, names=()):
     old = None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        check_output_dir(target, names)
+        check_output_dir(target)
         if target.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-",
                                         dir=target.parent))

@@ -18,11 +18,6 @@ from .paths import RESULTS_DIR
 from .system import E_MAX, TRAJECTORIES, check_trajectories
 
 PAPER_DIR = RESULTS_DIR / "paper"
-PAPER_FILES = ("REPORT.md", "summary.json", "table3.csv", "table3.md", "lyapunov.png",
-               "steering_limit.png") + tuple(
-    f"fig{n}_{c}_{kind}.png" for kind, first in (("poor_pid", 7), ("path_errors", 10),
-                                                 ("dynamics", 13), ("k_sensitivity", 16))
-    for n, c in enumerate(("circle", "ellipse", "lemniscate"), first))
 CURVES = tuple(TRAJECTORIES)
 CONTROLLERS = ("lpc", "pid")
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
@@ -40,7 +35,6 @@ OFF_PATH_START = {"circle": (0.3, 0.0), "ellipse": (0.7, 0.0), "lemniscate": (1.
 K_VALUES = (0.5, 1.0, 1.5)  # [1/s] Figures 16-18
 POOR_PID = {"Kp": 10.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only, far too low
 GAMMA_LIMIT = math.pi / 2  # [rad] steering-limit finding of MODEL.md
-
 
 def system_for(trajectory, controller="lpc", gains="tuned", parameters=None, monitor=True,
                **options):
@@ -412,7 +406,7 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True):
     from .files import atomic_dir, check_output_dir
     from .gains import load_gains
     curves = check_trajectories(curves) if curves else CURVES
-    out = check_output_dir(out if out is not None else PAPER_DIR, PAPER_FILES)
+    out = check_output_dir(out if out is not None else PAPER_DIR)
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
     todo = jobs(curves, gains)
@@ -431,7 +425,7 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True):
         if bar:
             bar.close()
     rows = table3_rows(results, curves)
-    with atomic_dir(out, PAPER_FILES) as tmp:
+    with atomic_dir(out) as tmp:
         write_table3(rows, tmp)
         _plots(results, curves, tmp)
         wall = time.perf_counter() - t0

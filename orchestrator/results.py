@@ -21,9 +21,6 @@ from . import __version__
 from .files import atomic_dir
 from .paths import ROOT, relative
 
-RUN_FILES = ("timeseries.csv", "metrics.json", "tracking.png", "dynamics.png")
-
-
 def versions():
     """Versions of the interpreter and the packages that produced a result, and the git
     commit of the project with whether its tree had uncommitted changes."""
@@ -138,7 +135,7 @@ def run_record(result, metrics, command=None, errors=None, settings=None):
 
 def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, settings=None):
     """Write the run into ``out_dir`` atomically; return the path."""
-    with atomic_dir(out_dir, RUN_FILES) as tmp:
+    with atomic_dir(out_dir) as tmp:
         chunks = getattr(result, "chunks", None)  # bounded memory for long runs
         write_csv(tmp / "timeseries.csv", result.columns,
                   chunks(CSV_BLOCK_ROWS) if chunks else result.data)

@@ -153,10 +153,9 @@ def export_ssp(system, out_dir):
     from .files import check_output_dir
     files = validate(system)
     ssp_name = f"{system.label}.ssp"
-    names = (SSD_NAME, "resources", ssp_name)
-    check_output_dir(out_dir, names)
+    check_output_dir(out_dir)
     values = resolved_parameters(system, files)
-    with atomic_dir(out_dir, names) as tmp:
+    with atomic_dir(out_dir) as tmp:
         res = tmp / "resources"
         res.mkdir()
         fmu_sources, copied = {}, {}

@@ -149,14 +149,14 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
     from .files import check_output_dir
     from .paths import relative
     from .results import versions
-    from .studies_report import STUDY_FILES, write_outputs
+    from .studies_report import write_outputs
     curves = check_trajectories(curves)
     for s in studies:
         if s not in STUDIES:
             raise ConfigError(f"unknown study {s!r}; allowed: {', '.join(STUDIES)}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"samples must be an integer >= 1, got {samples!r}")
-    out = check_output_dir(out if out is not None else STUDIES_DIR, STUDY_FILES)
+    out = check_output_dir(out if out is not None else STUDIES_DIR)
     B.ensure_built()
     t0 = time.perf_counter()
     total = (len(curves) * len(COUPLINGS) * len(STEPS_MS) if "coupling" in studies else 0) + \

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from . import ga
 from .errors import ConfigError
-from .files import atomic_write, check_output_dir
+from .files import atomic_write, check_output_dir, mark
 from .paths import RESULTS_DIR, relative
 from .system import TRAJECTORIES
 
@@ -64,7 +64,7 @@ def _check_gains_out(path):
 
 
 def _check_out(out):
-    out = check_output_dir(out, OUTPUTS)
+    out = check_output_dir(out)
     parent = out.parent
     probe = out if out.is_dir() else parent
     if not probe.exists():
@@ -176,6 +176,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     bar = _progress(config, label, progress)
     try:
         out.mkdir(parents=True, exist_ok=True)
+        mark(out, OUTPUTS)  # a tuning directory: the files below, nothing else
         state = ga.run_ga(config, problem, ev, checkpoint, resume=resume,
                           on_generation=lambda st: _tick(bar, st))
         genes, f, reason, t_end = ga.best_of(state)

@@ -105,9 +105,10 @@ def test_corrupt_fmu_is_rejected_and_earlier_results_are_untouched(fmu_dir, tmp_
     notfmu = tmp_path / "NotAnFmu.fmu"
     with zipfile.ZipFile(notfmu, "w") as z:
         z.writestr("hello.txt", "hello")
-    out = tmp_path / "earlier"
+    out = tmp_path / "earlier"  # an earlier result of this project (its marker lists the file)
     out.mkdir()
     (out / "metrics.json").write_text('{"keep": true}')
+    (out / ".agv-cosim").write_text('{"written_by": "agv-cosim", "entries": ["metrics.json"]}')
     for path, message in ((bad, "is not an FMU (not a zip archive)"), (notfmu, "is not a valid FMU")):
         proc = cli("run", "circle", "--replace", f"plant={path}", "--out", str(out))
         assert proc.returncode == 2

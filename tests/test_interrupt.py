@@ -19,6 +19,7 @@ def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig, loop):
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.json").write_text('{"earlier": true}')  # replaced only by a complete result
+    (out / ".agv-cosim").write_text('{"written_by": "agv-cosim", "entries": ["metrics.json"]}')
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "lemniscate", "--no-plot",
                              "--stop", "400", "--loop", loop, "--out", str(out)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -62,7 +63,8 @@ def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "continue with --resume" in stderr and "Traceback" not in stderr
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no half-written file
+    # no half-written file (temporary names start with a dot; the marker is not one)
+    assert not [p for p in out.iterdir() if p.name.startswith(".") and p.name != ".agv-cosim"]
     # --resume finishes the tuning from the checkpoint
     done = subprocess.run(args + ["--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

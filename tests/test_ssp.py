@@ -200,7 +200,7 @@ def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message
 def test_export_refuses_to_overwrite_a_folder_that_is_not_an_export(fmu_dir, tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("mine")
     assert main(["export-ssp", "lemniscate", "--out", str(tmp_path)]) == 2
-    assert "the directory holds files this project did not write (e.g. 'keep.txt')" in \
+    assert "the directory holds files this project did not write (e.g. 'keep.txt'" in \
         capsys.readouterr().err
     assert (tmp_path / "keep.txt").read_text() == "mine"
 
