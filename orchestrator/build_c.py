@@ -35,7 +35,7 @@ from pathlib import Path
 
 from . import model_description as MD
 from .errors import BuildError
-from .system import FMU_DIR, ROOT
+from .paths import FMU_DIR, ROOT
 
 C_SOURCES = ROOT / "sources" / "c"
 # Python FMU file name -> its native twin (same interface, value references and law). The
