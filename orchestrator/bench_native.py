@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from .errors import BuildError
-from .system import ROOT
+from .paths import FMU_DIR, ROOT
 
 TARGETS = {"native_loop_s": 0.04, "native_process_s": 0.6}
 MONOLITHIC = ROOT / "benchmarks" / "monolithic.py"
@@ -80,7 +80,7 @@ def _work_native(args):
 
 def _work_jacobi(args):
     from .master import simulate
-    from .ssp import read_system
+    from .ssp_import import read_system
     times = []
     for _ in range(args["repeat"]):
         system = read_system(args["ssp"])
@@ -171,7 +171,6 @@ def _mark(ok):
 def report(repeat, quick, fig, python_mae, python_us):
     """Measure and print the native figures into ``fig`` (bench's --json record)."""
     from . import build_c
-    from .system import FMU_DIR
     missing = [n for n in build_c.PYTHON_TWINS if not (FMU_DIR / n).is_file()]
     if missing:
         print(f"native FMUs: not built ({', '.join(missing)}; needs a C compiler)")
@@ -214,7 +213,7 @@ def _other_masters(repeat, fig):
                               capture_output=True, text=True, cwd=ROOT)
         if proc.returncode != 0:
             raise BuildError(f"export-ssp (native) failed: {proc.stderr.strip()[-200:]}")
-        ssp = str(out / "lemniscate-lpc.ssp")
+        ssp = str(next(out.glob("*.ssp")))  # named after the system's label
         ours = _run_worker("jacobi", {"repeat": repeat, "ssp": str(out)})
         steps = ours["steps"]
         line = [f"this master {min(ours['loop']) / steps * 1e6:.2f}"]
@@ -222,7 +221,7 @@ def _other_masters(repeat, fig):
         for name, task, payload in (
                 ("libcosim", "libcosim", {"ssp": ssp, "steps": steps, "repeat": repeat}),
                 ("Ecos", "ecos", {"ssp": ssp, "steps": steps, "repeat": repeat,
-                                  "label": "lemniscate-lpc"})):
+                                  "label": Path(ssp).stem})):
             res = _run_worker(task, payload, missing_ok=True)
             if "missing" in res:
                 line.append(f"{name} not available ({res['missing'][:60]})")

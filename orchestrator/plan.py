@@ -4,9 +4,10 @@
 uses into ``out_dir/fmus/<modelIdentifier>/``, so that the folder runs anywhere the FMUs'
 binaries run, with no Python (``agv_system_host out_dir/plan.txt out.csv``). The plan holds
 what this project's master would do: the component order (Gauss-Seidel, plant as loop
-breaker), parameters, the start bindings (the plant starts at the planner's first point),
-the connections as indices into the output array, the coupling, multi-rate ``every``, the
-track-loss monitor. The C host then makes the same FMI calls in the same order as the
+breaker), parameters (linked ones resolved), the start pose (the plant's initial pose from
+the planner's first point, computed by the host after the planner's initialisation, as the
+master does), the connections as indices into the output array, the coupling, multi-rate
+``every``, the track-loss monitor. The C host then makes the same FMI calls in the same order as the
 master, so a run of native FMUs gives the master's numbers (tests/test_system_host.py).
 
     python -m orchestrator.plan lemniscate --native --out my_plan
@@ -21,7 +22,7 @@ import zipfile
 from pathlib import Path
 
 from .errors import AgvCosimError, ConfigError
-from .system import topological_order, validate
+from .system import split_name, start_offset, topological_order, validate
 
 
 def write_plan(system, out_dir):
@@ -60,10 +61,16 @@ def write_plan(system, out_dir):
                 lines.append(f"  integer {v.valueReference} {int(value)}")
             else:
                 lines.append(f"  real {v.valueReference} {float(value)!r}")
-        for b in system.start_bindings:
-            if b.dst == name and b.dst_var not in c.parameters:
-                lines.append(f"  bind {f.variables[b.dst_var].valueReference} "
-                             f"{index[f'{b.src}.{b.src_var}']}")
+        sp = system.start_pose
+        if sp is not None and split_name(sp.target[0])[0] == name:
+            # system.start_values: (x0, y0, phi0) from the first point (x_d, y_d, phi_d);
+            # a target parameter set explicitly keeps its value (-1: not set by the pose)
+            offset = start_offset(system, files) if sp.point == "controlled" else 0.0
+            targets = [-1 if split_name(t)[1] in c.parameters
+                       else f.variables[split_name(t)[1]].valueReference for t in sp.target]
+            lines.append(f"  pose {sp.heading} {sp.point} {offset!r} "
+                         + " ".join(str(index[src]) for src in sp.source) + " "
+                         + " ".join(map(str, targets)))
         for v in outputs[name]:
             lines.append(f"  output {v.valueReference} {v.name}")
         for conn in system.connections:
@@ -86,8 +93,8 @@ def write_plan(system, out_dir):
 
 def main(argv=None):
     from .build_c import NATIVE_TWINS
-    from .system import CONTROLLERS, TRAJECTORIES, figure2_system
-    from .tune import apply_gains
+    from .config import make_system
+    from .system import CONTROLLERS, TRAJECTORIES
     p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
                                 description="Write a Figure 2 system as a plan for "
                                             "sources/c/tools/agv_system_host.c")
@@ -99,9 +106,8 @@ def main(argv=None):
     p.add_argument("--out", required=True, help="output folder (plan.txt, fmus/)")
     args = p.parse_args(argv)
     try:
-        system = figure2_system(args.trajectory, args.controller)
-        apply_gains(system, "tuned", args.trajectory, args.controller)
-        system.coupling, system.stop = args.coupling, args.stop
+        system = make_system(args.trajectory, controller=args.controller,
+                             coupling=args.coupling, stop=args.stop)
         if args.native:
             for c in system.components.values():
                 c.fmu = str(Path(c.fmu).with_name(NATIVE_TWINS[Path(c.fmu).name]))

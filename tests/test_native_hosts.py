@@ -14,7 +14,7 @@ import test_libcosim
 from orchestrator import build_c
 from orchestrator.cli import main
 from orchestrator.master import simulate
-from orchestrator.ssp import read_system
+from orchestrator.ssp_import import read_system
 
 STEPS = 40_000
 
@@ -31,7 +31,8 @@ def native_ssp(fmu_dir, tmp_path_factory):
     system = read_system(out)
     assert all(Path(c.fmu).stem.endswith("C") for c in system.components.values())
     system.coupling = "jacobi"
-    return out, simulate(system)
+    ssp = next(out.glob("*.ssp"))  # named after the system's label (it names the FMUs swapped in)
+    return ssp, simulate(system)
 
 
 def _check(jacobi, x, y):
@@ -43,18 +44,18 @@ def _check(jacobi, x, y):
 
 @pytest.mark.slow
 def test_libcosim_runs_the_native_system(native_ssp, tmp_path):
-    out, jacobi = native_ssp
+    ssp, jacobi = native_ssp
     npz = tmp_path / "libcosim.npz"
-    run_host_script(Path(test_libcosim.__file__), out / "lemniscate-lpc.ssp", STEPS, npz)
+    run_host_script(Path(test_libcosim.__file__), ssp, STEPS, npz)
     lc = dict(np.load(npz))
     _check(jacobi, lc["x_h"], lc["y_h"])
 
 
 @pytest.mark.slow
 def test_ecos_runs_the_native_system(native_ssp, tmp_path):
-    out, jacobi = native_ssp
+    ssp, jacobi = native_ssp
     npz = tmp_path / "ecos.npz"
-    run_host_script(Path(test_ecos.__file__), out / "lemniscate-lpc.ssp", STEPS, "lemniscate-lpc",
-                    npz, timeout=600)
+    # Ecos applies the parameter set only when named: the .ssv files carry the label
+    run_host_script(Path(test_ecos.__file__), ssp, STEPS, ssp.stem, npz, timeout=600)
     ec = dict(np.load(npz))
     _check(jacobi, ec["x_h"], ec["y_h"])

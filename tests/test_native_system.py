@@ -10,19 +10,18 @@ import numpy as np
 import pytest
 
 from orchestrator import build_c
+from orchestrator.config import make_system
 from orchestrator.master import simulate
-from orchestrator.system import figure2_system
-from orchestrator.tune import apply_gains
 
 
 def _system(trajectory, controller="lpc", coupling="gs", native=(), stop=40.0):
-    s = figure2_system(trajectory, controller)
-    apply_gains(s, "tuned", trajectory, controller)
-    s.coupling, s.stop = coupling, stop
-    for name in native:
-        comp = s.components[name]
-        comp.fmu = str(Path(comp.fmu).with_name(build_c.NATIVE_TWINS[Path(comp.fmu).name]))
-    return s
+    """The run the CLI makes (tuned PID and PI gains, default start pose), with the native
+    twin of each component in ``native``."""
+    py = make_system(trajectory, controller=controller, coupling=coupling, stop=stop)
+    replace = {n: str(Path(py.components[n].fmu).with_name(
+        build_c.NATIVE_TWINS[Path(py.components[n].fmu).name])) for n in native}
+    return make_system(trajectory, controller=controller, coupling=coupling, stop=stop,
+                       replace=replace or None)
 
 
 ALL = ("planner", "tracker", "ik", "pi_left", "pi_right", "plant")

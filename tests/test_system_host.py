@@ -12,21 +12,18 @@ import numpy as np
 import pytest
 
 from orchestrator import build_c
+from orchestrator.config import make_system
 from orchestrator.master import simulate
 from orchestrator.plan import write_plan
-from orchestrator.system import figure2_system
-from orchestrator.tune import apply_gains
 
 HOST = build_c.C_SOURCES / "tools" / "agv_system_host.c"
 
 
-def native_system(trajectory, controller="lpc", coupling="gs", stop=40.0, native=True):
-    s = figure2_system(trajectory, controller)
-    apply_gains(s, "tuned", trajectory, controller)
-    s.coupling, s.stop = coupling, stop
-    if native:
-        for c in s.components.values():
-            c.fmu = str(Path(c.fmu).with_name(build_c.NATIVE_TWINS[Path(c.fmu).name]))
+def native_system(trajectory, controller="lpc", coupling="gs", stop=40.0, start=None):
+    """The CLI's run (tuned gains) with the native twin of every FMU."""
+    s = make_system(trajectory, controller=controller, coupling=coupling, stop=stop, start=start)
+    for c in s.components.values():
+        c.fmu = str(Path(c.fmu).with_name(build_c.NATIVE_TWINS[Path(c.fmu).name]))
     return s
 
 
@@ -34,7 +31,7 @@ def native_system(trajectory, controller="lpc", coupling="gs", stop=40.0, native
 def host(tmp_path_factory):
     exe = tmp_path_factory.mktemp("host") / "agv_system_host"
     subprocess.run([build_c.compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
-                    f"-I{build_c.fmi_headers()}", str(HOST), "-o", str(exe), "-ldl"],
+                    f"-I{build_c.fmi_headers()}", str(HOST), "-o", str(exe), "-ldl", "-lm"],
                    check=True, capture_output=True, text=True)
     return exe
 
@@ -51,12 +48,15 @@ def read_csv(path):
     return columns, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-@pytest.mark.parametrize("trajectory, controller, coupling", [
-    ("lemniscate", "lpc", "gs"), ("ellipse", "pid", "jacobi"), ("circle", "pid", "gs"),
+@pytest.mark.parametrize("trajectory, controller, coupling, start", [
+    ("lemniscate", "lpc", "gs", None), ("ellipse", "pid", "jacobi", None),
+    ("circle", "pid", "gs", "point-tangent"), ("lemniscate", "lpc", "jacobi", "point-zero"),
 ])
 def test_c_host_runs_the_native_system_without_python(fmu_dir, host, tmp_path, trajectory,
-                                                      controller, coupling):
-    system = native_system(trajectory, controller, coupling)
+                                                      controller, coupling, start):
+    """Both couplings, both controllers, the default start pose (axle on the first point,
+    heading 0) and two others (the controlled point there; heading along the tangent)."""
+    system = native_system(trajectory, controller, coupling, start=start)
     plan = write_plan(system, tmp_path / "plan")
     proc = run_host(host, plan, tmp_path / "out.csv")  # env -i: an empty environment
     ours = simulate(system)

@@ -129,7 +129,7 @@ def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factor
                    check=True, capture_output=True, text=True)
     linux_host = tmp_path / "agv_system_host"
     subprocess.run([build_c.compiler(), "-std=c99", "-O2", f"-I{build_c.fmi_headers()}", str(HOST),
-                    "-o", str(linux_host), "-ldl"], check=True, capture_output=True, text=True)
+                    "-o", str(linux_host), "-ldl", "-lm"], check=True, capture_output=True, text=True)
     plan = write_plan(native_system("lemniscate"), tmp_path / "plan")
     env = {"WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
            "HOME": str(tmp_path), "PATH": "/usr/bin:/bin"}

@@ -15,8 +15,13 @@
  *   monitor Y LIMIT   stop with "track_lost" when y[Y] > LIMIT (optional)
  *   component NAME MODEL_IDENTIFIER GUID DIR EVERY     in the master's (Gauss-Seidel) order
  *     real VR VALUE / integer VR VALUE                parameters set before initialisation
- *     bind VR Y       parameter VR := y[Y] (outputs of earlier components after their
- *                     initialisation: the plant's start point from the planner)
+ *     pose HEADING POINT OFFSET YX YY YPHI VRX VRY VRPHI
+ *                     the start pose (orchestrator.system.StartPose): from the first point
+ *                     (x_d, y_d, phi_d) = y[YX], y[YY], y[YPHI] of earlier components after
+ *                     their initialisation, phi0 = phi_d (HEADING tangent) or 0 (zero), and
+ *                     (x0, y0) = (x_d, y_d) (POINT axle) or (x_d, y_d) - OFFSET (cos phi0,
+ *                     sin phi0) (controlled); parameters VRX, VRY, VRPHI := x0, y0, phi0
+ *                     (a VR of -1: set explicitly, left alone)
  *     output VR NAME  the component's outputs, in the order of the output array y
  *     input VR Y      input VR := y[Y] (Gauss-Seidel) or the previous step's y[Y] (Jacobi)
  *   end
@@ -26,11 +31,12 @@
  * its long step in Jacobi coupling, as the master does) sets its inputs, steps and gets its
  * outputs. OUT_CSV gets "time,NAME..." and one row per step, t = (n+1)*H, every number as
  * "%.17g" (reads back as the same double). The run stops early, like the master's, when an
- * output is non-finite or beyond 1e12 ("diverged") or the monitor trips ("track_lost").
+ * output is non-finite or beyond 1e12 ("diverged") or |y[Y]| of the monitor exceeds its
+ * limit ("track_lost").
  * The last line on stderr is "REASON STEPS". Exit code 0 finished, 1 stopped early, 2 bad
  * plan or usage, 3 an FMU did not load, 4 an FMI call failed.
  *
- * Build (Linux):  gcc -std=c99 -O2 -I<fmpy>/c-code agv_system_host.c -o agv_system_host -ldl
+ * Build (Linux):  gcc -std=c99 -O2 -I<fmpy>/c-code agv_system_host.c -o agv_system_host -ldl -lm
  * Build (win64):  x86_64-w64-mingw32-gcc -std=c99 -O2 -D__USE_MINGW_ANSI_STDIO=1
  *                 -I<fmpy>/c-code agv_system_host.c -o agv_system_host.exe
  */
@@ -60,12 +66,14 @@
 typedef struct {
     char name[64], model[128], guid[64], dir[1024];
     long every;
-    int n_real, n_int, n_bind, n_out, n_in;
-    fmi2ValueReference real_vr[MAX_VARS], int_vr[MAX_VARS], bind_vr[MAX_VARS];
+    int n_real, n_int, n_out, n_in, has_pose, pose_tangent, pose_controlled;
+    fmi2ValueReference real_vr[MAX_VARS], int_vr[MAX_VARS];
+    long pose_y[3], pose_vr[3];
+    double pose_offset;
     fmi2ValueReference out_vr[MAX_VARS], in_vr[MAX_VARS];
     double real_value[MAX_VARS];
     int int_value[MAX_VARS];
-    long bind_y[MAX_VARS], in_y[MAX_VARS], y0;
+    long in_y[MAX_VARS], y0;
     char out_name[MAX_VARS][64];
     double in_buf[MAX_VARS];
     fmi2Component c;
@@ -107,7 +115,7 @@ static void *load_symbol(void *lib, const char *name) {
         return 4;                                                            \
     }
 
-/* Load, instantiate and initialise component k (its start bindings read y). */
+/* Load, instantiate and initialise component k (its start pose reads y). */
 static int initialise(Component *k, const char *base, double stop, const double *y) {
     static fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     char path[2200], uri[2300];
@@ -151,8 +159,18 @@ static int initialise(Component *k, const char *base, double stop, const double 
     CALL(k, "fmi2SetupExperiment", setup(k->c, fmi2False, 0.0, 0.0, fmi2True, stop))
     if (k->n_real) CALL(k, "fmi2SetReal (parameters)", k->set_real(k->c, k->real_vr, k->n_real, k->real_value))
     if (k->n_int) CALL(k, "fmi2SetInteger (parameters)", set_int(k->c, k->int_vr, k->n_int, k->int_value))
-    for (j = 0; j < k->n_bind; j++)
-        CALL(k, "fmi2SetReal (start binding)", k->set_real(k->c, &k->bind_vr[j], 1, &y[k->bind_y[j]]))
+    if (k->has_pose) { /* orchestrator.system.StartPose.pose */
+        double x_d = y[k->pose_y[0]], y_d = y[k->pose_y[1]], phi_d = y[k->pose_y[2]], pose[3];
+        double phi0 = k->pose_tangent ? phi_d : 0.0;
+        pose[0] = k->pose_controlled ? x_d - k->pose_offset * cos(phi0) : x_d;
+        pose[1] = k->pose_controlled ? y_d - k->pose_offset * sin(phi0) : y_d;
+        pose[2] = phi0;
+        for (j = 0; j < 3; j++)
+            if (k->pose_vr[j] >= 0) {
+                fmi2ValueReference vr = (fmi2ValueReference)k->pose_vr[j];
+                CALL(k, "fmi2SetReal (start pose)", k->set_real(k->c, &vr, 1, &pose[j]))
+            }
+    }
     CALL(k, "fmi2EnterInitializationMode", enter(k->c))
     CALL(k, "fmi2ExitInitializationMode", exit_(k->c))
     return 0;
@@ -207,11 +225,22 @@ static int read_plan(const char *path, double *h, long *steps, double *stop, int
             if (k->n_int == MAX_VARS || sscanf(line, "%*s %u %d", &k->int_vr[k->n_int], &k->int_value[k->n_int]) != 2)
                 return bad_plan(path, n, "integer VR VALUE");
             k->n_int++;
-        } else if (!strcmp(word, "bind")) {
-            if (k->n_bind == MAX_VARS || sscanf(line, "%*s %u %ld", &k->bind_vr[k->n_bind], &k->bind_y[k->n_bind]) != 2 ||
-                k->bind_y[k->n_bind] < 0 || k->bind_y[k->n_bind] >= k->y0)
-                return bad_plan(path, n, "bind VR Y (an output of an earlier component)");
-            k->n_bind++;
+        } else if (!strcmp(word, "pose")) {
+            char heading[16], point[16];
+            int j;
+            if (k->has_pose ||
+                sscanf(line, "%*s %15s %15s %lf %ld %ld %ld %ld %ld %ld", heading, point, &k->pose_offset,
+                       &k->pose_y[0], &k->pose_y[1], &k->pose_y[2], &k->pose_vr[0], &k->pose_vr[1],
+                       &k->pose_vr[2]) != 9 ||
+                (strcmp(heading, "zero") && strcmp(heading, "tangent")) ||
+                (strcmp(point, "axle") && strcmp(point, "controlled")))
+                return bad_plan(path, n, "pose zero|tangent axle|controlled OFFSET YX YY YPHI VRX VRY VRPHI");
+            for (j = 0; j < 3; j++)
+                if (k->pose_y[j] < 0 || k->pose_y[j] >= k->y0)
+                    return bad_plan(path, n, "pose: Y must be an output of an earlier component");
+            k->has_pose = 1;
+            k->pose_tangent = !strcmp(heading, "tangent");
+            k->pose_controlled = !strcmp(point, "controlled");
         } else if (!strcmp(word, "output")) {
             if (k->n_out == MAX_VARS || sscanf(line, "%*s %u %63s", &k->out_vr[k->n_out], k->out_name[k->n_out]) != 2)
                 return bad_plan(path, n, "output VR NAME");
@@ -261,7 +290,7 @@ int main(int argc, char **argv) {
     y = (double *)calloc((size_t)ny + 1, sizeof(double));
     y_prev = (double *)calloc((size_t)ny + 1, sizeof(double));
     if (!y || !y_prev) return 2;
-    for (i = 0; i < n_comps; i++) { /* in order: a start binding reads earlier outputs */
+    for (i = 0; i < n_comps; i++) { /* in order: a start pose reads earlier outputs */
         Component *k = &comps[i];
         rc = initialise(k, base, stop, y);
         if (rc) return rc;
@@ -305,7 +334,7 @@ int main(int argc, char **argv) {
             n++;
             break;
         }
-        if (mon >= 0 && !(y[mon] <= limit)) {
+        if (mon >= 0 && !(fabs(y[mon]) <= limit)) {
             reason = "track_lost";
             n++;
             break;
