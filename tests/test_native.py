@@ -96,6 +96,25 @@ def test_an_interface_change_reaches_the_native_twin(native_dir, tmp_path):
     assert MD.native_description(again, "AgvPlantC", ["AgvPlantC.c"]) == before
 
 
+def test_the_build_hash_follows_the_twins_interface(native_dir, tmp_path):
+    """A native FMU is stale when its Python twin's interface changes (a rebuilt twin with
+    the same interface, i.e. only a new pythonfmu GUID and date, leaves it fresh)."""
+    cc = build_c.compiler()
+    before = build_c.source_hash("AgvPlantC.fmu", cc, native_dir)
+    with zipfile.ZipFile(native_dir / "AgvPlant.fmu") as z:
+        xml = z.read("modelDescription.xml").decode()
+
+    def twin(text):
+        d = tmp_path / str(len(list(tmp_path.iterdir())))
+        d.mkdir()
+        with zipfile.ZipFile(d / "AgvPlant.fmu", "w") as z:
+            z.writestr("modelDescription.xml", text)
+        return build_c.source_hash("AgvPlantC.fmu", cc, d)
+    rebuilt = re.sub(r'guid="[^"]*"', 'guid="00000000-0000-1000-8000-000000000001"', xml, count=1)
+    assert twin(rebuilt) == before
+    assert twin(xml.replace('name="hitch"', 'name="hitch_error"')) != before
+
+
 # Every parameter default of the FMUs, written against agv_laws.params (the one table of the
 # paper's numbers): the model descriptions publish them as start values, and the native
 # binaries start from them (their start values are compiled from the generated header).

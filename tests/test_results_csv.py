@@ -39,6 +39,7 @@ def test_c_formatter_writes_pythons_bytes(tmp_path):
     assert kernel.load() is not None, kernel.unavailable()
     data = _values(100_000)
     columns = [f"c{j}" for j in range(data.shape[1])]
+    assert results._c_formatter(len(columns)) is not None  # the C route is the one written
     results.write_csv(tmp_path / "c.csv", columns, data)
     assert (tmp_path / "c.csv").read_bytes() == _python_text(columns, data)
 
