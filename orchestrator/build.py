@@ -57,7 +57,8 @@ def source_hash(fmu_name):
     pythonfmu version used."""
     script = SOURCES / PYTHON_FMUS[fmu_name]
     laws = sorted(p for p in LAWS.glob("*.py"))
-    h = hashlib.sha256(_files_hash([script] + laws + [Path(model_description.__file__)]).encode())
+    made_by = [Path(__file__), Path(model_description.__file__)]  # the build and its post-processing
+    h = hashlib.sha256(_files_hash([script] + laws + made_by).encode())
     h.update(_pythonfmu_version().encode())
     return h.hexdigest()
 
