@@ -171,7 +171,7 @@ def _mark(ok):
 def report(repeat, quick, fig, python_mae, python_us):
     """Measure and print the native figures into ``fig`` (bench's --json record)."""
     from . import build_c
-    missing = [n for n in build_c.PYTHON_TWINS if not (FMU_DIR / n).is_file()]
+    missing = [n for n in build_c.available() if not (FMU_DIR / n).is_file()]
     if missing:
         print(f"native FMUs: not built ({', '.join(missing)}; needs a C compiler)")
         return

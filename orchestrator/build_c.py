@@ -47,6 +47,7 @@ NATIVE_TWINS = {
     "InverseKinematics.fmu": "InverseKinematicsC.fmu",
     "PiSpeedController.fmu": "PiSpeedControllerC.fmu",
     "AgvPlant.fmu": "AgvPlantC.fmu",
+    "LpcTricycleTracker.fmu": "LpcTricycleTrackerC.fmu",  # built once its Python twin is
 }
 PYTHON_TWINS = {native: python for python, native in NATIVE_TWINS.items()}
 # the common runtime, compiled into every native FMU (headers are shipped in sources/ too)
@@ -77,8 +78,15 @@ def model_source(fmu_name):
 
 
 def available():
-    """The native FMUs whose model file exists (a twin without one is not built)."""
-    return [n for n in PYTHON_TWINS if model_source(n).is_file()]
+    """The native FMUs that are built: those whose Python twin the build makes
+    (``build.PYTHON_FMUS``) and whose model file exists."""
+    from .build import PYTHON_FMUS
+    return [n for n, py in PYTHON_TWINS.items() if py in PYTHON_FMUS and model_source(n).is_file()]
+
+
+def built_twins():
+    """``{Python FMU: native FMU}`` of the twins the build makes (``available``)."""
+    return {PYTHON_TWINS[n]: n for n in available()}
 
 
 def compiler():

@@ -202,7 +202,10 @@ def c_header(xml_bytes, source_name):
     for vr in sorted(rows):
         name, kind, causality, start, desc = rows[vr]
         lines.append(f"    VR_{name} = {vr}, /* {kind} {causality}: {desc.replace('*/', '* /')} */")
-    lines += ["};", "", "#define AGV_VARIABLES { \\"]
+    lines += ["};", "", "/* AGV_HAS_<name>: which variables this interface has (a model file may serve",
+              " * interfaces with and without a variable: #ifdef AGV_HAS_<name>) */"]
+    lines += [f"#define AGV_HAS_{rows[vr][0]} 1" for vr in sorted(rows)]
+    lines += ["", "#define AGV_VARIABLES { \\"]
     for vr in range(n):
         if vr in rows:
             name, kind, causality, start, _ = rows[vr]

@@ -9,7 +9,7 @@ from orchestrator import build, build_c
 from orchestrator import model_description as MD
 from orchestrator.errors import BuildError
 
-ALL = tuple(build.PYTHON_FMUS) + tuple(build_c.NATIVE_TWINS.values())
+ALL = tuple(build.PYTHON_FMUS) + tuple(build_c.built_twins().values())
 
 # SI base-unit exponents of every unit the FMUs use, written out by hand (N = kg.m/s2),
 # an independent route to what the build derives from the unit strings

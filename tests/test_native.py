@@ -8,6 +8,7 @@ import random
 import re
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -19,12 +20,19 @@ from orchestrator import build_c
 from orchestrator.errors import FmuCallError
 from orchestrator.fmi import FmuFile, Slave, extraction_for
 
-PAIRS = sorted(build_c.NATIVE_TWINS.items())
+PAIRS = sorted(build_c.built_twins().items())
+SOURCES = Path(build_c.ROOT) / "sources"
+# Interface additions of the guidance-error work (TrajectoryPlanner: a, pose inputs, e_gui,
+# s_gui; PidTracker: error_signal, e_gui; LpcTricycleTracker.fmu): the native twins serve
+# the interfaces with and without them, and are tested against whichever this checkout has.
+GUIDANCE = 'Var("e_gui"' in (SOURCES / "trajectory_planner.py").read_text()
+PID_SIGNAL = 'Var("error_signal"' in (SOURCES / "pid_tracker.py").read_text()
+TRICYCLE = "LpcTricycleTracker.fmu" in build_c.built_twins()
 
 
 @pytest.fixture(scope="module")
 def native_dir(fmu_dir):
-    missing = [n for n in build_c.PYTHON_TWINS if not (fmu_dir / n).is_file()]
+    missing = [n for n in build_c.available() if not (fmu_dir / n).is_file()]
     if missing:
         build_c.compiler()  # BuildError names the missing tool; else the build failed
         pytest.fail(f"native FMUs not built: {missing}")
@@ -128,6 +136,14 @@ DEFAULTS = {
     "AgvPlantC.fmu": {**{n: getattr(PlantParams(), n) for n in PlantParams.__dataclass_fields__},
                       "R_b": P.R_B, "x0": 0.0, "y0": 0.0, "phi0": 0.0, "dt_max": P.DT_MAX},
 }
+if GUIDANCE:
+    DEFAULTS["TrajectoryPlannerC.fmu"]["a"] = P.LPC_A
+if PID_SIGNAL:
+    DEFAULTS["PidTrackerC.fmu"]["error_signal"] = 1
+if TRICYCLE:
+    DEFAULTS["LpcTricycleTrackerC.fmu"] = {
+        "K": P.LPC_K, "a": P.LPC_A, "L_b": P.L_B, "gamma_min": P.GAMMA_MIN,
+        "gamma_max": P.GAMMA_MAX, "K_gamma": P.TRI_K_GAMMA, "speed_form": P.TRI_SPEED_FORM}
 
 
 def _slave(path, name="t"):
@@ -180,6 +196,14 @@ BAD = [
     ("AgvPlant.fmu", {"x0": math.nan}),
     ("AgvPlant.fmu", {"dt_max": 0.0}),
 ]
+if GUIDANCE:
+    BAD += [("TrajectoryPlanner.fmu", {"a": -0.01})]
+if PID_SIGNAL:
+    BAD += [("PidTracker.fmu", {"error_signal": 3})]
+if TRICYCLE:
+    BAD += [("LpcTricycleTracker.fmu", {"a": 0.0}), ("LpcTricycleTracker.fmu", {"K_gamma": math.nan}),
+            ("LpcTricycleTracker.fmu", {"gamma_min": 0.2, "gamma_max": -0.2}),
+            ("LpcTricycleTracker.fmu", {"speed_form": 0})]
 
 
 def _init_error(path, parameters):
@@ -288,15 +312,26 @@ TRACKER_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1,
                   "phi_h": (-7, 7)}
 
 
-@pytest.mark.parametrize("python, parameters", [
-    ("LpcTracker.fmu", {}),
-    ("LpcTracker.fmu", {"K": 0.3, "a": 0.5}),
-    ("PidTracker.fmu", {}),
-    ("PidTracker.fmu", {"Kp": -3.0, "Ki": 40.0, "Kd": 0.01, "a": 0.0}),
-])
+TRACKERS = [("LpcTracker.fmu", {}), ("LpcTracker.fmu", {"K": 0.3, "a": 0.5}), ("PidTracker.fmu", {}),
+            ("PidTracker.fmu", {"Kp": -3.0, "Ki": 40.0, "Kd": 0.01, "a": 0.0})]
+if PID_SIGNAL:
+    TRACKERS += [("PidTracker.fmu", {"error_signal": 2, "Kd": 0.4})]
+if TRICYCLE:
+    TRACKERS += [("LpcTricycleTracker.fmu", {}),
+                 ("LpcTricycleTracker.fmu", {"speed_form": 2, "gamma_min": -0.6, "gamma_max": 0.5,
+                                             "K_gamma": 12.0, "L_b": 0.8})]
+TRICYCLE_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1, 1),
+                   "dy_d": (-1, 1), "v_refd": (0, 1), "x_b": (-3, 3), "y_b": (-3, 3),
+                   "phi_b": (-7, 7), "gamma": (-1.5, 1.5)}
+
+
+@pytest.mark.parametrize("python, parameters", TRACKERS)
 def test_trackers_compute_the_same_doubles(native_dir, python, parameters):
-    rng = random.Random(hash(repr(parameters)) & 0xFFFF)
-    _compare(native_dir, python, parameters, TRACKER_INPUTS, 4000, rng, hs=(1e-3, 2e-3, 7e-4))
+    rng = random.Random(len(repr(parameters)))
+    inputs = dict(TRICYCLE_INPUTS if python == "LpcTricycleTracker.fmu" else TRACKER_INPUTS)
+    if PID_SIGNAL and python == "PidTracker.fmu":
+        inputs["e_gui"] = (-0.3, 0.3)
+    _compare(native_dir, python, parameters, inputs, 4000, rng, hs=(1e-3, 2e-3, 7e-4))
 
 
 def test_inverse_kinematics_computes_the_same_doubles(native_dir):
@@ -329,3 +364,43 @@ def test_planner_computes_the_same_doubles(native_dir, parameters, start):
     a start time other than 0, several laps (about 100 s) and uneven step sizes."""
     _compare(native_dir, "TrajectoryPlanner.fmu", parameters, {}, 6000, random.Random(7),
              start=start, hs=(1e-3, 0.037, 0.011))
+
+
+@pytest.mark.skipif(not GUIDANCE, reason="the Python TrajectoryPlanner of this checkout has no guidance interface (e_gui); the native twin compiles its guidance code only with it")
+@pytest.mark.parametrize("curve, parameters", [(1, {}), (2, {"a": 0.3}), (3, {}), (3, {"a": 0.0})])
+def test_planner_guidance_computes_the_same_doubles(native_dir, curve, parameters):
+    """e_gui and s_gui of a pose that follows the desired point with a wobble (through the
+    lemniscate's self-crossing), is held for a few steps now and then (the reuse of the
+    closest point), and jumps to a random point every 700 steps (a global search), with
+    uneven steps: every output of both planners after every step, bitwise."""
+    (f, py), (_, c) = _pair(native_dir, "TrajectoryPlanner.fmu", {"curve": curve, **parameters})
+    rng = random.Random(curve)
+    try:
+        vr = f.variables
+        outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
+        pose = [vr[n].valueReference for n in ("x_h", "y_h", "phi_h")]
+        first = py.call("getReal", outs)
+        assert c.call("getReal", outs) == first
+        x_d, y_d, phi_d = first[0], first[1], first[2]
+        t, held = 0.0, 0
+        for k in range(5000):
+            if k % 700 == 699:
+                p = [rng.uniform(-3, 3), rng.uniform(-2, 2), rng.uniform(-4, 4)]
+            elif held:
+                held -= 1
+            else:
+                held = 3 if rng.random() < 0.02 else 0
+                p = [x_d + 0.06 * math.sin(3 * t), y_d - 0.05 * math.cos(2 * t),
+                     phi_d + 0.2 * math.sin(t)]
+            h = rng.choice((1e-3, 1e-3, 4e-3))
+            for s in (py, c):
+                s.call("setReal", pose, p)
+                s.call("doStep", t, h)
+            a, b = py.call("getReal", outs), c.call("getReal", outs)
+            assert a == b, f"step {k}: {[(n, x, y) for n, x, y in zip(f.names('output'), a, b) if x != y]}"
+            x_d, y_d, phi_d = a[0], a[1], a[2]
+            t += h
+        assert abs(a[f.names("output").index("e_gui")]) < 0.2  # it followed the path
+    finally:
+        py.free()
+        c.free()

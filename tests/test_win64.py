@@ -18,7 +18,7 @@ from orchestrator.plan import write_plan
 
 from test_system_host import HOST, native_system, read_csv, run_host
 
-NATIVE = sorted(build_c.PYTHON_TWINS)
+NATIVE = sorted(build_c.available())
 OBJDUMP = "x86_64-w64-mingw32-objdump"
 
 

@@ -6,8 +6,12 @@
  *     h = (x_h + a*cos(phi_h), y_h + a*sin(phi_h))               controlled point (22)
  *     e_x = x_d - h_x;  e_y = y_d - h_y;  e = hypot(e_x, e_y)
  *     e_lat = -sin(phi_d)*e_x + cos(phi_d)*e_y;  V = 0.5*(e_x^2 + e_y^2)     (34)
- *     I += e_lat*h;  D = 0 on the first step, else (e_lat - e_lat_prev)/h
- *     w = Kp*e_lat + Ki*I + Kd*D;  u = v_refd                                 (43)
+ *     e = e_lat, or the input e_gui (the guidance error) when error_signal = 2
+ *     I += e*h;  D = 0 on the first step, else (e - e_prev)/h
+ *     w = Kp*e + Ki*I + Kd*D;  u = v_refd                                     (43)
+ *
+ * error_signal and e_gui exist in the Python twin's interface since the guidance error was
+ * added (AGV_HAS_error_signal); without them the error is e_lat, as in the twin then.
  */
 #include <math.h>
 
@@ -16,9 +20,10 @@
 #include "agv_pymath.h"
 
 typedef struct {
-    double integral; /* [m s] integral of e_lat */
-    double previous; /* [m] e_lat of the previous step */
+    double integral; /* [m s] integral of the error signal */
+    double previous; /* [m] error signal of the previous step */
     int has_previous;
+    int guidance;    /* error_signal == 2: the PID acts on e_gui */
 } State;
 
 static int initialize(agv_instance *c) {
@@ -34,6 +39,12 @@ static int initialize(agv_instance *c) {
     if (!(isfinite(a) && a >= 0.0))
         return agv_fail(c, "a must be finite and >= 0 m (offset of the controlled point), got %s",
                         agv_repr(a, buf));
+#ifdef AGV_HAS_error_signal
+    if (c->i[VR_error_signal] != 1 && c->i[VR_error_signal] != 2)
+        return agv_fail(c, "error_signal must be one of [1, 2] (1 = e_lat, the lateral error to hd(t); "
+                           "2 = e_gui, the guidance error input), got %d", c->i[VR_error_signal]);
+    st->guidance = c->i[VR_error_signal] == 2;
+#endif
     st->integral = 0.0;
     st->has_previous = 0;
     return 0;
@@ -53,11 +64,15 @@ static int step(agv_instance *c, double t, double h) {
     r[VR_e_y] = ey;
     r[VR_e_lat] = e_lat;
     r[VR_V] = 0.5 * (ex * ex + ey * ey); /* [m^2] (34) */
-    st->integral += e_lat * h;
-    deriv = st->has_previous ? (e_lat - st->previous) / h : 0.0;
-    st->previous = e_lat;
+    double err = e_lat; /* [m] the error signal of (43) */
+#ifdef AGV_HAS_e_gui
+    if (st->guidance) err = r[VR_e_gui];
+#endif
+    st->integral += err * h;
+    deriv = st->has_previous ? (err - st->previous) / h : 0.0;
+    st->previous = err;
     st->has_previous = 1;
-    r[VR_w] = r[VR_Kp] * e_lat + r[VR_Ki] * st->integral + r[VR_Kd] * deriv; /* [rad/s] (43) */
+    r[VR_w] = r[VR_Kp] * err + r[VR_Ki] * st->integral + r[VR_Kd] * deriv; /* [rad/s] (43) */
     r[VR_u] = r[VR_v_refd];                                                  /* [m/s] */
     return 0;
 }

@@ -13,6 +13,16 @@
  *     point, tangent angle (unwrapped to be continuous), velocity and curvature from the
  *     analytic first and second derivatives (ArcLengthCurve.sample).
  *
+ * With the guidance outputs (AGV_HAS_e_gui: the interface since the guidance error was
+ * added), also agv_laws.curves.PathProjection: the closest point of the curve to the sensed
+ * point of the pose inputs, found globally (1024 samples, bracketed Newton, deterministic
+ * ties) at the first step and then followed by a safeguarded local Newton from the
+ * quadratic extrapolation of the last parameters, re-searched globally where the local
+ * minimum disappears; its signed distance e_gui and arc length s_gui (the forward
+ * polynomials ArcLengthCurve._segment_forward / arc_length). A step whose pose equals the
+ * previous one (==) reuses the previous closest point, as the Python planner does (which
+ * also treats an input never set again as unchanged when it is NaN; this one re-searches).
+ *
  * Python's sum() of floats (CPython 3.11) adds left to right from 0; CPython 3.12 adds with
  * compensation instead, so the Python planner's Chebyshev coefficients, and only they,
  * may differ in the last bits when it runs in a 3.12 interpreter.
@@ -38,6 +48,17 @@ typedef struct {
     double perimeter;           /* [m] */
     double mid[SEGMENTS], scale[SEGMENTS]; /* [m], [1/m] */
     double coeffs[SEGMENTS][NODES];        /* monomial coefficients, lowest power first */
+#ifdef AGV_HAS_e_gui
+    /* the arc length of a parameter: ArcLengthCurve._forward */
+    double fmid[SEGMENTS], fscale[SEGMENTS]; /* [rad], [1/rad] */
+    double fcoeffs[SEGMENTS][NODES];
+    /* PathProjection */
+    int has_tau;
+    double tau, d1, d2;          /* [rad] closest point (unwrapped), its last two changes */
+    int has_pose;
+    double pose[3];              /* the pose inputs of the last search */
+    double e_gui, s_gui;         /* [m] its results */
+#endif
 } State;
 
 /* ---- the curves: derivative and frame (point, first and second derivative) -------- */
@@ -129,16 +150,12 @@ static double tau_newton(const State *p, double s) {
     return laps * TWO_PI + t;
 }
 
-/* ArcLengthCurve._segment_inverse and _chebyshev_to_monomial for segment i */
-static void segment_inverse(State *p, int i) {
-    double a = p->cum[i], b = p->cum[i + 1];
-    double mid = 0.5 * (a + b), half = 0.5 * (b - a);
-    double angles[NODES], values[NODES], cheb[NODES], T[NODES][NODES];
+/* The monomial coefficients (lowest power first) of the degree NODES-1 polynomial in u that
+ * interpolates values[j] at the Chebyshev points u = cos(angles[j]) (the cheb sums and
+ * _chebyshev_to_monomial) */
+static void chebyshev_fit(const double values[NODES], const double angles[NODES], double mono[NODES]) {
+    double cheb[NODES], T[NODES][NODES];
     int j, k;
-    for (j = 0; j < NODES; j++) {
-        angles[j] = PI * (j + 0.5) / NODES;
-        values[j] = tau_newton(p, mid + half * cos(angles[j]));
-    }
     for (k = 0; k < NODES; k++) {
         double sum = 0.0; /* sum() of CPython 3.11: left to right */
         for (j = 0; j < NODES; j++) sum += values[j] * cos(k * angles[j]);
@@ -151,9 +168,22 @@ static void segment_inverse(State *p, int i) {
     T[1][1] = 1.0;
     for (k = 2; k < NODES; k++)
         for (j = 0; j <= k; j++) T[k][j] = 2.0 * (j ? T[k - 1][j - 1] : 0.0) - (j <= k - 2 ? T[k - 2][j] : 0.0);
-    for (j = 0; j < NODES; j++) p->coeffs[i][j] = 0.0;
+    for (j = 0; j < NODES; j++) mono[j] = 0.0;
     for (k = 0; k < NODES; k++)
-        for (j = 0; j <= k; j++) p->coeffs[i][j] += cheb[k] * T[k][j];
+        for (j = 0; j <= k; j++) mono[j] += cheb[k] * T[k][j];
+}
+
+/* ArcLengthCurve._segment_inverse for segment i: tau(r) at Chebyshev points of [cum_i, cum_i+1] */
+static void segment_inverse(State *p, int i) {
+    double a = p->cum[i], b = p->cum[i + 1];
+    double mid = 0.5 * (a + b), half = 0.5 * (b - a);
+    double angles[NODES], values[NODES];
+    int j;
+    for (j = 0; j < NODES; j++) {
+        angles[j] = PI * (j + 0.5) / NODES;
+        values[j] = tau_newton(p, mid + half * cos(angles[j]));
+    }
+    chebyshev_fit(values, angles, p->coeffs[i]);
     p->mid[i] = mid;
     p->scale[i] = 1.0 / half;
 }
@@ -182,14 +212,191 @@ static void sample(const State *p, double s, double v, double out[6]) {
     out[5] = (f[2] * f[5] - f[3] * f[4]) / (sp * sp * sp);
 }
 
+#ifdef AGV_HAS_e_gui
+/* ---- guidance: the closest point of the curve to the sensed point ----------------- */
+
+#define FOOT_TOL 1e-8       /* [rad] a Newton step this small ends the local search */
+#define FOOT_MAX_STEP 0.05  /* [rad] largest step of the local search */
+#define FOOT_MAX_ITER 50
+#define GLOBAL_SAMPLES 1024 /* parameter samples of the global search */
+#define TIE 1e-12           /* [m] distances this close are a tie */
+#define TIE_TAU 1e-9        /* [rad] parameter distances this close are a tie too */
+
+/* ArcLengthCurve._segment_forward for segment i: s(t) - cum_i at Chebyshev points */
+static void segment_forward(State *p, int i) {
+    double a = p->knots[i], b = p->knots[i + 1];
+    double mid = 0.5 * (a + b), half = 0.5 * (b - a);
+    double angles[NODES], values[NODES];
+    int j;
+    for (j = 0; j < NODES; j++) {
+        angles[j] = PI * (j + 0.5) / NODES;
+        values[j] = length(p, a, mid + half * cos(angles[j]));
+    }
+    chebyshev_fit(values, angles, p->fcoeffs[i]);
+    p->fmid[i] = mid;
+    p->fscale[i] = 1.0 / half;
+}
+
+/* ArcLengthCurve.arc_length: arc length [m] from parameter 0 to t [rad], any real t */
+static double arc_length_of(const State *p, double t) {
+    double laps = floor(t / TWO_PI);
+    double r = t - laps * TWO_PI;
+    double x = r * (SEGMENTS / TWO_PI); /* _per_rad = segments / TWO_PI */
+    int i = x >= SEGMENTS - 1 ? SEGMENTS - 1 : x > 0.0 ? (int)x : 0; /* min(int(x), 127) */
+    const double *c = p->fcoeffs[i];
+    double u = (r - p->fmid[i]) * p->fscale[i];
+    double s = ((((((c[7] * u + c[6]) * u + c[5]) * u + c[4]) * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0];
+    return laps * p->perimeter + p->cum[i] + s;
+}
+
+/* Python's float x % y for y > 0: fmod, then the sign of y */
+static double py_mod(double x, double y) {
+    double m = fmod(x, y);
+    if (m != 0.0) {
+        if ((y < 0.0) != (m < 0.0)) m += y;
+    } else {
+        m = copysign(0.0, y);
+    }
+    return m;
+}
+
+static double py_square(double x) { return agv_pow(fabs(x), 2.0); } /* x ** 2 in CPython */
+
+/* signed_distance: n . (c - h) [m], n the left unit normal of the direction of travel */
+static double signed_distance(const double f[6], double hx, double hy) {
+    return (f[2] * (f[1] - hy) - f[3] * (f[0] - hx)) / agv_hypot(f[2], f[3]);
+}
+
+static double foot_f(const State *p, double hx, double hy, double t) { /* curves._f */
+    double f[6];
+    frame(p, t, f);
+    return f[2] * (f[0] - hx) + f[3] * (f[1] - hy);
+}
+
+/* curves._foot_bracketed: zero of f in [lo, hi] from tau, Newton inside the bracket, else
+ * bisection */
+static double foot_bracketed(const State *p, double hx, double hy, double lo, double hi, double tau) {
+    const double tol = 1e-14;
+    int it;
+    for (it = 0; it < 200; it++) {
+        double f6[6], rx, ry, f, df, next;
+        frame(p, tau, f6);
+        rx = f6[0] - hx;
+        ry = f6[1] - hy;
+        f = f6[2] * rx + f6[3] * ry;
+        if (f < 0.0)
+            lo = tau;
+        else if (f > 0.0)
+            hi = tau;
+        else
+            return tau;
+        df = f6[2] * f6[2] + f6[3] * f6[3] + f6[4] * rx + f6[5] * ry;
+        next = df > 0.0 ? tau - f / df : 0.5 * (lo + hi);
+        if (!(lo < next && next < hi)) next = 0.5 * (lo + hi);
+        if (fabs(next - tau) <= tol || hi - lo <= tol) return next;
+        tau = next;
+    }
+    return tau;
+}
+
+/* curves._before: the global search's order of (distance, parameter distance from prefer,
+ * parameter) */
+static int before(const double key[3], const double best[3]) {
+    if (key[0] < best[0] - TIE) return 1;
+    if (key[0] > best[0] + TIE) return 0;
+    if (key[1] < best[1] - TIE_TAU) return 1;
+    if (key[1] > best[1] + TIE_TAU) return 0;
+    return key[2] < best[2];
+}
+
+/* curves.closest_global: parameter [rad] of the closest point to h, the value equal modulo
+ * 2 pi nearest prefer */
+static double closest_global(const State *p, double hx, double hy, double prefer) {
+    double step = TWO_PI / GLOBAL_SAMPLES, best[3] = {0.0, 0.0, 0.0};
+    int j, have = 0;
+    {
+        double dist2[GLOBAL_SAMPLES];
+        for (j = 0; j < GLOBAL_SAMPLES; j++) {
+            double f[6];
+            frame(p, j * step, f);
+            dist2[j] = py_square(f[0] - hx) + py_square(f[1] - hy);
+        }
+        for (j = 0; j < GLOBAL_SAMPLES; j++) {
+            double here = dist2[j], lo, hi, t0, t, key[3], f[6];
+            double prev = dist2[j == 0 ? GLOBAL_SAMPLES - 1 : j - 1]; /* d2[j - 1], wrapping */
+            if (!(here <= prev && here < dist2[(j + 1) % GLOBAL_SAMPLES])) continue;
+            lo = (j - 1) * step;
+            hi = (j + 1) * step;
+            t0 = j * step;
+            t = foot_f(p, hx, hy, lo) <= 0.0 && 0.0 <= foot_f(p, hx, hy, hi)
+                    ? foot_bracketed(p, hx, hy, lo, hi, t0) : t0;
+            t = py_mod(t, TWO_PI);
+            frame(p, t, f);
+            key[0] = agv_hypot(f[0] - hx, f[1] - hy);
+            key[1] = fabs(agv_remainder(t - prefer, TWO_PI));
+            key[2] = t;
+            if (!have || before(key, best)) {
+                best[0] = key[0];
+                best[1] = key[1];
+                best[2] = key[2];
+                have = 1;
+            }
+        }
+    }
+    if (!have) best[2] = py_mod(prefer, TWO_PI); /* every sample equally far */
+    return prefer + agv_remainder(best[2] - prefer, TWO_PI); /* unwrap(prefer, best) */
+}
+
+/* PathProjection.update: the closest point to (hx, hy); returns its parameter, sets *e to
+ * its signed distance */
+static double project(State *p, double hx, double hy, double prefer, double *e) {
+    double f[6], next;
+    if (p->has_tau) {
+        double tau = p->tau, d1 = p->d1;
+        int it;
+        next = tau + (d1 + (d1 - p->d2));
+        for (it = 0; it < FOOT_MAX_ITER; it++) {
+            double rx, ry, df, step;
+            frame(p, next, f);
+            rx = f[0] - hx;
+            ry = f[1] - hy;
+            df = f[2] * f[2] + f[3] * f[3] + f[4] * rx + f[5] * ry;
+            if (!(df > 0.0)) break;
+            step = (f[2] * rx + f[3] * ry) / df;
+            if (step > FOOT_MAX_STEP)
+                step = FOOT_MAX_STEP;
+            else if (step < -FOOT_MAX_STEP)
+                step = -FOOT_MAX_STEP;
+            next -= step;
+            if (-FOOT_TOL <= step && step <= FOOT_TOL) {
+                p->d2 = d1;
+                p->d1 = next - tau;
+                p->tau = next;
+                *e = (f[2] * (f[1] - hy) - f[3] * (f[0] - hx)) / agv_hypot(f[2], f[3]);
+                return next;
+            }
+        }
+        prefer = tau;
+    }
+    next = closest_global(p, hx, hy, prefer);
+    p->d1 = p->d2 = 0.0;
+    p->tau = next;
+    p->has_tau = 1;
+    frame(p, next, f);
+    *e = signed_distance(f, hx, hy);
+    return next;
+}
+#endif
+
 /* arc_length_closed_form: s(t) = integral_0^t V_amp |sin(omega_v tau)| dtau [m], t >= 0 */
 static double arc_length(double t, double V_amp, double omega_v) {
     double n = floor(omega_v * t / PI);
     return V_amp / omega_v * (2.0 * n + 1.0 - cos(omega_v * t - n * PI));
 }
 
-/* TrajectoryPlanner._publish: the outputs at time t [s] since the start */
-static void publish(agv_instance *c, double t) {
+/* TrajectoryPlanner._publish: the outputs at time t [s] since the start (and the guidance
+ * outputs e_gui, s_gui when the interface has them) */
+static void publish(agv_instance *c, double t, double e_gui, double s_gui) {
     const State *p = (const State *)c->model;
     double *r = c->r;
     double V_amp = r[VR_V_amp], omega_v = r[VR_omega_v];
@@ -206,7 +413,23 @@ static void publish(agv_instance *c, double t) {
     r[VR_s] = s;
     r[VR_kappa_d] = q[5];
     r[VR_w_d] = v * q[5];
+#ifdef AGV_HAS_e_gui
+    r[VR_e_gui] = e_gui;
+    r[VR_s_gui] = s_gui;
+#else
+    (void)e_gui;
+    (void)s_gui;
+#endif
 }
+
+#ifdef AGV_HAS_e_gui
+/* TrajectoryPlanner._sensed_point: the controlled point (22) of the pose inputs [m] */
+static void sensed_point(const agv_instance *c, double *hx, double *hy) {
+    double phi = c->r[VR_phi_h], a = c->r[VR_a];
+    *hx = c->r[VR_x_h] + a * cos(phi);
+    *hy = c->r[VR_y_h] + a * sin(phi);
+}
+#endif
 
 static int initialize(agv_instance *c) {
     static const int positive[] = {VR_a_cir, VR_a_eli, VR_b_eli, VR_a_lem, VR_omega_v};
@@ -223,6 +446,11 @@ static int initialize(agv_instance *c) {
             return agv_fail(c, "%s must be finite and > 0, got %s", names[k], agv_repr(r[positive[k]], buf));
     if (!(isfinite(r[VR_V_amp]) && r[VR_V_amp] >= 0.0))
         return agv_fail(c, "V_amp must be finite and >= 0 m/s, got %s", agv_repr(r[VR_V_amp], buf));
+#ifdef AGV_HAS_e_gui
+    if (!(isfinite(r[VR_a]) && r[VR_a] >= 0.0))
+        return agv_fail(c, "a must be finite and >= 0 m (offset of the sensed point), got %s",
+                        agv_repr(r[VR_a], buf));
+#endif
     p->curve = curve;
     if (curve == CIRCLE) {
         p->a = p->b = r[VR_a_cir];
@@ -239,12 +467,46 @@ static int initialize(agv_instance *c) {
     for (k = 0; k < SEGMENTS; k++) segment_inverse(p, k);
     sample(p, 0.0, 0.0, q);
     c->r[VR_phi_d] = q[2];
-    publish(c, 0.0);
+#ifdef AGV_HAS_e_gui
+    for (k = 0; k < SEGMENTS; k++) segment_forward(p, k);
+    p->has_tau = 0;
+    p->has_pose = 0;
+    { /* before the first step: the closest point to the pose inputs' start values, found
+         globally without being remembered (the first step searches again, globally) */
+        double hx, hy, tau, f[6];
+        sensed_point(c, &hx, &hy);
+        tau = closest_global(p, hx, hy, tau_at(p, 0.0));
+        frame(p, tau, f);
+        publish(c, 0.0, signed_distance(f, hx, hy), arc_length_of(p, tau));
+    }
+#else
+    publish(c, 0.0, 0.0, 0.0);
+#endif
     return 0;
 }
 
 static int step(agv_instance *c, double t, double h) {
-    publish(c, t + h - c->start_time);
+    double tt = t + h - c->start_time;
+#ifdef AGV_HAS_e_gui
+    State *p = (State *)c->model;
+    const double *r = c->r;
+    if (!p->has_pose || r[VR_x_h] != p->pose[0] || r[VR_y_h] != p->pose[1] || r[VR_phi_h] != p->pose[2]) {
+        /* the closest point depends on the pose only */
+        double hx, hy, prefer, tau;
+        p->has_pose = 1;
+        p->pose[0] = r[VR_x_h];
+        p->pose[1] = r[VR_y_h];
+        p->pose[2] = r[VR_phi_h];
+        sensed_point(c, &hx, &hy);
+        /* a global search (the first step) prefers the desired point's parameter on ties and laps */
+        prefer = p->has_tau ? 0.0 : tau_at(p, arc_length(tt, r[VR_V_amp], r[VR_omega_v]));
+        tau = project(p, hx, hy, prefer, &p->e_gui);
+        p->s_gui = arc_length_of(p, tau);
+    }
+    publish(c, tt, p->e_gui, p->s_gui);
+#else
+    publish(c, tt, 0.0, 0.0);
+#endif
     return 0;
 }
 
