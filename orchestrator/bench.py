@@ -17,6 +17,9 @@ Prints, in one run on this machine:
 - the native FMUs beside these (:mod:`orchestrator.bench_native`): the same run, its
   process, the monolithic plain-Python reference, libcosim and Ecos on the same FMUs.
 
+(Over 400 lines: the workers and the one report that prints every figure in order; the
+native-FMU measurements live in :mod:`orchestrator.bench_native`.)
+
 Every measurement runs in a fresh subprocess (``python -m orchestrator.bench --worker``),
 so runs do not share loaded FMUs, caches or memory high-water marks. Timings are the best
 of ``--repeat`` runs (the machine is shared; the best is the least disturbed).

@@ -23,6 +23,9 @@
  * previous one (==) reuses the previous closest point, as the Python planner does (which
  * also treats an input never set again as unchanged when it is NaN; this one re-searches).
  *
+ * (About 500 lines, one file on purpose: it is agv_laws.curves and the planner FMU, function
+ * for function, and must change with them operation for operation.)
+ *
  * Python's sum() of floats (CPython 3.11) adds left to right from 0; CPython 3.12 adds with
  * compensation instead, so the Python planner's Chebyshev coefficients, and only they,
  * may differ in the last bits when it runs in a 3.12 interpreter.
