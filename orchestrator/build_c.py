@@ -20,8 +20,9 @@ Python FMUs'). The FMU also carries its C sources (``sources/``).
 
 The zips are written in a temporary directory and moved into ``fmus/`` under the same lock
 and manifest as the Python FMUs (see :mod:`orchestrator.build`); the manifest hash covers
-the model file, the runtime, the Python twin's interface, this module's generator, the
-flags and both compilers' versions.
+the model file, the runtime, the Python twin's interface, the generator
+(``model_description.py``), the flags, the C compiler's version and the cross compiler's
+file (or its absence).
 """
 
 import functools
@@ -65,11 +66,6 @@ WIN64_CFLAGS = ("-std=c99", "-O2", "-shared", "-ffp-contract=off", "-static-libg
                 "-Wall", "-Wextra")
 MINGW_CC = "x86_64-w64-mingw32-gcc"
 MINGW_HINT = "apt-get install gcc-mingw-w64-x86-64"
-
-
-def native_name(fmu_name):
-    """The native twin's file name of Python FMU ``fmu_name`` (KeyError if it has none)."""
-    return NATIVE_TWINS[fmu_name]
 
 
 def model_source(fmu_name):

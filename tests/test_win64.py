@@ -146,3 +146,25 @@ def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factor
     d = np.hypot(win[:, x] - lin[:, x], win[:, y] - lin[:, y])
     assert d.max() <= 1e-9, f"max position difference {d.max():.3g} m"
     assert lin[:, x].max() - lin[:, x].min() > 4.0  # it went round the lemniscate
+
+
+def test_without_mingw_the_native_fmus_are_linux64_only_with_a_note(fmu_dir, tmp_path, monkeypatch):
+    """No cross compiler (here: $AGV_MINGW_CC names none): the build says so and makes the
+    linux64 FMU, which validates; its hash differs, so installing MinGW later rebuilds it."""
+    monkeypatch.setenv("AGV_MINGW_CC", str(tmp_path / "no-such-compiler"))
+    assert build_c.mingw() is None
+    for twin in build_c.built_twins():
+        shutil.copy(fmu_dir / twin, tmp_path / twin)
+    notes = []
+    built = build_c.build(["InverseKinematicsC.fmu"], fmu_dir=tmp_path, log=notes.append)
+    assert built == ["InverseKinematicsC.fmu"]
+    assert any(f"{build_c.MINGW_CC} not found" in n and build_c.MINGW_HINT in n for n in notes), notes
+    with zipfile.ZipFile(tmp_path / "InverseKinematicsC.fmu") as z:
+        names = z.namelist()
+    assert "binaries/linux64/InverseKinematicsC.so" in names
+    assert not any(n.startswith("binaries/win64/") for n in names)
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(tmp_path / "InverseKinematicsC.fmu")) == []
+    cc = build_c.compiler()
+    assert build_c.source_hash("InverseKinematicsC.fmu", cc, tmp_path) != \
+        build_c.source_hash("InverseKinematicsC.fmu", cc, tmp_path, win="/usr/bin/true")

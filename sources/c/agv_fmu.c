@@ -13,7 +13,6 @@
  * Every fmi2Error is logged as one line with category logStatusError, with logging on or
  * off, so a host always has the reason.
  */
-#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
