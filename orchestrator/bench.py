@@ -153,6 +153,7 @@ def _floor_loop(system, n_steps, in_c):
     the least any master can pay); else a Python loop over the same ctypes prototypes the
     Python master uses (the least a master written in Python can pay)."""
     import ctypes
+
     from . import kernel
     from .fmi import FmuFile, Slave, extraction_for
     slaves, plan = [], []
@@ -250,6 +251,7 @@ def _work_floor(args):
 
 def _work_rss(args):
     import resource
+
     from .master import simulate
     from .metrics import result_metrics
     from .results import write_run

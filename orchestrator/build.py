@@ -96,7 +96,7 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="agv-build-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"agv-build-{os.getpid()}-") as tmp:
         built = {}
         for name in names:
             script = SOURCES / PYTHON_FMUS[name]

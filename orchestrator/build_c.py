@@ -138,7 +138,7 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
         return []
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="agv-build-c-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"agv-buildc-{os.getpid()}-") as tmp:
         built = {}
         for name in names:
             build_one(name, tmp, cc)

@@ -24,9 +24,9 @@ import hashlib
 import os
 import shutil
 import sys
-import tempfile
 
 from .errors import AgvCosimError, ConfigError
+from .files import private_tmpdir
 
 CONNECT_TIMEOUT = 10.0  # [s] to reach an existing scheduler
 SCHEMES = ("tcp://", "tls://")
@@ -77,7 +77,7 @@ def unpack_fmus(shipped, blobs):
     ident = hashlib.sha256("\n".join(sorted(blobs)).encode()).hexdigest()
     d = store.get(ident)
     if d is None or not os.path.isdir(d):
-        d = tempfile.mkdtemp(prefix=f"agv-fmus-{os.getpid()}-")
+        d = private_tmpdir("fmus")
         atexit.register(shutil.rmtree, d, True)
         for key, data in blobs.items():
             tmp = os.path.join(d, f".{key}.part")
@@ -130,6 +130,7 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     ``workers`` single-threaded worker processes (default one per core) and no dashboard
     (``cluster`` is None for an existing scheduler)."""
     import logging
+
     from distributed import Client, LocalCluster
     check_scheduler(scheduler, connect_timeout)
     if scheduler:

@@ -76,6 +76,37 @@ def remove_stale(parent):
                     pass
 
 
+_STALE_TMP = re.compile(r"^agv-[a-z-]+?-(\d+)-[A-Za-z0-9_]+$")
+
+
+def private_tmpdir(kind):
+    """A new temporary directory ``agv-<kind>-<pid>-<random>`` in TMPDIR (removed by its
+    owner; if the owner is killed, by the next process that makes one: see
+    :func:`remove_stale_tmp`)."""
+    remove_stale_tmp()
+    return tempfile.mkdtemp(prefix=f"agv-{kind}-{os.getpid()}-")
+
+
+_CLEANED = []
+
+
+def remove_stale_tmp():
+    """Once per process: remove the ``agv-*-<pid>-*`` directories in TMPDIR whose process
+    is gone (a run killed with SIGKILL, or an FMU that crashed the process)."""
+    if _CLEANED:
+        return
+    _CLEANED.append(True)
+    try:
+        entries = list(os.scandir(tempfile.gettempdir()))
+    except OSError:
+        return
+    for e in entries:
+        m = _STALE_TMP.match(e.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))) \
+                and e.is_dir(follow_symlinks=False):
+            shutil.rmtree(e.path, ignore_errors=True)
+
+
 def written_by_project(path):
     """True if directory ``path`` is empty or holds only what this project wrote there: the
     entries its marker lists, and the marker."""

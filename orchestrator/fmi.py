@@ -10,19 +10,25 @@ import atexit
 import ctypes
 import functools
 import itertools
-import re
 import os
+import re
 import shutil
-import tempfile
 import zipfile
 from collections import deque
 from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
+from .binaries import check_linux_binary, python_modules, register_modules
 from .errors import FmuCallError, FmuFileError
+from .files import private_tmpdir
 
 try:  # fmpy's native proxy formats printf-style messages before Python sees them
     from fmpy.logging import addLoggerProxy
@@ -102,10 +108,7 @@ class FmuFile:
         self.md = md
         self.model_identifier = md.coSimulation.modelIdentifier
         self.variables = {v.name: v for v in md.modelVariables}
-        with zipfile.ZipFile(self.path) as z:
-            binary = f"binaries/linux64/{self.model_identifier}.so"
-            if binary not in z.namelist():
-                raise FmuFileError(f"{self.path} has no Linux binary {binary}")
+        self.python_modules = _checked_archive(self.path, self.model_identifier)
 
     def names(self, causality):
         """Names of the variables with the given causality, in file order."""
@@ -121,6 +124,27 @@ class FmuFile:
         return v
 
 
+_CHECKED = {}  # (real path, size, mtime) -> the archive's Python modules, once checked
+
+
+def _checked_archive(path, model_identifier):
+    """Check the FMU archive's Linux binary before anything loads it (see
+    :mod:`orchestrator.binaries`) and return its Python modules; cached per file version."""
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+    if key not in _CHECKED:
+        try:
+            with zipfile.ZipFile(path) as z:
+                binary = f"binaries/linux64/{model_identifier}.so"
+                if binary not in z.namelist():
+                    raise FmuFileError(f"{path} has no Linux binary {binary}")
+                check_linux_binary(z.read(binary), f"{os.path.basename(path)}: {binary}")
+                _CHECKED[key] = python_modules(z)
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+            raise FmuFileError(f"{path} is not a readable FMU archive: {exc}") from None
+    return _CHECKED[key]
+
+
 class Extraction:
     """One unzipped copy of an FMU file, shared by all its instances in this process.
 
@@ -132,7 +156,7 @@ class Extraction:
     """
 
     def __init__(self, fmu_file):
-        self.dir = tempfile.mkdtemp(prefix="agv-fmu-")
+        self.dir = private_tmpdir("fmu")
         try:
             extract(fmu_file.path, self.dir)
         except Exception as exc:
@@ -166,6 +190,7 @@ def extraction_for(fmu_file):
         if not _EXTRACTIONS:
             atexit.register(_remove_extractions)
         e = _EXTRACTIONS[key] = Extraction(fmu_file)
+        register_modules(fmu_file)
     return e
 
 

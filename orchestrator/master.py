@@ -404,10 +404,12 @@ def _loop(ctx, lib=None):
             if body():
                 result.completed = True
                 result.reason = "finished"
+    except CallTimeout:  # delivered in the master's own code (the FMU call had returned)
+        _stopped(result, ctx.stop, ctx.done * h)
     except FmuCallError as exc:
-        if ctx.stop[0] is True:
-            # a second signal raised KeyboardInterrupt inside an FMU's code, which reported it
-            # as an error: the run was interrupted, not faulted
+        if ctx.stop[0] is True or isinstance(ctx.stop[0], StepTimeout):
+            # a second signal raised KeyboardInterrupt, or the watchdog CallTimeout, inside an
+            # FMU's code, which reported it as an error: interrupted or timed out, not faulted
             _stopped(result, ctx.stop, ctx.done * h)
         # An FMU that fails on a non-finite or exploding input (Gauss-Seidel hands a bad
         # value downstream within the step) is a divergence, reported with the fault.
@@ -571,13 +573,17 @@ def _kernel_steps(ctx, lib, cmark):
 @contextlib.contextmanager
 def _watchdog(limit, where, stop, h):
     """With a per-step wall-time ``limit`` [s], a thread watches which FMU call the loop is
-    in (``where()``: (slave or None, step)); one that lasts longer than ``limit`` sets ``stop[0]`` to a StepTimeout
-    naming the component, and the loop ends after that call returns. (A call that never
-    returns cannot be broken from Python; a second Ctrl-C interrupts at once.)"""
+    in (``where()``: (slave or None, step)); one that lasts longer than ``limit`` sets
+    ``stop[0]`` to a StepTimeout naming the component and raises :class:`CallTimeout` in the
+    main thread. A Python FMU is interrupted inside its own code (pythonfmu reports the
+    exception as fmi2Fatal, the FMU is not called again); code that never returns to Python
+    (a hung C FMU) ends its call first. The run stops with reason "fault" and the
+    timeout's message. A second Ctrl-C interrupts at once."""
     if not limit:
         yield
         return
     done = threading.Event()
+    main = threading.main_thread().ident
 
     def watch():
         seen, since = None, _time.perf_counter()
@@ -589,6 +595,7 @@ def _watchdog(limit, where, stop, h):
             elif cur[0] is not None and now - since > limit and not stop[0]:
                 slave, n = cur
                 stop[0] = StepTimeout(slave.name, "fmi2DoStep", n * h, limit)
+                _async_raise(main, CallTimeout)
     thread = threading.Thread(target=watch, name="agv-step-watchdog", daemon=True)
     thread.start()
     try:
@@ -596,6 +603,18 @@ def _watchdog(limit, where, stop, h):
     finally:
         done.set()
         thread.join()
+        _async_raise(main, None)  # a timeout that was not delivered any more is dropped
+
+
+class CallTimeout(BaseException):
+    """Raised in the main thread by the watchdog when an FMU call exceeds the limit."""
+
+
+def _async_raise(thread_id, exc):
+    """Raise ``exc`` (a class) in thread ``thread_id`` at its next Python instruction (None:
+    cancel a pending one)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id),
+                                               ctypes.py_object(exc) if exc else None)
 
 
 def _diverged(result, y, t):

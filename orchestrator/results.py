@@ -21,6 +21,7 @@ from . import __version__
 from .files import atomic_dir
 from .paths import ROOT, relative
 
+
 def versions():
     """Versions of the interpreter and the packages that produced a result, and the git
     commit of the project with whether its tree had uncommitted changes."""

@@ -13,7 +13,6 @@ the extracted size.
 import math
 import os
 import shutil
-import tempfile
 import weakref
 import zipfile
 from pathlib import Path
@@ -23,6 +22,7 @@ from urllib.request import url2pathname
 from lxml import etree
 
 from .errors import ConfigError, FmuFileError
+from .files import private_tmpdir
 from .fmi import FmuFile
 from .ssp import AGV_TYPE, FMU_MIME, KINDS, NS, OSP_TYPE, SSD_NAME, TYPES, q
 from .system import Component, Connection, System, split_name
@@ -59,7 +59,7 @@ def _ssd_path(path):
     if not p.is_file():
         raise ConfigError(f"system file not found: {p}")
     if zipfile.is_zipfile(p):
-        tmp = tempfile.mkdtemp(prefix=f"agv-ssp-{os.getpid()}-")
+        tmp = private_tmpdir("ssp")
         try:
             with zipfile.ZipFile(p) as z:
                 _extract(z, p, tmp)

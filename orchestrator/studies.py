@@ -162,6 +162,7 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
     total = (len(curves) * len(COUPLINGS) * len(STEPS_MS) if "coupling" in studies else 0) + \
             (len(curves) * 2 * samples if "friction" in studies else 0)
     import sys
+
     from tqdm import tqdm
     bar = tqdm(total=total, desc="studies", unit="run", file=sys.stderr, disable=not progress)
     try:

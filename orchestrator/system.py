@@ -19,6 +19,7 @@ import math
 import os
 from dataclasses import dataclass, field
 
+from .binaries import check_module_clashes
 from .defaults import OPTION
 from .errors import ConfigError, FmuFileError
 from .fmi import FmuFile
@@ -313,6 +314,7 @@ def validate(system):
         for var, value in comp.parameters.items():
             v = files[comp.name].variable(var, "parameter", comp.name)
             comp.parameters[var] = check_value(comp.name, var, v, value)
+    check_module_clashes(files)
     for c in list(system.connections) + list(system.links):
         for name in (c.src, c.dst):
             if name not in system.components:

@@ -306,6 +306,7 @@ def tune_bench(trajectory="lemniscate", evaluations=8, workers=(1, 2), log=print
     """Fitness evaluations per minute of the PID tuning with each number of Dask workers;
     returns ``{workers: evaluations per minute}``."""
     import random
+
     from .evaluators import DaskEvaluator
     from .gains import load_gains
     if isinstance(evaluations, bool) or not isinstance(evaluations, int) or evaluations < 1 \

@@ -148,9 +148,10 @@ def test_fmu_sleeping_past_the_step_time_limit_is_a_fault(fault_fmu, tmp_path, l
     assert m["reason"] == "fault" and m["completed"] is False
     assert m["message"] == ("pi_left: fmi2DoStep took longer than the step time limit of 0.4 s "
                             "at t = 0.5 s")
-    # the slow step itself completed (the call returned), so it is recorded; the run stops there
-    assert m["t_end"] == pytest.approx(0.501, abs=1e-12)
-    assert len(rows(out)[1]) == 501
+    # the watchdog interrupts the slow step inside the FMU's own code (the exception lands when
+    # its sleep returns): that step is not completed, every step before it is recorded
+    assert m["t_end"] == pytest.approx(0.5, abs=1e-12)
+    assert len(rows(out)[1]) == 500
     assert list(tmp.iterdir()) == []
 
 

@@ -114,6 +114,20 @@ def initial_state(p, x0, y0, phi0):
     return [0.0, 0.0, x0, y0, phi0, x0 - p.L_b * math.cos(phi0), y0 - p.L_b * math.sin(phi0), phi0]
 
 
+MAX_SUBSTEPS = 10**6  # RK4 sub-steps one communication step may take (seconds of work)
+
+
+def substeps(h, dt_max):
+    """Sub-steps of a communication step ``h`` [s]: ceil(h/dt_max); ValueError beyond
+    MAX_SUBSTEPS (a step that would run for hours and could not be interrupted)."""
+    n = h / dt_max
+    if not n <= MAX_SUBSTEPS:
+        raise ValueError(f"a step of {h:g} s needs {n:.3g} RK4 sub-steps of at most dt_max = "
+                         f"{dt_max:g} s; at most {MAX_SUBSTEPS:g} are allowed: use a smaller "
+                         "communication step or a larger dt_max")
+    return max(1, math.ceil(n - 1e-9))
+
+
 def advance(p, x, M_L, M_R, h, dt_max):
     """Integrate over a communication step ``h`` [s] in ceil(h/dt_max) equal RK4 sub-steps."""
     return advance_fast(constants(p), x, M_L, M_R, h, dt_max)
@@ -144,7 +158,7 @@ def advance_fast(k, x, M_L, M_R, h, dt_max):
     (half, F_sw, F_vw, R_h, v_eps, k_aero, k_roll, F_vh, F_sh, two_R_h, L_h, m, I_h, L_b,
      limited, gamma_min, gamma_max) = k
     tanh, cos, sin = math.tanh, math.cos, math.sin
-    n = max(1, math.ceil(h / dt_max - 1e-9))
+    n = substeps(h, dt_max)
     dt = h / n
     hdt = 0.5 * dt
     c6 = dt / 6.0
