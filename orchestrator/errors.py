@@ -13,6 +13,10 @@ class FmuFileError(ConfigError):
     """An FMU file that is missing, is not an FMU, or lacks a variable the system needs."""
 
 
+class OutputError(AgvCosimError, OSError):
+    """Writing a result failed (no space left, a read-only or vanished directory, ...)."""
+
+
 class BuildError(AgvCosimError, RuntimeError):
     """Building an FMU from ``sources/`` failed."""
 

@@ -113,12 +113,15 @@ class LocalEvaluator:
         pass
 
 
-def check_scheduler(scheduler, connect_timeout=CONNECT_TIMEOUT):
+def check_scheduler(scheduler, connect_timeout=CONNECT_TIMEOUT, security=None):
     """ConfigError unless ``scheduler`` is a tcp:// or tls:// address and the timeout is a
     finite number > 0 (checked before anything is started)."""
     if scheduler is not None and not str(scheduler).startswith(SCHEMES):
         raise ConfigError(f"scheduler address must start with {' or '.join(SCHEMES)}, "
                           f"got {str(scheduler)[:80]!r}")
+    if scheduler is not None and str(scheduler).startswith("tls://") and security is None:
+        raise ConfigError("a tls:// scheduler needs --tls-ca-file, --tls-cert and --tls-key "
+                          "(Dask's TLS settings)")
     if isinstance(connect_timeout, bool) or not isinstance(connect_timeout, (int, float)) \
             or not (connect_timeout > 0 and connect_timeout < float("inf")):
         raise ConfigError(f"connect timeout must be a finite number of seconds > 0, "
@@ -132,7 +135,7 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     import logging
 
     from distributed import Client, LocalCluster
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if scheduler:
         try:
             return Client(scheduler, timeout=connect_timeout, set_as_default=False,
@@ -217,7 +220,7 @@ def evaluator(system, task, workers=None, scheduler=None, connect_timeout=CONNEC
               security=None):
     """A :class:`LocalEvaluator` for ``workers=0`` without a scheduler, else a
     :class:`DaskEvaluator`."""
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if workers == 0 and not scheduler:
         return LocalEvaluator(system, task)
     return DaskEvaluator(system, task, workers, scheduler, connect_timeout, security)

@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import kernel as _kernel
-from .errors import ConfigError, FmuCallError, StepTimeout
+from .errors import ConfigError, FmuCallError, OutputError, StepTimeout
 from .fmi import Slave, extraction_for
 from .recording import CHUNK_ROWS, Recording
 from .signals import StopFlag, deferred_signals
@@ -404,6 +404,9 @@ def _loop(ctx, lib=None):
             if body():
                 result.completed = True
                 result.reason = "finished"
+    except OutputError as exc:  # the recording could not spill to disk: the run cannot go on
+        result.reason = "fault"
+        result.message = str(exc)
     except CallTimeout:  # delivered in the master's own code (the FMU call had returned)
         _stopped(result, ctx.stop, ctx.done * h)
     except FmuCallError as exc:

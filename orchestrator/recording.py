@@ -17,6 +17,8 @@ import tempfile
 
 import numpy as np
 
+from .errors import OutputError
+
 CHUNK_ROWS = 1 << 16  # rows per chunk: 65536 x 38 columns x 8 B = 20 MB
 
 
@@ -50,10 +52,14 @@ class Recording:
         if k <= 0:
             return
         self._fill_time(k)
-        if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="agv-rec-")
-        self._file.seek(0, os.SEEK_END)
-        self.buf[:k].tofile(self._file)
+        try:
+            if self._file is None:
+                self._file = tempfile.TemporaryFile(prefix="agv-rec-")
+            self._file.seek(0, os.SEEK_END)
+            self.buf[:k].tofile(self._file)
+        except OSError as exc:
+            raise OutputError(f"cannot spill the recording to the temporary directory "
+                              f"{tempfile.gettempdir()}: {exc.strerror or exc}") from None
         self.flushed += k
 
     def finish(self, k):

@@ -139,7 +139,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
                                 ("elite", elite), ("seed", seed)) if v is not None})
     config = ga.ga_config(kind, ga.parse_bounds(kind, bounds), **s)
     connect_timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise ConfigError(f"workers must be an integer >= 0 (0 = in this process), got {workers!r}")
