@@ -10,6 +10,7 @@ checked against finite differences and closed-form curvatures.
 import math
 import random
 
+import numpy as np
 import pytest
 
 from agv_laws import curves
@@ -107,3 +108,186 @@ def test_perimeter_does_not_depend_on_the_segment_count():
     lem = curves.ArcLengthCurve(*SHAPES["lemniscate"]())
     assert lem.perimeter == pytest.approx(2 * 2.62205755429211981046 * math.sqrt(2) * P.A_LEM,
                                           rel=1e-14)
+
+
+# ---- arc length of a parameter, and the closest point (the planner's guidance error) ----
+
+def test_arc_length_inverts_tau_at_and_is_continuous_over_laps(curve):
+    # two routes: arc_length is a per-segment polynomial in tau, tau_newton Newton on the
+    # Gauss-Legendre quadrature; both are exact to rounding, so s -> tau -> s returns s to a
+    # few ulps of s (|s| <= 3 laps ~ 36 m, eps * 36 ~ 8e-15 m): 5e-14 m would catch a wrong
+    # node or segment (one neglected Chebyshev term is ~1e-9 m with 4 nodes instead of 8)
+    _, c = curve
+    rng = random.Random(12)
+    for _ in range(3000):
+        s = rng.uniform(-c.perimeter, 2.0 * c.perimeter)
+        assert c.arc_length(c.tau_newton(s)) == pytest.approx(s, abs=5e-14)
+    for t in (0.0, 0.3, 2.0, 6.0):
+        assert c.arc_length(t + curves.TWO_PI) - c.arc_length(t) == pytest.approx(
+            c.perimeter, abs=5e-14)
+    # a third route, independent of the quadrature: composite Simpson on |c'| (as above)
+    tau = 2.5
+    n = 2 * math.ceil(1000 * tau)
+    h = tau / n
+    total = c.speed(0.0) + c.speed(tau) + sum((4 if j % 2 else 2) * c.speed(j * h)
+                                              for j in range(1, n))
+    assert c.arc_length(tau) == pytest.approx(total * h / 3, abs=1e-10)
+
+
+def dense_points(name, n=200_000):
+    """The curve's points at n equally spaced parameters, written here from (37)-(42)
+    (an independent route: not curves.py's code)."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    if name == "circle":
+        return t, P.A_CIR * np.cos(t), P.A_CIR * np.sin(t)
+    if name == "ellipse":
+        return t, P.A_ELI * np.cos(t), P.B_ELI * np.sin(t)
+    k = math.sqrt(2.0) * P.A_LEM
+    d = 1.0 + np.sin(t) ** 2
+    return t, k * np.cos(t) / d, k * np.cos(t) * np.sin(t) / d
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_closest_point_matches_a_dense_brute_force_search(name):
+    # 300 random points in the box around the curve. The dense minimum over 2e5 samples is
+    # never below the true minimum, and above it by at most max f' * (spacing/2)^2 in d^2
+    # (d^2 has second derivative 2 f' = 2 (|c'|^2 + c''.(c - h)), |f'| < 40 m^2 here)
+    t_all, xs, ys = dense_points(name)
+    spacing = t_all[1]
+    bound = 40.0 * (spacing / 2) ** 2  # [m^2], 1e-8
+    frame = SHAPES[name]()[2]
+    rng = random.Random(7)
+    half = 1.2 * max(np.max(np.abs(xs)), np.max(np.abs(ys)))
+    for _ in range(300):
+        hx, hy = rng.uniform(-half, half), rng.uniform(-half, half)
+        tau = curves.closest_global(frame, hx, hy)
+        fr = frame(tau)
+        d_search = math.hypot(fr[0] - hx, fr[1] - hy)
+        d2 = (xs - hx) ** 2 + (ys - hy) ** 2
+        j = int(np.argmin(d2))
+        assert d_search ** 2 <= d2[j] + 1e-13  # never farther than the best sample
+        assert d2[j] - d_search ** 2 <= bound  # and as close as the true minimum
+        # the sign: the brute-force point's left normal (tangent by a central difference of
+        # the dense samples) against h
+        tx, ty = xs[(j + 1) % len(xs)] - xs[j - 1], ys[(j + 1) % len(ys)] - ys[j - 1]
+        side = tx * (ys[j] - hy) - ty * (xs[j] - hx)
+        e = curves.signed_distance(fr, hx, hy)
+        assert abs(e) == pytest.approx(d_search, abs=1e-15)
+        if math.sqrt(d2[j]) > 1e-3:  # sign defined away from the curve itself
+            assert math.copysign(1.0, e) == math.copysign(1.0, side)
+
+
+def test_circle_closed_form_signed_distance():
+    # counter-clockwise circle: the path is to the left (towards the centre) of a point
+    # outside it and to the right of a point inside it, so e_gui = |h| - a_cir, and the
+    # closest point is at the polar angle of h; Newton converges to rounding (1e-15)
+    frame = SHAPES["circle"]()[2]
+    for r, angle in ((0.2, 0.3), (0.69, 2.0), (0.71, -1.0), (1.5, 3.1), (0.05, -2.5)):
+        hx, hy = r * math.cos(angle), r * math.sin(angle)
+        tau = curves.closest_global(frame, hx, hy, prefer=angle)
+        assert tau == pytest.approx(angle, abs=1e-12)
+        assert curves.signed_distance(frame(tau), hx, hy) == pytest.approx(r - P.A_CIR, abs=1e-15)
+
+
+def test_ellipse_point_inside_the_evolute_has_its_closest_point_off_the_axis():
+    # h = (x0, 0) with |x0| < (a^2 - b^2)/a: f(tau) = sin(tau) (a x0 - (a^2 - b^2) cos(tau)),
+    # so besides the vertices the feet are cos(tau) = a x0/(a^2 - b^2), at the distance
+    # b sqrt(1 - x0^2/(a^2 - b^2)) (less than to any vertex); the point is inside: e_gui < 0
+    a, b = P.A_ELI, P.B_ELI
+    c2 = a * a - b * b
+    frame = SHAPES["ellipse"]()[2]
+    for x0 in (0.0, 0.3, -0.7, 1.0):
+        assert abs(x0) < c2 / a
+        foot = math.acos(a * x0 / c2)
+        dist = b * math.sqrt(1.0 - x0 * x0 / c2)
+        # nearer than the vertices (x0 = 0: the feet are the minor-axis vertices themselves)
+        assert dist < min(math.hypot(x0, b), a - abs(x0)) or x0 == 0.0
+        tau = curves.closest_global(frame, x0, 0.0)
+        # the two feet tie; equally far in parameter from prefer = 0, the one in (0, pi) wins
+        assert tau == pytest.approx(foot, abs=1e-12)
+        assert curves.signed_distance(frame(tau), x0, 0.0) == pytest.approx(-dist, abs=1e-14)
+        # preferring a parameter below the axis picks the other foot
+        assert curves.closest_global(frame, x0, 0.0, prefer=-1.0) == pytest.approx(-foot, abs=1e-12)
+
+
+def offset_point(frame, tau, d):
+    """The point d [m] to the left of c(tau) along its left unit normal (the path then lies
+    to the right of the point: e_gui = -d)."""
+    x, y, dx, dy = frame(tau)[:4]
+    sp = math.hypot(dx, dy)
+    return x - d * dy / sp, y + d * dx / sp
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_tracking_a_point_moving_beside_the_path(name):
+    # a point 3 cm to the right of c(tau(t)) (closer than every radius of curvature,
+    # >= 0.35 m): its foot is c(tau(t)) and the path lies 3 cm to its left, e_gui = +0.03;
+    # the tracked parameter equals tau(t) to Newton's convergence (< 1e-12 rad) over 1.5 laps
+    frame = SHAPES[name]()[2]
+    proj = curves.PathProjection(frame)
+    d = -0.03
+    for k in range(3000):
+        tau = 1e-3 * k * math.pi + 0.2 * math.sin(1e-3 * k)  # non-uniform, forward
+        hx, hy = offset_point(frame, tau, d)
+        found, e = proj.update(hx, hy, prefer=tau)
+        assert found == pytest.approx(tau, abs=1e-12)  # continuous: no 2 pi jump on laps
+        assert e == pytest.approx(-d, abs=1e-12)
+    assert proj.global_searches == 1
+
+
+def test_lemniscate_crossing_stays_on_the_branch_being_followed():
+    # at the self-crossing (tau = pi/2, the origin) the branches cross at right angles, so a
+    # point 2 cm beside one branch lies almost on the other: a global search jumps there,
+    # the local tracking keeps the branch (foot tau; the point is to the left of the path,
+    # so e_gui = -d) and tau stays continuous
+    frame = SHAPES["lemniscate"]()[2]
+    proj = curves.PathProjection(frame)
+    d = 0.02
+    crossing = None
+    for k in range(2001):
+        tau = math.pi / 2 - 0.3 + 0.6 * k / 2000
+        hx, hy = offset_point(frame, tau, d)
+        found, e = proj.update(hx, hy, prefer=tau)
+        assert found == pytest.approx(tau, abs=1e-12)
+        assert e == pytest.approx(-d, abs=1e-12)
+        if k == 1000:
+            crossing = hx, hy
+    assert proj.global_searches == 1
+    g = curves.closest_global(frame, *crossing, prefer=math.pi / 2)
+    fr = frame(g)
+    assert abs(math.remainder(g - 3 * math.pi / 2, curves.TWO_PI)) < 0.05  # the other branch
+    assert math.hypot(fr[0] - crossing[0], fr[1] - crossing[1]) < d / 10
+
+
+def test_passing_the_centre_of_curvature_falls_back_to_the_global_search():
+    # a point crossing the circle's centre along the x axis: at tau = 0, f' = a^2 - a^2 + a x
+    # = a x, so the local minimum disappears past the centre (x <= 0) and the closest point
+    # jumps to tau = pi; e_gui = |h| - a_cir throughout
+    frame = SHAPES["circle"]()[2]
+    proj = curves.PathProjection(frame)
+    for k in range(61):
+        hx = 0.3 - 0.01 * k + 1e-9  # avoid the centre itself (every point is a foot)
+        tau, e = proj.update(hx, 0.0)
+        assert e == pytest.approx(abs(hx) - P.A_CIR, abs=1e-12)
+        assert math.cos(tau) == pytest.approx(math.copysign(1.0, hx), abs=1e-12)
+    assert proj.global_searches == 2
+    # continuous over laps: the jump went to the 2 pi-equivalent nearest the old parameter
+    assert tau == pytest.approx(math.pi, abs=1e-12) or tau == pytest.approx(-math.pi, abs=1e-12)
+
+
+def test_fused_local_step_is_bitwise_foot_newton_and_signed_distance():
+    # PathProjection.update inlines foot_newton + signed_distance; the same expressions in
+    # the same order give the same floats (exact equality over 3000 random moves)
+    rng = random.Random(9)
+    for name in sorted(SHAPES):
+        frame = SHAPES[name]()[2]
+        proj = curves.PathProjection(frame)
+        tau = 0.1
+        proj.update(*offset_point(frame, tau, 0.01))
+        for _ in range(3000):
+            tau += rng.uniform(0.0, 2e-3)
+            hx, hy = offset_point(frame, tau, rng.uniform(-0.05, 0.05))
+            start = proj.tau + proj._dtau
+            expected = curves.foot_newton(frame, hx, hy, start)
+            got = proj.update(hx, hy)
+            assert got == (expected[0], curves.signed_distance(expected[1], hx, hy))

@@ -103,6 +103,8 @@ class ArcLengthCurve:
         self.cum = cum
         self.perimeter = cum[-1]  # [m]
         self._inverse = [self._segment_inverse(i, nodes) for i in range(segments)]
+        self._forward = [self._segment_forward(i, nodes) for i in range(segments)]
+        self._per_rad = segments / TWO_PI  # segments per radian of the parameter
 
     def speed(self, t):
         """|c'(t)| [m/rad]."""
@@ -139,6 +141,39 @@ class ArcLengthCurve:
                 for k in range(n)]
         return mid, 1.0 / half, tuple(_chebyshev_to_monomial(cheb))
 
+    def _segment_forward(self, i, n):
+        """(middle [rad], 2/width [1/rad], monomial coefficients) of the degree n-1 polynomial
+        in u = (t - middle)*2/width that interpolates the arc length s(t) - cum[i] of segment
+        ``i`` at n Chebyshev points (Gauss-Legendre on [knot_i, t], a sub-interval of the
+        segment, so as accurate as ``cum``)."""
+        a, b = self.knots[i], self.knots[i + 1]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        angles = [math.pi * (j + 0.5) / n for j in range(n)]
+        values = [self._length(a, mid + half * math.cos(x)) for x in angles]
+        cheb = [(2.0 if k else 1.0) / n * sum(v * math.cos(k * x) for v, x in zip(values, angles))
+                for k in range(n)]
+        return mid, 1.0 / half, tuple(_chebyshev_to_monomial(cheb))
+
+    def arc_length(self, t):
+        """Arc length [m] from parameter 0 to ``t`` [rad], any real t (continuous over laps:
+        ``arc_length(t + 2 pi) = arc_length(t) + perimeter``); the inverse of ``tau_at``.
+
+        s(t) is analytic, so a degree-7 polynomial per segment (``_segment_forward``) is
+        exact to rounding (tests/test_curves.py: against Newton's ``tau_at`` and Simpson)."""
+        laps = math.floor(t / TWO_PI)
+        r = t - laps * TWO_PI
+        i = min(int(r * self._per_rad), len(self._forward) - 1)
+        mid, scale, coeffs = self._forward[i]
+        u = (r - mid) * scale
+        if len(coeffs) == 8:  # the default: Horner unrolled (the same operations as the loop)
+            c0, c1, c2, c3, c4, c5, c6, c7 = coeffs
+            s = ((((((c7 * u + c6) * u + c5) * u + c4) * u + c3) * u + c2) * u + c1) * u + c0
+        else:
+            s = 0.0
+            for c in reversed(coeffs):
+                s = s * u + c
+        return laps * self.perimeter + self.cum[i] + s
+
     def tau_at(self, s):
         """Curve parameter [rad] at arc length ``s`` [m] (any s, the curve repeats)."""
         laps = math.floor(s / self.perimeter)
@@ -161,6 +196,188 @@ class ArcLengthCurve:
         sp = math.hypot(dx, dy)
         kappa = (dx * ddy - dy * ddx) / (sp * sp * sp)
         return x, y, math.atan2(dy, dx), v * dx / sp, v * dy / sp, kappa
+
+
+# Closest point of a curve to a point h (the guidance error of the planner)
+#
+# The closest point c(tau*) of a smooth curve to h is a zero of
+#     f(tau) = c'(tau) . (c(tau) - h)          (half the derivative of |c - h|^2)
+# with  f'(tau) = |c'|^2 + c''(tau) . (c(tau) - h) > 0  (a minimum; f' <= 0 where h lies
+# on or beyond the centre of curvature, where the local minimum disappears).
+FOOT_TOL = 1e-9  # [rad] a Newton step this small ends the iteration (see foot_newton)
+FOOT_MAX_STEP = 0.05  # [rad] largest Newton step of the local search
+FOOT_MAX_ITER = 50
+GLOBAL_SAMPLES = 1024  # parameter samples of the global search
+TIE = 1e-12  # [m] distances closer than this are a tie in the global search
+TIE_TAU = 1e-9  # [rad] parameter distances closer than this are a tie too
+
+
+def signed_distance(fr, hx, hy):
+    """``n . (c - h)`` [m] with ``fr = frame(tau)`` and n the left unit normal of the
+    direction of travel (increasing tau): positive when the curve lies to the left of h,
+    looking along the direction of travel (the sign of the trackers' e_lat)."""
+    x, y, dx, dy = fr[0], fr[1], fr[2], fr[3]
+    return (dx * (y - hy) - dy * (x - hx)) / math.hypot(dx, dy)
+
+
+def foot_newton(frame, hx, hy, tau, tol=FOOT_TOL, max_step=FOOT_MAX_STEP,
+                max_iter=FOOT_MAX_ITER):
+    """Local minimum of |c(tau) - h| near ``tau`` by Newton's method on f (above).
+
+    Each step is -f/f', clamped to ``max_step`` [rad] so the search stays on the branch it
+    started on. The iteration ends after a step of at most ``tol``: Newton converges
+    quadratically, so the parameter is then within about |f''/(2 f')| tol^2 (< 1e-15 rad
+    on these curves away from the centres of curvature) of the zero. Returns
+    ``(tau, fr)`` with ``fr = frame(tau_k)`` at the last evaluated iterate tau_k (tau is
+    tau_k plus that last step), or None if f' <= 0 at an iterate (no local minimum there)
+    or ``max_iter`` steps do not converge. The signed distance taken from ``fr`` is the
+    one at tau within O(step^2): its derivative n'.(c - h) vanishes at the zero of f.
+    """
+    for _ in range(max_iter):
+        fr = frame(tau)
+        x, y, dx, dy, ddx, ddy = fr
+        rx, ry = x - hx, y - hy
+        df = dx * dx + dy * dy + ddx * rx + ddy * ry
+        if not df > 0.0:
+            return None
+        step = (dx * rx + dy * ry) / df
+        if step > max_step:
+            step = max_step
+        elif step < -max_step:
+            step = -max_step
+        tau -= step
+        if -tol <= step <= tol:
+            return tau, fr
+    return None
+
+
+def _foot_bracketed(frame, hx, hy, lo, hi, tau, tol=1e-14, max_iter=200):
+    """Zero of f in [lo, hi] (f(lo) <= 0 <= f(hi)) from ``tau``: Newton where its step
+    stays inside the shrinking bracket and f' > 0, bisection otherwise (never fails)."""
+    for _ in range(max_iter):
+        x, y, dx, dy, ddx, ddy = frame(tau)
+        rx, ry = x - hx, y - hy
+        f = dx * rx + dy * ry
+        if f < 0.0:
+            lo = tau
+        elif f > 0.0:
+            hi = tau
+        else:
+            return tau
+        df = dx * dx + dy * dy + ddx * rx + ddy * ry
+        new = tau - f / df if df > 0.0 else 0.5 * (lo + hi)
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - tau) <= tol or hi - lo <= tol:
+            return new
+        tau = new
+    return tau
+
+
+def closest_global(frame, hx, hy, prefer=0.0, samples=GLOBAL_SAMPLES):
+    """Parameter of the closest point of the closed curve (period 2 pi) to ``h``.
+
+    ``samples`` equally spaced parameters; every discrete local minimum of |c - h| is
+    refined to the zero of f between its neighbours (``_foot_bracketed``), and the
+    nearest refined point wins. Ties (distances within ``TIE``) go to the candidate
+    closest in parameter to ``prefer`` (modulo 2 pi, within ``TIE_TAU``), then to the
+    smallest parameter in [0, 2 pi): deterministic (``_before``). Returned as the value equal modulo 2 pi nearest ``prefer``
+    (so a caller tracking an unwrapped parameter stays continuous over laps).
+    """
+    step = TWO_PI / samples
+    d2 = []
+    for j in range(samples):
+        x, y = frame(j * step)[:2]
+        d2.append((x - hx) ** 2 + (y - hy) ** 2)
+    best = None
+    for j in range(samples):
+        here = d2[j]
+        if not (here <= d2[j - 1] and here < d2[(j + 1) % samples]):
+            continue
+        lo, hi, t0 = (j - 1) * step, (j + 1) * step, j * step
+        f_lo = _f(frame, hx, hy, lo)
+        f_hi = _f(frame, hx, hy, hi)
+        t = _foot_bracketed(frame, hx, hy, lo, hi, t0) if f_lo <= 0.0 <= f_hi else t0
+        t = t % TWO_PI
+        x, y = frame(t)[:2]
+        key = (math.hypot(x - hx, y - hy), abs(math.remainder(t - prefer, TWO_PI)), t)
+        if best is None or _before(key, best):
+            best = key
+    if best is None:  # every sample equally far (h at a circle's centre, say)
+        best = (0.0, 0.0, prefer % TWO_PI)
+    return unwrap(prefer, best[2])
+
+
+def _before(key, best):
+    """Order of the global search's candidates ``(distance, parameter distance from
+    prefer, parameter)``: nearer wins; within ``TIE`` the parameter nearer ``prefer``
+    wins; within ``TIE_TAU`` of that too, the smaller parameter."""
+    if key[0] < best[0] - TIE:
+        return True
+    if key[0] > best[0] + TIE:
+        return False
+    if key[1] < best[1] - TIE_TAU:
+        return True
+    if key[1] > best[1] + TIE_TAU:
+        return False
+    return key[2] < best[2]
+
+
+def _f(frame, hx, hy, t):
+    x, y, dx, dy = frame(t)[:4]
+    return dx * (x - hx) + dy * (y - hy)
+
+
+class PathProjection:
+    """Closest point of a closed curve to a moving point, followed from step to step.
+
+    The first ``update`` finds it globally (``closest_global``); later ones track it
+    locally from the previous parameter (``foot_newton``, started from a linear
+    extrapolation of the last two parameters), so a point passing the lemniscate's
+    self-crossing stays on the branch it follows. Where the local minimum disappears
+    (f' <= 0: the point crossed the centre of curvature) the global search starts again
+    near the previous parameter. ``tau`` is unwrapped: continuous over laps.
+    """
+
+    def __init__(self, frame, samples=GLOBAL_SAMPLES):
+        self.frame = frame
+        self.samples = samples
+        self.tau = None  # [rad] parameter of the closest point, unwrapped
+        self._dtau = 0.0  # [rad] last change of tau (extrapolation)
+        self.global_searches = 0
+
+    def update(self, hx, hy, prefer=0.0):
+        """Closest point to ``(hx, hy)`` [m]; returns ``(tau, e)``: its parameter [rad] and
+        the signed distance ``signed_distance`` [m]. ``prefer`` [rad] resolves ties and laps
+        of a global search (the planner passes the desired point's parameter)."""
+        tau = self.tau
+        if tau is not None:
+            # foot_newton and signed_distance, inlined (the same expressions, so the same
+            # floats; tests/test_curves.py): this runs every step of the planner
+            frame, hypot = self.frame, math.hypot
+            new = tau + self._dtau
+            for _ in range(FOOT_MAX_ITER):
+                x, y, dx, dy, ddx, ddy = frame(new)
+                rx, ry = x - hx, y - hy
+                df = dx * dx + dy * dy + ddx * rx + ddy * ry
+                if not df > 0.0:
+                    break
+                step = (dx * rx + dy * ry) / df
+                if step > FOOT_MAX_STEP:
+                    step = FOOT_MAX_STEP
+                elif step < -FOOT_MAX_STEP:
+                    step = -FOOT_MAX_STEP
+                new -= step
+                if -FOOT_TOL <= step <= FOOT_TOL:
+                    self._dtau = new - tau
+                    self.tau = new
+                    return new, (dx * (y - hy) - dy * (x - hx)) / hypot(dx, dy)
+            prefer = tau
+        self.global_searches += 1
+        new = closest_global(self.frame, hx, hy, prefer, self.samples)
+        self._dtau = 0.0
+        self.tau = new
+        return new, signed_distance(self.frame(new), hx, hy)
 
 
 def _chebyshev_to_monomial(cheb):
