@@ -222,12 +222,16 @@ def offset_point(frame, tau, d):
 def test_tracking_a_point_moving_beside_the_path(name):
     # a point 3 cm to the right of c(tau(t)) (closer than every radius of curvature,
     # >= 0.35 m): its foot is c(tau(t)) and the path lies 3 cm to its left, e_gui = +0.03;
-    # the tracked parameter equals tau(t) to Newton's convergence (< 1e-12 rad) over 1.5 laps
+    # the tracked parameter equals tau(t) to Newton's convergence (< 1e-12 rad) over 1.5 laps.
+    # Random increments up to 6e-3 rad (a few times a 1 ms step at 1 m/s) make the
+    # extrapolated start ~1e-3 rad off, so a loose stopping rule would show
     frame = SHAPES[name]()[2]
     proj = curves.PathProjection(frame)
     d = -0.03
-    for k in range(3000):
-        tau = 1e-3 * k * math.pi + 0.2 * math.sin(1e-3 * k)  # non-uniform, forward
+    rng = random.Random(4)
+    tau = 0.0
+    for _ in range(3000):
+        tau += rng.uniform(0.0, 6e-3)
         hx, hy = offset_point(frame, tau, d)
         found, e = proj.update(hx, hy, prefer=tau)
         assert found == pytest.approx(tau, abs=1e-12)  # continuous: no 2 pi jump on laps
