@@ -1,14 +1,29 @@
 """TrajectoryPlanner.fmu: circle (37)-(38), ellipse (39)-(40), lemniscate (41)-(42),
-sampled at arc length s(t) = integral of v_refd = V_amp*|sin(omega_v t)| (section 4, 6)."""
+sampled at arc length s(t) = integral of v_refd = V_amp*|sin(omega_v t)| (section 4, 6),
+and the guidance error of the vehicle: the distance of its sensed point from the path.
+
+Guidance error (the quantity of the paper's Table 3 and Figures 10-12 in AGV practice):
+the sensed point is the controlled point (22) of the pose given as input,
+``h = (x_h + a cos phi_h, y_h + a sin phi_h)`` (the drive unit for the LPC and PID
+trackers, the body's rear axle for the tricycle form). ``e_gui = n(tau*).(c(tau*) - h)``
+is its signed distance from the curve at the closest point tau*, n the left unit normal
+of the direction of travel: positive when the path lies to the left of h, the sign of
+the trackers' e_lat. ``s_gui`` is the arc length of tau*, continuous over laps, so
+``s - s_gui`` is the along-track lag of the vehicle behind the desired point.
+The closest point is found globally at the first step and then followed locally
+(agv_laws.curves.PathProjection), so at the lemniscate's self-crossing it stays on the
+branch being followed. The outputs of a step use the pose inputs read at that step.
+"""
 
 import math
 
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
-from agv_laws.curves import ArcLengthCurve, arc_length_closed_form, circle, ellipse, lemniscate, unwrap
-from agv_laws.fmi_adapter import (OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register,
-                                  tuple_outputs)
+from agv_laws.curves import (ArcLengthCurve, PathProjection, arc_length_closed_form, circle,
+                             closest_global, ellipse, lemniscate, signed_distance, unwrap)
+from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
+                                  register, tuple_outputs)
 
 INTERFACE = (
     Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
@@ -27,6 +42,14 @@ INTERFACE = (
     Var("s", OUTPUT, "m", "arc length travelled by the desired point"),
     Var("kappa_d", OUTPUT, "1/m", "signed curvature at the desired point"),
     Var("w_d", OUTPUT, "rad/s", "desired yaw rate v_refd*kappa_d"),
+    # guidance error (appended: the value references above are unchanged)
+    Var("a", PARAMETER, "m", "offset of the sensed point ahead of the pose x_h, y_h, phi_h, (22)"),
+    Var("x_h", INPUT, "m", "x of the pose carrying the sensed point"),
+    Var("y_h", INPUT, "m", "y of the pose carrying the sensed point"),
+    Var("phi_h", INPUT, "rad", "heading of the pose carrying the sensed point"),
+    Var("e_gui", OUTPUT, "m", "guidance error: signed distance of the sensed point from the path "
+        "(+ = path to the left)"),
+    Var("s_gui", OUTPUT, "m", "arc length of the path point closest to the sensed point"),
 )
 
 
@@ -49,8 +72,11 @@ class TrajectoryPlanner(Fmi2Slave):
         self.a_lem = P.A_LEM
         self.V_amp = P.V_AMP
         self.omega_v = P.OMEGA_V
+        self.a = P.LPC_A
+        self.x_h = self.y_h = self.phi_h = 0.0
         self._y = (0.0,) * len(OUTPUTS)
         self._path = None
+        self._proj = None  # PathProjection: the closest point, followed step to step
         self._t0 = 0.0
         register(self, INTERFACE)
 
@@ -67,21 +93,41 @@ class TrajectoryPlanner(Fmi2Slave):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
         if not (math.isfinite(self.V_amp) and self.V_amp >= 0.0):
             raise ValueError(f"V_amp must be finite and >= 0 m/s, got {self.V_amp!r}")
+        if not (math.isfinite(self.a) and self.a >= 0.0):
+            raise ValueError(f"a must be finite and >= 0 m (offset of the sensed point), got {self.a!r}")
         shape = {1: lambda: circle(self.a_cir), 2: lambda: ellipse(self.a_eli, self.b_eli),
                  3: lambda: lemniscate(self.a_lem)}[self.curve]()
         self._path = ArcLengthCurve(*shape)
+        self._proj = PathProjection(self._path.frame)
         _, _, phi, _, _, _ = self._path.sample(0.0, 0.0)
         self.phi_d = phi
-        self._publish(0.0)
+        # before the first step: the closest point to the pose inputs' start values, found
+        # globally without being remembered (the first step searches again, globally)
+        path = self._path
+        hx, hy = self._sensed_point()
+        tau = closest_global(path.frame, hx, hy, path.tau_at(0.0))
+        self._publish(0.0, signed_distance(path.frame(tau), hx, hy), path.arc_length(tau))
 
-    def _publish(self, t):
+    def _sensed_point(self):
+        """The controlled point (22) of the pose inputs [m]."""
+        phi, a = self.phi_h, self.a
+        return self.x_h + a * math.cos(phi), self.y_h + a * math.sin(phi)
+
+    def _publish(self, t, e_gui, s_gui):
         """Set the outputs to their values at time ``t`` [s] since the start."""
         v = self.V_amp * abs(math.sin(self.omega_v * t))
         s = arc_length_closed_form(t, self.V_amp, self.omega_v)
         x, y, phi, dx, dy, kappa = self._path.sample(s, v)
-        # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d
-        self._y = (x, y, unwrap(self.phi_d, phi), dx, dy, v, s, kappa, v * kappa)
+        # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d, e_gui, s_gui
+        self._y = (x, y, unwrap(self.phi_d, phi), dx, dy, v, s, kappa, v * kappa, e_gui, s_gui)
 
     def do_step(self, current_time, step_size):
-        self._publish(current_time + step_size - self._t0)
+        t = current_time + step_size - self._t0
+        hx, hy = self._sensed_point()
+        proj = self._proj
+        # a global search (first step) prefers the desired point's parameter on ties and laps
+        prefer = 0.0 if proj.tau is not None else self._path.tau_at(
+            arc_length_closed_form(t, self.V_amp, self.omega_v))
+        tau, e_gui = proj.update(hx, hy, prefer)
+        self._publish(t, e_gui, self._path.arc_length(tau))
         return True

@@ -85,3 +85,106 @@ def test_curvature_at_the_start(fmu_dir, curve, kappa0):
     out, _ = planner_run(fmu_dir, curve, T=0.001, h=1e-3)
     # central difference of the derivative with step 1e-5 rad: ~1e-9 relative
     assert out["kappa_d"][0] == pytest.approx(kappa0, rel=1e-7)
+
+
+# ---- guidance error: distance of the sensed point from the path ----
+
+GUIDANCE = ["e_gui", "s_gui"]
+OLD_VARIABLES = ["curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v", "x_d", "y_d",
+                 "phi_d", "dx_d", "dy_d", "v_refd", "s", "kappa_d", "w_d"]
+
+
+def test_guidance_variables_are_appended_and_the_fmu_validates(fmu_dir):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+    path = fmu_dir / "TrajectoryPlanner.fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    rows = sorted((v.valueReference, v.name, v.causality, v.type) for v in md.modelVariables)
+    # the value references of the earlier variables are unchanged (0..15)
+    assert [r[1] for r in rows[:16]] == OLD_VARIABLES and [r[0] for r in rows[:16]] == list(range(16))
+    assert [r[1:] for r in rows[16:]] == [
+        ("a", "parameter", "Real"), ("x_h", "input", "Real"), ("y_h", "input", "Real"),
+        ("phi_h", "input", "Real"), ("e_gui", "output", "Real"), ("s_gui", "output", "Real")]
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["a"]) == 0.08  # params.LPC_A
+
+
+def guided_run(fmu_dir, curve, steps, h, pose, a=0.08):
+    """Step the planner, setting the pose inputs before each step from ``pose(k, previous
+    outputs)``; returns the outputs after each step (as the master reads them)."""
+    names = NAMES + GUIDANCE
+    rows = []
+    with open_fmu(fmu_dir / "TrajectoryPlanner.fmu", parameters={"curve": curve, "a": a}) as (fmu, vr):
+        refs = [vr[k] for k in names]
+        prev = dict(zip(names, fmu.getReal(refs)))
+        for k in range(steps):
+            x, y, phi = pose(k, prev)
+            fmu.setReal([vr["x_h"], vr["y_h"], vr["phi_h"]], [x, y, phi])
+            fmu.doStep(k * h, h)
+            prev = dict(zip(names, fmu.getReal(refs)))
+            rows.append((x, y, phi, prev))
+    return rows
+
+
+def test_guidance_error_on_the_circle_uses_the_pose_set_at_that_step(fmu_dir):
+    # the drive unit wanders about radius 0.7 with a heading off the tangent; the sensed
+    # point h = pose + a (cos phi, sin phi) has e_gui = |h| - a_cir (the path is to the left
+    # of a point outside the counter-clockwise circle) and s_gui = a_cir * (polar angle of h,
+    # unwrapped) over 1.3 laps. Newton converges to rounding, so 1e-12 m; the pose changes
+    # by ~1e-4 m per step, so an output computed from the previous step's pose would miss
+    # by 1e8 times the tolerance
+    a, h = 0.08, 1e-3
+
+    def pose(k, _):
+        t = k * h
+        r, th = 0.7 + 0.05 * math.sin(3 * t), 0.8 * t
+        return r * math.cos(th), r * math.sin(th), th + math.pi / 2 + 0.3 * math.sin(5 * t)
+
+    rows = guided_run(fmu_dir, 1, 10_000, h, pose, a)
+    angle = 0.0
+    for x, y, phi, out in rows:
+        hx, hy = x + a * math.cos(phi), y + a * math.sin(phi)
+        assert out["e_gui"] == pytest.approx(math.hypot(hx, hy) - 0.7, abs=1e-12)
+        angle += math.remainder(math.atan2(hy, hx) - angle, 2 * math.pi)
+        assert out["s_gui"] == pytest.approx(0.7 * angle, abs=1e-11)
+    assert angle > 2 * math.pi + 1.0  # more than a lap: s_gui is continuous over laps
+
+
+@pytest.mark.parametrize("curve", [2, 3])
+def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
+    # the sensed point is put d = 5 cm to the right of the previous step's desired point
+    # (heading arbitrary): its foot is that desired point, so e_gui = +d (the path lies to
+    # its left) and s_gui = the previous s, an independent route (s is the closed-form
+    # integral of v_refd, s_gui the closest point's arc length). 20 s: past the
+    # lemniscate's self-crossing twice (where the other branch passes within ~1 mm of the
+    # point: staying on the followed branch is what keeps e_gui = d) and past a lap.
+    # Tolerance: tau(s) and s(tau) are exact to ~1e-13, Newton to rounding: 1e-11 m
+    a, d, h = 0.08, 0.05, 2e-3
+
+    def pose(k, prev):
+        phi = prev["phi_d"] + 0.4 * math.sin(0.01 * k)
+        px = prev["x_d"] + d * math.sin(prev["phi_d"])  # d to the right of the direction
+        py = prev["y_d"] - d * math.cos(prev["phi_d"])
+        return px - a * math.cos(phi), py - a * math.sin(phi), phi
+
+    rows = guided_run(fmu_dir, curve, 10_000, h, pose, a)
+    s_prev = 0.0
+    for _, _, _, out in rows:
+        assert out["e_gui"] == pytest.approx(d, abs=1e-11)
+        assert out["s_gui"] == pytest.approx(s_prev, abs=1e-11)
+        s_prev = out["s"]
+    perimeter = {2: None, 3: 2 * LEMNISCATE_CONSTANT * math.sqrt(2) * 1.6}[curve]
+    if perimeter:
+        assert rows[-1][3]["s_gui"] > perimeter  # a lap, continuous
+
+
+def test_bad_sensed_point_offset_is_rejected_at_initialisation(fmu_dir):
+    from orchestrator.errors import ConfigError
+    from orchestrator.master import simulate
+    from orchestrator.system import figure2_system
+    system = figure2_system("circle", "lpc", fmu_dir)
+    system.components["planner"].parameters["a"] = -0.1
+    system.stop = 0.002
+    with pytest.raises(ConfigError, match="a must be finite and >= 0 m"):
+        simulate(system)
