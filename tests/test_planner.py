@@ -157,7 +157,7 @@ def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
     # (heading arbitrary): its foot is that desired point, so e_gui = +d (the path lies to
     # its left) and s_gui = the previous s, an independent route (s is the closed-form
     # integral of v_refd, s_gui the closest point's arc length). 20 s: past the
-    # lemniscate's self-crossing twice (where the other branch passes within ~1 mm of the
+    # lemniscate's self-crossing twice (where the other branch passes within 0.02 mm of the
     # point: staying on the followed branch is what keeps e_gui = d) and past a lap.
     # Tolerance: tau(s) and s(tau) are exact to ~1e-13, Newton to rounding: 1e-11 m
     a, d, h = 0.08, 0.05, 2e-3
