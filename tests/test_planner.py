@@ -133,8 +133,8 @@ def test_guidance_error_on_the_circle_uses_the_pose_set_at_that_step(fmu_dir):
     # of a point outside the counter-clockwise circle) and s_gui = a_cir * (polar angle of h,
     # unwrapped) over 1.3 laps. Newton converges to rounding, so 1e-12 m; the pose changes
     # by ~1e-4 m per step, so an output computed from the previous step's pose would miss
-    # by 1e8 times the tolerance
-    a, h = 0.08, 1e-3
+    # by 1e8 times the tolerance. a = 0.12 m, not the default, so the parameter must act
+    a, h = 0.12, 1e-3
 
     def pose(k, _):
         t = k * h
@@ -160,7 +160,7 @@ def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
     # lemniscate's self-crossing twice (where the other branch passes within 0.02 mm of the
     # point: staying on the followed branch is what keeps e_gui = d) and past a lap.
     # Tolerance: tau(s) and s(tau) are exact to ~1e-13, Newton to rounding: 1e-11 m
-    a, d, h = 0.08, 0.05, 2e-3
+    a, d, h = 0.05, 0.05, 2e-3
 
     def pose(k, prev):
         phi = prev["phi_d"] + 0.4 * math.sin(0.01 * k)
