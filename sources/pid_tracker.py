@@ -1,16 +1,23 @@
 """PidTracker.fmu: conventional PID trajectory tracker (43), the paper's comparison arm.
 
-Reading of (43) built here (``shared/spec/MODEL.md``): the error is the signed
-lateral (cross-track) error ``e_lat`` of the controlled point ``h`` (22),
-measured in the frame of the desired point; the PID output is the yaw-rate
-command ``w``; the longitudinal command is the reference speed, ``u = v_refd``.
+Reading of (43) built here: the PID output is the yaw-rate command ``w``; the
+longitudinal command is the reference speed, ``u = v_refd``. The error signal is
+chosen by the Integer parameter ``error_signal``:
 
-    w(t_i) = Kp*e_lat(t_i) + Ki*sum_j e_lat(t_j)*h + Kd*(e_lat(t_i) - e_lat(t_(i-1)))/h
+1. (default) the signed lateral (cross-track) error ``e_lat`` of the controlled
+   point ``h`` (22) against the desired point hd(t), measured in the frame of the
+   desired point (positive when hd lies to the left of the direction of travel);
+2. the guidance error input ``e_gui``: the signed distance of the controlled point
+   from the path itself (found on the curve by TrajectoryPlanner.fmu, same sign),
+   what AGV practice calls the guidance error.
+
+    w(t_i) = Kp*e(t_i) + Ki*sum_j e(t_j)*h + Kd*(e(t_i) - e(t_(i-1)))/h
 
 (rectangle integration, backward-difference derivative, derivative 0 on the
-first step). The interface is exactly the LpcTracker's, so the master swaps one
-for the other without rewiring; the outputs e, e_x, e_y, e_lat, V are the same
-error measures of the controlled point.
+first step). The interface is the LpcTracker's with ``error_signal`` and ``e_gui``
+appended, so the master swaps one for the other without rewiring; the outputs e,
+e_x, e_y, e_lat, V are the same error measures of the controlled point against
+hd(t) whichever signal drives the PID.
 """
 
 import math
@@ -20,21 +27,34 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params as P
 from agv_laws.control import PidTracker as PidLaw
 from agv_laws.control import controlled_point, tracking_errors
-from agv_laws.fmi_adapter import PARAMETER, Var, register
+from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
+                                  register, tuple_outputs)
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
+ERROR_SIGNALS = {1: "e_lat, the lateral error to hd(t)", 2: "e_gui, the guidance error input"}
 
 INTERFACE = (
-    Var("Kp", PARAMETER, "rad/(s.m)", "proportional gain of (43) on e_lat"),
+    Var("Kp", PARAMETER, "rad/(s.m)", "proportional gain of (43) on the error signal"),
     Var("Ki", PARAMETER, "rad/(s2.m)", "integral gain of (43)"),
     Var("Kd", PARAMETER, "rad/m", "derivative gain of (43)"),
     Var("a", PARAMETER, "m", "offset of the controlled point, (22)"),
-) + TRACKER_SIGNALS
+) + TRACKER_SIGNALS + (
+    # appended: the value references above are unchanged
+    Var("error_signal", PARAMETER, "1", "error of (43): 1 e_lat (lateral error to hd(t)), "
+        "2 e_gui (guidance error input)"),
+    Var("e_gui", INPUT, "m", "guidance error: signed distance of the controlled point from the "
+        "path (TrajectoryPlanner.e_gui)"),
+)
+
+OUTPUTS = tuple(v.name for v in TRACKER_SIGNALS if v.kind == OUTPUT)  # u, w, then the errors
 
 
+@tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
 class PidTracker(Fmi2Slave):
     author = "agv-cosim"
-    description = "PID trajectory tracker (43) on the lateral error of the controlled point"
+    description = "PID trajectory tracker (43) on the lateral or guidance error of the controlled point"
+    get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
+    set_real = fast_set_real
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -42,9 +62,14 @@ class PidTracker(Fmi2Slave):
         self.Ki = P.PID_KI
         self.Kd = P.PID_KD
         self.a = P.LPC_A
+        self.error_signal = 1
         for v in TRACKER_SIGNALS:
-            setattr(self, v.name, 0.0)
+            if v.kind != OUTPUT:
+                setattr(self, v.name, 0.0)
+        self.e_gui = 0.0
+        self._y = (0.0,) * len(OUTPUTS)
         self._pid = None
+        self._guidance = False  # error_signal == 2
         register(self, INTERFACE)
 
     def exit_initialization_mode(self):
@@ -54,12 +79,16 @@ class PidTracker(Fmi2Slave):
                 raise ValueError(f"{name} must be a finite gain, got {value!r}")
         if not (math.isfinite(self.a) and self.a >= 0.0):
             raise ValueError(f"a must be finite and >= 0 m (offset of the controlled point), got {self.a!r}")
+        if self.error_signal not in ERROR_SIGNALS:
+            allowed = "; ".join(f"{k} = {v}" for k, v in ERROR_SIGNALS.items())
+            raise ValueError(f"error_signal must be one of {sorted(ERROR_SIGNALS)} ({allowed}), "
+                             f"got {self.error_signal!r}")
         self._pid = PidLaw(self.Kp, self.Ki, self.Kd)
+        self._guidance = self.error_signal == 2
 
     def do_step(self, current_time, step_size):
         hx, hy = controlled_point(self.x_h, self.y_h, self.phi_h, self.a)
-        self.e, self.e_x, self.e_y, self.e_lat, self.V = tracking_errors(
-            self.x_d, self.y_d, self.phi_d, hx, hy)
-        self.w = self._pid.step(self.e_lat, step_size)
-        self.u = self.v_refd
+        errors = tracking_errors(self.x_d, self.y_d, self.phi_d, hx, hy)  # e, e_x, e_y, e_lat, V
+        w = self._pid.step(self.e_gui if self._guidance else errors[3], step_size)
+        self._y = (self.v_refd, w) + errors  # in OUTPUTS order
         return True

@@ -23,7 +23,7 @@ from orchestrator.master import simulate
 from orchestrator.system import figure2_system
 
 TOL = 1e-12
-INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd", "x_h", "y_h", "phi_h")
+INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd", "x_h", "y_h", "phi_h")  # the LPC's
 OUTPUTS = ("u", "w", "e", "e_x", "e_y", "e_lat", "V")
 
 
@@ -35,14 +35,22 @@ def step(fmu, vr, t, h, **inputs):
 
 
 def test_interface_is_the_lpc_trackers(fmu_dir):
-    """Same inputs and outputs (names, causality, order) as LpcTracker; parameters Kp, Ki, Kd, a."""
+    """LpcTracker's inputs and outputs (names, causality, order), then the input e_gui;
+    parameters Kp, Ki, Kd, a, then error_signal (Integer, default 1); the variables
+    appended last, so the earlier value references are unchanged."""
     def signals(md, causality):
         return [v.name for v in md.modelVariables if v.causality == causality]
     pid = read_model_description(str(fmu_dir / "PidTracker.fmu"))
     lpc = read_model_description(str(fmu_dir / "LpcTracker.fmu"))
-    assert signals(pid, "input") == signals(lpc, "input") == list(INPUTS)
+    assert signals(lpc, "input") == list(INPUTS)
+    assert signals(pid, "input") == list(INPUTS) + ["e_gui"]
     assert signals(pid, "output") == signals(lpc, "output") == list(OUTPUTS)
-    assert sorted(signals(pid, "parameter")) == ["Kd", "Ki", "Kp", "a"]
+    assert signals(pid, "parameter") == ["Kp", "Ki", "Kd", "a", "error_signal"]
+    by_vr = sorted(pid.modelVariables, key=lambda v: v.valueReference)
+    assert [v.name for v in by_vr[-2:]] == ["error_signal", "e_gui"]
+    assert [v.valueReference for v in by_vr] == list(range(len(by_vr)))
+    signal = next(v for v in pid.modelVariables if v.name == "error_signal")
+    assert signal.type == "Integer" and int(signal.start) == 1
 
 
 def test_pid_law_43_hand_worked(fmu_dir):
@@ -111,3 +119,48 @@ def test_default_gains_are_table_2_lemniscate_as_in_gains_paper(fmu_dir):
     md = read_model_description(str(fmu_dir / "PidTracker.fmu"))
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert {k: start[k] for k in ("Kp", "Ki", "Kd")} == table2
+
+
+def test_error_signal_1_ignores_the_guidance_input(fmu_dir):
+    """error_signal = 1 (explicit): the hand-worked steps of test_pid_law_43_hand_worked
+    come out with an e_gui input far from e_lat (0.9, then -0.4)."""
+    gains = {"Kp": 2.0, "Ki": 3.0, "Kd": 0.5, "a": 0.1, "error_signal": 1}
+    pose = dict(x_h=0.0, y_h=0.0, phi_h=0.0)
+    with open_fmu(fmu_dir / "PidTracker.fmu", parameters=gains) as (fmu, vr):
+        out = step(fmu, vr, 0.0, 0.01, x_d=1.0, y_d=0.2, phi_d=0.0, dx_d=0.7, dy_d=0.0,
+                   v_refd=0.7, e_gui=0.9, **pose)
+        assert out["w"] == pytest.approx(0.406, abs=TOL)
+        out = step(fmu, vr, 0.01, 0.01, x_d=1.0, y_d=0.25, phi_d=0.0, v_refd=0.3, e_gui=-0.4, **pose)
+        assert out["w"] == pytest.approx(3.0135, abs=TOL)
+
+
+def test_error_signal_2_applies_43_to_the_guidance_error(fmu_dir):
+    """error_signal = 2: (43) on the input e_gui; the error outputs stay those against hd(t).
+
+    Step 1: e_gui = 0.1; integral = 0.1*0.01 = 0.001; derivative 0; w = 2*0.1 + 3*0.001 = 0.203.
+    Step 2: e_gui = -0.05; integral = 0.001 - 0.0005 = 0.0005; derivative = (-0.05 - 0.1)/0.01
+    = -15; w = -0.1 + 0.0015 - 7.5 = -7.5985. Meanwhile e_lat = 0.2, then 0.25 (as in the
+    hand-worked e_lat case), which would give 0.406 and 3.0135."""
+    gains = {"Kp": 2.0, "Ki": 3.0, "Kd": 0.5, "a": 0.1, "error_signal": 2}
+    pose = dict(x_h=0.0, y_h=0.0, phi_h=0.0)
+    with open_fmu(fmu_dir / "PidTracker.fmu", parameters=gains) as (fmu, vr):
+        out = step(fmu, vr, 0.0, 0.01, x_d=1.0, y_d=0.2, phi_d=0.0, dx_d=0.7, dy_d=0.0,
+                   v_refd=0.7, e_gui=0.1, **pose)
+        assert out["w"] == pytest.approx(0.203, abs=TOL)
+        assert out["e_lat"] == pytest.approx(0.2, abs=TOL)
+        assert out["u"] == pytest.approx(0.7, abs=TOL)
+        out = step(fmu, vr, 0.01, 0.01, x_d=1.0, y_d=0.25, phi_d=0.0, v_refd=0.3, e_gui=-0.05,
+                   **pose)
+        assert out["w"] == pytest.approx(-7.5985, abs=TOL)
+        assert out["e_lat"] == pytest.approx(0.25, abs=TOL)
+        assert out["e_y"] == pytest.approx(0.25, abs=TOL)
+
+
+@pytest.mark.parametrize("value", [0, 3, -1])
+def test_unknown_error_signal_is_rejected_at_initialisation(fmu_dir, value):
+    system = figure2_system("lemniscate", "pid", fmu_dir)
+    system.components["tracker"].parameters["error_signal"] = value
+    system.stop = 0.002
+    with pytest.raises(ConfigError, match=r"error_signal must be one of \[1, 2\] \(1 = e_lat.*2 = e_gui"
+                       + f".*got {value}"):
+        simulate(system)
