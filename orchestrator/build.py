@@ -28,6 +28,7 @@ PYTHON_FMUS = {
     "TrajectoryPlanner.fmu": "trajectory_planner.py",
     "LpcTracker.fmu": "lpc_tracker.py",
     "PidTracker.fmu": "pid_tracker.py",
+    "LpcTricycleTracker.fmu": "lpc_tricycle_tracker.py",
     "InverseKinematics.fmu": "inverse_kinematics.py",
     "PiSpeedController.fmu": "pi_speed_controller.py",
     "AgvPlant.fmu": "agv_plant.py",

@@ -41,6 +41,10 @@ CURVES = {1: "circle", 2: "ellipse", 3: "lemniscate"}
 LPC_K = 1.5  # [1/s] gain k of K = k*I in (26); the paper prefers k > 1
 LPC_A = 0.08  # [m] offset of the controlled point, (22); paper prints "0.08 cm"
 
+# Tricycle form of the Lyapunov controller (27)-(32) (agv_laws.tricycle); K and a as above
+TRI_SPEED_FORM = 1  # (31): 1 sqrt(u1^2+u2^2), consistent with (29); 2 sqrt((u1^2+u2^2)/2), as printed
+TRI_K_GAMMA = 30.0  # [1/s] gain of the steering loop gamma_ref -> w  # not in paper (agv_laws.tricycle)
+
 # PI wheel-speed controllers (15)-(17): gains not in paper (GA-tuned there)
 PI_KP = 100.0  # [N m s/m] proportional gain on wheel-speed error  # not in paper
 PI_KI = 1000.0  # [N m/m] integral gain  # not in paper
