@@ -8,8 +8,9 @@ from fmpy.validation import validate_fmu
 
 from orchestrator import build
 
-EXPECTED = ("TrajectoryPlanner.fmu", "LpcTracker.fmu", "PidTracker.fmu", "InverseKinematics.fmu",
-            "PiSpeedController.fmu", "AgvPlant.fmu", "PiSpeedControllerC.fmu")
+EXPECTED = ("TrajectoryPlanner.fmu", "LpcTracker.fmu", "PidTracker.fmu", "LpcTricycleTracker.fmu",
+            "InverseKinematics.fmu", "PiSpeedController.fmu", "AgvPlant.fmu",
+            "PiSpeedControllerC.fmu")
 
 
 @pytest.mark.parametrize("name", EXPECTED)
