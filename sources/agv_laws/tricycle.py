@@ -52,8 +52,15 @@ Kp = 100 (bandwidth ~680 1/s; the committed PI gains have Kp ~100), the outer lo
 rate K = 1.5 1/s. K_gamma = 30 1/s (params.TRI_K_GAMMA) is their geometric mean
 sqrt(1.5 * 680) = 32, rounded: about 20 times faster than the outer loop, so (30)'s
 (u1, u2) are realised almost at once as (36) assumes, and about 20 times slower than
-the yaw loop, so that loop and the 1 ms sampling add only ~4 degrees of phase lag at
-the crossover K_gamma (phase margin ~85 degrees).
+the yaw loop, so that loop (2.5 degrees) and the sampling delay of ~1.5 ms (the plant's
+gamma of the previous step, w held over the step: 2.6 degrees) lag the loop by only
+~5 degrees at its crossover K_gamma: an estimated phase margin of ~85 degrees.
+
+Near rest the direction of (u1, u2) is set by the small tracking error (J^-1 amplifies
+its lateral part by L_b/a), so gamma_ref can swing far for a step where the reference
+speed passes through zero; the loop then commands a short yaw-rate spike
+(K_gamma times the swing). Holding gamma_ref below some commanded speed would remove it;
+not done here (no such threshold is in the paper).
 """
 
 import math
