@@ -226,8 +226,11 @@ BAD_SSDS = {
     "declared type differs from the FMU": (
         [('<ssd:Connector name="x_h" kind="output">\n            <ssc:Real/>',
           '<ssd:Connector name="x_h" kind="output">\n            <ssc:Integer/>'),
-         ('<ssd:Connector name="x_h" kind="input">\n            <ssc:Real/>',
-          '<ssd:Connector name="x_h" kind="input">\n            <ssc:Integer/>')],
+         # the tracker's x_h (after its v_refd; the planner has an x_h input too)
+         ('<ssd:Connector name="v_refd" kind="input">\n            <ssc:Real/>\n          </ssd:Connector>\n'
+          '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="v_refd" kind="input">\n            <ssc:Real/>\n          </ssd:Connector>\n'
+          '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Integer/>')],
         ["component tracker", "'x_h'", "declared Integer but is Real in LpcTracker.fmu"]),
     "FMU lacking a connected variable": (
         [('name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/PiSpeedController.fmu"',
