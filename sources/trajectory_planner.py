@@ -12,7 +12,9 @@ the trackers' e_lat. ``s_gui`` is the arc length of tau*, continuous over laps, 
 ``s - s_gui`` is the along-track lag of the vehicle behind the desired point.
 The closest point is found globally at the first step and then followed locally
 (agv_laws.curves.PathProjection), so at the lemniscate's self-crossing it stays on the
-branch being followed. The outputs of a step use the pose inputs read at that step.
+branch being followed. The outputs of a step use the pose inputs read at that step; a
+step whose pose equals the previous step's (a vehicle at rest, or inputs left
+unconnected) reuses the previous closest point, which depends on the pose only.
 """
 
 import math
@@ -77,6 +79,8 @@ class TrajectoryPlanner(Fmi2Slave):
         self._y = (0.0,) * len(OUTPUTS)
         self._path = None
         self._proj = None  # PathProjection: the closest point, followed step to step
+        self._pose = None  # the pose inputs (x_h, y_h, phi_h) of the last search
+        self._guidance = (0.0, 0.0)  # its (e_gui, s_gui)
         self._t0 = 0.0
         register(self, INTERFACE)
 
@@ -99,6 +103,7 @@ class TrajectoryPlanner(Fmi2Slave):
                  3: lambda: lemniscate(self.a_lem)}[self.curve]()
         self._path = ArcLengthCurve(*shape)
         self._proj = PathProjection(self._path.frame)
+        self._pose = None
         _, _, phi, _, _, _ = self._path.sample(0.0, 0.0)
         self.phi_d = phi
         # before the first step: the closest point to the pose inputs' start values, found
@@ -123,11 +128,16 @@ class TrajectoryPlanner(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         t = current_time + step_size - self._t0
-        hx, hy = self._sensed_point()
-        proj = self._proj
-        # a global search (first step) prefers the desired point's parameter on ties and laps
-        prefer = 0.0 if proj.tau is not None else self._path.tau_at(
-            arc_length_closed_form(t, self.V_amp, self.omega_v))
-        tau, e_gui = proj.update(hx, hy, prefer)
-        self._publish(t, e_gui, self._path.arc_length(tau))
+        pose = (self.x_h, self.y_h, self.phi_h)
+        if pose != self._pose:  # the closest point depends on the pose only
+            self._pose = pose
+            hx, hy = self._sensed_point()
+            proj = self._proj
+            # a global search (the first step) prefers the desired point's parameter on ties
+            # and laps
+            prefer = 0.0 if proj.tau is not None else self._path.tau_at(
+                arc_length_closed_form(t, self.V_amp, self.omega_v))
+            tau, e_gui = proj.update(hx, hy, prefer)
+            self._guidance = (e_gui, self._path.arc_length(tau))
+        self._publish(t, *self._guidance)
         return True

@@ -291,7 +291,7 @@ def test_fused_local_step_is_bitwise_foot_newton_and_signed_distance():
         for _ in range(3000):
             tau += rng.uniform(0.0, 2e-3)
             hx, hy = offset_point(frame, tau, rng.uniform(-0.05, 0.05))
-            start = proj.tau + proj._dtau
+            start = proj.start()
             expected = curves.foot_newton(frame, hx, hy, start)
             got = proj.update(hx, hy)
             assert got == (expected[0], curves.signed_distance(expected[1], hx, hy))
