@@ -149,7 +149,8 @@ def dense_points(name, n=200_000):
 
 @pytest.mark.parametrize("name", sorted(SHAPES))
 def test_closest_point_matches_a_dense_brute_force_search(name):
-    # 300 random points in the box around the curve. The dense minimum over 2e5 samples is
+    # 150 random points in the box around the curve and 150 within 0.3 m of it (a random
+    # curve point moved along a random direction). The dense minimum over 2e5 samples is
     # never below the true minimum, and above it by at most max f' * (spacing/2)^2 in d^2
     # (d^2 has second derivative 2 f' = 2 (|c'|^2 + c''.(c - h)), |f'| < 40 m^2 here)
     t_all, xs, ys = dense_points(name)
@@ -158,8 +159,13 @@ def test_closest_point_matches_a_dense_brute_force_search(name):
     frame = SHAPES[name]()[2]
     rng = random.Random(7)
     half = 1.2 * max(np.max(np.abs(xs)), np.max(np.abs(ys)))
-    for _ in range(300):
-        hx, hy = rng.uniform(-half, half), rng.uniform(-half, half)
+    for k in range(300):
+        if k % 2:
+            hx, hy = rng.uniform(-half, half), rng.uniform(-half, half)
+        else:
+            x, y = frame(rng.uniform(0.0, 2 * math.pi))[:2]
+            r, th = rng.uniform(0.0, 0.3), rng.uniform(-math.pi, math.pi)
+            hx, hy = x + r * math.cos(th), y + r * math.sin(th)
         tau = curves.closest_global(frame, hx, hy)
         fr = frame(tau)
         d_search = math.hypot(fr[0] - hx, fr[1] - hy)
