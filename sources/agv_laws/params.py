@@ -1,7 +1,7 @@
 """Every number the paper fixes, in one place, with its unit and source.
 
-Values not given by the paper carry the default chosen in ``shared/spec/MODEL.md``
-and are marked ``# not in paper``. FMU start values are taken from here, so the
+Values not given by the paper carry the project's documented default (README, "Model
+choices") and are marked ``# not in paper``. FMU start values are taken from here, so the
 model descriptions of the built FMUs publish exactly these numbers.
 """
 
