@@ -34,7 +34,8 @@ from .paths import FMU_DIR
 
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                 parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
-                coupling=None, e_max=None, start=None, step_timeout=None, fmu_dir=FMU_DIR):
+                coupling=None, e_max=None, start=None, error=None, step_timeout=None,
+                fmu_dir=FMU_DIR):
     """The :class:`~orchestrator.system.System` of one run, from keyword arguments.
 
     Parameters
@@ -42,7 +43,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     trajectory : str, optional
         ``circle``, ``ellipse`` or ``lemniscate`` (or given by the scenario file).
     controller : str, optional
-        ``lpc`` (default) or ``pid``.
+        ``lpc`` (default), ``pid`` or ``lpc-tricycle``.
     scenario : str or path, optional
         A TOML scenario file (see README); its paths are relative to the file.
     system : str or path, optional
@@ -67,6 +68,10 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         The plant's initial pose: ``axle-zero`` (default), ``point-zero``,
         ``axle-tangent`` or ``point-tangent`` (README, "Model choices"); parameters
         ``plant.x0``, ``plant.y0``, ``plant.phi0`` set explicitly keep their values.
+    error : str, optional
+        The error definition of the track-loss test, the PID's input and the headline
+        metrics: ``tracking`` (default: distance to the reference point hd(t)) or
+        ``guidance`` (signed distance from the path).
     step_timeout : float, optional
         Wall-time limit [s] of one FMU call (default: none).
     fmu_dir : path, optional
@@ -83,10 +88,11 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     from . import system as S
     from .scenario import load_scenario
     given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
-             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start}
+             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start,
+             "error": error}
     if system is not None:
         for name, value in (("trajectory", trajectory), ("controller", controller),
-                            ("scenario", scenario), ("start", start)):
+                            ("scenario", scenario), ("start", start), ("error", error)):
             if value is not None:
                 raise ConfigError(f"give either a system (--system) or a {name}, not both "
                                   "(edit the SSD instead)")
@@ -104,7 +110,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
             raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
         file_settings = {k: data[k] for k in OPTION if k in data}
         sysm = S.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
-                                _pick("start", given, file_settings))
+                                _pick("start", given, file_settings),
+                                _pick("error", given, file_settings))
         label = Path(scenario).stem if scenario is not None else sysm.label
     settings = {name: _pick(name, given, file_settings) for name in OPTION}
     _check_choices(settings)

@@ -20,7 +20,9 @@ class Option:
 
 
 OPTIONS = (
-    Option("controller", "lpc", "trajectory tracker", ("lpc", "pid")),
+    Option("controller", "lpc", "trajectory tracker: lpc (Lyapunov, differential form (26)), pid "
+                                "(43), lpc-tricycle (Lyapunov, tricycle form (30)-(32))",
+           ("lpc", "pid", "lpc-tricycle")),
     Option("gains", "tuned", "PID tracker and PI gains: tuned (gains/tuned.toml), paper "
                              "(Table 2, gains/paper.toml) or a TOML file"),
     Option("stop", 40.0, "stop time [s]"),
@@ -28,6 +30,10 @@ OPTIONS = (
     Option("coupling", "gs", "gs: Gauss-Seidel in Figure 2 order; jacobi: every block on the "
                              "outputs of the previous communication point", ("gs", "jacobi")),
     Option("e_max", 0.40, "track-loss threshold [m] on the error (section 5); inf = never stop"),
+    Option("error", "tracking", "the error the track-loss test, fitness (44), the PID's input "
+                                "and the headline metrics use: tracking (distance of the "
+                                "controlled point to the reference point hd(t)) or guidance "
+                                "(signed distance from the path)", ("tracking", "guidance")),
     Option("start", "axle-zero", "the plant's initial pose, a reading of the paper (README, "
                                  "'Model choices'): axle-zero (A: drive-unit axle on the first "
                                  "desired point, heading 0), point-zero (B: the controlled point "

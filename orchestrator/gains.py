@@ -64,7 +64,7 @@ def apply_gains(system, spec, trajectory, controller, need_pid=True):
             if comp in system.components:
                 for k, v in pi.items():
                     system.components[comp].parameters.setdefault(k, v)
-    if controller != "pid":
+    if controller != "pid":  # the Lyapunov trackers have no tuned gains (K is the paper's)
         return
     params = system.components["tracker"].parameters
     table = gains["pid"].get(trajectory) if isinstance(gains["pid"], dict) else None

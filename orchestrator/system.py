@@ -26,17 +26,14 @@ from .fmi import FmuFile
 from .paths import FMU_DIR
 
 TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve
-CONTROLLERS = {"lpc": "LpcTracker.fmu", "pid": "PidTracker.fmu"}
 COUPLINGS = ("gs", "jacobi")
 E_MAX = 0.40  # [m] error at which the track is lost (section 5)
 INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
 
 TRACKER_INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd")
-FIGURE2_CONNECTIONS = (
+SENSOR_INPUTS = ("x_h", "y_h", "phi_h")  # the planner's guidance sensor reads this pose
+FIGURE2_CONNECTIONS = (  # and the tracker's own inputs, see CONTROLLERS
     *[(f"planner.{v}", f"tracker.{v}") for v in TRACKER_INPUTS],
-    ("plant.x_h", "tracker.x_h"),
-    ("plant.y_h", "tracker.y_h"),
-    ("plant.phi_h", "tracker.phi_h"),
     ("tracker.u", "ik.u"),
     ("tracker.w", "ik.w"),
     ("ik.v_L_ref", "pi_left.v_ref"),
@@ -46,6 +43,43 @@ FIGURE2_CONNECTIONS = (
     ("pi_left.M", "plant.M_L"),
     ("pi_right.M", "plant.M_R"),
 )
+
+
+@dataclass(frozen=True)
+class Tracker:
+    """A trajectory tracker of Figure 2 and how it is wired.
+
+    ``pose``: the plant outputs (x, y, heading) of the body that carries the tracker's
+    controlled point, connected to the tracker's inputs of the same names and to the
+    planner's guidance sensor (``SENSOR_INPUTS``); ``extra``: further plant outputs the
+    tracker reads (same names); ``links``: (source, target) parameters the tracker takes from
+    the plant unless set; ``offset_terms``: the controlled point's offset ahead of the
+    drive-unit axle for the start pose (:class:`StartPose`); ``guidance_input``: the tracker
+    has an input ``e_gui`` (the planner's guidance error) and an ``error_signal`` parameter."""
+
+    fmu: str
+    pose: tuple = ("x_h", "y_h", "phi_h")
+    extra: tuple = ()
+    links: tuple = ()
+    offset_terms: tuple = (("tracker.a", 1.0),)
+    guidance_input: bool = False
+
+
+CONTROLLERS = {
+    "lpc": Tracker("LpcTracker.fmu"),  # (22)-(26) on the drive unit's controlled point
+    "pid": Tracker("PidTracker.fmu", guidance_input=True),  # (43)
+    # (27)-(32) on the body's controlled point a ahead of the rear axle, which lies
+    # L_b - a behind the drive-unit axle when the body is aligned (gamma = 0)
+    "lpc-tricycle": Tracker("LpcTricycleTracker.fmu", pose=("x_b", "y_b", "phi_b"),
+                            extra=("gamma",),
+                            links=(("plant.L_b", "tracker.L_b"),
+                                   ("plant.gamma_min", "tracker.gamma_min"),
+                                   ("plant.gamma_max", "tracker.gamma_max")),
+                            offset_terms=(("tracker.a", 1.0), ("plant.L_b", -1.0))),
+}
+ERROR_COLUMNS = {"tracking": ("tracker", "e"), "guidance": ("planner", "e_gui")}
+ERROR_SIGNAL = {"tracking": 1, "guidance": 2}  # the PID's error_signal for each error
+assert set(ERROR_COLUMNS) == set(OPTION["error"].choices)
 
 
 @dataclass(frozen=True)
@@ -81,6 +115,7 @@ START_POSES = {
     "point-tangent": StartPose("tangent", "controlled"),  # (D) controlled point on it, tangent
 }
 DEFAULT_START = OPTION["start"].default
+DEFAULT_ERROR = OPTION["error"].default
 assert set(START_POSES) == set(OPTION["start"].choices)
 
 
@@ -90,6 +125,7 @@ class Component:
     fmu: str  # path of the FMU file
     parameters: dict = field(default_factory=dict)  # name -> value set before initialisation
     every: int = 1  # steps of this component, in base communication steps
+    readings: dict = field(default_factory=dict)  # parameters a reading implies, unless set
 
 
 @dataclass(frozen=True)
@@ -135,29 +171,43 @@ def _conn(pair):
     return Connection(src, sv, dst, dv)
 
 
-def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START):
+def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START,
+                   error=DEFAULT_ERROR):
     """The paper's Figure 2 for ``trajectory`` and ``controller``, the plant starting as
-    the reading ``start`` (a key of ``START_POSES``) says."""
+    the reading ``start`` (a key of ``START_POSES``) says, the track-loss test on the
+    error definition ``error`` (``tracking`` or ``guidance``)."""
     if trajectory not in TRAJECTORIES:
         raise ConfigError(f"unknown trajectory {trajectory!r}; allowed: {', '.join(TRAJECTORIES)}")
     if controller not in CONTROLLERS:
         raise ConfigError(f"unknown controller {controller!r}; allowed: {', '.join(CONTROLLERS)}")
     if start not in START_POSES:
         raise ConfigError(f"unknown start {start!r}; allowed: {', '.join(START_POSES)}")
+    if error not in ERROR_COLUMNS:
+        raise ConfigError(f"unknown error {error!r}; allowed: {', '.join(ERROR_COLUMNS)}")
+    tr = CONTROLLERS[controller]
     d = os.fspath(fmu_dir)
     comps = [
         Component("planner", os.path.join(d, "TrajectoryPlanner.fmu"),
                   {"curve": TRAJECTORIES[trajectory]}),
-        Component("tracker", os.path.join(d, CONTROLLERS[controller])),
+        Component("tracker", os.path.join(d, tr.fmu)),
         Component("ik", os.path.join(d, "InverseKinematics.fmu")),
         Component("pi_left", os.path.join(d, "PiSpeedController.fmu")),
         Component("pi_right", os.path.join(d, "PiSpeedController.fmu")),
         Component("plant", os.path.join(d, "AgvPlant.fmu")),
     ]
+    pairs = list(FIGURE2_CONNECTIONS)
+    pairs += [(f"plant.{v}", f"tracker.{v}") for v in tr.pose + tr.extra]
+    pairs += [(f"plant.{v}", f"planner.{s}") for v, s in zip(tr.pose, SENSOR_INPUTS)]
+    if tr.guidance_input:
+        pairs.append(("planner.e_gui", "tracker.e_gui"))
+        comps[1].readings = {"error_signal": ERROR_SIGNAL[error]}
+    sp = START_POSES[start]
     return System(
         components={c.name: c for c in comps},
-        connections=[_conn(p) for p in FIGURE2_CONNECTIONS],
-        start_pose=START_POSES[start],
+        connections=[_conn(p) for p in pairs],
+        start_pose=StartPose(sp.heading, sp.point, offset_terms=tr.offset_terms),
+        links=[_conn(p) for p in (("tracker.a", "planner.a"),) + tr.links],
+        monitor=(*ERROR_COLUMNS[error], E_MAX),
         label=f"{trajectory}-{controller}",
     )
 
@@ -328,6 +378,11 @@ def validate(system):
         if (c.dst, c.dst_var) in seen:
             raise ConfigError(f"{c.dst}.{c.dst_var} is connected twice ({seen[(c.dst, c.dst_var)]} and {c})")
         seen[(c.dst, c.dst_var)] = c
+    for comp in system.components.values():  # what a reading implies, unless set
+        for var, value in comp.readings.items():
+            v = files[comp.name].variables.get(var)  # an FMU without it is not the reading's
+            if var not in comp.parameters and v is not None and v.causality == "parameter":
+                comp.parameters[var] = check_value(comp.name, var, v, value)
     for link in system.links:
         dst = system.components[link.dst]
         v = files[link.dst].variable(link.dst_var, "parameter", link.dst)

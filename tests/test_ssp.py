@@ -75,7 +75,7 @@ def test_every_connector_is_declared_with_its_type_and_every_connection_uses_dec
             assert len(types) == 1, f"{comp.get('name')}.{c.get('name')} has no single type"
             declared[(comp.get("name"), c.get("name"))] = (c.get("kind"), etree.QName(types[0]).localname)
     conns = root.findall(".//ssd:Connection", NS)
-    assert len(conns) == len(system.connections) == 17
+    assert len(conns) == len(system.connections) == 20  # 17 of Figure 2, 3 to the planner's sensor
     for c in conns:
         s = declared[(c.get("startElement"), c.get("startConnector"))]
         e = declared[(c.get("endElement"), c.get("endConnector"))]
@@ -104,7 +104,8 @@ def test_start_binding_is_resolved_to_the_planners_start_point(exported):
     assert plant["phi0"] == 0.0  # the default reading: heading 0
     assert plant["x0"] == pytest.approx(LEMNISCATE_X0, abs=1e-12)
     assert plant["y0"] == pytest.approx(0.0, abs=1e-12)
-    assert _ssv(paths["dir"] / "resources" / "planner.ssv") == {"curve": 3.0}
+    # the sensor offset a is linked to the tracker's a, resolved at export
+    assert _ssv(paths["dir"] / "resources" / "planner.ssv") == {"curve": 3.0, "a": 0.08}
     assert _ssv(paths["dir"] / "resources" / "tracker.ssv") == {"K": 1.0}
 
 
@@ -234,8 +235,13 @@ BAD_SSDS = {
          ('<ssd:Connector name="v_refd" kind="input">\n            <ssc:Real/>\n          </ssd:Connector>\n'
           '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Real/>',
           '<ssd:Connector name="v_refd" kind="input">\n            <ssc:Real/>\n          </ssd:Connector>\n'
+          '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Integer/>'),
+         # and the planner's x_h (its sensor input, after its parameter a)
+         ('<ssd:Connector name="a" kind="parameter">\n            <ssc:Real/>\n          </ssd:Connector>\n'
+          '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Real/>',
+          '<ssd:Connector name="a" kind="parameter">\n            <ssc:Real/>\n          </ssd:Connector>\n'
           '          <ssd:Connector name="x_h" kind="input">\n            <ssc:Integer/>')],
-        ["component tracker", "'x_h'", "declared Integer but is Real in LpcTracker.fmu"]),
+        ["component planner", "'x_h'", "declared Integer but is Real in TrajectoryPlanner.fmu"]),
     "FMU lacking a connected variable": (
         [('name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/PiSpeedController.fmu"',
           'name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/InverseKinematics.fmu"')],
