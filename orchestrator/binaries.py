@@ -16,11 +16,11 @@
 
 import hashlib
 import io
-import os
 import posixpath
 import zipfile
 
 from .errors import FmuFileError
+from .paths import relative
 
 FMI2_FUNCTIONS = (  # the common and co-simulation functions of FMI 2.0 (fmi2Functions.h)
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
@@ -108,8 +108,8 @@ def check_module_clashes(files):
             other = seen.get(module)
             if other is not None and other[0] != digest:
                 raise FmuFileError(
-                    f"component {comp}: {os.path.basename(f.path)} brings Python module "
-                    f"{module!r} with other code than {os.path.basename(other[1])} "
+                    f"component {comp}: {relative(f.path)} brings Python module "
+                    f"{module!r} with other code than {relative(other[1])} "
                     f"({'loaded earlier in this process' if module in _LOADED else 'in this system'}); "
                     "pythonfmu imports a module name once per process, so both would run the "
                     "first one's code: give the FMU's script and packages names of their own")

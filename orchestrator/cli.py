@@ -113,10 +113,8 @@ def _command():
 
 def cmd_run(args):
     from . import build as B
-    from .api import Run
     from .config import make_system
     from .files import check_output_dir
-    from .master import simulate
     from .paths import RESULTS_DIR
     from .signals import deferred_signals
     system = make_system(args.trajectory, **system_options(args))
@@ -126,6 +124,18 @@ def cmd_run(args):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
+    with deferred_signals() as stop:  # from the first step to the last file written
+        code = _run_and_save(system, args, out, stop)
+    if stop[0] and code != EXIT_INTERRUPTED:
+        print("interrupted while saving; the results were completed first", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
+
+
+def _run_and_save(system, args, out, stop):
+    from . import build as B
+    from .api import Run
+    from .master import simulate
     announced = []
 
     def progress(done, total):  # first call: every FMU instantiated and initialised
@@ -135,19 +145,16 @@ def cmd_run(args):
                   file=sys.stderr, flush=True)
 
     result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
-                      loop=args.loop)
+                      loop=args.loop, stop=stop)
     if result.loop == "python" and args.loop == "auto":
         from .kernel import unavailable
         print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
               file=sys.stderr)
     result.label = system.label
     run = Run(system, result)
-    with deferred_signals() as interrupted:  # the finished steps are saved, whatever comes
-        run.save(out, plot=not args.no_plot, command=_command())
+    run.save(out, plot=not args.no_plot, command=_command())  # signals wait until it is done
     _summary(run, out)
-    if result.reason == "interrupted" or interrupted[0]:
-        if interrupted[0]:
-            print("interrupted while saving; the results were completed first", file=sys.stderr)
+    if result.reason == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if result.completed else EXIT_INCOMPLETE
 

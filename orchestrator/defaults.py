@@ -30,11 +30,11 @@ OPTIONS = (
     Option("coupling", "gs", "gs: Gauss-Seidel in Figure 2 order; jacobi: every block on the "
                              "outputs of the previous communication point", ("gs", "jacobi")),
     Option("e_max", 0.40, "track-loss threshold [m] on the error (section 5); inf = never stop"),
-    Option("error", "tracking", "the error the track-loss test, fitness (44), the PID's input "
+    Option("error", "guidance", "the error the track-loss test, fitness (44), the PID's input "
                                 "and the headline metrics use: tracking (distance of the "
                                 "controlled point to the reference point hd(t)) or guidance "
                                 "(signed distance from the path)", ("tracking", "guidance")),
-    Option("start", "axle-zero", "the plant's initial pose, a reading of the paper (README, "
+    Option("start", "axle-tangent", "the plant's initial pose, a reading of the paper (README, "
                                  "'Model choices'): axle-zero (A: drive-unit axle on the first "
                                  "desired point, heading 0), point-zero (B: the controlled point "
                                  "there, heading 0), axle-tangent (C: axle there, heading along "

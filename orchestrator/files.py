@@ -145,7 +145,21 @@ def check_output_dir(path, option="--out"):
                           f"{MARKER}); choose a new or empty directory")
     if len(p.name.encode()) > 200:
         raise ConfigError(f"{option} {path}: the name is too long (at most 200 bytes)")
+    _probe_writable(p, option)
     return p
+
+
+def _probe_writable(p, option):
+    """ConfigError unless a directory can be made beside ``p`` (in its nearest existing
+    ancestor): checked before anything is computed, not after."""
+    ancestor = Path(os.path.abspath(p)).parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".probe-{os.getpid()}-", dir=ancestor))
+    except OSError as exc:
+        raise ConfigError(f"{option} {p}: cannot write into {ancestor} "
+                          f"({exc.strerror or exc})") from None
 
 
 @contextmanager

@@ -112,7 +112,7 @@ LOOPS = ("auto", "c", "python")
 
 
 def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS,
-             instrument=False, loop="auto"):
+             instrument=False, loop="auto", stop=None):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
 
     ``lock`` (a context-manager factory) is held while the FMU files are read,
@@ -140,7 +140,9 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
         if lib is None and (loop == "c" or instrument):
             raise ConfigError(f"the C stepping kernel is not available: {_kernel.unavailable()}")
     slaves = {}
-    stop = StopFlag()  # set by SIGINT/SIGTERM (orchestrator.signals) or the watchdog
+    # set by SIGINT/SIGTERM (orchestrator.signals) or the watchdog; a caller that defers
+    # signals itself around the run passes its own flag
+    stop = StopFlag() if stop is None else stop
     with deferred_signals(stop):  # never raise KeyboardInterrupt inside an FMU call
         return _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop,
                          lib)

@@ -156,6 +156,8 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
             raise ConfigError(f"unknown study {s!r}; allowed: {', '.join(STUDIES)}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"samples must be an integer >= 1, got {samples!r}")
+    from .evaluators import check_scheduler
+    check_scheduler(scheduler, security=security)
     out = check_output_dir(out if out is not None else STUDIES_DIR)
     B.ensure_built()
     t0 = time.perf_counter()

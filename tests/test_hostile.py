@@ -1,0 +1,453 @@
+"""Hostile and clumsy input (issue 13): nothing outside the project's own results is touched,
+no run is lost, nothing hangs, and every bad input is a one-line error with exit code 2 (bad
+input) or 1 (fault), never a traceback or a crash. Each test builds its hostile input in
+tmp_path."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from conftest import error_line
+from orchestrator.paths import RESULTS_DIR, ROOT
+
+QUICK = ["--stop", "0.2", "--no-plot"]
+
+
+def cli(*args, timeout=180, env=None, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ, **(env or {})))
+
+
+def one_line(proc, code=2):
+    assert proc.returncode == code, proc.stdout + proc.stderr
+    return error_line(proc.stderr)
+
+
+def snapshot(d):
+    """{relative path: bytes} of every file below ``d``."""
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(Path(d).rglob("*")) if p.is_file()}
+
+
+# ------------------------------------------------------------------ writes where it must not
+
+@pytest.fixture(scope="module")
+def exported(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("exp") / "lem"
+    proc = cli("export-ssp", "lemniscate", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+@pytest.mark.parametrize("name", ["/some/dir", "../sources", "..", "a/../../b", ".", ""])
+def test_an_ssd_system_name_is_a_label_never_a_path(exported, tmp_path, name):
+    from orchestrator.config import make_system
+    ssd = (exported / "SystemStructure.ssd").read_text()
+    bad = exported / f"named-{abs(hash(name))}.ssd"
+    bad.write_text(re.sub(r'(<ssd:SystemStructureDescription[^>]*?) name="[^"]*"',
+                          rf'\1 name="{name}"', ssd, count=1))
+    label = make_system(system=str(bad)).label
+    assert "/" not in label and label not in (".", "..", "") and not label.startswith(".")
+    target = (RESULTS_DIR / label).resolve()
+    assert target.parent == RESULTS_DIR.resolve()  # the default results directory stays in results/
+
+
+def test_run_with_a_path_name_writes_under_results_and_touches_nothing_else(exported):
+    before = snapshot(ROOT / "sources")
+    ssd = (exported / "SystemStructure.ssd").read_text()
+    bad = exported / "dotdot.ssd"
+    bad.write_text(ssd.replace('name="lemniscate-lpc"', 'name="../sources"', 1))
+    proc = cli("run", "--system", str(bad), *QUICK)
+    try:
+        assert proc.returncode == 0, proc.stderr
+        assert snapshot(ROOT / "sources") == before
+        assert (RESULTS_DIR / "_sources" / "metrics.json").is_file()
+    finally:
+        import shutil
+        shutil.rmtree(RESULTS_DIR / "_sources", ignore_errors=True)
+
+
+@pytest.mark.parametrize("command", [["run", "circle", *QUICK], ["paper", "--only", "circle"],
+                                     ["export-ssp", "circle"]])
+def test_out_directory_with_user_files_is_refused_and_kept(fmu_dir, tmp_path, command):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    (mine / "SystemStructure.ssd").write_text("<mine/>")  # what export-ssp used to wipe
+    before = snapshot(mine)
+    err = one_line(cli(*command, "--out", str(mine)))
+    assert "holds files this project did not write" in err
+    assert snapshot(mine) == before and sorted(os.listdir(tmp_path)) == ["mine"]
+
+
+def test_out_as_the_current_directory_or_a_file_is_refused(fmu_dir, tmp_path):
+    (tmp_path / "notes.txt").write_text("keep me")
+    for out in (str(tmp_path) + "/", ".", "./"):
+        err = one_line(cli("run", "circle", *QUICK, "--out", out, cwd=tmp_path))
+        assert "holds files this project did not write" in err, out
+    err = one_line(cli("run", "circle", *QUICK, "--out", "notes.txt", cwd=tmp_path))
+    assert "exists and is not a directory" in err
+    assert sorted(os.listdir(tmp_path)) == ["notes.txt"]  # no .notes.txt.old-* left behind
+    assert (tmp_path / "notes.txt").read_text() == "keep me"
+
+
+def test_an_earlier_result_is_replaced_and_an_empty_directory_is_used(fmu_dir, tmp_path):
+    out = tmp_path / "r"
+    assert cli("run", "circle", *QUICK, "--out", str(out)).returncode == 0
+    first = json.loads((out / "metrics.json").read_text())
+    assert json.loads((out / ".agv-cosim").read_text())["entries"] == ["metrics.json", "timeseries.csv"]
+    assert cli("run", "circle", "--stop", "0.3", "--no-plot", "--out", str(out)).returncode == 0
+    assert json.loads((out / "metrics.json").read_text())["t_end"] == 0.3 != first["t_end"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert cli("run", "circle", *QUICK, "--out", str(empty)).returncode == 0
+
+
+def test_unwritable_and_overlong_out_are_one_line_errors(fmu_dir, tmp_path):
+    # /proc refuses new entries even to root: a write error, exit 1 after the run
+    err = one_line(cli("run", "circle", *QUICK, "--out", "/proc/agv-cosim-test"), code=1)
+    assert "cannot write into /proc" in err
+    err = one_line(cli("run", "circle", *QUICK, "--out", str(tmp_path / ("x" * 300))))
+    assert "the name is too long" in err
+
+
+def _tuned_copy(tmp_path):
+    gains = tmp_path / "gains.toml"
+    gains.write_bytes((ROOT / "gains" / "tuned.toml").read_bytes())
+    return gains
+
+
+def test_tune_never_replaces_gains_unasked_nor_with_worse_ones(fmu_dir, tmp_path, capsys):
+    from orchestrator.cli import main
+    gains = _tuned_copy(tmp_path)
+    before = gains.read_bytes()
+    # bounds far from any good gains: a population of 2, no generation: certainly worse
+    bad = ["tune", "pid", "--trajectory", "circle", "--population", "2", "--generations", "0",
+           "--stop", "2", "--workers", "0", "--bounds", "Kp=0:0.1", "--bounds", "Ki=0:0.1",
+           "--bounds", "Kd=0:0.01"]
+    assert main(bad + ["--out", str(tmp_path / "t1")]) == 0  # no --gains-out: no gains file
+    assert gains.read_bytes() == before
+    assert main(bad + ["--out", str(tmp_path / "t2"), "--gains-out", str(gains)]) == 0
+    err = capsys.readouterr().err
+    assert "kept the gains" in err and gains.read_bytes() == before
+    assert main(bad + ["--out", str(tmp_path / "t3"), "--gains-out", str(gains),
+                       "--accept-worse"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: writing gains worse than those" in err
+    text = gains.read_text()
+    assert text != before.decode()
+    # the provenance comments at the top of the file are kept
+    assert text.split("[pi]")[0] == before.decode().split("[pi]")[0]
+
+
+def test_tune_checks_every_output_before_the_first_evaluation(fmu_dir, tmp_path):
+    t0 = time.monotonic()
+    for extra, words in ((["--gains-out", str(tmp_path)], "is a directory"),
+                         (["--gains-out", str(tmp_path / "no" / "g.toml")], "does not exist"),
+                         (["--out", str(Path(__file__))], "exists and is not a directory")):
+        args = ["tune", "pid", "--trajectory", "circle", "--population", "50", "--stop", "40",
+                "--workers", "0"]
+        if "--out" not in extra:
+            args += ["--out", str(tmp_path / "t")]
+        assert words in one_line(cli(*args, *extra))
+    assert time.monotonic() - t0 < 60  # refused at once: 50 x 40 s would take minutes
+
+
+def test_resume_refuses_a_checkpoint_made_with_another_fmu_of_the_same_name(fmu_dir, tmp_path):
+    mine = tmp_path / "fmus"
+    mine.mkdir()
+    fmu = mine / "PidTracker.fmu"
+    fmu.write_bytes((fmu_dir / "PidTracker.fmu").read_bytes())
+    args = ["tune", "pid", "--trajectory", "circle", "--population", "2", "--generations", "0",
+            "--stop", "0.2", "--workers", "0", "--out", str(tmp_path / "t"),
+            "--replace", f"tracker={fmu}"]
+    assert cli(*args).returncode == 0
+    with zipfile.ZipFile(fmu_dir / "PidTracker.fmu") as zin, zipfile.ZipFile(fmu, "w") as zout:
+        for item in zin.infolist():  # the same FMU with another description: another file
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'description="', b'description="edited: ', 1)
+            zout.writestr(item, data)
+    err = one_line(cli(*args, "--resume", "--generations", "1"))
+    assert "was made with other settings" in err and "fmus" in err
+
+
+def test_a_crafted_checkpoint_cannot_run_code(fmu_dir, tmp_path):
+    import pickle
+    marker = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+    out = tmp_path / "t"
+    out.mkdir()
+    (out / ".agv-cosim").write_text('{"entries": ["checkpoint.json"]}')
+    (out / "checkpoint.json").write_bytes(pickle.dumps(Evil()))
+    err = one_line(cli("tune", "pid", "--trajectory", "circle", "--workers", "0", "--out",
+                       str(out), "--resume"))
+    assert "checkpoint" in err and "unreadable" in err
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------ runs the wrong model, quietly
+
+def _variant_pi(tmp_path, factor):
+    """A pythonfmu FMU whose script has the project PI's module name but other code."""
+    src = (ROOT / "sources" / "pi_speed_controller.py").read_text()
+    src = src.replace("self.M = self._pi.step(self.v_ref, self.v, step_size)",
+                      f"self.M = {factor} * self._pi.step(self.v_ref, self.v, step_size)")
+    d = tmp_path / f"variant{factor}"
+    d.mkdir()
+    (d / "pi_speed_controller.py").write_text(src)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(d / "pi_speed_controller.py"),
+                    str(ROOT / "sources" / "agv_laws"), "-d", str(d), "--no-external-tool"],
+                   check=True, capture_output=True, cwd=d, env=dict(os.environ, PYTHONPATH=str(ROOT / "sources")))
+    return d / "PiSpeedController.fmu"
+
+
+def test_two_fmus_with_one_module_name_and_other_code_are_refused(fmu_dir, tmp_path):
+    other = _variant_pi(tmp_path, 2.0)
+    for comp in ("pi_right", "pi_left"):
+        err = one_line(cli("run", "circle", *QUICK, "--replace", f"{comp}={other}",
+                           "--out", str(tmp_path / comp)))
+        assert "brings Python module 'pi_speed_controller' with other code" in err, err
+        assert not (tmp_path / comp).exists()
+    # the same code under the same name (a copy of the project's FMU) is no clash
+    copy = tmp_path / "copy.fmu"
+    copy.write_bytes((fmu_dir / "PiSpeedController.fmu").read_bytes())
+    assert cli("run", "circle", *QUICK, "--replace", f"pi_right={copy}",
+               "--out", str(tmp_path / "same")).returncode == 0
+
+
+# ---------------------------------------------------------------- hangs and cannot be stopped
+
+def test_a_huge_step_is_refused_by_the_plant_at_once(fmu_dir, tmp_path):
+    t0 = time.monotonic()
+    proc = cli("run", "circle", "--stop", "1e6", "--step", "1e6", "--no-plot", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["reason"] == "fault" and "RK4 sub-steps" in m["message"]
+    assert time.monotonic() - t0 < 30
+
+
+def test_a_slow_rate_must_divide_the_run(fmu_dir, tmp_path, exported):
+    err = one_line(cli("run", "circle", *QUICK, "--every", "planner=1000000"))
+    assert "does not divide the run" in err
+    ssd = (exported / "SystemStructure.ssd").read_text()
+    bad = exported / "hint.ssd"
+    bad.write_text(ssd.replace('<ssd:Component name="planner"', '<ssd:Component name="planner"', 1)
+                   .replace('<ssd:Connectors>', '<ssd:Connectors>', 1))
+    text = ssd.replace('source="resources/TrajectoryPlanner.fmu">',
+                       'source="resources/TrajectoryPlanner.fmu">\n      <ssd:Annotations><ssc:Annotation '
+                       'type="com.opensimulationplatform"><osp:StepSizeHint value="1e6"/>'
+                       '</ssc:Annotation></ssd:Annotations>', 1)
+    # annotations go after the connectors in the schema: move the element there
+    text = re.sub(r'(<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
+                  r'<osp:StepSizeHint value="1e6"/></ssc:Annotation></ssd:Annotations>)(.*?</ssd:Connectors>)',
+                  r"\2\n      \1", text, count=1, flags=re.S)
+    bad.write_text(text)
+    err = one_line(cli("run", "--system", str(bad), *QUICK))
+    assert "does not divide the run" in err
+
+
+def test_step_timeout_stops_a_slow_python_step_promptly(fmu_dir, tmp_path):
+    # dt_max = 1e-8 s: 1e5 RK4 sub-steps per 1 ms step, far longer than the 0.2 s limit
+    t0 = time.monotonic()
+    proc = cli("run", "circle", "--stop", "5", "--no-plot", "--set", "plant.dt_max=1e-8",
+               "--step-timeout", "0.2", "--out", str(tmp_path / "o"))
+    wall = time.monotonic() - t0
+    assert proc.returncode == 1, proc.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["reason"] == "fault"
+    assert m["message"].startswith("plant: fmi2DoStep took longer than the step time limit of 0.2 s")
+    assert wall < 20  # the 5000 steps would take minutes
+
+
+def test_two_signals_during_a_long_step_are_an_interruption_not_a_fault(fmu_dir, tmp_path):
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "5",
+                             "--no-plot", "--set", "plant.dt_max=1e-8", "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    while line and not line.startswith("simulating"):
+        line = proc.stderr.readline()
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)  # the second one lands inside the plant's long step
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reason"] == "interrupted"
+
+
+# ------------------------------------------------------------------------- loses finished work
+
+def test_a_signal_while_the_results_are_written_saves_them(fmu_dir, tmp_path, monkeypatch, capsys):
+    from orchestrator import results
+    from orchestrator.cli import main
+    real = results.write_csv
+
+    def interrupted_write(*a, **k):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of writing
+        return real(*a, **k)
+    monkeypatch.setattr(results, "write_csv", interrupted_write)
+    out = tmp_path / "o"
+    assert main(["run", "circle", *QUICK, "--out", str(out)]) == 130
+    assert "the results were completed first" in capsys.readouterr().err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reason"] == "finished" and (out / "timeseries.csv").stat().st_size > 0
+
+
+def _dead_pid():
+    p = subprocess.Popen(["true"])
+    p.wait()
+    return p.pid
+
+
+def test_leftovers_of_a_killed_process_are_removed_by_the_next_one(fmu_dir, tmp_path):
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "400",
+                             "--no-plot", "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tmpdir)))
+    line = proc.stderr.readline()
+    while line and not line.startswith("simulating"):
+        line = proc.stderr.readline()
+    proc.kill()  # SIGKILL: no handler runs
+    proc.wait()
+    left = [p.name for p in tmpdir.iterdir()]
+    assert any(n.startswith(f"agv-fmu-{proc.pid}-") for n in left), left
+    # a result directory's temporary sibling of a killed writer
+    stale = tmp_path / f".o.tmp-{_dead_pid()}-abc123"
+    stale.mkdir()
+    (stale / "timeseries.csv").write_text("half")
+    assert cli("run", "circle", *QUICK, "--out", str(out), env={"TMPDIR": str(tmpdir)}).returncode == 0
+    assert not any(p.name.startswith(f"agv-fmu-{proc.pid}-") for p in tmpdir.iterdir())
+    assert not stale.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "tmp"]
+
+
+def test_a_recording_that_cannot_spill_ends_the_run_as_a_fault(fmu_dir, monkeypatch):
+    import errno
+    from orchestrator import recording
+    from orchestrator.master import simulate
+    from orchestrator.system import figure2_system
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(recording.tempfile, "TemporaryFile", full)
+    s = figure2_system("circle")
+    s.stop = 0.2
+    r = simulate(s, chunk_rows=50)  # the first full chunk must spill
+    assert r.reason == "fault" and "cannot spill the recording" in r.message
+    assert "No space left on device" in r.message
+
+
+# ------------------------------------------------------------------- crashes instead of errors
+
+def _with_binary(src, dst, transform):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename.startswith("binaries/linux64/"):
+                data = transform(data)
+            zout.writestr(item, data)
+    return dst
+
+
+def test_a_truncated_or_foreign_binary_is_a_one_line_error(fmu_dir, tmp_path):
+    src = fmu_dir / "PiSpeedController.fmu"
+    cut = _with_binary(src, tmp_path / "Cut.fmu", lambda b: b[: len(b) // 2])
+    err = one_line(cli("run", "circle", *QUICK, "--replace", f"pi_left={cut}"))
+    assert "is truncated" in err and "component pi_left" in err
+    so = tmp_path / "empty.so"
+    (tmp_path / "empty.c").write_text("int nothing(void) { return 0; }\n")
+    subprocess.run(["gcc", "-shared", "-fPIC", str(tmp_path / "empty.c"), "-o", str(so)], check=True)
+    foreign = _with_binary(src, tmp_path / "NoFmi.fmu", lambda b: so.read_bytes())
+    err = one_line(cli("run", "circle", *QUICK, "--replace", f"pi_left={foreign}"))
+    assert "does not export the FMI 2.0 functions" in err
+    text = _with_binary(src, tmp_path / "Text.fmu", lambda b: b"#!/bin/sh\necho hi\n")
+    assert "is not an ELF shared library" in one_line(
+        cli("run", "circle", *QUICK, "--replace", f"pi_left={text}"))
+
+
+MALFORMED = {
+    'baseStepSize="abc"': (('baseStepSize="0.001"', 'baseStepSize="abc"'), "baseStepSize='abc' is not a number"),
+    "baseStepSize missing": (('baseStepSize="0.001"', ''), "attribute baseStepSize is missing"),
+    'monitorMax="abc"': (('monitorMax="0.4"', 'monitorMax="abc"'), "monitorMax='abc' is not a number"),
+    'monitor="nosuch"': (('monitor="tracker.e"', 'monitor="nosuch.e"'), "no component 'nosuch'"),
+    "monitor without a variable": (('monitor="tracker.e"', 'monitor="tracker"'), "must be written component.variable"),
+}
+
+
+@pytest.mark.parametrize("case", list(MALFORMED))
+def test_malformed_master_annotations_are_one_line_errors(exported, tmp_path, case):
+    (old, new), words = MALFORMED[case]
+    ssd = (exported / "SystemStructure.ssd").read_text()
+    assert old in ssd
+    bad = exported / f"bad-{abs(hash(case))}.ssd"
+    bad.write_text(ssd.replace(old, new, 1))
+    assert words in one_line(cli("run", "--system", str(bad), *QUICK, "--out", str(tmp_path / "o")))
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("hint,words", [("abc", "is not a number"), ("nan", "must be a finite number > 0"),
+                                        ("0", "must be a finite number > 0")])
+def test_malformed_step_size_hints_are_one_line_errors(exported, hint, words):
+    ssd = (exported / "SystemStructure.ssd").read_text()
+    text = ssd.replace("</ssd:Connectors>\n    </ssd:Component>",
+                       "</ssd:Connectors>\n      <ssd:Annotations><ssc:Annotation type=\"com.opensimulationplatform\">"
+                       f"<osp:StepSizeHint value=\"{hint}\"/></ssc:Annotation></ssd:Annotations>\n    </ssd:Component>", 1)
+    assert text != ssd
+    bad = exported / f"hint-{hint}.ssd"
+    bad.write_text(text)
+    assert words in one_line(cli("run", "--system", str(bad), *QUICK))
+
+
+def test_a_huge_ssp_archive_is_refused_while_extracting(exported, monkeypatch):
+    from orchestrator import ssp_import
+    from orchestrator.errors import ConfigError
+    monkeypatch.setattr(ssp_import, "MAX_EXTRACTED", 1 << 20)  # the FMUs are bigger than 1 MiB
+    with pytest.raises(ConfigError, match="extracts to more than 1 MiB"):
+        ssp_import.read_system(exported / "lemniscate-lpc.ssp")
+    monkeypatch.setattr(ssp_import, "MAX_MEMBERS", 3)
+    with pytest.raises(ConfigError, match="archive members, more than 3"):
+        ssp_import.read_system(exported / "lemniscate-lpc.ssp")
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["run", "circle", "--set", "planner.curve=4294967299"], "out of the Integer range"),
+    (["tune", "pid", "--scheduler", "ucx://127.0.0.1:8786", "--workers", "0"], "must start with tcp:// or tls://"),
+    (["tune", "pid", "--scheduler", "tls://127.0.0.1:8786"], "a tls:// scheduler needs --tls-ca-file"),
+    (["tune", "pid", "--scheduler", "tcp://127.0.0.1:8786", "--connect-timeout", "nan"], "connect timeout must be a finite"),
+    (["studies", "--scheduler", "ucx://x:1", "--samples", "1"], "must start with tcp:// or tls://"),
+])
+def test_bad_values_are_one_line_errors(fmu_dir, tmp_path, argv, words):
+    extra = ["--out", str(tmp_path / "o")]
+    assert words in one_line(cli(*argv, *extra))
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("text,words", [
+    ("stop = true\n", "stop must be a number, got True"),
+    ("step = true\n", "step must be a number, got True"),
+    ("e_max = \"far\"\n", "e_max must be a number"),
+    ("x = " + "[" * 2000 + "]" * 2000 + "\n", "scenario file"),
+    ("[parameters.plant]\nm = [" + ", ".join(["1"] * 1_000_000) + "]\n", "plant.m must be a number"),
+])
+def test_hostile_scenario_values_are_short_one_line_errors(fmu_dir, tmp_path, text, words):
+    s = tmp_path / "s.toml"
+    s.write_text('trajectory = "circle"\n' + text)
+    err = one_line(cli("run", "--scenario", str(s), *QUICK))
+    assert words in err and len(err) < 500
