@@ -206,7 +206,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     summary = {"label": label, "best": genes, "fitness": f, "reason": reason, "t_end": t_end,
                "wall_time_s": wall, "workers": ev.where, "config": config,
                "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
-               "gains_written": written, "command": _command()}
+               "gains_written": written, "command": _command(), "versions": _versions()}
     atomic_write(out / "tune.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
     return dict(summary, out=out, evaluations=state["evaluations"])
 
@@ -265,6 +265,11 @@ def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, sy
                 f"{f:.6g} vs {old_f:.6g}), as --accept-worse asks")
     merge_gains(path, kind, trajectory, _record(genes, f, reason, state, config, system))
     return {"written": True, "old_fitness": None if old is None else old_f, "new_fitness": f}
+
+
+def _versions():
+    from .results import versions
+    return versions()
 
 
 def _command():
