@@ -244,7 +244,7 @@ def cmd_paper(args):
     from .paper import run_paper
     from .paths import relative
     rows, results, wall, out = run_paper(curves=args.only or None, gains=args.gains, out=args.out,
-                                         progress=not args.no_progress)
+                                         progress=not args.no_progress, workers=args.workers)
     for r in rows:
         print(f"{r['trajectory']:>10}: MAE LPC {r['MAE_lpc_cm']:.3g} cm, PID {r['MAE_pid_cm']:.3g} cm "
               f"({r['MAE_improvement_pct']:+.1f} %)")
@@ -371,6 +371,9 @@ def make_parser():
     pp.add_argument("--gains", default=DEFAULTS["gains"], metavar="paper|tuned|FILE",
                     help=help_text("gains"))
     pp.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
+    pp.add_argument("--workers", type=_integer, default=None,
+                    help="local worker processes for the runs (default: one per core; 0 = in "
+                         "this process)")
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
     pp.set_defaults(func=cmd_paper)
     st = sub.add_parser("studies", help="coupling and friction Monte-Carlo studies",

@@ -224,3 +224,33 @@ def evaluator(system, task, workers=None, scheduler=None, connect_timeout=CONNEC
     if workers == 0 and not scheduler:
         return LocalEvaluator(system, task)
     return DaskEvaluator(system, task, workers, scheduler, connect_timeout, security)
+
+
+def map_tasks(func, items, workers=None, on_result=None):
+    """``[func(item) for item in items]`` in order, on a local Dask cluster of ``workers``
+    processes (default one per core; 0 = in this process). ``on_result(result)`` is called
+    as each finishes. The workers share this machine's files (the paper's runs read the
+    project's FMUs directly). A KeyboardInterrupt cancels what is left."""
+    if workers == 0:
+        results = []
+        for item in items:
+            results.append(func(item))
+            if on_result:
+                on_result(results[-1])
+        return results
+    from distributed import as_completed
+    client, cluster = dask_client(workers)
+    try:
+        futures = client.map(func, list(items), pure=False)
+        try:
+            for f in as_completed(futures):
+                if on_result:
+                    on_result(f.result())
+            return client.gather(futures)
+        except KeyboardInterrupt:
+            client.cancel(futures)
+            raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -129,6 +129,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     from .config import make_system
     from .evaluators import CONNECT_TIMEOUT, ClusterError, check_scheduler, evaluator
     log = log or (lambda m: print(m, file=sys.stderr))
+    provenance = _versions()  # the code and tree as the tuning starts
     if kind not in KINDS:
         raise ConfigError(f"unknown tuning kind {kind!r}; allowed: {', '.join(KINDS)}")
     if trajectory not in TRAJECTORIES:
@@ -206,7 +207,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     summary = {"label": label, "best": genes, "fitness": f, "reason": reason, "t_end": t_end,
                "wall_time_s": wall, "workers": ev.where, "config": config,
                "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
-               "gains_written": written, "command": _command(), "versions": _versions()}
+               "gains_written": written, "command": _command(), "versions": provenance}
     atomic_write(out / "tune.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
     return dict(summary, out=out, evaluations=state["evaluations"])
 
@@ -237,6 +238,8 @@ def _record(genes, f, reason, state, config, system):
     values.update({"fitness": f, "reason": reason, "generations": state["generation"],
                    "population": config["population"], "seed": config["seed"],
                    "stop": system.stop, "coupling": system.coupling,
+                   "bounds": " ".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in
+                                      zip(config["names"], config["bounds"])),
                    "evaluations": state["evaluations"]})
     for key in ("start", "error"):
         if key in system.settings:

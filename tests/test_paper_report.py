@@ -1,0 +1,152 @@
+"""Every verdict of the generated reports is computed from the numbers beside it: each
+verdict function here gets numbers, then altered numbers, and its verdict follows them
+(REPORT.md, readings.md, tricycle.md of `paper`; STUDIES.md of `studies`)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator import paper_report as R
+from orchestrator import studies_report as S
+
+
+def _row(curve, lpc, pid):
+    """A Table-3 row with the same value for every metric of each controller."""
+    row = {"trajectory": curve, "pid_completed": True}
+    for m in R.METRICS:
+        unit = "rad_s" if m == "YAR" else "cm"
+        row[f"{m}_lpc_{unit}"], row[f"{m}_pid_{unit}"] = lpc, pid
+        row[f"{m}_improvement_pct"] = R.improvement(lpc, pid)
+        row[f"{m}_improvement_paper_pct"] = 65.0
+    return row
+
+
+def test_all_better_follows_the_numbers():
+    rows = [_row(c, 1.0, 2.0) for c in R.CURVES]
+    assert R.all_better_verdict(rows)[0] is True
+    rows[1]["MAX_improvement_pct"] = -3.0
+    ok, parts = R.all_better_verdict(rows)
+    assert ok is False and "not better on MAX" in parts[1]
+
+
+def test_lemniscate_smallest_and_ellipse_improvement_follow_the_numbers():
+    rows = [_row("circle", 0.3, 0.9), _row("ellipse", 0.35, 1.0), _row("lemniscate", 0.2, 0.5)]
+    assert R.smallest_verdict(rows, "lpc")[0] and R.smallest_verdict(rows, "pid")[0]
+    rows[0]["MAE_lpc_cm"] = 0.1
+    assert not R.smallest_verdict(rows, "lpc")[0]
+    assert R.ellipse_verdict(rows) == (True, pytest.approx(65.0))  # (1 - 0.35) = 65 %
+    rows[1]["MAE_improvement_pct"] = 89.0
+    assert R.ellipse_verdict(rows)[0] is False
+
+
+def test_k_verdict_needs_both_faster_and_smaller_error():
+    assert R.k_verdict([7.0, 3.5, 2.3], [0.06, 0.04, 0.03])[0]
+    assert not R.k_verdict([7.0, 8.0, 2.3], [0.06, 0.04, 0.03])[0]  # K = 1 slower than 0.5
+    assert not R.k_verdict([7.0, 3.5, 2.3], [0.06, 0.04, 0.05])[0]  # K = 1.5 leaves more error
+
+
+def test_settle_time():
+    t = np.arange(1, 11) * 1.0
+    assert R.settle_time(t, np.array([0.5] * 3 + [0.001] * 7)) == 4.0
+    assert R.settle_time(t, np.full(10, 0.5)) == math.inf
+    assert R.settle_time(t, np.full(10, 0.001)) == 0.0
+
+
+def test_lyapunov_verdict_follows_the_numbers():
+    t = np.arange(1, 2001) * 0.01  # 20 s
+    v_refd = np.abs(np.sin(t))
+    decaying = R.lyapunov_stats(t, 1e-2 * np.exp(-t), v_refd)
+    assert R.lyapunov_verdict([decaying]).startswith("**confirmed**")
+    wiggly = R.lyapunov_stats(t, 1e-2 * np.exp(-t) * (1 + 0.5 * np.sin(20 * t)), v_refd)
+    assert wiggly["fraction_increasing"] > 0
+    assert R.lyapunov_verdict([decaying, wiggly]).startswith("**partly confirmed**")
+    growing = R.lyapunov_stats(t, 1e-4 * np.exp(0.1 * t), v_refd)
+    assert R.lyapunov_verdict([decaying, growing]).startswith("**not confirmed**")
+
+
+def test_the_papers_table_has_std_above_rmse_in_every_row():
+    # (46), (48): RMSE^2 = ME^2 + STD^2 >= STD^2 for one signal; the paper prints STD > RMSE
+    assert len(R.paper_table_consistency()) == 6
+
+
+def test_closeness_is_zero_on_the_papers_numbers_and_grows_with_the_factor():
+    paper = {c: {k: dict(v) for k, v in R.PAPER_TABLE3[c].items()} for c in R.CURVES}
+    assert R.closeness(paper) == 0.0
+    doubled = {c: {k: {m: 2 * x for m, x in v.items()} for k, v in paper[c].items()} for c in R.CURVES}
+    assert R.closeness(doubled) == pytest.approx(math.log10(2.0), rel=1e-12)
+    doubled["circle"]["pid"] = None  # a lost track: no table
+    assert R.closeness(doubled) == math.inf
+
+
+def _readings(**better):
+    rows = []
+    for start in R.STARTS:
+        for error in R.ERRORS:
+            for a in R.A_READINGS:
+                rows.append({"start": start, "letter": R.START_LETTERS[start], "error": error,
+                             "a_m": a, "cues": 2, "n_cues": 4, "closeness": 0.5,
+                             "closeness_lpc": 0.5})
+    for r in rows:
+        if (r["start"], r["error"], r["a_m"]) == better.get("key"):
+            r.update(better["values"])
+    return rows
+
+
+def test_the_default_verdict_names_the_top_reading():
+    key = ("axle-tangent", "guidance", 0.08)
+    rows = _readings(key=key, values={"cues": 3, "closeness": 0.35})
+    assert "is the top-ranked one" in R.default_verdict(rows, *key)
+    other = _readings(key=("point-zero", "guidance", 0.08), values={"cues": 4})
+    text = R.default_verdict(other, *key)
+    assert "is **not** the top-ranked one" in text and "point-zero" in text
+    # with equal cues the closer reading ranks first
+    tie = _readings(key=("axle-zero", "tracking", 0.08), values={"closeness": 0.1})
+    assert R.rank_readings(tie)[0]["start"] == "axle-zero"
+
+
+def _steer(outcomes):
+    rows = []
+    for (curve, ctrl, form, limit), (reason, mae) in outcomes.items():
+        rows.append({"trajectory": curve, "controller": ctrl, "speed_form": form,
+                     "limit": limit, "reason": reason, "MAE_cm": mae})
+    return rows
+
+
+def test_steering_claims_follow_the_outcomes():
+    rows = _steer({("circle", "lpc", "", "+-90 deg"): ("track_lost", 11.0),
+                   ("ellipse", "lpc", "", "+-90 deg"): ("finished", 5.0),
+                   ("circle", "lpc-tricycle", 1, "+-90 deg"): ("finished", 0.1),
+                   ("circle", "lpc-tricycle", 2, "+-90 deg"): ("finished", 12.0),
+                   ("ellipse", "lpc-tricycle", 1, "+-90 deg"): ("finished", 0.5),
+                   ("ellipse", "lpc-tricycle", 2, "+-90 deg"): ("finished", 0.4)})
+    assert R.kept_under_limit(rows, "lpc") == ["ellipse"]
+    assert R.kept_under_limit(rows, "lpc-tricycle", 1) == ["circle", "ellipse"]
+    assert R.speed_form_verdict(rows) == (1, 2)  # the printed form wins on the ellipse here
+
+
+def test_at_bound():
+    assert R.at_bound(99.99, (1.0, 100.0)) and not R.at_bound(50.0, (1.0, 100.0))
+    assert R.at_bound(0.0, (0.0, 5000.0))
+
+
+def test_friction_verdict_compares_the_samples_it_prints():
+    text = S.friction_verdict([1.0, 1.01, 1.02], [2.0, 2.1, 2.2])
+    assert "the worst LPC sample (MAE 1.02 cm) is better than the best PID sample (2 cm)" in text
+    assert "LPC MAE spread 2 % of its median: insensitive" in text
+    text = S.friction_verdict([1.0, 3.0, 1.5], [2.0, 2.1, 2.2])
+    assert "the samples overlap" in text and "LPC is better on 67 %" in text
+    assert "LPC MAE spread 1.3e+02 % of its median: sensitive" in text
+    text = S.friction_verdict([3.0, 3.1], [1.0, 1.1])
+    assert "the worst PID sample" in text
+
+
+def test_coupling_verdict_checks_each_row_against_the_bound():
+    rows = [{"trajectory": "circle", "coupling": "gs", "step_ms": 1.0, "tau_ms": 1.47, "reason": "finished"},
+            {"trajectory": "circle", "coupling": "gs", "step_ms": 5.0, "tau_ms": 1.47, "reason": "diverged"},
+            {"trajectory": "circle", "coupling": "jacobi", "step_ms": 2.0, "tau_ms": 1.47, "reason": "diverged"}]
+    agree, disagree = S.coupling_verdict(rows)
+    assert len(agree) == 3 and not disagree
+    rows[2]["reason"] = "finished"  # stable beyond h < tau: the bound does not predict it
+    agree, disagree = S.coupling_verdict(rows)
+    assert disagree == [rows[2]]
