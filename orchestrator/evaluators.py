@@ -29,6 +29,7 @@ from .errors import AgvCosimError, ConfigError
 from .files import private_tmpdir
 
 CONNECT_TIMEOUT = 10.0  # [s] to reach an existing scheduler
+NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
 SCHEMES = ("tcp://", "tls://")
 
 
@@ -134,6 +135,7 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     (``cluster`` is None for an existing scheduler)."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
     check_scheduler(scheduler, connect_timeout, security)
     if scheduler:
@@ -147,9 +149,14 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster, set_as_default=False), cluster
+    # no dashboard, and the HTTP servers Dask starts anyway (scheduler, workers) serve no
+    # route at all (no /health, /metrics or /json): nothing of the cluster is readable
+    with dask.config.set(NO_HTTP):
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.ERROR)
+        return Client(cluster, set_as_default=False), cluster
 
 
 class DaskEvaluator:
@@ -243,7 +250,7 @@ def map_tasks(func, items, workers=None, on_result=None):
     try:
         futures = client.map(func, list(items), pure=False)
         try:
-            for f in as_completed(futures):
+            for f in as_completed(futures, loop=client.loop):
                 if on_result:
                     on_result(f.result())
             return client.gather(futures)

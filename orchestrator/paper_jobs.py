@@ -26,8 +26,13 @@ ERRORS = OPTION["error"].choices
 A_READINGS = (0.08, 0.0008)  # [m] the displacement a read as 0.08 m, or as printed, 0.08 cm
 OFF_PATH_START = {"circle": (0.3, 0.0), "ellipse": (0.7, 0.0), "lemniscate": (1.2, 0.0)}  # [m]
 K_VALUES = (0.5, 1.0, 1.5)  # [1/s] Figures 16-18
-POOR_PID = {"Kp": 10.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only, far too low
+POOR_PID = {"Kp": 4.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only, far too low
 GAMMA_LIMIT = math.pi / 2  # [rad] the steering limit tried (9)
+# The steering comparison starts each form with its own controlled point on the first desired
+# point, heading along the tangent (D): the tricycle form's point is on the body, L_b - a
+# behind the drive unit, so a start with the drive unit on the path (C) would begin 0.92 m
+# off the path, beyond e_MAX.
+STEER_START = "point-tangent"
 FIGURE_COLUMNS = ("planner.x_d", "planner.y_d", "planner.kappa_d", "plant.x_h", "plant.y_h",
                   "plant.x_b", "plant.y_b", "tracker.e", "tracker.e_x", "tracker.e_y",
                   "planner.e_gui", "tracker.V", "plant.phi_h_dot", "plant.a_lat", "plant.V_h",
@@ -76,8 +81,8 @@ def jobs(curves, gains):
                     if form is not None:
                         params["tracker.speed_form"] = form
                     out.append(Job(("steer", c, ctrl, limit is not None, form),
-                                   {"controller": ctrl, "parameters": params},
-                                   columns=form != 2))
+                                   {"controller": ctrl, "parameters": params,
+                                    "start": STEER_START}, columns=form != 2))
     for j in out:
         j.options.setdefault("gains", gains)
         j.options["trajectory"] = j.key[4] if j.key[0] == "reading" else j.key[1]

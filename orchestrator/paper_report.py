@@ -128,6 +128,7 @@ def readings_rows(results, gains, curves):
                        "closeness": closeness(table, curves),
                        "closeness_lpc": closeness(table, curves, ("lpc",)),
                        "cues": sum(cues.values()), "n_cues": len(cues), **cues,
+                       "lpc_completed": all(table[c]["lpc"] is not None for c in curves),
                        "w_peak_rad_s": max(results[key(c, "lpc")]["w_peak"] for c in curves)}
                 for c in curves:
                     m = table[c]["lpc"]
@@ -447,7 +448,7 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
                  f"{', '.join(holders) or 'no reading'}.")
     a_small = [r for r in readings if r["a_m"] == A_READINGS[1]]
     L.append(f"The printed a = 0.08 cm = {A_READINGS[1]:g} m completes with the LPC everywhere "
-             f"it was run ({sum(1 for r in a_small if not math.isnan(r['lpc_MAX_circle_cm']))} of "
+             f"it was run ({sum(1 for r in a_small if r['lpc_completed'])} of "
              f"{len(a_small)} readings), with a peak commanded |w| of "
              f"{max(r['w_peak_rad_s'] for r in a_small):.3g} rad/s (against "
              f"{max(r['w_peak_rad_s'] for r in readings if r['a_m'] == A_READINGS[0]):.3g} rad/s "
@@ -564,8 +565,8 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
             name, _, rng = item.partition("=")
             lo, _, hi = rng.partition(":")
             if name in ("Kp", "Ki") and name in pi:
-                pi_notes.append(f"{name} {pi[name]:.6g} {'at' if at_bound(pi[name], (float(lo), float(hi))) else 'inside'} "
-                                f"its bounds [{lo}, {hi}]")
+                where = "at a bound" if at_bound(pi[name], (float(lo), float(hi))) else "inside"
+                pi_notes.append(f"{name} {pi[name]:.6g} {where} of its search range [{lo}, {hi}]")
     L += ["## Parameters the paper does not state, and the values used", "",
           "| parameter | value | note |", "|---|---|---|",
           f"| initial pose | {default[0]} ({START_LETTERS[default[0]]}) | readings.md |",
@@ -607,6 +608,9 @@ def tricycle_markdown(rows):
              "LPC (26) on the drive unit's controlled point, and the tricycle form (30)-(32) on "
              "the body's (a ahead of the rear axle) with its steering loop w = (u/L_b) sin gamma "
              "+ K_gamma (gamma_ref - gamma), K_gamma = 30 1/s (sources/agv_laws/tricycle.py); "
+             "every run starts with its own controlled point on the first desired point, heading "
+             "along the tangent (reading D: the tricycle form's point is on the body, 0.92 m "
+             "behind the drive unit); "
              "(31) 1 = sqrt(u1² + u2²), 2 = as printed sqrt((u1² + u2²)/2). Errors: the default "
              "error definition, of each controller's own controlled point.", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
