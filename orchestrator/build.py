@@ -38,6 +38,7 @@ PYTHON_FMUS = {
     "TrajectoryPlanner.fmu": "trajectory_planner.py",
     "LpcTracker.fmu": "lpc_tracker.py",
     "PidTracker.fmu": "pid_tracker.py",
+    "LpcTricycleTracker.fmu": "lpc_tricycle_tracker.py",
     "InverseKinematics.fmu": "inverse_kinematics.py",
     "PiSpeedController.fmu": "pi_speed_controller.py",
     "AgvPlant.fmu": "agv_plant.py",
@@ -109,7 +110,7 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
     fmu_dir = Path(fmu_dir)
     fmu_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="agv-build-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"agv-build-{os.getpid()}-") as tmp:
         built = {}
         for name in names:
             script = SOURCES / PYTHON_FMUS[name]

@@ -67,6 +67,7 @@ def _add_system_options(p, trajectory=True):
     p.add_argument("--e-max", dest="e_max", type=_number, metavar="METRES",
                    help=help_text("e_max"))
     p.add_argument("--start", choices=OPTION["start"].choices, help=help_text("start"))
+    p.add_argument("--error", choices=OPTION["error"].choices, help=help_text("error"))
     p.add_argument("--step-timeout", dest="step_timeout", type=_number, metavar="SECONDS",
                    help=help_text("step_timeout"))
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
@@ -85,6 +86,7 @@ def system_options(args, trajectory=True):
     """The keywords of make_system from the shared options (None = not given)."""
     out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
            "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max, "start": args.start,
+           "error": args.error,
            "step_timeout": args.step_timeout,
            "parameters": parse_assignments(args.sets, "--set"),
            "replace": parse_assignments(args.replace, "--replace", str),
@@ -111,10 +113,8 @@ def _command():
 
 def cmd_run(args):
     from . import build as B
-    from .api import Run
     from .config import make_system
     from .files import check_output_dir
-    from .master import simulate
     from .paths import RESULTS_DIR
     from .signals import deferred_signals
     system = make_system(args.trajectory, **system_options(args))
@@ -124,6 +124,18 @@ def cmd_run(args):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
+    with deferred_signals() as stop:  # from the first step to the last file written
+        code = _run_and_save(system, args, out, stop)
+    if stop[0] and code != EXIT_INTERRUPTED:
+        print("interrupted while saving; the results were completed first", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
+
+
+def _run_and_save(system, args, out, stop):
+    from . import build as B
+    from .api import Run
+    from .master import simulate
     announced = []
 
     def progress(done, total):  # first call: every FMU instantiated and initialised
@@ -133,19 +145,16 @@ def cmd_run(args):
                   file=sys.stderr, flush=True)
 
     result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
-                      loop=args.loop)
+                      loop=args.loop, stop=stop)
     if result.loop == "python" and args.loop == "auto":
         from .kernel import unavailable
         print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
               file=sys.stderr)
     result.label = system.label
     run = Run(system, result)
-    with deferred_signals() as interrupted:  # the finished steps are saved, whatever comes
-        run.save(out, plot=not args.no_plot, command=_command())
+    run.save(out, plot=not args.no_plot, command=_command())  # signals wait until it is done
     _summary(run, out)
-    if result.reason == "interrupted" or interrupted[0]:
-        if interrupted[0]:
-            print("interrupted while saving; the results were completed first", file=sys.stderr)
+    if result.reason == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if result.completed else EXIT_INCOMPLETE
 
@@ -235,7 +244,7 @@ def cmd_paper(args):
     from .paper import run_paper
     from .paths import relative
     rows, results, wall, out = run_paper(curves=args.only or None, gains=args.gains, out=args.out,
-                                         progress=not args.no_progress)
+                                         progress=not args.no_progress, workers=args.workers)
     for r in rows:
         print(f"{r['trajectory']:>10}: MAE LPC {r['MAE_lpc_cm']:.3g} cm, PID {r['MAE_pid_cm']:.3g} cm "
               f"({r['MAE_improvement_pct']:+.1f} %)")
@@ -362,6 +371,9 @@ def make_parser():
     pp.add_argument("--gains", default=DEFAULTS["gains"], metavar="paper|tuned|FILE",
                     help=help_text("gains"))
     pp.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
+    pp.add_argument("--workers", type=_integer, default=None,
+                    help="local worker processes for the runs (default: one per core; 0 = in "
+                         "this process)")
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
     pp.set_defaults(func=cmd_paper)
     st = sub.add_parser("studies", help="coupling and friction Monte-Carlo studies",

@@ -24,11 +24,12 @@ import hashlib
 import os
 import shutil
 import sys
-import tempfile
 
 from .errors import AgvCosimError, ConfigError
+from .files import private_tmpdir
 
 CONNECT_TIMEOUT = 10.0  # [s] to reach an existing scheduler
+NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
 SCHEMES = ("tcp://", "tls://")
 
 
@@ -77,7 +78,7 @@ def unpack_fmus(shipped, blobs):
     ident = hashlib.sha256("\n".join(sorted(blobs)).encode()).hexdigest()
     d = store.get(ident)
     if d is None or not os.path.isdir(d):
-        d = tempfile.mkdtemp(prefix=f"agv-fmus-{os.getpid()}-")
+        d = private_tmpdir("fmus")
         atexit.register(shutil.rmtree, d, True)
         for key, data in blobs.items():
             tmp = os.path.join(d, f".{key}.part")
@@ -113,12 +114,15 @@ class LocalEvaluator:
         pass
 
 
-def check_scheduler(scheduler, connect_timeout=CONNECT_TIMEOUT):
+def check_scheduler(scheduler, connect_timeout=CONNECT_TIMEOUT, security=None):
     """ConfigError unless ``scheduler`` is a tcp:// or tls:// address and the timeout is a
     finite number > 0 (checked before anything is started)."""
     if scheduler is not None and not str(scheduler).startswith(SCHEMES):
         raise ConfigError(f"scheduler address must start with {' or '.join(SCHEMES)}, "
                           f"got {str(scheduler)[:80]!r}")
+    if scheduler is not None and str(scheduler).startswith("tls://") and security is None:
+        raise ConfigError("a tls:// scheduler needs --tls-ca-file, --tls-cert and --tls-key "
+                          "(Dask's TLS settings)")
     if isinstance(connect_timeout, bool) or not isinstance(connect_timeout, (int, float)) \
             or not (connect_timeout > 0 and connect_timeout < float("inf")):
         raise ConfigError(f"connect timeout must be a finite number of seconds > 0, "
@@ -130,8 +134,10 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     ``workers`` single-threaded worker processes (default one per core) and no dashboard
     (``cluster`` is None for an existing scheduler)."""
     import logging
+
+    import dask
     from distributed import Client, LocalCluster
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if scheduler:
         try:
             return Client(scheduler, timeout=connect_timeout, set_as_default=False,
@@ -143,9 +149,14 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster, set_as_default=False), cluster
+    # no dashboard, and the HTTP servers Dask starts anyway (scheduler, workers) serve no
+    # route at all (no /health, /metrics or /json): nothing of the cluster is readable
+    with dask.config.set(NO_HTTP):
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.ERROR)
+        return Client(cluster, set_as_default=False), cluster
 
 
 class DaskEvaluator:
@@ -216,7 +227,37 @@ def evaluator(system, task, workers=None, scheduler=None, connect_timeout=CONNEC
               security=None):
     """A :class:`LocalEvaluator` for ``workers=0`` without a scheduler, else a
     :class:`DaskEvaluator`."""
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if workers == 0 and not scheduler:
         return LocalEvaluator(system, task)
     return DaskEvaluator(system, task, workers, scheduler, connect_timeout, security)
+
+
+def map_tasks(func, items, workers=None, on_result=None):
+    """``[func(item) for item in items]`` in order, on a local Dask cluster of ``workers``
+    processes (default one per core; 0 = in this process). ``on_result(result)`` is called
+    as each finishes. The workers share this machine's files (the paper's runs read the
+    project's FMUs directly). A KeyboardInterrupt cancels what is left."""
+    if workers == 0:
+        results = []
+        for item in items:
+            results.append(func(item))
+            if on_result:
+                on_result(results[-1])
+        return results
+    from distributed import as_completed
+    client, cluster = dask_client(workers)
+    try:
+        futures = client.map(func, list(items), pure=False)
+        try:
+            for f in as_completed(futures, loop=client.loop):
+                if on_result:
+                    on_result(f.result())
+            return client.gather(futures)
+        except KeyboardInterrupt:
+            client.cancel(futures)
+            raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

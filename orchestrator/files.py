@@ -23,7 +23,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import ConfigError
+from .errors import ConfigError, OutputError
 
 MARKER = ".agv-cosim"  # in every result directory: what the project wrote there
 _STALE = re.compile(r"^\..+\.(?:tmp|old)-(\d+)-[A-Za-z0-9_]+$")
@@ -76,6 +76,37 @@ def remove_stale(parent):
                     pass
 
 
+_STALE_TMP = re.compile(r"^agv-[a-z-]+?-(\d+)-[A-Za-z0-9_]+$")
+
+
+def private_tmpdir(kind):
+    """A new temporary directory ``agv-<kind>-<pid>-<random>`` in TMPDIR (removed by its
+    owner; if the owner is killed, by the next process that makes one: see
+    :func:`remove_stale_tmp`)."""
+    remove_stale_tmp()
+    return tempfile.mkdtemp(prefix=f"agv-{kind}-{os.getpid()}-")
+
+
+_CLEANED = []
+
+
+def remove_stale_tmp():
+    """Once per process: remove the ``agv-*-<pid>-*`` directories in TMPDIR whose process
+    is gone (a run killed with SIGKILL, or an FMU that crashed the process)."""
+    if _CLEANED:
+        return
+    _CLEANED.append(True)
+    try:
+        entries = list(os.scandir(tempfile.gettempdir()))
+    except OSError:
+        return
+    for e in entries:
+        m = _STALE_TMP.match(e.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))) \
+                and e.is_dir(follow_symlinks=False):
+            shutil.rmtree(e.path, ignore_errors=True)
+
+
 def written_by_project(path):
     """True if directory ``path`` is empty or holds only what this project wrote there: the
     entries its marker lists, and the marker."""
@@ -114,7 +145,21 @@ def check_output_dir(path, option="--out"):
                           f"{MARKER}); choose a new or empty directory")
     if len(p.name.encode()) > 200:
         raise ConfigError(f"{option} {path}: the name is too long (at most 200 bytes)")
+    _probe_writable(p, option)
     return p
+
+
+def _probe_writable(p, option):
+    """ConfigError unless a directory can be made beside ``p`` (in its nearest existing
+    ancestor): checked before anything is computed, not after."""
+    ancestor = Path(os.path.abspath(p)).parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".probe-{os.getpid()}-", dir=ancestor))
+    except OSError as exc:
+        raise ConfigError(f"{option} {p}: cannot write into {ancestor} "
+                          f"({exc.strerror or exc})") from None
 
 
 @contextmanager
@@ -135,6 +180,11 @@ def atomic_dir(out_dir):
         yield tmp
         mark(tmp, os.listdir(tmp))
         swap_into_place(tmp, out_dir)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot write {out_dir}: {exc.strerror or exc}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

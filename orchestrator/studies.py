@@ -156,12 +156,15 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
             raise ConfigError(f"unknown study {s!r}; allowed: {', '.join(STUDIES)}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"samples must be an integer >= 1, got {samples!r}")
+    from .evaluators import check_scheduler
+    check_scheduler(scheduler, security=security)
     out = check_output_dir(out if out is not None else STUDIES_DIR)
     B.ensure_built()
     t0 = time.perf_counter()
     total = (len(curves) * len(COUPLINGS) * len(STEPS_MS) if "coupling" in studies else 0) + \
             (len(curves) * 2 * samples if "friction" in studies else 0)
     import sys
+
     from tqdm import tqdm
     bar = tqdm(total=total, desc="studies", unit="run", file=sys.stderr, disable=not progress)
     try:

@@ -129,6 +129,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     from .config import make_system
     from .evaluators import CONNECT_TIMEOUT, ClusterError, check_scheduler, evaluator
     log = log or (lambda m: print(m, file=sys.stderr))
+    provenance = _versions()  # the code and tree as the tuning starts
     if kind not in KINDS:
         raise ConfigError(f"unknown tuning kind {kind!r}; allowed: {', '.join(KINDS)}")
     if trajectory not in TRAJECTORIES:
@@ -139,7 +140,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
                                 ("elite", elite), ("seed", seed)) if v is not None})
     config = ga.ga_config(kind, ga.parse_bounds(kind, bounds), **s)
     connect_timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
-    check_scheduler(scheduler, connect_timeout)
+    check_scheduler(scheduler, connect_timeout, security)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise ConfigError(f"workers must be an integer >= 0 (0 = in this process), got {workers!r}")
@@ -206,7 +207,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     summary = {"label": label, "best": genes, "fitness": f, "reason": reason, "t_end": t_end,
                "wall_time_s": wall, "workers": ev.where, "config": config,
                "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
-               "gains_written": written, "command": _command()}
+               "gains_written": written, "command": _command(), "versions": provenance}
     atomic_write(out / "tune.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
     return dict(summary, out=out, evaluations=state["evaluations"])
 
@@ -237,6 +238,8 @@ def _record(genes, f, reason, state, config, system):
     values.update({"fitness": f, "reason": reason, "generations": state["generation"],
                    "population": config["population"], "seed": config["seed"],
                    "stop": system.stop, "coupling": system.coupling,
+                   "bounds": " ".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in
+                                      zip(config["names"], config["bounds"])),
                    "evaluations": state["evaluations"]})
     for key in ("start", "error"):
         if key in system.settings:
@@ -265,6 +268,11 @@ def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, sy
                 f"{f:.6g} vs {old_f:.6g}), as --accept-worse asks")
     merge_gains(path, kind, trajectory, _record(genes, f, reason, state, config, system))
     return {"written": True, "old_fitness": None if old is None else old_f, "new_fitness": f}
+
+
+def _versions():
+    from .results import versions
+    return versions()
 
 
 def _command():
@@ -306,6 +314,7 @@ def tune_bench(trajectory="lemniscate", evaluations=8, workers=(1, 2), log=print
     """Fitness evaluations per minute of the PID tuning with each number of Dask workers;
     returns ``{workers: evaluations per minute}``."""
     import random
+
     from .evaluators import DaskEvaluator
     from .gains import load_gains
     if isinstance(evaluations, bool) or not isinstance(evaluations, int) or evaluations < 1 \

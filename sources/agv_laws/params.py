@@ -1,7 +1,7 @@
 """Every number the paper fixes, in one place, with its unit and source.
 
-Values not given by the paper carry the default chosen in ``shared/spec/MODEL.md``
-and are marked ``# not in paper``. FMU start values are taken from here, so the
+Values not given by the paper carry the project's documented default (README, "Model
+choices") and are marked ``# not in paper``. FMU start values are taken from here, so the
 model descriptions of the built FMUs publish exactly these numbers.
 """
 
@@ -40,6 +40,10 @@ CURVES = {1: "circle", 2: "ellipse", 3: "lemniscate"}
 # Lyapunov controller (22)-(26)
 LPC_K = 1.5  # [1/s] gain k of K = k*I in (26); the paper prefers k > 1
 LPC_A = 0.08  # [m] offset of the controlled point, (22); paper prints "0.08 cm"
+
+# Tricycle form of the Lyapunov controller (27)-(32) (agv_laws.tricycle); K and a as above
+TRI_SPEED_FORM = 1  # (31): 1 sqrt(u1^2+u2^2), consistent with (29); 2 sqrt((u1^2+u2^2)/2), as printed
+TRI_K_GAMMA = 30.0  # [1/s] gain of the steering loop gamma_ref -> w  # not in paper (agv_laws.tricycle)
 
 # PI wheel-speed controllers (15)-(17): gains not in paper (GA-tuned there)
 PI_KP = 100.0  # [N m s/m] proportional gain on wheel-speed error  # not in paper
