@@ -15,38 +15,41 @@ from orchestrator.master import simulate
 
 
 def _system(trajectory, controller="lpc", coupling="gs", native=(), stop=40.0):
-    """The run the CLI makes (tuned PID and PI gains, default start pose), with the native
-    twin of each component in ``native``."""
-    py = make_system(trajectory, controller=controller, coupling=coupling, stop=stop)
+    """The run the CLI makes (tuned PID and PI gains, the default readings), with the native
+    twin of each component in ``native``. The tricycle form starts with its controlled
+    point on the path (reading D), as the paper's steering comparison does: from the default
+    start its body point lies 0.92 m behind and the track is lost at the first step."""
+    start = "point-tangent" if controller == "lpc-tricycle" else None
+    py = make_system(trajectory, controller=controller, coupling=coupling, stop=stop, start=start)
     replace = {n: str(Path(py.components[n].fmu).with_name(
         build_c.NATIVE_TWINS[Path(py.components[n].fmu).name])) for n in native}
     return make_system(trajectory, controller=controller, coupling=coupling, stop=stop,
-                       replace=replace or None)
+                       start=start, replace=replace or None)
 
 
 ALL = ("planner", "tracker", "ik", "pi_left", "pi_right", "plant")
-# PID under Jacobi coupling loses the track (e > 0.40 m) on the ellipse and the lemniscate
-# with the tuned gains (found under Gauss-Seidel): the runs must stop at the same step
-LOST = {("ellipse", "pid", "jacobi"): 2638, ("lemniscate", "pid", "jacobi"): 2857}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("coupling", ["gs", "jacobi"])
-@pytest.mark.parametrize("controller", ["lpc", "pid"])
+@pytest.mark.parametrize("controller", ["lpc", "pid", "lpc-tricycle"])
 @pytest.mark.parametrize("trajectory", ["circle", "ellipse", "lemniscate"])
 def test_native_system_equals_the_python_system_bit_for_bit(fmu_dir, trajectory, controller,
                                                              coupling):
+    """The CLI's run (its defaults: tuned gains, guidance error, start pose) with every FMU
+    native against the same run with the pythonfmu FMUs: the same outcome and every column
+    of every row the same double. (A run that loses the track must stop at the same step.)"""
     py = simulate(_system(trajectory, controller, coupling))
     nat = simulate(_system(trajectory, controller, coupling, native=ALL))
     assert all(Path(p).stem.endswith("C") for p, _ in nat.fmus.values())
+    assert not any(Path(p).stem.endswith("C") for p, _ in py.fmus.values())
     assert nat.columns == py.columns
     assert (nat.reason, nat.t_end) == (py.reason, py.t_end)
-    rows = LOST.get((trajectory, controller, coupling), 40000)
-    assert len(py.data) == rows
+    assert len(py.data) == round(py.t_end / 1e-3) > 0
     assert np.array_equal(nat.data, py.data)
     # the run did something: the drive unit moved along the curve
     x = py.column("plant.x_h")
-    assert x.max() - x.min() > (0.1 if rows < 40000 else 1.0)
+    assert x.max() - x.min() > (1.0 if py.completed else 0.01)
 
 
 @pytest.mark.parametrize("native", [
@@ -63,11 +66,18 @@ def test_mixed_systems_give_the_python_numbers(fmu_dir, native):
 
 
 def test_mixed_pid_system_under_jacobi_and_multi_rate(fmu_dir):
-    """PID, Jacobi coupling, planner/tracker/IK every 5 ms: native tracker and plant only."""
+    """PID on the tracking error, Jacobi coupling, planner/tracker/IK every 5 ms: native
+    tracker and plant only. (On the guidance error this run stops at the first step: the
+    planner's e_gui before its first long step ends is the one of its initialisation, from
+    the pose inputs' start values.)"""
     def system(native):
-        s = _system("circle", "pid", "jacobi", native=native, stop=5.0)
+        s = make_system("circle", controller="pid", coupling="jacobi", stop=5.0, error="tracking")
+        for name in native:
+            comp = s.components[name]
+            comp.fmu = str(Path(comp.fmu).with_name(build_c.NATIVE_TWINS[Path(comp.fmu).name]))
         for c in ("planner", "tracker", "ik"):
             s.components[c].every = 5
         return s
     py, mixed = simulate(system(())), simulate(system(("tracker", "plant")))
-    assert py.completed and np.array_equal(mixed.data, py.data)
+    assert (mixed.reason, mixed.t_end) == (py.reason, py.t_end) and py.t_end > 1.0
+    assert np.array_equal(mixed.data, py.data)

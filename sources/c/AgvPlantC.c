@@ -7,7 +7,8 @@
  * State x = [V_h, w_h, x_h, y_h, phi_h, x_b, y_b, phi_b]: longitudinal speed [m/s], yaw
  * rate [rad/s], drive-unit pose [m, m, rad], body (rear-axle) pose [m, m, rad]. Each
  * communication step of length h is integrated by classical RK4 in
- * n = max(1, ceil(h/dt_max - 1e-9)) equal sub-steps with the torques held.
+ * n = max(1, ceil(h/dt_max - 1e-9)) equal sub-steps with the torques held (a step that
+ * needs more than 10^6 is refused, as agv_laws.plant.substeps does).
  */
 #include <math.h>
 
@@ -156,15 +157,15 @@ static int step(agv_instance *c, double t, double h) {
     const double M_L = c->r[VR_M_L], M_R = c->r[VR_M_R]; /* [N m] held over the step */
     double V = st->x[0], w = st->x[1], xh = st->x[2], yh = st->x[3];
     double ph = st->x[4], xb = st->x[5], yb = st->x[6], pb = st->x[7];
-    double n_real = ceil(h / c->r[VR_dt_max] - 1e-9), dt, hdt, c6;
+    double dt_max = c->r[VR_dt_max], n_real = h / dt_max, dt, hdt, c6;
     long n, k;
     (void)t;
-    if (!(n_real <= 1e9)) { /* Python's int(ceil(...)) would overflow or loop for ever */
-        char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
-        return agv_fail(c, "step %s s needs too many RK4 sub-steps of dt_max = %s s", agv_repr(h, b1),
-                        agv_repr(c->r[VR_dt_max], b2));
-    }
-    n = n_real < 1.0 ? 1 : (long)n_real;
+    if (!(n_real <= 1e6)) /* agv_laws.plant.substeps: at most MAX_SUBSTEPS = 10**6 */
+        return agv_fail(c, "a step of %g s needs %.3g RK4 sub-steps of at most dt_max = %g s; at most "
+                           "1e+06 are allowed: use a smaller communication step or a larger dt_max",
+                        h, n_real, dt_max);
+    n_real = ceil(n_real - 1e-9);
+    n = n_real < 1.0 ? 1 : (long)n_real; /* max(1, ceil(h/dt_max - 1e-9)) */
     dt = h / (double)n;
     hdt = 0.5 * dt;
     c6 = dt / 6.0;
