@@ -4,7 +4,8 @@ The same laws as the FMUs (``agv_laws``: the planner's arc-length sampling, the 
 tracker's fused step, the inverse kinematics, the two PI controllers, the plant's inlined
 RK4) called directly, in the master's Gauss-Seidel order (planner, tracker, IK, PIs,
 plant; the tracker and the PIs read the plant's outputs of the previous step), with the
-FMUs' default parameters and the plant starting at the planner's first point. No FMI, no
+FMUs' default parameters and the plant's initial pose from the planner's first point as the
+Figure 2 system's start pose says (``orchestrator.system``, the default reading). No FMI, no
 co-simulation master, nothing recorded but the tracking error: what the model costs in
 Python with nothing around it.
 
@@ -20,7 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "sources"))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "sources"))
+sys.path.insert(0, str(ROOT))
 
 from agv_laws import params as P  # noqa: E402
 from agv_laws.control import PiController, inverse_kinematics, lpc_step  # noqa: E402
@@ -28,9 +31,13 @@ from agv_laws.curves import ArcLengthCurve, arc_length_closed_form, lemniscate, 
 from agv_laws.plant import PlantParams, advance_fast, constants, initial_state, output_values  # noqa: E402
 
 
-def monolithic_run(stop=40.0, h=1e-3):
+def monolithic_run(stop=40.0, h=1e-3, start_pose=None):
     """Run the lemniscate for ``stop`` seconds; return (loop wall time [s], the tracking
-    error e [m] of every step as a list)."""
+    error e [m] of every step as a list). ``start_pose``: an ``orchestrator.system.StartPose``
+    (default: that of ``figure2_system``)."""
+    if start_pose is None:
+        from orchestrator.system import figure2_system
+        start_pose = figure2_system("lemniscate").start_pose
     path = ArcLengthCurve(*lemniscate(P.A_LEM))
     V_amp, omega_v = P.V_AMP, P.OMEGA_V
 
@@ -44,7 +51,8 @@ def monolithic_run(stop=40.0, h=1e-3):
     x_d, y_d, phi_d, _, _ = planner(0.0, phi0)
     p = PlantParams()
     k = constants(p)
-    x = initial_state(p, x_d, y_d, 0.0)
+    offset = P.LPC_A if start_pose.point == "controlled" else 0.0  # the tracker's a
+    x = initial_state(p, *start_pose.pose(x_d, y_d, phi_d, offset))
     out = output_values(p, x)
     v_L, v_R, x_h, y_h, phi_h = out[0], out[1], out[3], out[4], out[5]
     left, right = PiController(P.PI_KP, P.PI_KI), PiController(P.PI_KP, P.PI_KI)

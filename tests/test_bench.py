@@ -69,7 +69,9 @@ def test_bench_quick_reports_the_native_figures(fmu_dir, tmp_path):
     assert proc.returncode == 0, proc.stderr
     loop = number(r"native FMUs \(C loop\): loop ([\d.]+) s", out)
     assert "identical to the pythonfmu system's" in out
-    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == 2.4910
+    # the same MAE as the pythonfmu system's default run printed above (bit-identical runs)
+    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == \
+        number(r"FMU default gains\): loop .* MAE ([\d.]+) mm", out)
     assert re.search(r"per FMU \(ns/step, instrumented pass\): (\w+ \d+(, )?){6}$", out, re.M)
     assert "tracking errors identical to the FMU system's" in out
     rec = json.loads(out_json.read_text())
