@@ -404,3 +404,27 @@ def test_planner_guidance_computes_the_same_doubles(native_dir, curve, parameter
     finally:
         py.free()
         c.free()
+
+
+def test_plant_refuses_a_step_of_too_many_substeps_like_the_python_twin(native_dir):
+    """A communication step that needs more than 10^6 RK4 sub-steps (here 0.5 s at dt_max =
+    1e-7 s: 5e6) is refused in fmi2DoStep by both plants with the same message; the
+    native one with fmi2Error."""
+    logs = []
+    for name in ("AgvPlant.fmu", "AgvPlantC.fmu"):
+        f, s = _slave(native_dir / name)
+        try:
+            s.call("setupExperiment", None, 0.0, 1.0)
+            s.call("setReal", [f.variables["dt_max"].valueReference], [1e-7])
+            s.call("enterInitializationMode")
+            s.call("exitInitializationMode")
+            s.initialized = True
+            s.call("doStep", 0.0, 1e-3)  # 1e4 sub-steps: fine
+            with pytest.raises(FmuCallError) as info:
+                s.call("doStep", 1e-3, 0.5)
+            logs.append((info.value.status, info.value.log))
+        finally:
+            s.free()
+    (py_status, py_msg), (c_status, c_msg) = logs
+    assert c_msg == py_msg and "needs 5e+06 RK4 sub-steps" in c_msg, (py_msg, c_msg)
+    assert c_status == "fmi2Error"
