@@ -408,14 +408,14 @@ def test_planner_guidance_computes_the_same_doubles(native_dir, curve, parameter
 
 def test_plant_refuses_a_step_of_too_many_substeps_like_the_python_twin(native_dir):
     """A communication step that needs more than 10^6 RK4 sub-steps (here 0.5 s at dt_max =
-    1e-7 s: 5e6) is refused in fmi2DoStep by both plants with the same message; the
+    3e-7 s: 1.67e6) is refused in fmi2DoStep by both plants with the same message; the
     native one with fmi2Error."""
     logs = []
     for name in ("AgvPlant.fmu", "AgvPlantC.fmu"):
         f, s = _slave(native_dir / name)
         try:
             s.call("setupExperiment", None, 0.0, 1.0)
-            s.call("setReal", [f.variables["dt_max"].valueReference], [1e-7])
+            s.call("setReal", [f.variables["dt_max"].valueReference], [3e-7])
             s.call("enterInitializationMode")
             s.call("exitInitializationMode")
             s.initialized = True
@@ -426,5 +426,31 @@ def test_plant_refuses_a_step_of_too_many_substeps_like_the_python_twin(native_d
         finally:
             s.free()
     (py_status, py_msg), (c_status, c_msg) = logs
-    assert c_msg == py_msg and "needs 5e+06 RK4 sub-steps" in c_msg, (py_msg, c_msg)
+    assert c_msg == py_msg and "needs 1.67e+06 RK4 sub-steps" in c_msg, (py_msg, c_msg)
     assert c_status == "fmi2Error"
+
+
+@pytest.mark.skipif(not GUIDANCE, reason="the Python TrajectoryPlanner of this checkout has no guidance interface (e_gui); the native twin compiles its guidance code only with it")
+@pytest.mark.parametrize("curve, pose", [(3, (0.0, 0.0)), (3, (1.1, 0.0)), (2, (0.5, 0.0)),
+                                         (1, (0.0, 0.0)), (1, (0.3, 0.0))])
+def test_planner_guidance_ties_are_broken_like_the_python_twin(native_dir, curve, pose):
+    """Global searches at points equidistant from two or more parts of the curve (on the
+    axis of symmetry; the lemniscate's self-crossing; the circle's centre, equidistant from
+    all of it), from a start time where the desired point's parameter (the preference) is
+    not symmetric: the same closest point, so the same e_gui and s_gui."""
+    (f, py), (_, c) = _pair(native_dir, "TrajectoryPlanner.fmu", {"curve": curve, "a": 0.0},
+                            start=3.3)
+    try:
+        outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
+        refs = [f.variables[n].valueReference for n in ("x_h", "y_h", "phi_h")]
+        t = 3.3
+        for k in range(20):
+            for s in (py, c):
+                s.call("setReal", refs, [pose[0], pose[1], 0.0])
+                s.call("doStep", t, 1e-3)
+            a, b = py.call("getReal", outs), c.call("getReal", outs)
+            assert a == b, f"step {k}"
+            t += 1e-3
+    finally:
+        py.free()
+        c.free()
