@@ -126,7 +126,7 @@ def cmd_run(args):
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
     with deferred_signals() as stop:  # from the first step to the last file written
         code = _run_and_save(system, args, out, stop)
-    if stop[0] and code != EXIT_INTERRUPTED:
+    if stop[0] is True and code != EXIT_INTERRUPTED:  # a signal (not a step timeout)
         print("interrupted while saving; the results were completed first", file=sys.stderr)
         return EXIT_INTERRUPTED
     return code

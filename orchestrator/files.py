@@ -135,6 +135,9 @@ def check_output_dir(path, option="--out"):
     p = Path(path)
     if not str(path).strip():
         raise ConfigError(f"{option} needs a directory name")
+    if any(len(part.encode()) > 200 for part in p.parts) or len(str(p).encode()) > 3000:
+        raise ConfigError(f"{option} {str(path)[:80]}...: the name is too long (at most 200 "
+                          "bytes a component)")
     if p.is_symlink() or (p.exists() and not p.is_dir()):
         raise ConfigError(f"{option} {path}: exists and is not a directory; "
                           "choose a new directory name")
@@ -143,8 +146,6 @@ def check_output_dir(path, option="--out"):
         raise ConfigError(f"{option} {path}: the directory holds files this project did not "
                           f"write (e.g. {sample[0]!r}; a result directory carries the marker "
                           f"{MARKER}); choose a new or empty directory")
-    if len(p.name.encode()) > 200:
-        raise ConfigError(f"{option} {path}: the name is too long (at most 200 bytes)")
     _probe_writable(p, option)
     return p
 

@@ -61,18 +61,22 @@ def test_an_ssd_system_name_is_a_label_never_a_path(exported, tmp_path, name):
 
 
 def test_run_with_a_path_name_writes_under_results_and_touches_nothing_else(exported):
+    import shutil
+
+    from orchestrator.config import make_system
     before = snapshot(ROOT / "sources")
     ssd = (exported / "SystemStructure.ssd").read_text()
     bad = exported / "dotdot.ssd"
     bad.write_text(ssd.replace('name="lemniscate-lpc"', 'name="../sources"', 1))
+    label = make_system(system=str(bad)).label
+    assert label == "sources" and not (RESULTS_DIR / label).exists()
     proc = cli("run", "--system", str(bad), *QUICK)
     try:
         assert proc.returncode == 0, proc.stderr
-        assert snapshot(ROOT / "sources") == before
-        assert (RESULTS_DIR / "_sources" / "metrics.json").is_file()
+        assert snapshot(ROOT / "sources") == before  # the project's sources/ untouched
+        assert (RESULTS_DIR / label / "metrics.json").is_file()  # results/sources/ instead
     finally:
-        import shutil
-        shutil.rmtree(RESULTS_DIR / "_sources", ignore_errors=True)
+        shutil.rmtree(RESULTS_DIR / label, ignore_errors=True)
 
 
 @pytest.mark.parametrize("command", [["run", "circle", *QUICK], ["paper", "--only", "circle"],
@@ -112,9 +116,10 @@ def test_an_earlier_result_is_replaced_and_an_empty_directory_is_used(fmu_dir, t
 
 
 def test_unwritable_and_overlong_out_are_one_line_errors(fmu_dir, tmp_path):
-    # /proc refuses new entries even to root: a write error, exit 1 after the run
-    err = one_line(cli("run", "circle", *QUICK, "--out", "/proc/agv-cosim-test"), code=1)
-    assert "cannot write into /proc" in err
+    # /proc refuses new entries even to root: found by a write probe before the run
+    t0 = time.monotonic()
+    err = one_line(cli("run", "circle", "--stop", "40", "--no-plot", "--out", "/proc/agv-cosim-test"))
+    assert "cannot write into /proc" in err and time.monotonic() - t0 < 20
     err = one_line(cli("run", "circle", *QUICK, "--out", str(tmp_path / ("x" * 300))))
     assert "the name is too long" in err
 
@@ -238,24 +243,26 @@ def test_a_huge_step_is_refused_by_the_plant_at_once(fmu_dir, tmp_path):
     assert time.monotonic() - t0 < 30
 
 
-def test_a_slow_rate_must_divide_the_run(fmu_dir, tmp_path, exported):
+@pytest.fixture(scope="module")
+def multirate(fmu_dir, tmp_path_factory):
+    """An export whose planner steps every 2 base steps: its SSD carries a StepSizeHint."""
+    out = tmp_path_factory.mktemp("mr") / "mr"
+    proc = cli("export-ssp", "circle", "--every", "planner=2", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    ssd = (out / "SystemStructure.ssd").read_text()
+    assert '<osp:StepSizeHint value="0.002"/>' in ssd
+    return out, ssd
+
+
+def test_a_slow_rate_must_divide_the_run(fmu_dir, multirate):
     err = one_line(cli("run", "circle", *QUICK, "--every", "planner=1000000"))
     assert "does not divide the run" in err
-    ssd = (exported / "SystemStructure.ssd").read_text()
-    bad = exported / "hint.ssd"
-    bad.write_text(ssd.replace('<ssd:Component name="planner"', '<ssd:Component name="planner"', 1)
-                   .replace('<ssd:Connectors>', '<ssd:Connectors>', 1))
-    text = ssd.replace('source="resources/TrajectoryPlanner.fmu">',
-                       'source="resources/TrajectoryPlanner.fmu">\n      <ssd:Annotations><ssc:Annotation '
-                       'type="com.opensimulationplatform"><osp:StepSizeHint value="1e6"/>'
-                       '</ssc:Annotation></ssd:Annotations>', 1)
-    # annotations go after the connectors in the schema: move the element there
-    text = re.sub(r'(<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
-                  r'<osp:StepSizeHint value="1e6"/></ssc:Annotation></ssd:Annotations>)(.*?</ssd:Connectors>)',
-                  r"\2\n      \1", text, count=1, flags=re.S)
-    bad.write_text(text)
+    out, ssd = multirate
+    bad = out / "hint.ssd"
+    bad.write_text(ssd.replace('<osp:StepSizeHint value="0.002"/>', '<osp:StepSizeHint value="1e6"/>'))
+    t0 = time.monotonic()
     err = one_line(cli("run", "--system", str(bad), *QUICK))
-    assert "does not divide the run" in err
+    assert "does not divide the run" in err and time.monotonic() - t0 < 30
 
 
 def test_step_timeout_stops_a_slow_python_step_promptly(fmu_dir, tmp_path):
@@ -386,8 +393,8 @@ MALFORMED = {
     'baseStepSize="abc"': (('baseStepSize="0.001"', 'baseStepSize="abc"'), "baseStepSize='abc' is not a number"),
     "baseStepSize missing": (('baseStepSize="0.001"', ''), "attribute baseStepSize is missing"),
     'monitorMax="abc"': (('monitorMax="0.4"', 'monitorMax="abc"'), "monitorMax='abc' is not a number"),
-    'monitor="nosuch"': (('monitor="tracker.e"', 'monitor="nosuch.e"'), "no component 'nosuch'"),
-    "monitor without a variable": (('monitor="tracker.e"', 'monitor="tracker"'), "must be written component.variable"),
+    'monitor="nosuch"': (('monitor="planner.e_gui"', 'monitor="nosuch.e"'), "no component 'nosuch'"),
+    "monitor without a variable": (('monitor="planner.e_gui"', 'monitor="tracker"'), "must be written component.variable"),
 }
 
 
@@ -404,14 +411,10 @@ def test_malformed_master_annotations_are_one_line_errors(exported, tmp_path, ca
 
 @pytest.mark.parametrize("hint,words", [("abc", "is not a number"), ("nan", "must be a finite number > 0"),
                                         ("0", "must be a finite number > 0")])
-def test_malformed_step_size_hints_are_one_line_errors(exported, hint, words):
-    ssd = (exported / "SystemStructure.ssd").read_text()
-    text = ssd.replace("</ssd:Connectors>\n    </ssd:Component>",
-                       "</ssd:Connectors>\n      <ssd:Annotations><ssc:Annotation type=\"com.opensimulationplatform\">"
-                       f"<osp:StepSizeHint value=\"{hint}\"/></ssc:Annotation></ssd:Annotations>\n    </ssd:Component>", 1)
-    assert text != ssd
-    bad = exported / f"hint-{hint}.ssd"
-    bad.write_text(text)
+def test_malformed_step_size_hints_are_one_line_errors(multirate, hint, words):
+    out, ssd = multirate
+    bad = out / f"hint-{hint}.ssd"
+    bad.write_text(ssd.replace('<osp:StepSizeHint value="0.002"/>', f'<osp:StepSizeHint value="{hint}"/>'))
     assert words in one_line(cli("run", "--system", str(bad), *QUICK))
 
 
@@ -439,13 +442,17 @@ def test_bad_values_are_one_line_errors(fmu_dir, tmp_path, argv, words):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("text,words", [
+HOSTILE_SCENARIOS = [
     ("stop = true\n", "stop must be a number, got True"),
     ("step = true\n", "step must be a number, got True"),
     ("e_max = \"far\"\n", "e_max must be a number"),
     ("x = " + "[" * 2000 + "]" * 2000 + "\n", "scenario file"),
     ("[parameters.plant]\nm = [" + ", ".join(["1"] * 1_000_000) + "]\n", "plant.m must be a number"),
-])
+]
+
+
+@pytest.mark.parametrize("text,words", HOSTILE_SCENARIOS,
+                         ids=["stop-bool", "step-bool", "e_max-text", "nested-2000", "million-list"])
 def test_hostile_scenario_values_are_short_one_line_errors(fmu_dir, tmp_path, text, words):
     s = tmp_path / "s.toml"
     s.write_text('trajectory = "circle"\n' + text)
