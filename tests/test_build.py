@@ -20,7 +20,7 @@ def test_every_fmu_passes_validate_fmu(fmu_dir, name):
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     assert md.fmiVersion == "2.0" and md.coSimulation is not None
-    # importers that refuse needsExecutionTool=true can load them (FMI_NOTES)
+    # importers that refuse needsExecutionTool=true can load them (docs/fmi-notes.md)
     assert not md.coSimulation.needsExecutionTool
 
 

@@ -4,7 +4,7 @@ master in Jacobi coupling, which is what Ecos's fixed-step algorithm does.
 Ecos runs in a subprocess (this file run as a script), for the same reason as libcosim in
 test_libcosim.py: it loads and unloads the FMU libraries itself. ecospy ignores the SSP's
 step size (it is passed explicitly) and applies a parameter set only when it is named in
-``init`` (FMI_NOTES.md); the exported .ssv files carry the system's label as their name.
+``init`` (docs/fmi-notes.md); the exported .ssv files carry the system's label as their name.
 """
 
 import sys

@@ -82,7 +82,7 @@ def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
 
 
 def test_divergence_stops_both_loops_at_the_same_step(fmu_dir):
-    # PI gain far beyond the sampled-loop bound Kp < 2 m R_h / h (MODEL.md): the wheel loop
+    # PI gain far beyond the sampled-loop bound Kp < 2 m R_h / h (README, "Coupling and the PI gains"): the wheel loop
     # oscillates with growing amplitude until some output passes 1e12 or becomes non-finite
     s = system(stop=2.0)
     for pi in ("pi_left", "pi_right"):

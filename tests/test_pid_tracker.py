@@ -1,6 +1,6 @@
 """PidTracker.fmu through fmpy against hand-worked values of the PID law (43).
 
-Reading built (MODEL.md): e = signed lateral error e_lat of the controlled point
+Reading built (docs/model.md): e = signed lateral error e_lat of the controlled point
 h = (x_h + a cos phi_h, y_h + a sin phi_h) in the frame of the desired point,
 w = Kp*e + Ki*sum(e*h) + Kd*(e - e_prev)/h (derivative 0 on the first step),
 u = v_refd.

@@ -21,7 +21,7 @@ from conftest import error_line
 
 FMUS = {"TrajectoryPlanner.fmu", "LpcTracker.fmu", "InverseKinematics.fmu",
         "PiSpeedController.fmu", "AgvPlant.fmu"}
-LEMNISCATE_X0 = math.sqrt(2) * 1.6  # start of (41)-(42), MODEL.md
+LEMNISCATE_X0 = math.sqrt(2) * 1.6  # start of (41)-(42), docs/model.md
 
 
 @pytest.fixture(scope="module")

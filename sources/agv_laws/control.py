@@ -1,5 +1,5 @@
 """Control laws: PI wheel-speed control (15)-(17), inverse kinematics (14),
-Lyapunov tracker (22)-(26), (34), and the PID tracker (43) as read in MODEL.md."""
+Lyapunov tracker (22)-(26), (34), and the PID tracker (43) as read in docs/model.md."""
 
 import math
 

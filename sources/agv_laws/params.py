@@ -19,13 +19,13 @@ C_AERO = 0.35  # [-] aerodynamic drag coefficient, (3)
 F_SH = 0.1  # [N m] Coulomb yaw friction of the drive unit, (4)
 F_VH = 0.01  # [N m s/rad] viscous yaw friction of the drive unit, (4)
 F_SW = 2.94e-2  # [N m] Coulomb friction of each drive wheel, (1)
-F_VW = 5e-4  # [N m s/rad] viscous friction of each drive wheel, (1) (viscous term per MODEL.md)
+F_VW = 5e-4  # [N m s/rad] viscous friction of each drive wheel, (1) (viscous term: docs/model.md)
 
 RHO_AIR = 1.225  # [kg/m^3] air density in (3)  # not in paper
 S_AGV = 0.3  # [m^2] frontal area in (3)  # not in paper
 V_EPS = 1e-3  # [m/s] speed scale of the tanh sign regularisation  # not in paper
 DT_MAX = 1e-3  # [s] largest internal RK4 step of the plant  # not in paper
-GAMMA_MIN = float("-inf")  # [rad] steering limit (9); paper gives none (MODEL.md finding)
+GAMMA_MIN = float("-inf")  # [rad] steering limit (9); paper gives none (docs/model.md)
 GAMMA_MAX = float("inf")  # [rad] steering limit (9)
 
 # Trajectories (37)-(42), section 5.1

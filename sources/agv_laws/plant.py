@@ -14,7 +14,7 @@ from . import params as P
 
 @dataclass
 class PlantParams:
-    """Table 1 plus the choices MODEL.md documents."""
+    """Table 1 plus the choices of docs/model.md."""
 
     L_h: float = P.L_H  # [m]
     L_b: float = P.L_B  # [m]
@@ -54,7 +54,7 @@ class PlantParams:
 
 
 def sgn(v, v_eps):
-    """Regularised sign of a linear speed ``v`` [m/s]: tanh(v/v_eps) (MODEL.md)."""
+    """Regularised sign of a linear speed ``v`` [m/s]: tanh(v/v_eps) (docs/model.md)."""
     return math.tanh(v / v_eps)
 
 
