@@ -26,6 +26,7 @@ ERRORS = OPTION["error"].choices
 A_READINGS = (0.08, 0.0008)  # [m] the displacement a read as 0.08 m, or as printed, 0.08 cm
 OFF_PATH_START = {"circle": (0.3, 0.0), "ellipse": (0.7, 0.0), "lemniscate": (1.2, 0.0)}  # [m]
 K_VALUES = (0.5, 1.0, 1.5)  # [1/s] Figures 16-18
+PID_GAIN_FACTORS = (2.0, 4.0, 16.0)  # the committed PID gains times these
 POOR_PID = {"Kp": 4.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only, far too low
 GAMMA_LIMIT = math.pi / 2  # [rad] the steering limit tried (9)
 # The steering comparison starts each form with its own controlled point on the first desired
@@ -71,6 +72,8 @@ def jobs(curves, gains):
             out.append(Job(("ksens", c, k), {"parameters": {"tracker.K": k, "plant.x0": x0,
                                                             "plant.y0": y0},
                                              "e_max": math.inf}, columns=True))
+        for factor in PID_GAIN_FACTORS:  # the committed PID gains scaled: is the LPC still better?
+            out.append(Job(("pidgain", c, factor), {"controller": "pid", "pid_scale": factor}))
         out.append(Job(("poor", c), {"controller": "pid", "parameters": {
             f"tracker.{n}": v for n, v in POOR_PID.items()}}, columns=True))
         for ctrl in ("lpc", "lpc-tricycle"):
@@ -97,7 +100,13 @@ def run_job(job):
     """Run one job (a worker task); return its outcome, metrics of both error definitions
     and the scalars the report needs (and its figure columns if asked)."""
     from .api import simulate
-    run = simulate(build=False, **job.options)
+    options = dict(job.options)
+    scale = options.pop("pid_scale", None)
+    if scale is not None:  # the committed gains of the curve, scaled
+        from .gains import load_gains
+        g = load_gains(options["gains"])["pid"][options["trajectory"]]
+        options["parameters"] = {f"tracker.{k}": scale * g[k] for k in ("Kp", "Ki", "Kd")}
+    run = simulate(build=False, **options)
     if run.reason == "interrupted":
         raise KeyboardInterrupt
     t = run["time"]

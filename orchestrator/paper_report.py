@@ -19,7 +19,7 @@ import numpy as np
 
 from .files import atomic_dir
 from .paper_jobs import (A_READINGS, CURVES, ERRORS, GAMMA_LIMIT, K_VALUES, LATER, OFF_PATH_START,
-                    POOR_PID, START_UP, STARTS)
+                         PID_GAIN_FACTORS, POOR_PID, START_UP, STARTS)
 
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
 TABLE_METRICS = ("MAE", "RMSE", "STD", "MAX")
@@ -361,6 +361,33 @@ def max_timing(results, curves, error):
     return out
 
 
+def gain_scaling(results, curves, error):
+    """{curve: [(factor, PID MAE [cm], finished)]} of the committed PID gains scaled (factor 1
+    = the main run), and the LPC's MAE [cm]."""
+    out = {}
+    for c in curves:
+        pid = results[("main", c, "pid")]
+        rows = [(1.0, cm(pid["errors"][error], "MAE"), pid["completed"])]
+        for f in PID_GAIN_FACTORS:
+            r = results[("pidgain", c, f)]
+            rows.append((f, cm(r["errors"][error], "MAE"), r["completed"]))
+        out[c] = (rows, cm(results[("main", c, "lpc")]["errors"][error], "MAE"))
+    return out
+
+
+def gain_scaling_verdict(scaling):
+    """Sentences: for each curve, the smallest gain factor at which the finished PID's MAE is
+    below the LPC's (or that none of those tried is)."""
+    parts = []
+    for c, (rows, lpc) in scaling.items():
+        beats = [f for f, mae, ok in rows if ok and mae < lpc]
+        text = ", ".join(f"x{f:g}: {mae:.3g}" + ("" if ok else " (lost)") for f, mae, ok in rows)
+        parts.append(f"{c}: PID MAE {text} vs LPC {lpc:.3g} — "
+                     + (f"the PID beats the LPC from x{min(beats):g}" if beats
+                        else "the LPC stays better at every factor tried"))
+    return parts
+
+
 def steer_rows(results, curves, error):
     """The steering comparison: one row per curve, form, limit and (31) reading."""
     rows = []
@@ -521,8 +548,14 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
         f"{c} {m:.3g} cm at t = {t:.3f} s ({'start-up' if s else 'during the tracking'})"
         for c, m, t, s in timing) + ("; the MAX is a start-up value on every curve"
                                      if all(s for *_, s in timing) else "") + ".")
+    scaling = gain_scaling(results, curves, error)
+    L.append("9. *The LPC's lead over the PID depends on the PID's gain bounds*: fitness (44) "
+             "keeps improving as the PID's gains grow on this noise-free model, so the GA ends on "
+             "its bounds (gains/tuned.toml); the committed gains scaled by "
+             + ", ".join(f"{f:g}" for f in PID_GAIN_FACTORS) + ":")
+    L += [f"   - {p}." for p in gain_scaling_verdict(scaling)]
     bad = paper_table_consistency()
-    L.append(f"9. *The paper's Table 3 is not one signal's statistics*: STD > RMSE in "
+    L.append(f"10. *The paper's Table 3 is not one signal's statistics*: STD > RMSE in "
              f"{len(bad)} of 6 rows ({', '.join(f'{c} {k.upper()}' for c, k in bad)}), which "
              "(46) and (48) exclude (RMSE² = ME² + STD²).")
     L.append("")
@@ -591,7 +624,7 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
           "The absolute errors differ from Table 3 (closeness in table3.md): they depend on "
           "parameters the paper does not state (PI gains, omega_v, the regularisation, the "
           "PID's structure), Table 3 has no units and is not one signal's statistics (claim "
-          "9). The comparison is therefore made on the relations the paper claims, above.", ""]
+          "10). The comparison is therefore made on the relations the paper claims, above.", ""]
     v = versions()
     L += ["## Provenance", "",
           f"Wall time {wall:.0f} s. Commit {v['git_commit']} (tree "

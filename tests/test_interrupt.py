@@ -72,7 +72,7 @@ def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
     assert len(history) == 1 + 7  # header + the initial population and 6 generations
 
 
-def test_signal_during_paper_writes_nothing(fmu_dir, tmp_path):
+def test_signal_during_paper_keeps_the_finished_runs_apart(fmu_dir, tmp_path):
     out = tmp_path / "paper"
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--only", "circle",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
@@ -85,7 +85,12 @@ def test_signal_during_paper_writes_nothing(fmu_dir, tmp_path):
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
-    assert list(tmp_path.iterdir()) == []  # neither results/paper nor a temporary directory
+    # the finished runs' metrics are kept in paper.partial/; paper/ (the committed results,
+    # here not there yet) is not written, and no temporary directory is left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.partial"]
+    summary = json.loads((tmp_path / "paper.partial" / "summary.json").read_text())
+    assert 1 <= summary["finished_runs"] < summary["of"]
+    assert len(summary["runs"]) == summary["finished_runs"]
 
 
 INTERRUPT_C_ONLY = """

@@ -150,3 +150,11 @@ def test_coupling_verdict_checks_each_row_against_the_bound():
     rows[2]["reason"] = "finished"  # stable beyond h < tau: the bound does not predict it
     agree, disagree = S.coupling_verdict(rows)
     assert disagree == [rows[2]]
+
+
+def test_gain_scaling_verdict_names_where_the_pid_overtakes():
+    scaling = {"circle": ([(1.0, 0.9, True), (4.0, 0.2, True), (16.0, 0.03, True)], 0.044),
+               "ellipse": ([(1.0, 0.7, True), (16.0, 0.01, False)], 0.056)}
+    circle, ellipse = R.gain_scaling_verdict(scaling)
+    assert "the PID beats the LPC from x16" in circle
+    assert "the LPC stays better at every factor tried" in ellipse  # the x16 run lost the track
