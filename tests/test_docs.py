@@ -33,3 +33,25 @@ def test_extending_example_builds_and_runs(fmu_dir, tmp_path):
     assert bad.returncode == 2
     assert ("error: tracker (MyTracker.fmu) has no parameter 'K'; its parameters are: "
             "k_heading, a") in bad.stderr
+
+
+def test_readme_scenario_example_runs_as_printed(fmu_dir, tmp_path):
+    """The README's scenario file, saved beside a fmus/ folder that holds the C PI: it starts
+    1 m off the path with the track-loss stop off, and runs its 40 s."""
+    import json
+    import shutil
+    text = (ROOT / "README.md").read_text()
+    toml = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(fmu_dir / "PiSpeedControllerC.fmu", tmp_path / "fmus")
+    (tmp_path / "scen").mkdir()
+    scenario = tmp_path / "scen" / "example.toml"
+    scenario.write_text(toml)
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "--scenario", str(scenario),
+                           "--no-plot", "--out", str(tmp_path / "o")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["reason"] == "finished" and m["t_end"] == 40.0
+    assert m["fmus"]["pi_left"]["path"].endswith("fmus/PiSpeedControllerC.fmu")
+    assert m["parameters"]["plant"]["x0"] == 1.2 and m["parameters"]["tracker"]["K"] == 1.0
