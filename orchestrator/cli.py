@@ -8,6 +8,10 @@ the help come from :data:`orchestrator.config.OPTIONS`. No library module import
 Exit codes: 0 run finished (or command succeeded); 1 the run did not complete (track lost,
 diverged, FMU fault), a build failed or a cluster was lost; 2 bad input (nothing simulated,
 nothing written); 130 interrupted (what was finished is saved).
+
+One module past 400 lines on purpose: it holds every command's parser and its thin call,
+next to the option groups they share (``_add_system_options``, ``_add_cluster_options``), so
+that one file shows the whole command line.
 """
 
 import argparse

@@ -255,9 +255,16 @@ def map_tasks(func, items, workers=None, on_result=None):
                     on_result(f.result())
             return client.gather(futures)
         except KeyboardInterrupt:
+            _quiet()  # the cluster is torn down mid-work: its callbacks' complaints are noise
             client.cancel(futures)
             raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _quiet():
+    import logging
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)

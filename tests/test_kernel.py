@@ -7,6 +7,8 @@ values, held outputs, gathers or Jacobi buffering would show up as a different b
 some output of the closed loop within a few steps.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -73,7 +75,8 @@ def test_kernel_without_recording_ends_with_the_same_state(fmu_dir):
 
 
 def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
-    # the LPC starts a = 8 cm off the curve (e = 0.08 m at t = 0); a 5 cm limit trips at once
+    # the LPC's controlled point starts a = 8 cm from hd(0) (e = 0.08 m at t = 0, the default
+    # start: axle on the first point): a 5 cm limit on that error trips at once
     s = system(stop=1.0, monitor=("tracker", "e", 0.05))
     a, b = both(s)
     assert a.reason == "track_lost"
@@ -84,7 +87,7 @@ def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
 def test_divergence_stops_both_loops_at_the_same_step(fmu_dir):
     # PI gain far beyond the sampled-loop bound Kp < 2 m R_h / h (README, "Coupling and the PI gains"): the wheel loop
     # oscillates with growing amplitude until some output passes 1e12 or becomes non-finite
-    s = system(stop=2.0)
+    s = system(stop=2.0, monitor=("planner", "e_gui", math.inf))  # no track-loss stop first
     for pi in ("pi_left", "pi_right"):
         s.components[pi].parameters["Kp"] = 1e5
     a, b = both(s)

@@ -101,7 +101,7 @@ def test_libcosim_matches_the_jacobi_master_within_1e_9_m(lemniscate):
 def test_multi_rate_outputs_appear_when_the_slow_step_ends_as_in_libcosim(fmu_dir, tmp_path):
     """Planner, tracker and IK every 10 ms, PI and plant every 1 ms, 5 s: libcosim passes a
     slow component's outputs on when its long step is complete; this master's Jacobi
-    coupling does the same (orchestrator.master._due), so the runs agree like the
+    coupling does the same (orchestrator.stepping._due), so the runs agree like the
     single-rate ones. (Publishing them at once instead differed by 9 mm after 5 s.)"""
     steps = 5000
     out = tmp_path / "multirate"

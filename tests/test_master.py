@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import master
+from orchestrator import stepping
 from orchestrator.master import simulate
 from orchestrator.results import run_record, write_csv
 from orchestrator.system import Component, Connection, System, figure2_system
@@ -101,7 +101,7 @@ def test_phase_schedule_and_per_step_check_give_the_same_run(probe_fmu, monkeypa
     system = probe_system(probe_fmu, 3, stop=0.054)  # 54 steps: whole steps of 3 and 2
     system.components["after"].every = 2
     scheduled = simulate(system.copy())
-    monkeypatch.setattr(master, "_schedule", lambda plan, everies, limit=1000: None)
+    monkeypatch.setattr(stepping, "_schedule", lambda plan, everies, jacobi=False, limit=1000: None)
     checked = simulate(system.copy())  # the path taken when lcm(every) > 1000
     assert np.array_equal(scheduled.data, checked.data)
     assert np.array_equal(checked.column("after.steps"), np.arange(54) // 2 + 1.0)

@@ -55,8 +55,10 @@ def runs(fmu_dir):
 def test_run_metrics_in_one_chunk_are_bitwise_the_whole_column_metrics(runs):
     r, _ = runs
     assert not r.recording.spilled
-    whole = tracking_metrics(r.column("tracker.e"), r.column("plant.phi_h_dot"))
-    assert result_metrics(r) == whole
+    for error, column in (("guidance", "planner.e_gui"), ("tracking", "tracker.e")):
+        whole = tracking_metrics(r.column(column), r.column("plant.phi_h_dot"))
+        assert result_metrics(r, error) == whole
+    assert result_metrics(r) == result_metrics(r, "guidance")  # the run's own error: the default
 
 
 def test_run_metrics_over_spilled_chunks_agree_to_rounding(runs):

@@ -101,7 +101,8 @@ def test_start_binding_is_resolved_to_the_planners_start_point(exported):
     _, paths = exported
     plant = _ssv(paths["dir"] / "resources" / "plant.ssv")
     assert set(plant) == {"x0", "y0", "phi0"}  # the start pose, resolved at export
-    assert plant["phi0"] == 0.0  # the default reading: heading 0
+    # the default reading: heading along the tangent, which points up at the lemniscate's start
+    assert plant["phi0"] == pytest.approx(math.pi / 2, abs=1e-12)
     assert plant["x0"] == pytest.approx(LEMNISCATE_X0, abs=1e-12)
     assert plant["y0"] == pytest.approx(0.0, abs=1e-12)
     # the sensor offset a is linked to the tracker's a, resolved at export
@@ -129,7 +130,8 @@ def test_reading_the_export_gives_back_the_system(exported):
             assert b.every == comp.every
             expected = dict(comp.parameters)
             if name == "plant":
-                expected.update(x0=b.parameters["x0"], y0=b.parameters["y0"], phi0=0.0)
+                expected.update(x0=b.parameters["x0"], y0=b.parameters["y0"],
+                                phi0=b.parameters["phi0"])
             assert b.parameters == expected
         assert back.connections == system.connections
         assert back.start_pose is None  # resolved into the plant's parameter set instead

@@ -16,7 +16,7 @@ import orchestrator.fitness as fitness
 from orchestrator.cli import main
 from orchestrator.paths import ROOT
 
-TINY = ["--population", "4", "--generations", "2", "--stop", "0.5"]
+TINY = ["--population", "4", "--generations", "2", "--stop", "0.5", "--seed", "5"]  # seed 5: every generation simulates
 
 
 def one_line_error(capsys, code, argv):
