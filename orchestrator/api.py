@@ -132,6 +132,8 @@ def simulate(trajectory=None, *, loop="auto", progress=None, build=True, **optio
     """
     from . import build as B
     from .master import simulate as run_master
+    from .results import git_state
+    git_state()  # the commit and the tree's state as the run starts (cached for the process)
     system = make_system(trajectory, **options)
     if build and B.uses_project_fmus(system):
         B.ensure_built()

@@ -120,7 +120,9 @@ def cmd_run(args):
     from .config import make_system
     from .files import check_output_dir
     from .paths import RESULTS_DIR
+    from .results import git_state
     from .signals import deferred_signals
+    git_state()  # the commit and the tree's state as the run starts
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
     check_output_dir(out)  # before anything is simulated

@@ -49,6 +49,8 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None)
     from .files import check_output_dir
     from .gains import load_gains
     from .paper_report import write_paper, write_partial
+    from .results import git_state
+    git_state()  # the commit and the tree's state as the paper starts (cached for the process)
     curves = check_trajectories(curves) if curves else CURVES
     out = check_output_dir(out if out is not None else PAPER_DIR)
     partial = check_output_dir(out.parent / f"{out.name}.partial")

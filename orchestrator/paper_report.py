@@ -139,8 +139,11 @@ def readings_rows(results, gains, curves):
 
 
 def rank_readings(rows):
-    """The rows ranked: most cues satisfied first, then closest to the paper's Table 3."""
-    return sorted(rows, key=lambda r: (-r["cues"], r["closeness"], r["closeness_lpc"]))
+    """The rows ranked by the closeness of the LPC's twelve Table-3 cells (the LPC involves no
+    gain this project tunes for the comparison; the PID's cells, and the cues lpc_better and
+    lemniscate_smallest, depend on the PID's gain bounds: claim 9), then by the cues, then by
+    the closeness of all 24 cells."""
+    return sorted(rows, key=lambda r: (r["closeness_lpc"], -r["cues"], r["closeness"]))
 
 
 def default_verdict(rows, start, error, a):
@@ -148,11 +151,15 @@ def default_verdict(rows, start, error, a):
     top = rank_readings(rows)[0]
     name = f"{START_LETTERS[start]} {start}, {error} error, a = {a:g} m"
     if (top["start"], top["error"], top["a_m"]) == (start, error, a):
-        return (f"The default reading ({name}) is the top-ranked one: {top['cues']} of "
-                f"{top['n_cues']} cues, closeness {top['closeness']:.3f}.")
+        second = rank_readings(rows)[1]
+        return (f"The default reading ({name}) is the top-ranked one: closeness "
+                f"{top['closeness_lpc']:.3f} of the LPC cells (the next, {second['letter']} "
+                f"{second['start']}/{second['error']}/a={second['a_m']:g}: "
+                f"{second['closeness_lpc']:.3f}), {top['cues']} of {top['n_cues']} cues, "
+                f"closeness {top['closeness']:.3f} of all cells.")
     return (f"The default reading ({name}) is **not** the top-ranked one: that is "
             f"{top['letter']} {top['start']}, {top['error']} error, a = {top['a_m']:g} m "
-            f"({top['cues']} cues, closeness {top['closeness']:.3f}).")
+            f"({top['cues']} cues, closeness {top['closeness_lpc']:.3f} of the LPC cells).")
 
 
 def _fmt(x, spec=".3g"):
@@ -191,7 +198,12 @@ def readings_markdown(rows, curves, default):
              "every curve (\"if the gains are set with the values of Table 2, the AGV does not "
              "lose the track\"); lpc_better: the LPC beats the PID on MAE, RMSE, STD and MAX on "
              "every curve.", "",
-             "Ranking: most cues first, then closeness.", "",
+             "**Ranking**: by the closeness of the LPC cells, then by the cues, then by the "
+             "closeness of all cells. The LPC cells come first because the LPC (26) involves no "
+             "gain this project tunes for the comparison, while the PID's cells, and with them "
+             "the cues lpc_better and lemniscate_smallest, move with the PID's gain bounds "
+             "(REPORT.md, claim 9: fitness (44) improves without end as the PID's gains grow).",
+             "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for i, r in enumerate(ranked, 1):
         cells = [str(i), f"{r['letter']} {r['start']}", r["error"], f"{r['a_m']:g}",
@@ -278,6 +290,34 @@ def all_better_verdict(rows):
             for m in TABLE_METRICS) + (f" — not better on {', '.join(worse)}" if worse else "")
             + ("" if r["pid_completed"] else " (the PID lost the track)"))
     return ok, parts
+
+
+def after_startup(results, curves, error, t0=LATER):
+    """{curve: {ctrl: metrics in cm}} of the main runs over t > t0 only (the tracking after the
+    start-up), from the recorded columns."""
+    from .metrics import tracking_metrics
+    col = "planner.e_gui" if error == "guidance" else "tracker.e"
+    out = {}
+    for c in curves:
+        out[c] = {}
+        for ctrl in ("lpc", "pid"):
+            cols = results[("main", c, ctrl)]["columns"]
+            late = cols["time"] > t0
+            m = tracking_metrics(cols[col][late], cols["plant.phi_h_dot"][late])
+            out[c][ctrl] = {k: cm(m, k) for k in METRICS}
+    return out
+
+
+def after_startup_verdict(table):
+    """(wins, total, text): the (curve, metric) pairs where the LPC beats the PID after the
+    start-up."""
+    wins, parts = 0, []
+    for c, t in table.items():
+        better = [k for k in TABLE_METRICS if t["lpc"][k] < t["pid"][k]]
+        wins += len(better)
+        parts.append(f"{c}: " + ", ".join(f"{k} {t['lpc'][k]:.3g} vs {t['pid'][k]:.3g}"
+                                           for k in TABLE_METRICS))
+    return wins, len(TABLE_METRICS) * len(table), "; ".join(parts)
 
 
 def smallest_verdict(rows, ctrl):
@@ -458,8 +498,8 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
     # --- the reading
     L += ["## The reading of the paper used here", "",
           "The paper leaves open where the vehicle starts and what its \"guidance error\" is; "
-          "it prints a = 0.08 cm. Each reading was run (readings.md) and ranked by the paper's "
-          "qualitative cues, then by how close its Table 3 comes to the paper's:", ""]
+          "it prints a = 0.08 cm. Each reading was run (readings.md) and ranked by how close the "
+          "LPC's Table 3 comes to the paper's, then by the paper's qualitative cues:", ""]
     for i, r in enumerate(rank_readings(readings)[:4], 1):
         L.append(f"{i}. {r['letter']} {r['start']}, {r['error']} error, a = {r['a_m']:g} m: "
                  f"{r['cues']}/{r['n_cues']} cues, closeness {_fmt(r['closeness'])} "
@@ -488,6 +528,9 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
     ok, parts = all_better_verdict(rows)
     L.append(f"1. *LPC better than PID on every metric and curve* ({error} error): {_verdict(ok)}.")
     L += [f"   - {p}." for p in parts]
+    wins, total, text = after_startup_verdict(after_startup(results, curves, error))
+    L.append(f"   After the start-up (t > {LATER:g} s) the LPC is better on {wins} of {total} "
+             f"(curve, metric) pairs: {text}.")
     if len(curves) == 3:
         for ctrl, n in (("lpc", "2a"), ("pid", "2b")):
             ok, text = smallest_verdict(rows, ctrl)

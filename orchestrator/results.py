@@ -37,7 +37,8 @@ def versions():
 
 @functools.lru_cache(maxsize=None)
 def git_state():
-    """``(commit, dirty)`` of the project's checkout (``(None, None)`` outside one). Dirty:
+    """``(commit, dirty)`` of the project's checkout (``(None, None)`` outside one), asked once
+    per process: the commands ask it as they start, so a result records the code it ran. Dirty:
     a tracked file differs from the commit (results/ itself, which commands rewrite, and
     untracked files do not count)."""
     def git(*args):

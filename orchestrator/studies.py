@@ -150,6 +150,7 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
     from .paths import relative
     from .results import versions
     from .studies_report import write_outputs
+    versions()  # the commit and the tree's state as the studies start (cached for the process)
     curves = check_trajectories(curves)
     for s in studies:
         if s not in STUDIES:

@@ -95,14 +95,20 @@ def _readings(**better):
 
 def test_the_default_verdict_names_the_top_reading():
     key = ("axle-tangent", "guidance", 0.08)
-    rows = _readings(key=key, values={"cues": 3, "closeness": 0.35})
+    rows = _readings(key=key, values={"closeness_lpc": 0.46})
     assert "is the top-ranked one" in R.default_verdict(rows, *key)
-    other = _readings(key=("point-zero", "guidance", 0.08), values={"cues": 4})
+    other = _readings(key=("point-zero", "guidance", 0.08), values={"closeness_lpc": 0.2})
     text = R.default_verdict(other, *key)
     assert "is **not** the top-ranked one" in text and "point-zero" in text
-    # with equal cues the closer reading ranks first
-    tie = _readings(key=("axle-zero", "tracking", 0.08), values={"closeness": 0.1})
+    # the LPC cells decide first: more cues do not beat a closer LPC table
+    many = _readings(key=("axle-zero", "tracking", 0.08), values={"cues": 4})
+    many[0]["closeness_lpc"] = 0.1
+    assert R.rank_readings(many)[0] is many[0]
+    # with equal LPC closeness, more cues rank first, then the closeness of all cells
+    tie = _readings(key=("axle-zero", "tracking", 0.08), values={"cues": 3})
     assert R.rank_readings(tie)[0]["start"] == "axle-zero"
+    tie = _readings(key=("point-tangent", "tracking", 0.08), values={"closeness": 0.1})
+    assert R.rank_readings(tie)[0]["start"] == "point-tangent"
 
 
 def _steer(outcomes):
@@ -158,3 +164,12 @@ def test_gain_scaling_verdict_names_where_the_pid_overtakes():
     circle, ellipse = R.gain_scaling_verdict(scaling)
     assert "the PID beats the LPC from x16" in circle
     assert "the LPC stays better at every factor tried" in ellipse  # the x16 run lost the track
+
+
+def test_after_startup_verdict_counts_the_lpc_wins():
+    t = {"circle": {"lpc": {"MAE": 0.1, "RMSE": 0.2, "STD": 0.1, "MAX": 0.5},
+                    "pid": {"MAE": 0.3, "RMSE": 0.1, "STD": 0.2, "MAX": 0.6}}}
+    wins, total, text = R.after_startup_verdict(t)
+    assert (wins, total) == (3, 4) and "RMSE 0.2 vs 0.1" in text
+    t["circle"]["lpc"]["RMSE"] = 0.05
+    assert R.after_startup_verdict(t)[0] == 4
