@@ -8,6 +8,10 @@ the help come from :data:`orchestrator.config.OPTIONS`. No library module import
 Exit codes: 0 run finished (or command succeeded); 1 the run did not complete (track lost,
 diverged, FMU fault), a build failed or a cluster was lost; 2 bad input (nothing simulated,
 nothing written); 130 interrupted (what was finished is saved).
+
+One module past 400 lines on purpose: it holds every command's parser and its thin call,
+next to the option groups they share (``_add_system_options``, ``_add_cluster_options``), so
+that one file shows the whole command line.
 """
 
 import argparse
@@ -116,7 +120,9 @@ def cmd_run(args):
     from .config import make_system
     from .files import check_output_dir
     from .paths import RESULTS_DIR
+    from .results import git_state
     from .signals import deferred_signals
+    git_state()  # the commit and the tree's state as the run starts
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
     check_output_dir(out)  # before anything is simulated
@@ -126,7 +132,7 @@ def cmd_run(args):
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
     with deferred_signals() as stop:  # from the first step to the last file written
         code = _run_and_save(system, args, out, stop)
-    if stop[0] and code != EXIT_INTERRUPTED:
+    if stop[0] is True and code != EXIT_INTERRUPTED:  # a signal (not a step timeout)
         print("interrupted while saving; the results were completed first", file=sys.stderr)
         return EXIT_INTERRUPTED
     return code
