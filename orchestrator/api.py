@@ -131,13 +131,14 @@ def simulate(trajectory=None, *, loop="auto", progress=None, build=True, **optio
         Bad input, before anything is simulated.
     """
     from . import build as B
+    from . import fmu_store
     from .master import simulate as run_master
     from .results import git_state
     git_state()  # the commit and the tree's state as the run starts (cached for the process)
     system = make_system(trajectory, **options)
-    if build and B.uses_project_fmus(system):
+    if build and fmu_store.uses_project_fmus(system):
         B.ensure_built()
-    result = run_master(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
+    result = run_master(system, lock=lambda: fmu_store.fmu_lock(shared=True), progress=progress,
                         loop=loop)
     result.label = system.label
     return Run(system, result)

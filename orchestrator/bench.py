@@ -38,6 +38,7 @@ import time
 from pathlib import Path
 
 from .errors import BuildError, ConfigError
+from .floor import floor_loop
 from .paths import FMU_DIR, ROOT
 
 BENCH_DIR = ROOT / "build" / "bench"  # generated null-FMU scripts and their FMUs (cached)
@@ -152,61 +153,6 @@ def _null_system(paths):
 
 # ---------------------------------------------------------------- workers (subprocess side)
 
-def _floor_loop(system, n_steps, in_c):
-    """Bare FMI loop on ``system``'s FMUs: per step and FMU one set (constant inputs),
-    one doStep, one get; no gather, no status checks, no recording. Seconds.
-
-    ``in_c``: the loop is the kernel's ``agv_floor`` (C calling the FMUs' function pointers:
-    the least any master can pay); else a Python loop over the same ctypes prototypes the
-    Python master uses (the least a master written in Python can pay)."""
-    import ctypes
-
-    from . import kernel
-    from .fmi import FmuFile, Slave, extraction_for
-    slaves, plan = [], []
-    try:
-        for name, comp in system.components.items():
-            f = FmuFile(comp.fmu)
-            s = Slave(name, f, extraction_for(f))
-            slaves.append(s)
-            s.call("setupExperiment", None, 0.0, system.stop)
-            s.call("enterInitializationMode")
-            s.call("exitInitializationMode")
-            s.initialized = True
-            ins = [v.valueReference for v in f.md.modelVariables if v.causality == "input"]
-            outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
-            set_, step_, get_ = s.fast_calls()
-            plan.append((s.fmu.component, set_, step_, get_,
-                         (ctypes.c_uint * max(1, len(ins)))(*ins), len(ins),
-                         (ctypes.c_double * max(1, len(ins)))(),
-                         (ctypes.c_uint * max(1, len(outs)))(*outs), len(outs),
-                         (ctypes.c_double * max(1, len(outs)))()))
-        h = system.step
-        if in_c:
-            lib = kernel.load()
-            if lib is None:
-                raise BuildError(f"the C kernel is not available: {kernel.unavailable()}")
-            comps = (kernel.Component * len(plan))()
-            for i, (comp, set_, step_, get_, ivr, nin, ibuf, ovr, nout, obuf) in enumerate(plan):
-                comps[i] = kernel.component(comp, set_, step_, get_, ivr, nin, ibuf, None, ibuf,
-                                            ovr, nout, obuf, h, 1)
-            t0 = time.perf_counter()
-            lib.agv_floor(comps, len(plan), h, n_steps)
-            return time.perf_counter() - t0
-        t0 = time.perf_counter()
-        for n in range(n_steps):
-            t = n * h
-            for comp, set_, step_, get_, ivr, nin, ibuf, ovr, nout, obuf in plan:
-                if nin:
-                    set_(comp, ivr, nin, ibuf)
-                step_(comp, t, h, 1)
-                get_(comp, ovr, nout, obuf)
-        return time.perf_counter() - t0
-    finally:
-        for s in slaves:
-            s.free()
-
-
 def _work_real(args):
     from .master import simulate
     from .metrics import result_metrics
@@ -247,7 +193,7 @@ def _work_floor(args):
                 continue
             s = _null_system(paths)
             s.stop = args["stop"]
-            out[floor_key].append(_floor_loop(s, round(s.stop / s.step), in_c))
+            out[floor_key].append(floor_loop(s, round(s.stop / s.step), in_c))
             s = _null_system(paths)
             s.stop = args["stop"]
             r = simulate(s, loop="c" if in_c else "python")

@@ -52,7 +52,7 @@ def replace_args(system):
 # ---------------------------------------------------------------- workers (subprocess side)
 
 def _work_native(args):
-    from .bench import _floor_loop
+    from .floor import floor_loop
     from .master import simulate
     from .metrics import result_metrics
     out = {"loop": [], "floor": [], "master": [], "monolithic": []}
@@ -67,7 +67,7 @@ def _work_native(args):
     out["components"] = r.component_times
     for _ in range(args["repeat"]):
         s = native_system()
-        out["floor"].append(_floor_loop(s, round(s.stop / s.step), True))
+        out["floor"].append(floor_loop(s, round(s.stop / s.step), True))
         out["master"].append(simulate(native_system(), loop="c", record=False).wall_loop)
     sys.path.insert(0, str(MONOLITHIC.parent))
     from monolithic import monolithic_run

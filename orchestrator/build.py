@@ -2,8 +2,9 @@
 
 A build writes into a temporary directory and moves each finished FMU into
 place with ``os.replace`` under a lock, so a run that reads ``fmus/`` never
-sees a half-written file. ``fmus/manifest.json`` records the hash of the
-sources each FMU was built from; ``ensure_built`` rebuilds only what is stale.
+sees a half-written file. ``fmus/manifest.json`` (:mod:`orchestrator.fmu_store`) records
+the hash of the sources each FMU was built from and the checksum of the file installed;
+``ensure_built`` rebuilds only what is stale.
 
 pythonfmu 0.7.0 cannot declare units or a default experiment: each built FMU's
 modelDescription.xml is rewritten before it is installed
@@ -13,36 +14,22 @@ compiles the native twins (:mod:`orchestrator.build_c`), whose interfaces are ge
 from these model descriptions.
 """
 
-import fcntl
 import functools
 import hashlib
-import json
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import zipfile
-from contextlib import contextmanager
 from pathlib import Path
 
-from . import build_c
-from . import model_description
+from . import build_c, model_description
 from .errors import BuildError
-from .paths import FMU_DIR, ROOT
+from .fmu_store import LAWS, PYTHON_FMUS, install, intact, manifest
+from .paths import FMU_DIR, SOURCES_DIR
 
-SOURCES = ROOT / "sources"
-LAWS = SOURCES / "agv_laws"
-# FMU file name -> slave script in sources/
-PYTHON_FMUS = {
-    "TrajectoryPlanner.fmu": "trajectory_planner.py",
-    "LpcTracker.fmu": "lpc_tracker.py",
-    "PidTracker.fmu": "pid_tracker.py",
-    "LpcTricycleTracker.fmu": "lpc_tricycle_tracker.py",
-    "InverseKinematics.fmu": "inverse_kinematics.py",
-    "PiSpeedController.fmu": "pi_speed_controller.py",
-    "AgvPlant.fmu": "agv_plant.py",
-}
+SOURCES = SOURCES_DIR
 
 
 def _files_hash(paths):
@@ -73,33 +60,15 @@ def _pythonfmu_version():
         return "unknown"
 
 
-@contextmanager
-def fmu_lock(fmu_dir=FMU_DIR, shared=False):
-    """Inter-process lock on ``fmu_dir``: exclusive for builds, shared for readers."""
-    Path(fmu_dir).mkdir(parents=True, exist_ok=True)
-    with open(Path(fmu_dir) / ".lock", "a+") as f:
-        fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
-def _manifest(fmu_dir):
-    try:
-        return json.loads((Path(fmu_dir) / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
 def stale(fmu_dir=FMU_DIR):
-    """Names of the Python FMUs that are missing or older than their sources."""
-    manifest = _manifest(fmu_dir)
+    """Names of the Python FMUs that are missing, older than their sources, or not the files
+    the build wrote (checksum)."""
+    recorded = manifest(fmu_dir)
     out = []
     for name in PYTHON_FMUS:
         if not (SOURCES / PYTHON_FMUS[name]).exists():
             continue
-        if not (Path(fmu_dir) / name).is_file() or manifest.get(name) != source_hash(name):
+        if recorded.get(name) != source_hash(name) or not intact(name, fmu_dir, recorded):
             out.append(name)
     return out
 
@@ -144,27 +113,6 @@ def add_metadata(fmu):
                 data = model_description.add_metadata(data)
             zout.writestr(item, data)
     os.replace(tmp, fmu)
-
-
-def install(built, tmp, fmu_dir):
-    """Move the FMUs ``built`` (name -> source hash) from ``tmp`` into ``fmu_dir`` and record
-    their hashes in the manifest, under the exclusive lock (readers never see a partial file)."""
-    fmu_dir = Path(fmu_dir)
-    with fmu_lock(fmu_dir):
-        for name in built:
-            os.replace(Path(tmp) / name, fmu_dir / name)
-        manifest = _manifest(fmu_dir)
-        manifest.update(built)
-        tmp_manifest = fmu_dir / f".manifest.{os.getpid()}.json"
-        tmp_manifest.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        os.replace(tmp_manifest, fmu_dir / "manifest.json")
-
-
-def uses_project_fmus(system, fmu_dir=FMU_DIR):
-    """True if some component of ``system`` uses an FMU file of ``fmu_dir`` (then it must be
-    built and up to date before the run)."""
-    d = Path(fmu_dir).resolve()
-    return any(Path(c.fmu).resolve().parent == d for c in system.components.values())
 
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):

@@ -36,20 +36,13 @@ from pathlib import Path
 
 from . import model_description as MD
 from .errors import BuildError
+from .fmu_store import PYTHON_FMUS, install, intact, manifest
 from .paths import FMU_DIR, ROOT
+from .system import NATIVE_TWINS  # the one table of Python FMU -> native twin
 
 C_SOURCES = ROOT / "sources" / "c"
 # Python FMU file name -> its native twin (same interface, value references and law). The
 # native set of a system is this table applied to each component's FMU file name.
-NATIVE_TWINS = {
-    "TrajectoryPlanner.fmu": "TrajectoryPlannerC.fmu",
-    "LpcTracker.fmu": "LpcTrackerC.fmu",
-    "PidTracker.fmu": "PidTrackerC.fmu",
-    "InverseKinematics.fmu": "InverseKinematicsC.fmu",
-    "PiSpeedController.fmu": "PiSpeedControllerC.fmu",
-    "AgvPlant.fmu": "AgvPlantC.fmu",
-    "LpcTricycleTracker.fmu": "LpcTricycleTrackerC.fmu",  # built once its Python twin is
-}
 PYTHON_TWINS = {native: python for python, native in NATIVE_TWINS.items()}
 # the common runtime, compiled into every native FMU (headers are shipped in sources/ too)
 RUNTIME = ("agv_fmu.c", "agv_pymath.c")
@@ -76,7 +69,6 @@ def model_source(fmu_name):
 def available():
     """The native FMUs that are built: those whose Python twin the build makes
     (``build.PYTHON_FMUS``) and whose model file exists."""
-    from .build import PYTHON_FMUS
     return [n for n, py in PYTHON_TWINS.items() if py in PYTHON_FMUS and model_source(n).is_file()]
 
 
@@ -216,26 +208,24 @@ def _compiler_or_none(log):
 def stale(fmu_dir=FMU_DIR, log=None):
     """Names of the native FMUs that are missing or older than their sources ([] without a
     compiler)."""
-    from .build import _manifest
     cc = _compiler_or_none(log)
     if cc is None:
         return []
-    manifest = _manifest(fmu_dir)
+    recorded = manifest(fmu_dir)
     win = mingw()
     out = []
     for n in available():
         try:
-            fresh = manifest.get(n) == source_hash(n, cc, fmu_dir, win)
+            fresh = recorded.get(n) == source_hash(n, cc, fmu_dir, win)
         except BuildError:  # the Python twin is missing: building will say so
             fresh = False
-        if not fresh or not (Path(fmu_dir) / n).is_file():
+        if not fresh or not intact(n, fmu_dir, recorded):
             out.append(n)
     return out
 
 
 def build(names=None, fmu_dir=FMU_DIR, log=None):
     """Build ``names`` (default: every native FMU) into ``fmu_dir``; return the list built."""
-    from .build import install
     names = available() if names is None else [n for n in names if n in available()]
     if not names:
         return []

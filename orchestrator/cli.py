@@ -72,6 +72,7 @@ def _add_system_options(p, trajectory=True):
                    help=help_text("e_max"))
     p.add_argument("--start", choices=OPTION["start"].choices, help=help_text("start"))
     p.add_argument("--error", choices=OPTION["error"].choices, help=help_text("error"))
+    p.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
     p.add_argument("--step-timeout", dest="step_timeout", type=_number, metavar="SECONDS",
                    help=help_text("step_timeout"))
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
@@ -90,7 +91,7 @@ def system_options(args, trajectory=True):
     """The keywords of make_system from the shared options (None = not given)."""
     out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
            "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max, "start": args.start,
-           "error": args.error,
+           "error": args.error, "fmus": args.fmus,
            "step_timeout": args.step_timeout,
            "parameters": parse_assignments(args.sets, "--set"),
            "replace": parse_assignments(args.replace, "--replace", str),
@@ -117,6 +118,7 @@ def _command():
 
 def cmd_run(args):
     from . import build as B
+    from . import fmu_store
     from .config import make_system
     from .files import check_output_dir
     from .paths import RESULTS_DIR
@@ -126,7 +128,7 @@ def cmd_run(args):
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / system.label
     check_output_dir(out)  # before anything is simulated
-    if B.uses_project_fmus(system):
+    if fmu_store.uses_project_fmus(system):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
             print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
@@ -139,7 +141,7 @@ def cmd_run(args):
 
 
 def _run_and_save(system, args, out, stop):
-    from . import build as B
+    from . import fmu_store
     from .api import Run
     from .master import simulate
     announced = []
@@ -150,7 +152,7 @@ def _run_and_save(system, args, out, stop):
             print(f"simulating {system.label}: {system.stop:g} s in steps of {system.step:g} s",
                   file=sys.stderr, flush=True)
 
-    result = simulate(system, lock=lambda: B.fmu_lock(shared=True), progress=progress,
+    result = simulate(system, lock=lambda: fmu_store.fmu_lock(shared=True), progress=progress,
                       loop=args.loop, stop=stop)
     if result.loop == "python" and args.loop == "auto":
         from .kernel import unavailable
@@ -174,14 +176,15 @@ def cmd_build(args):
 
 def cmd_export(args):
     from . import build as B
+    from . import fmu_store
     from .config import make_system
     from .paths import RESULTS_DIR, relative
     from .ssp_export import export_ssp
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / "ssp" / system.label
-    if B.uses_project_fmus(system):
+    if fmu_store.uses_project_fmus(system):
         B.ensure_built(log=lambda m: print(m))
-    with B.fmu_lock(shared=True):
+    with fmu_store.fmu_lock(shared=True):
         paths = export_ssp(system, out)
     print(f"{system.label}: {relative(paths['ssd'])}")
     print(f"  archive {relative(paths['ssp'])}; run it with: python -m orchestrator run "
@@ -250,7 +253,8 @@ def cmd_paper(args):
     from .paper import run_paper
     from .paths import relative
     rows, results, wall, out = run_paper(curves=args.only or None, gains=args.gains, out=args.out,
-                                         progress=not args.no_progress, workers=args.workers)
+                                         progress=not args.no_progress, workers=args.workers,
+                                         fmus=args.fmus)
     for r in rows:
         print(f"{r['trajectory']:>10}: MAE LPC {r['MAE_lpc_cm']:.3g} cm, PID {r['MAE_pid_cm']:.3g} cm "
               f"({r['MAE_improvement_pct']:+.1f} %)")
@@ -267,7 +271,7 @@ def cmd_studies(args):
                        samples=args.samples, seed=args.seed, workers=args.workers,
                        scheduler=args.scheduler, security=_security(args), out=out,
                        progress=not args.no_progress,
-                       **({"gains": args.gains} if args.gains else {}))
+                       **{k: v for k, v in (("gains", args.gains), ("fmus", args.fmus)) if v})
     print(f"wrote {relative(out)}; wall time {meta['wall_s']:.1f} s")
     return EXIT_OK
 
@@ -377,6 +381,7 @@ def make_parser():
     pp.add_argument("--gains", default=DEFAULTS["gains"], metavar="paper|tuned|FILE",
                     help=help_text("gains"))
     pp.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
+    pp.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
     pp.add_argument("--workers", type=_integer, default=None,
                     help="local worker processes for the runs (default: one per core; 0 = in "
                          "this process)")
@@ -395,6 +400,7 @@ def make_parser():
                     help=f"sampling seed (default {DEFAULT_SEED})")
     _add_cluster_options(st)
     st.add_argument("--gains", metavar="paper|tuned|FILE", help=help_text("gains"))
+    st.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
     st.add_argument("--out", metavar="DIR", help="output directory (default results/studies)")
     st.add_argument("--no-progress", action="store_true")
     st.set_defaults(func=cmd_studies)

@@ -34,8 +34,8 @@ from .paths import FMU_DIR
 
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                 parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
-                coupling=None, e_max=None, start=None, error=None, step_timeout=None,
-                fmu_dir=FMU_DIR):
+                coupling=None, e_max=None, start=None, error=None, fmus=None,
+                step_timeout=None, fmu_dir=FMU_DIR):
     """The :class:`~orchestrator.system.System` of one run, from keyword arguments.
 
     Parameters
@@ -72,6 +72,9 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         The error definition of the track-loss test, the PID's input and the headline
         metrics: ``tracking`` (default: distance to the reference point hd(t)) or
         ``guidance`` (signed distance from the path).
+    fmus : str, optional
+        The FMU set of the built-in system: ``python`` (default, the pythonfmu FMUs) or
+        ``native`` (their C twins: the same interfaces, bitwise the same runs).
     step_timeout : float, optional
         Wall-time limit [s] of one FMU call (default: none).
     fmu_dir : path, optional
@@ -89,10 +92,11 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     from .scenario import load_scenario
     given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
              "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start,
-             "error": error}
+             "error": error, "fmus": fmus}
     if system is not None:
         for name, value in (("trajectory", trajectory), ("controller", controller),
-                            ("scenario", scenario), ("start", start), ("error", error)):
+                            ("scenario", scenario), ("start", start), ("error", error),
+                            ("fmus", fmus)):
             if value is not None:
                 raise ConfigError(f"give either a system (--system) or a {name}, not both "
                                   "(edit the SSD instead)")
@@ -108,10 +112,12 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         trajectory = trajectory if trajectory is not None else data.get("trajectory")
         if trajectory is None:
             raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
-        file_settings = {k: data[k] for k in OPTION if k in data}
+        file_settings = {k: data[k] for k in OPTION if k in data
+                         and not (k == "fmus" and isinstance(data[k], dict))}
         sysm = S.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
                                 _pick("start", given, file_settings),
-                                _pick("error", given, file_settings))
+                                _pick("error", given, file_settings),
+                                _pick("fmus", given, file_settings))
         label = Path(scenario).stem if scenario is not None else sysm.label
     settings = {name: _pick(name, given, file_settings) for name in OPTION}
     _check_choices(settings)
@@ -119,7 +125,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     sysm.step_timeout = settings["step_timeout"]
     sysm.monitor = (sysm.monitor[0], sysm.monitor[1], _e_max(settings["e_max"]))
     # component files: keyword > scenario [fmus]
-    for comp, path in (data.get("fmus") or {}).items():
+    for comp, path in (data["fmus"] if isinstance(data.get("fmus"), dict) else {}).items():
         S.component(sysm, comp).fmu = str(base / path)
     for comp, path in (replace or {}).items():
         if not isinstance(path, (str, os.PathLike)) or not str(path).strip():

@@ -40,14 +40,18 @@ OPTIONS = (
                                  "there, heading 0), axle-tangent (C: axle there, heading along "
                                  "the tangent), point-tangent (D: controlled point there, tangent)",
            ("axle-zero", "point-zero", "axle-tangent", "point-tangent")),
+    Option("fmus", "python", "the FMU set of the built-in system: python (the pythonfmu FMUs) "
+                             "or native (their C twins, the same interfaces and numbers; built "
+                             "when a C compiler exists)", ("python", "native")),
     Option("step_timeout", None, "stop with a fault when one FMU call takes longer than this "
                                  "wall time [s]; none = no limit"),
 )
 OPTION = {o.name: o for o in OPTIONS}
 DEFAULTS = {o.name: o.default for o in OPTIONS}
 
-# Keys a scenario file may hold: the run settings above, the trajectory, and three tables.
-SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "fmus", "every")
+# Keys a scenario file may hold: the run settings above, the trajectory, and three tables
+# (``fmus`` is the FMU set as a string, or a table of component = FMU file).
+SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "every")
 
 
 def help_text(name):

@@ -21,7 +21,7 @@ from .system import check_trajectories
 PAPER_DIR = RESULTS_DIR / "paper"
 
 
-def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None):
+def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None, fmus=None):
     """Run every job of the reproduction and write ``out`` atomically.
 
     Parameters
@@ -37,6 +37,8 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None)
     workers : int, optional
         Local Dask worker processes for the runs (default one per core; 0 = in this
         process).
+    fmus : str, optional
+        The FMU set: ``python`` (default) or ``native`` (the C twins, bitwise the same runs).
 
     Returns
     -------
@@ -58,6 +60,9 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None)
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
     todo = jobs(curves, gains)
+    if fmus is not None:
+        for j in todo:
+            j.options["fmus"] = fmus
     bar = None
     if progress:
         from tqdm import tqdm

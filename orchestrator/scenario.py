@@ -2,8 +2,8 @@
 
 A scenario holds the keys of :data:`orchestrator.defaults.SCENARIO_KEYS`: the trajectory, the
 run settings of :data:`orchestrator.defaults.OPTIONS`, and the tables ``[parameters.COMP]``
-(``variable = number``), ``[fmus]`` (``component = "path.fmu"``, relative to the file) and
-``[every]`` (``component = N``). Anything else is a one-line error naming the key; values
+(``variable = number``), ``[fmus]`` (``component = "path.fmu"``, relative to the file; or
+``fmus = "native"``, the FMU set) and ``[every]`` (``component = N``). Anything else is a one-line error naming the key; values
 of the wrong type are refused here, before anything is simulated.
 """
 
@@ -53,10 +53,14 @@ def load_scenario(path):
     if unknown:
         raise ConfigError(f"scenario file {path}: unknown key {quote(unknown[0])}; "
                           f"allowed: {', '.join(SCENARIO_KEYS)}")
-    for key in ("parameters", "fmus", "every"):
+    for key in ("parameters", "every"):
         if key in data and not isinstance(data[key], dict):
             raise ConfigError(f"scenario file {path}: [{key}] must be a table")
-    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items() if o.choices):
+    if "fmus" in data and not isinstance(data["fmus"], (str, dict)):
+        raise ConfigError(f"scenario file {path}: fmus must be an FMU set (\"python\" or "
+                          f"\"native\") or a table of component = FMU file, got {quote(data['fmus'])}")
+    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items()
+                                               if o.choices and k != "fmus"):
         if key in data and not isinstance(data[key], str):
             raise ConfigError(f"scenario file {path}: {key} must be a string, got {quote(data[key])}")
     for key in ("stop", "step", "step_timeout", "e_max"):  # TOML writes infinity as inf
@@ -69,7 +73,7 @@ def load_scenario(path):
         for var, value in table.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{comp}.{var} must be a number, got {quote(value)}")
-    for comp, value in data.get("fmus", {}).items():
+    for comp, value in (data["fmus"] if isinstance(data.get("fmus"), dict) else {}).items():
         if not isinstance(value, str):
             raise ConfigError(f"scenario file {path}: [fmus] {comp} must be a path string, "
                               f"got {quote(value)}")

@@ -23,9 +23,21 @@ from .binaries import check_module_clashes
 from .defaults import OPTION
 from .errors import ConfigError, FmuFileError
 from .fmi import FmuFile
+from .fmu_store import check_installed
 from .paths import FMU_DIR
 
 TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve
+# Each Python FMU's native (C) twin: same interface, same numbers (orchestrator.build_c)
+NATIVE_TWINS = {
+    "TrajectoryPlanner.fmu": "TrajectoryPlannerC.fmu",
+    "LpcTracker.fmu": "LpcTrackerC.fmu",
+    "PidTracker.fmu": "PidTrackerC.fmu",
+    "InverseKinematics.fmu": "InverseKinematicsC.fmu",
+    "PiSpeedController.fmu": "PiSpeedControllerC.fmu",
+    "AgvPlant.fmu": "AgvPlantC.fmu",
+    "LpcTricycleTracker.fmu": "LpcTricycleTrackerC.fmu",
+}
+FMU_SETS = {"python": {}, "native": NATIVE_TWINS}  # file name -> the set's file name
 COUPLINGS = ("gs", "jacobi")
 E_MAX = 0.40  # [m] error at which the track is lost (section 5)
 INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
@@ -172,7 +184,7 @@ def _conn(pair):
 
 
 def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START,
-                   error=DEFAULT_ERROR):
+                   error=DEFAULT_ERROR, fmus="python"):
     """The paper's Figure 2 for ``trajectory`` and ``controller``, the plant starting as
     the reading ``start`` (a key of ``START_POSES``) says, the track-loss test on the
     error definition ``error`` (``tracking`` or ``guidance``)."""
@@ -184,16 +196,19 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         raise ConfigError(f"unknown start {start!r}; allowed: {', '.join(START_POSES)}")
     if error not in ERROR_COLUMNS:
         raise ConfigError(f"unknown error {error!r}; allowed: {', '.join(ERROR_COLUMNS)}")
+    if fmus not in FMU_SETS:
+        raise ConfigError(f"unknown fmus {fmus!r}; allowed: {', '.join(FMU_SETS)}")
     tr = CONTROLLERS[controller]
+    name = lambda f: FMU_SETS[fmus].get(f, f)  # noqa: E731
     d = os.fspath(fmu_dir)
     comps = [
-        Component("planner", os.path.join(d, "TrajectoryPlanner.fmu"),
+        Component("planner", os.path.join(d, name("TrajectoryPlanner.fmu")),
                   {"curve": TRAJECTORIES[trajectory]}),
-        Component("tracker", os.path.join(d, tr.fmu)),
-        Component("ik", os.path.join(d, "InverseKinematics.fmu")),
-        Component("pi_left", os.path.join(d, "PiSpeedController.fmu")),
-        Component("pi_right", os.path.join(d, "PiSpeedController.fmu")),
-        Component("plant", os.path.join(d, "AgvPlant.fmu")),
+        Component("tracker", os.path.join(d, name(tr.fmu))),
+        Component("ik", os.path.join(d, name("InverseKinematics.fmu"))),
+        Component("pi_left", os.path.join(d, name("PiSpeedController.fmu"))),
+        Component("pi_right", os.path.join(d, name("PiSpeedController.fmu"))),
+        Component("plant", os.path.join(d, name("AgvPlant.fmu"))),
     ]
     pairs = list(FIGURE2_CONNECTIONS)
     pairs += [(f"plant.{v}", f"tracker.{v}") for v in tr.pose + tr.extra]
@@ -208,7 +223,7 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         start_pose=StartPose(sp.heading, sp.point, offset_terms=tr.offset_terms),
         links=[_conn(p) for p in (("tracker.a", "planner.a"),) + tr.links],
         monitor=(*ERROR_COLUMNS[error], E_MAX),
-        label=f"{trajectory}-{controller}",
+        label=f"{trajectory}-{controller}" + ("" if fmus == "python" else f"-{fmus}"),
     )
 
 
@@ -357,9 +372,14 @@ def validate(system):
         path = os.path.abspath(comp.fmu)
         if path not in cache:
             try:
+                check_installed(path)
                 cache[path] = FmuFile(path)
             except FmuFileError as exc:
-                raise FmuFileError(f"component {comp.name}: {exc}") from None
+                hint = ""
+                if not os.path.exists(path) and os.path.basename(path) in NATIVE_TWINS.values():
+                    hint = (" (the native FMUs are built by `python -m orchestrator build` when "
+                            "a C compiler is installed)")
+                raise FmuFileError(f"component {comp.name}: {exc}{hint}") from None
         files[comp.name] = cache[path]
         for var, value in comp.parameters.items():
             v = files[comp.name].variable(var, "parameter", comp.name)

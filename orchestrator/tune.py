@@ -226,10 +226,11 @@ class _Task:
 def _prepare(system, log):
     """Build the project's FMUs if the system uses them, and validate it."""
     from . import build as B
+    from . import fmu_store
     from .system import validate
-    if B.uses_project_fmus(system):
+    if fmu_store.uses_project_fmus(system):
         B.ensure_built(log=log)
-    with B.fmu_lock(shared=True):
+    with fmu_store.fmu_lock(shared=True):
         validate(system)
 
 

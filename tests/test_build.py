@@ -37,3 +37,23 @@ def test_manifest_records_the_source_hash_and_staleness(fmu_dir):
     for name in build.PYTHON_FMUS:
         assert manifest[name] == build.source_hash(name)
     assert build.stale(fmu_dir) == []
+
+
+def test_a_project_fmu_that_is_not_the_built_file_is_stale_and_refused(fmu_dir, tmp_path):
+    """The manifest records each installed FMU's SHA-256: a truncated or edited copy in the
+    FMU directory is rebuilt by ensure_built and refused before loading."""
+    import shutil
+
+    import pytest
+
+    from orchestrator.errors import FmuFileError
+    from orchestrator.fmu_store import check_installed
+    d = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, d, ignore=shutil.ignore_patterns(".lock"))
+    assert build.stale(d) == []
+    check_installed(d / "AgvPlant.fmu", d)  # intact: passes
+    data = (d / "AgvPlant.fmu").read_bytes()
+    (d / "AgvPlant.fmu").write_bytes(data[: len(data) // 2])
+    assert build.stale(d) == ["AgvPlant.fmu"]
+    with pytest.raises(FmuFileError, match="fmus/AgvPlant.fmu is not the file the build wrote"):
+        check_installed(d / "AgvPlant.fmu", d)

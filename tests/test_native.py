@@ -96,7 +96,7 @@ def test_an_interface_change_reaches_the_native_twin(native_dir, tmp_path):
     before = MD.native_description(xml, "AgvPlantC", ["AgvPlantC.c"])
     after = MD.native_description(changed, "AgvPlantC", ["AgvPlantC.c"])
     header = MD.c_header(after, "AgvPlant.fmu")
-    assert f"VR_mu = {n}," in header and f'{{"mu", AGV_REAL, AGV_PARAMETER, 0.8}}' in header
+    assert f"VR_mu = {n}," in header and '{"mu", AGV_REAL, AGV_PARAMETER, 0.8}' in header
     assert ET.fromstring(before).get("guid") != ET.fromstring(after).get("guid")
     assert MD.interface_key(xml) != MD.interface_key(changed)
     # the same interface gives the same GUID (name-based), whatever pythonfmu's own GUID

@@ -7,7 +7,6 @@ import random
 import struct
 
 import numpy as np
-import pytest
 
 from orchestrator import kernel, results
 

@@ -3,7 +3,6 @@ from a plan folder (orchestrator/plan.py) with an empty environment and no Pytho
 process, and reproduces the master's timeseries bit for bit (same FMI calls in the same
 order on the same binaries; "%.17g" reads back as the same double)."""
 
-import os
 import re
 import subprocess
 from pathlib import Path
