@@ -30,15 +30,16 @@ def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
     loop = number(r"default \(C loop, every 1 ms, FMU default gains\): loop ([\d.]+) s", out)
     rtf = number(r"real-time factor ([\d.]+), [\d.]+ us/step", out)
     assert loop > 0 and abs(rtf - 40.0 / loop) <= 0.01 * rtf + 0.05  # both printed rounded
-    # the default run is the paper's figure: MAE 2.4910 mm (printed to 0.1 um)
-    assert number(r"us/step, MAE ([\d.]+) mm", out) == 2.4910
+    # the default run (FMU default gains, the default reading): MAE 0.6562 mm of the guidance
+    # error (printed to 0.1 um)
+    assert number(r"us/step, MAE ([\d.]+) mm", out) == 0.6562
     # the Python loop runs the same FMI calls: the same MAE to the printed digit
-    assert number(r"--loop python\): loop [\d.]+ s, [\d.]+ us/step, MAE ([\d.]+) mm", out) == 2.4910
+    assert number(r"--loop python\): loop [\d.]+ s, [\d.]+ us/step, MAE ([\d.]+) mm", out) == 0.6562
     # one share line per FMU, the shares add up to 100 % (rounding of 6 lines: 0.3 %)
     shares = [float(s) for s in re.findall(r"^\s+\w+\s+[\d.]+ us\s+([\d.]+) %$", out, re.M)]
     assert len(shares) == 6 and abs(sum(shares) - 100.0) <= 0.3
     # the outer loop every 10 ms is a different, deterministic run
-    assert number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out) == 2.9261
+    assert number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out) == 0.6879
     floor = number(r"FMI floor .*raw calls from C: ([\d.]+) us/step", out)
     ratio = number(r"trivial FMUs: [\d.]+ us/step = ([\d.]+) x floor", out)
     multiple = number(r"real system: [\d.]+ us/step = ([\d.]+) x floor", out)
@@ -50,7 +51,7 @@ def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
     # --json holds the same figures unrounded, the targets and the versions
     rec = json.loads(out_json.read_text())
     fig = rec["figures"]
-    assert round(fig["loop_s"], 3) == loop and round(fig["mae_m"] * 1e3, 4) == 2.4910
+    assert round(fig["loop_s"], 3) == loop and round(fig["mae_m"] * 1e3, 4) == 0.6562
     assert round(fig["floor_us"], 1) == floor and round(fig["master_ratio"], 2) == ratio
     assert set(fig["components_us"]) == {"planner", "tracker", "ik", "pi_left", "pi_right", "plant"}
     assert rec["met"]["loop_s"] == (fig["loop_s"] <= rec["targets"]["loop_s"])

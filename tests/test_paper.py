@@ -13,7 +13,7 @@ COMMITTED = ROOT / "results" / "paper"
 
 def rows(path):
     with open(path, newline="") as f:
-        return {r["trajectory"]: r for r in csv.DictReader(f)}
+        return {(r["trajectory"], r["error"]): r for r in csv.DictReader(f)}
 
 
 @pytest.mark.slow
@@ -23,19 +23,23 @@ def test_paper_regenerates_the_committed_lemniscate_rows(fmu_dir, tmp_path):
                            "--out", str(out), "--no-progress"], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    new = rows(out / "table3.csv")["lemniscate"]
-    old = rows(COMMITTED / "table3.csv")["lemniscate"]
-    assert set(new) == set(old)
-    for key, value in old.items():
-        if key == "trajectory" or value in ("True", "False"):
-            assert new[key] == value, key
-            continue
-        # the table prints 6 significant digits; the runs are deterministic, so beyond the
-        # printing only a different libm could move a value (far below 1e-5 relative)
-        assert float(new[key]) == pytest.approx(float(value), rel=1e-5, abs=1e-12), key
-    for name in ("REPORT.md", "table3.md", "fig12_lemniscate_path_errors.png",
+    new, old = rows(out / "table3.csv"), rows(COMMITTED / "table3.csv")
+    for key in (("lemniscate", "guidance"), ("lemniscate", "tracking")):  # both error definitions
+        assert set(new[key]) == set(old[key])
+        for name, value in old[key].items():
+            if name in ("trajectory", "error") or value in ("True", "False"):
+                assert new[key][name] == value, name
+                continue
+            # the table prints 6 significant digits; the runs are deterministic, so beyond the
+            # printing only a different libm could move a value (far below 1e-5 relative)
+            assert float(new[key][name]) == pytest.approx(float(value), rel=1e-5, abs=1e-12), name
+    for name in ("REPORT.md", "table3.md", "readings.md", "readings.csv", "tricycle.md",
+                 "fig12_lemniscate_path_errors.png", "fig12t_lemniscate_tricycle.png",
                  "fig15_lemniscate_dynamics.png", "fig18_lemniscate_k_sensitivity.png",
                  "fig9_lemniscate_poor_pid.png", "lyapunov.png", "steering_limit.png"):
         assert (out / name).is_file(), name
-    report = (out / "REPORT.md").read_text()
-    assert "LPC better than PID on every metric and curve*: **confirmed**" in report
+    # the lemniscate's claim-2 line is not computed from one curve; claim 1's lemniscate row is
+    # the same text as in the committed report (same numbers, same verdict)
+    line = next(ln for ln in (out / "REPORT.md").read_text().splitlines()
+                if ln.strip().startswith("- lemniscate: MAE"))
+    assert line in (COMMITTED / "REPORT.md").read_text()
