@@ -1,0 +1,70 @@
+"""The FMU set (`--fmus python|native`, `fmus = "native"` in a scenario, `fmus=` in the API)
+swaps every block of the built-in system for its native twin: the same run, bit for bit,
+through every entry point that configures a system."""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+import orchestrator
+from conftest import error_line
+from orchestrator.config import make_system
+from orchestrator.paths import ROOT
+from orchestrator.system import NATIVE_TWINS
+
+
+def cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("controller", ["lpc", "pid"])
+def test_native_set_is_the_same_run_bit_for_bit(fmu_dir, controller):
+    a = orchestrator.simulate("ellipse", controller=controller, stop=8.0)
+    b = orchestrator.simulate("ellipse", controller=controller, stop=8.0, fmus="native")
+    assert [c.fmu.rsplit("/", 1)[1] for c in b.system.components.values()] == \
+        [NATIVE_TWINS[c.fmu.rsplit("/", 1)[1]] for c in a.system.components.values()]
+    assert a.columns == b.columns and np.array_equal(a.result.data, b.result.data)
+    assert a.metrics == b.metrics and b.system.label == f"ellipse-{controller}-native"
+
+
+def test_cli_and_scenario_select_the_native_set(fmu_dir, tmp_path):
+    proc = cli("run", "lemniscate", "--fmus", "native", "--stop", "2", "--no-plot",
+               "--out", str(tmp_path / "cli"))
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads((tmp_path / "cli" / "metrics.json").read_text())
+    assert m["settings"]["fmus"] == "native"
+    assert {f["path"].rsplit("/", 1)[1] for f in m["fmus"].values()} <= set(NATIVE_TWINS.values())
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('trajectory = "lemniscate"\nstop = 2.0\nfmus = "native"\n')
+    proc = cli("run", "--scenario", str(scenario), "--no-plot", "--out", str(tmp_path / "scen"))
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((tmp_path / "scen" / "metrics.json").read_text())
+    assert s["MAE"] == m["MAE"] and s["fmus"] == m["fmus"]  # the same files, the same run
+    # the table form of [fmus] still names one component's file; anything else is refused
+    scenario.write_text('trajectory = "lemniscate"\nfmus = 3\n')
+    assert "fmus must be an FMU set" in error_line(cli("run", "--scenario", str(scenario)).stderr)
+    assert "invalid choice: 'rust'" in error_line(cli("run", "circle", "--fmus", "rust").stderr)
+
+
+def test_export_ssp_and_tune_take_the_native_set(fmu_dir, tmp_path):
+    proc = cli("export-ssp", "circle", "--fmus", "native", "--out", str(tmp_path / "ssp"))
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "ssp" / "circle-lpc-native.ssp") as z:
+        fmus = {n.split("/")[1] for n in z.namelist() if n.endswith(".fmu")}
+    assert fmus == {"TrajectoryPlannerC.fmu", "LpcTrackerC.fmu", "InverseKinematicsC.fmu",
+                    "PiSpeedControllerC.fmu", "AgvPlantC.fmu"}
+    proc = cli("tune", "pid", "--trajectory", "circle", "--fmus", "native", "--population", "2",
+               "--generations", "0", "--stop", "0.5", "--workers", "0", "--out", str(tmp_path / "t"))
+    assert proc.returncode == 0, proc.stderr
+    problem = json.loads((tmp_path / "t" / "checkpoint.json").read_text())["problem"]
+    assert problem["fmus"]["plant"][0] == "AgvPlantC.fmu"
+
+
+def test_a_system_keeps_its_own_files(fmu_dir, tmp_path):
+    with pytest.raises(orchestrator.ConfigError, match="give either a system"):
+        make_system(system=str(tmp_path), fmus="native")
