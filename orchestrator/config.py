@@ -65,13 +65,13 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     e_max : float, optional
         Track-loss threshold [m] (default 0.40; ``math.inf`` never stops).
     start : str, optional
-        The plant's initial pose: ``axle-zero`` (default), ``point-zero``,
-        ``axle-tangent`` or ``point-tangent`` (README, "Model choices"); parameters
+        The plant's initial pose: ``axle-zero``, ``point-zero``,
+        ``axle-tangent`` (default) or ``point-tangent`` (README, "Model choices"); parameters
         ``plant.x0``, ``plant.y0``, ``plant.phi0`` set explicitly keep their values.
     error : str, optional
         The error definition of the track-loss test, the PID's input and the headline
-        metrics: ``tracking`` (default: distance to the reference point hd(t)) or
-        ``guidance`` (signed distance from the path).
+        metrics: ``tracking`` (distance to the reference point hd(t)) or
+        ``guidance`` (default: signed distance from the path).
     fmus : str, optional
         The FMU set of the built-in system: ``python`` (default, the pythonfmu FMUs) or
         ``native`` (their C twins: the same interfaces, bitwise the same runs).

@@ -125,3 +125,45 @@ def test_the_docstring_check_can_fail():
             One.
         """
     assert documented_parameters(f) != signature_parameters(f)
+
+
+def stated_defaults(func):
+    """``{parameter: value}`` for every ````value```` the Parameters section of ``func``
+    marks ``(default`` (the first word after "(default" in the same entry otherwise)."""
+    doc = inspect.getdoc(func) or ""
+    m = re.search(r"^Parameters\n-+\n(.*?)(?:^\S[^\n]*\n-+\n|\Z)", doc, re.S | re.M)
+    entries, name = {}, None
+    for line in m.group(1).splitlines():
+        if line and not line.startswith(" "):
+            name = line.split(" : ")[0].strip()
+            entries[name] = ""
+        elif name:
+            entries[name] += " " + line.strip()
+    out = {}
+    for name, text in entries.items():
+        hit = re.search(r"``([^`]+)`` \(default", text)
+        if hit:
+            out[name] = hit.group(1)
+    return out
+
+
+@pytest.mark.parametrize("func", public_functions(), ids=lambda f: f.__qualname__)
+def test_stated_defaults_are_the_defaults_table(func):
+    """A docstring that names a default names the one in orchestrator/defaults.py (the
+    defaults of start and error changed with #11; a docstring kept the old ones)."""
+    from orchestrator.defaults import DEFAULTS
+    stated = stated_defaults(func)
+    checked = {k: v for k, v in stated.items() if k in DEFAULTS}
+    for name, value in checked.items():
+        assert value == str(DEFAULTS[name]), (func.__qualname__, name, value, DEFAULTS[name])
+
+
+def test_make_system_states_the_default_of_every_choice_option():
+    """Every option with choices has its default named in make_system's docstring, so the
+    check above has something to compare."""
+    from orchestrator import config
+    from orchestrator.defaults import OPTIONS
+    stated = stated_defaults(config.make_system)
+    missing = [o.name for o in OPTIONS if o.choices and o.name not in stated
+               and o.name in signature_parameters(config.make_system)]
+    assert not missing, missing
