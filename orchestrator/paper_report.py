@@ -416,16 +416,31 @@ def gain_scaling(results, curves, error):
 
 
 def gain_scaling_verdict(scaling):
-    """Sentences: for each curve, the smallest gain factor at which the finished PID's MAE is
-    below the LPC's (or that none of those tried is)."""
-    parts = []
+    """``(sentences, summary)``: for each curve, up to which gain factor the finished PID's
+    MAE falls, and at which factors it is below the LPC's; the summary counts the curves on
+    which the LPC leads at the committed gains (factor 1) and on which a scaled PID beats it."""
+    parts, lead, overtaken = [], 0, 0
     for c, (rows, lpc) in scaling.items():
-        beats = [f for f, mae, ok in rows if ok and mae < lpc]
         text = ", ".join(f"x{f:g}: {mae:.3g}" + ("" if ok else " (lost)") for f, mae, ok in rows)
-        parts.append(f"{c}: PID MAE {text} vs LPC {lpc:.3g} — "
-                     + (f"the PID beats the LPC from x{min(beats):g}" if beats
-                        else "the LPC stays better at every factor tried"))
-    return parts
+        falls = rows[0][0]
+        for (f0, m0, ok0), (f1, m1, ok1) in zip(rows, rows[1:]):
+            if not (ok0 and ok1 and m1 < m0):
+                break
+            falls = f1
+        rest = [(f, m, ok) for f, m, ok in rows if f > falls]
+        trend = (f"the MAE falls with the gain up to x{falls:g}"
+                 + (", then " + ", ".join(f"x{f:g} {'rises' if ok else 'loses the track'}"
+                                          for f, m, ok in rest) if rest else ""))
+        beats = [f for f, mae, ok in rows if ok and mae < lpc]
+        lead += not (rows[0][2] and rows[0][1] < lpc)
+        overtaken += bool(beats)
+        parts.append(f"{c}: PID MAE {text} vs LPC {lpc:.3g} — {trend}; "
+                     + (f"the PID beats the LPC at {', '.join(f'x{f:g}' for f in beats)}"
+                        if beats else "the LPC stays better at every factor tried"))
+    n = len(scaling)
+    summary = (f"The LPC leads at the committed gains on {lead} of {n} curves; a PID with "
+               f"scaled gains beats it on {overtaken} of {n}.")
+    return parts, summary
 
 
 def steer_rows(results, curves, error):
@@ -592,11 +607,12 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
         for c, m, t, s in timing) + ("; the MAX is a start-up value on every curve"
                                      if all(s for *_, s in timing) else "") + ".")
     scaling = gain_scaling(results, curves, error)
-    L.append("9. *The LPC's lead over the PID depends on the PID's gain bounds*: fitness (44) "
-             "keeps improving as the PID's gains grow on this noise-free model, so the GA ends on "
-             "its bounds (gains/tuned.toml); the committed gains scaled by "
+    parts, summary = gain_scaling_verdict(gain_scaling(results, curves, error))
+    L.append("9. *The LPC's lead over the PID depends on the PID's gains*: the GA's PID gains "
+             "(gains/tuned.toml; where they sit in their bounds: table below) scaled by "
              + ", ".join(f"{f:g}" for f in PID_GAIN_FACTORS) + ":")
-    L += [f"   - {p}." for p in gain_scaling_verdict(scaling)]
+    L += [f"   - {p}." for p in parts]
+    L.append(f"   {summary}")
     bad = paper_table_consistency()
     L.append(f"10. *The paper's Table 3 is not one signal's statistics*: STD > RMSE in "
              f"{len(bad)} of 6 rows ({', '.join(f'{c} {k.upper()}' for c, k in bad)}), which "

@@ -160,10 +160,17 @@ def test_coupling_verdict_checks_each_row_against_the_bound():
 
 def test_gain_scaling_verdict_names_where_the_pid_overtakes():
     scaling = {"circle": ([(1.0, 0.9, True), (4.0, 0.2, True), (16.0, 0.03, True)], 0.044),
-               "ellipse": ([(1.0, 0.7, True), (16.0, 0.01, False)], 0.056)}
-    circle, ellipse = R.gain_scaling_verdict(scaling)
-    assert "the PID beats the LPC from x16" in circle
+               "ellipse": ([(1.0, 0.7, True), (16.0, 0.01, False)], 0.056),
+               "lemniscate": ([(1.0, 0.07, True), (4.0, 0.02, True), (16.0, 5.0, True)], 0.035)}
+    (circle, ellipse, lem), summary = R.gain_scaling_verdict(scaling)
+    assert "falls with the gain up to x16;" in circle and "beats the LPC at x16" in circle
     assert "the LPC stays better at every factor tried" in ellipse  # the x16 run lost the track
+    assert "up to x1, then x16 loses the track" in ellipse
+    # a gain too high for the sampled loop: the MAE rises again, and the verdict says where
+    assert "up to x4, then x16 rises" in lem and "beats the LPC at x4" in lem
+    assert "x16" not in lem.split("beats the LPC at")[1]
+    assert summary == ("The LPC leads at the committed gains on 3 of 3 curves; a PID with "
+                       "scaled gains beats it on 2 of 3.")
 
 
 def test_after_startup_verdict_counts_the_lpc_wins():
