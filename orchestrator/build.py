@@ -27,7 +27,7 @@ from pathlib import Path
 from . import build_c, model_description
 from .errors import BuildError
 from .fmu_store import LAWS, PYTHON_FMUS, install, intact, manifest
-from .paths import FMU_DIR, SOURCES_DIR
+from .paths import FMU_DIR, SOURCES_DIR, require_checkout
 
 SOURCES = SOURCES_DIR
 
@@ -75,6 +75,7 @@ def stale(fmu_dir=FMU_DIR):
 
 def build(names=None, fmu_dir=FMU_DIR, log=None):
     """Build ``names`` (default: all) into ``fmu_dir``; return the list built."""
+    require_checkout("building the FMUs")
     full = names is None  # a full build also compiles the C FMUs (orchestrator.build_c)
     names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
     fmu_dir = Path(fmu_dir)
@@ -117,5 +118,6 @@ def add_metadata(fmu):
 
 def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whatever is missing or stale; return the list built."""
+    require_checkout("building the FMUs")
     todo = stale(fmu_dir)
     return (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .defaults import DEFAULTS, OPTION, OPTIONS, SCENARIO_KEYS, help_text  # noqa: F401
 from .errors import ConfigError
-from .paths import FMU_DIR
+from .paths import FMU_DIR, require_checkout
 
 
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
@@ -107,6 +107,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         data, base = {}, Path(".")
         label = _label(sysm.label)
     else:
+        require_checkout("the built-in Figure 2 system")
         data = load_scenario(scenario) if scenario is not None else {}
         base = Path(os.path.abspath(scenario)).parent if scenario is not None else Path(".")
         trajectory = trajectory if trajectory is not None else data.get("trajectory")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .files import atomic_write
-from .paths import GAINS_DIR, relative
+from .paths import GAINS_DIR, relative, require_checkout
 from .scenario import read_toml
 
 GAINS_PRESETS = {"tuned": GAINS_DIR / "tuned.toml", "paper": GAINS_DIR / "paper.toml"}
@@ -23,6 +23,8 @@ PI_COMPONENTS = ("pi_left", "pi_right")
 
 def gains_path(spec):
     """The file that gains ``spec`` (``tuned``, ``paper`` or a path) names."""
+    if spec in GAINS_PRESETS:
+        require_checkout(f"--gains {spec}")
     return Path(GAINS_PRESETS.get(spec, spec))
 
 

@@ -232,6 +232,26 @@ def test_two_fmus_with_one_module_name_and_other_code_are_refused(fmu_dir, tmp_p
                "--out", str(tmp_path / "same")).returncode == 0
 
 
+def test_the_package_without_its_checkout_says_so_and_still_runs_an_ssp(exported, tmp_path):
+    """A plain ``pip install`` copies only the orchestrator package (no sources/, gains/):
+    what needs the checkout is a one-line error naming the fix, not a silent empty build or a
+    missing file deep down; a system of FMU files (--system) needs no checkout and runs."""
+    import shutil
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "orchestrator", site / "orchestrator",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    env = {"PYTHONPATH": str(site)}
+    for args in (("run", "lemniscate", *QUICK), ("build",), ("run", "circle", "--gains", "paper", *QUICK)):
+        err = one_line(cli(*args, env=env, cwd=tmp_path))
+        assert "needs the project's checkout" in err and "pip install -e" in err, (args, err)
+    assert not (site / "fmus").exists() and not (site / "results").exists()
+    proc = cli("run", "--system", str(exported), *QUICK, "--out", str(tmp_path / "r"),
+               env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["completed"] and metrics["t_end"] == pytest.approx(0.2, abs=1e-9)
+
+
 # ---------------------------------------------------------------- hangs and cannot be stopped
 
 def test_a_huge_step_is_refused_by_the_plant_at_once(fmu_dir, tmp_path):
