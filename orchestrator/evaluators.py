@@ -29,7 +29,12 @@ from .errors import AgvCosimError, ConfigError
 from .files import private_tmpdir
 
 CONNECT_TIMEOUT = 10.0  # [s] to reach an existing scheduler
-NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+# Settings of the local cluster: no HTTP routes (below), and no statistical profiler in the
+# workers (it samples the running thread's stack every 10 ms for a dashboard that is off;
+# measured 2026-12-16, one worker, six identical 40 s PID evaluations: median 1.49-1.66 s
+# per evaluation with it, 1.38-1.49 s without)
+NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": [],
+           "distributed.worker.profile.enabled": False}
 SCHEMES = ("tcp://", "tls://")
 
 

@@ -478,3 +478,30 @@ def test_hostile_scenario_values_are_short_one_line_errors(fmu_dir, tmp_path, te
     s.write_text('trajectory = "circle"\n' + text)
     err = one_line(cli("run", "--scenario", str(s), *QUICK))
     assert words in err and len(err) < 500
+
+
+def test_the_local_dask_cluster_serves_nothing_over_http_and_does_not_profile():
+    """The local cluster of tune/paper/studies: Dask starts HTTP servers in the scheduler and
+    in each worker anyway; they must serve no route (/health, /metrics, /json/...: 404), so
+    nothing of the cluster is readable from the machine's network, and the workers' stack
+    profiler (for a dashboard that is off) must be off."""
+    import urllib.error
+    import urllib.request
+
+    from orchestrator.evaluators import dask_client
+    client, cluster = dask_client(1, None, 10, None)
+    try:
+        ports = [cluster.scheduler.http_server.port]
+        ports += list(client.run(lambda dask_worker: dask_worker.http_server.port).values())
+        assert len(ports) == 2
+        for port in ports:
+            for route in ("/health", "/metrics", "/json/identity.json", "/status"):
+                with pytest.raises(urllib.error.HTTPError) as exc:
+                    urllib.request.urlopen(f"http://127.0.0.1:{port}{route}", timeout=5)
+                assert exc.value.code == 404, (port, route)
+        import dask
+        profiled = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        assert list(profiled.values()) == [False]
+    finally:
+        client.close()
+        cluster.close()
