@@ -39,9 +39,9 @@ from pathlib import Path
 
 from .errors import BuildError, ConfigError
 from .floor import floor_loop
-from .paths import FMU_DIR, ROOT
+from .paths import BUILD_DIR, FMU_DIR, ROOT
 
-BENCH_DIR = ROOT / "build" / "bench"  # generated null-FMU scripts and their FMUs (cached)
+BENCH_DIR = BUILD_DIR / "bench"  # generated null-FMU scripts and their FMUs (cached)
 TEMPLATE = ROOT / "benchmarks" / "null_slave.py"
 LAWS = ROOT / "sources" / "agv_laws"
 REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedController",

@@ -22,7 +22,7 @@ import tempfile
 from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
 from pathlib import Path
 
-from .paths import ROOT
+from .paths import BUILD_DIR
 
 SOURCE = Path(__file__).resolve().parent / "csrc" / "agv_kernel.c"
 # compiled into the same library: the CSV number formatter of results.write_csv
@@ -31,7 +31,7 @@ CSV_SOURCE = SOURCE.with_name("agv_csv.c")
 
 def _sources():
     return (SOURCE, CSV_SOURCE)  # looked up at call time (tests swap SOURCE)
-KERNEL_DIR = ROOT / "build" / "kernel"
+KERNEL_DIR = BUILD_DIR / "kernel"
 # -ffp-contract=off: the kernel does no model arithmetic, but keep it from fusing anyway
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra")
 

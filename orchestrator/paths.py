@@ -2,6 +2,14 @@
 
 Every other module takes these paths from here. Files the project writes name project files
 relative to ``ROOT`` (:func:`relative`), never by a path of the machine that made them.
+
+Two layouts. In a checkout (``pip install -e <clone>``) ``ROOT`` is the clone: the FMU
+sources, gains and scenarios are its folders, FMUs are built into ``fmus/``, results go to
+``results/``. A wheel (``pip install <clone>``) carries the same project files inside the
+package, in ``orchestrator/_project/`` (pyproject.toml), which is then ``ROOT``; as
+site-packages is no place to write, FMUs and compiled helpers go to a per-user cache
+(``$XDG_CACHE_HOME/agv-cosim``, default ``~/.cache/agv-cosim``) and results to ``results/``
+in the working directory.
 """
 
 import os
@@ -9,32 +17,47 @@ from pathlib import Path
 
 from .errors import ConfigError
 
-ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = Path(__file__).resolve().parent
+CHECKOUT = PACKAGE.parent
+WHEEL_DATA = PACKAGE / "_project"  # a wheel's copy of sources/, gains/, scenarios/, benchmarks/
+# one stat each when the package is imported: which of the two layouts this is
+INSTALLED = not (CHECKOUT / "sources" / "agv_laws").is_dir() and (WHEEL_DATA / "gains").is_dir()
+ROOT = WHEEL_DATA if INSTALLED else CHECKOUT
+CACHE_DIR = Path(os.environ.get("XDG_CACHE_HOME") or Path("~/.cache").expanduser()) / "agv-cosim"
 # built FMUs (not committed); AGV_COSIM_FMU_DIR puts them elsewhere (the tests use a
 # temporary directory, so a test session never touches the checkout's fmus/)
-FMU_DIR = Path(os.environ.get("AGV_COSIM_FMU_DIR") or ROOT / "fmus").resolve()
-RESULTS_DIR = ROOT / "results"  # default home of every result the project writes
+FMU_DIR = Path(os.environ.get("AGV_COSIM_FMU_DIR")
+               or (CACHE_DIR / "fmus" if INSTALLED else ROOT / "fmus")).resolve()
+# default home of every result the project writes (a wheel: relative, so the working directory)
+RESULTS_DIR = Path("results") if INSTALLED else ROOT / "results"
 GAINS_DIR = ROOT / "gains"  # committed gains files
 SOURCES_DIR = ROOT / "sources"  # FMU sources (never imported by the orchestrator)
-BUILD_DIR = ROOT / "build"  # compiled kernel, bench FMUs (not committed)
+BUILD_DIR = CACHE_DIR / "build" if INSTALLED else ROOT / "build"  # compiled kernel, bench FMUs
 
 
 def relative(path):
-    """``path`` relative to the project root when it lies inside it (as a POSIX string), else
-    the path as given: what the project writes into its outputs."""
+    """``path`` relative to the project root when it lies inside it (as a POSIX string), in a
+    wheel ``<cache>/...`` inside the cache, else the path as given: what the project writes
+    into its outputs."""
     p = Path(os.path.abspath(path))
     try:
         return p.relative_to(ROOT).as_posix()
     except ValueError:
-        return str(path)
+        pass
+    if INSTALLED:  # a wheel's FMUs and helpers live in the user's cache: named from there
+        try:
+            return "<cache>/" + p.relative_to(CACHE_DIR).as_posix()
+        except ValueError:
+            pass
+    return str(path)
 
 
 def require_checkout(what):
-    """Raise :class:`ConfigError` unless the project's own files (``sources/`` and
-    ``gains/``) lie beside the orchestrator package: ``what`` needs them. They do in a clone
-    installed with ``pip install -e``; a plain ``pip install`` copies only the package."""
+    """Raise :class:`ConfigError` unless the project's own files (``sources/`` and ``gains/``)
+    are where ``ROOT`` says: ``what`` needs them. A clone and a wheel both have them; the
+    package directory copied alone (or a wheel built without them) does not."""
     if not ((SOURCES_DIR / "agv_laws").is_dir() and GAINS_DIR.is_dir()):
-        raise ConfigError(f"{what} needs the project's checkout (sources/ and gains/ beside the "
-                          f"orchestrator package, not found in {ROOT}); install from a clone "
-                          "with pip install -e <clone> (a plain pip install copies only the "
-                          "package), or run an SSD/SSP of your own FMUs with --system")
+        raise ConfigError(f"{what} needs the project's files (sources/ and gains/, not found in "
+                          f"{ROOT}); install the project from its clone (pip install <clone>, "
+                          "or pip install -e <clone> to work on it), or run an SSD/SSP of your "
+                          "own FMUs with --system")

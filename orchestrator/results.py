@@ -20,7 +20,7 @@ import numpy as np
 
 from . import __version__
 from .files import atomic_dir
-from .paths import ROOT, relative
+from .paths import INSTALLED, ROOT, relative
 
 
 def versions():
@@ -38,13 +38,15 @@ def versions():
 
 @functools.lru_cache(maxsize=None)
 def git_state():
-    """``(commit, dirty)`` of the project's checkout (``(None, None)`` outside one), asked once
+    """``(commit, dirty)`` of the project's checkout (``(None, None)`` in a wheel), asked once
     per process: the commands ask it as they start, so a result records the code it ran. Dirty:
     a tracked file differs from the commit (results/ itself, which commands rewrite, and
     untracked files do not count)."""
     def git(*args):
         return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True,
                               timeout=10)
+    if INSTALLED:  # a wheel: no checkout (site-packages may lie inside someone else's repo)
+        return None, None
     try:
         head = git("rev-parse", "HEAD")
         if head.returncode != 0:

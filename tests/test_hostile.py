@@ -232,10 +232,11 @@ def test_two_fmus_with_one_module_name_and_other_code_are_refused(fmu_dir, tmp_p
                "--out", str(tmp_path / "same")).returncode == 0
 
 
-def test_the_package_without_its_checkout_says_so_and_still_runs_an_ssp(exported, tmp_path):
-    """A plain ``pip install`` copies only the orchestrator package (no sources/, gains/):
-    what needs the checkout is a one-line error naming the fix, not a silent empty build or a
-    missing file deep down; a system of FMU files (--system) needs no checkout and runs."""
+def test_the_package_without_its_files_says_so_and_still_runs_an_ssp(exported, tmp_path):
+    """The orchestrator package copied alone (no sources/, gains/, neither beside it as in a
+    clone nor inside it as in a wheel): what needs them is a one-line error naming the fix,
+    not a silent empty build or a missing file deep down; a system of FMU files (--system)
+    needs none of them and runs."""
     import shutil
     site = tmp_path / "site"
     shutil.copytree(ROOT / "orchestrator", site / "orchestrator",
@@ -243,7 +244,7 @@ def test_the_package_without_its_checkout_says_so_and_still_runs_an_ssp(exported
     env = {"PYTHONPATH": str(site)}
     for args in (("run", "lemniscate", *QUICK), ("build",), ("run", "circle", "--gains", "paper", *QUICK)):
         err = one_line(cli(*args, env=env, cwd=tmp_path))
-        assert "needs the project's checkout" in err and "pip install -e" in err, (args, err)
+        assert "needs the project's files" in err and "pip install <clone>" in err, (args, err)
     assert not (site / "fmus").exists() and not (site / "results").exists()
     proc = cli("run", "--system", str(exported), *QUICK, "--out", str(tmp_path / "r"),
                env=env, cwd=tmp_path)
