@@ -15,6 +15,7 @@
 """
 
 import fcntl
+import hashlib
 import json
 import os
 import re
@@ -213,3 +214,12 @@ def swap_into_place(tmp, target):
         os.close(fd)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def sha256(path):
+    """The SHA-256 hex digest of the file at ``path``, read in 1 MiB chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -10,13 +10,13 @@ reader never sees a partial file.
 """
 
 import fcntl
-import hashlib
 import json
 import os
 from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import FmuFileError
+from .files import sha256
 from .paths import FMU_DIR, SOURCES_DIR
 
 LAWS = SOURCES_DIR / "agv_laws"
@@ -54,20 +54,12 @@ def manifest(fmu_dir=FMU_DIR):
     return data if isinstance(data, dict) else {}
 
 
-def file_sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def intact(name, fmu_dir=FMU_DIR, recorded=None):
     """True if ``fmu_dir/name`` exists with the checksum the build recorded for it."""
     recorded = manifest(fmu_dir) if recorded is None else recorded
     path = Path(fmu_dir) / name
     want = (recorded.get(CHECKSUMS) or {}).get(name)
-    return path.is_file() and want is not None and file_sha256(path) == want
+    return path.is_file() and want is not None and sha256(path) == want
 
 
 def install(built, tmp, fmu_dir=FMU_DIR):
@@ -75,7 +67,7 @@ def install(built, tmp, fmu_dir=FMU_DIR):
     their source hashes and checksums in the manifest, under the exclusive lock."""
     fmu_dir = Path(fmu_dir)
     with fmu_lock(fmu_dir):
-        sums = {name: file_sha256(Path(tmp) / name) for name in built}
+        sums = {name: sha256(Path(tmp) / name) for name in built}
         for name in built:
             os.replace(Path(tmp) / name, fmu_dir / name)
         data = manifest(fmu_dir)
@@ -101,7 +93,7 @@ def check_installed(path, fmu_dir=FMU_DIR):
     st = p.stat()
     key = (str(p), st.st_size, st.st_mtime_ns)
     if _CHECKED.get(key) != recorded:
-        if file_sha256(p) != recorded:
+        if sha256(p) != recorded:
             raise FmuFileError(f"fmus/{p.name} is not the file the build wrote (its SHA-256 "
                                "differs from fmus/manifest.json): rebuild it with "
                                "`python -m orchestrator build`")

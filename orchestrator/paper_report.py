@@ -606,7 +606,6 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
         f"{c} {m:.3g} cm at t = {t:.3f} s ({'start-up' if s else 'during the tracking'})"
         for c, m, t, s in timing) + ("; the MAX is a start-up value on every curve"
                                      if all(s for *_, s in timing) else "") + ".")
-    scaling = gain_scaling(results, curves, error)
     parts, summary = gain_scaling_verdict(gain_scaling(results, curves, error))
     L.append("9. *The LPC's lead over the PID depends on the PID's gains*: the GA's PID gains "
              "(gains/tuned.toml; where they sit in their bounds: table below) scaled by "

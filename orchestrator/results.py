@@ -8,7 +8,6 @@ not write is never replaced. Project files are named relative to the project roo
 
 import ctypes
 import functools
-import hashlib
 import json
 import math
 import platform
@@ -19,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .files import atomic_dir
+from .files import atomic_dir, sha256
 from .paths import INSTALLED, ROOT, relative
 
 
@@ -59,14 +58,6 @@ def git_state():
 
 def git_commit():
     return git_state()[0]
-
-
-def sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def jsonable(x):

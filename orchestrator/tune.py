@@ -34,7 +34,7 @@ OUTPUTS = ("checkpoint.json", "history.csv", "convergence.png", "best.toml", "tu
 def _problem(system, kind, trajectory):
     """What is simulated, as plain data (stored in the checkpoint, checked on resume): the
     settings, every parameter, and each FMU file by name and SHA-256."""
-    from .results import sha256
+    from .files import sha256
     return {"kind": kind, "trajectory": trajectory, "settings": _jsonable(system.settings),
             "stop": system.stop, "step": system.step, "coupling": system.coupling,
             "monitor": list(_jsonable(system.monitor)),
