@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 from .errors import BuildError, ConfigError
-from .floor import floor_loop
+from .floor import floor_loop, mark, process_time
 from .paths import BUILD_DIR, FMU_DIR, ROOT
 
 BENCH_DIR = BUILD_DIR / "bench"  # generated null-FMU scripts and their FMUs (cached)
@@ -248,27 +248,7 @@ def _run_worker(task, payload):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _process_time(repeat):
-    """Best wall time of the whole ``run lemniscate --no-plot`` process [s]."""
-    best = math.inf
-    with tempfile.TemporaryDirectory(prefix="agv-bench-") as tmp:
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "lemniscate",
-                                   "--no-plot", "--out", os.path.join(tmp, "run")],
-                                  capture_output=True, text=True, cwd=ROOT)
-            dt = time.perf_counter() - t0
-            if proc.returncode != 0:
-                raise BuildError(f"run lemniscate failed: {proc.stderr.strip()[-200:]}")
-            best = min(best, dt)
-    return best
-
-
 # ---------------------------------------------------------------- report
-
-def _mark(ok):
-    return "meets target" if ok else "MISSES target"
-
 
 def cmd_bench(args):
     from . import build as B
@@ -293,7 +273,7 @@ def cmd_bench(args):
     print(f"40 s lemniscate, default (C loop, every 1 ms, FMU default gains): loop {loop:.3f} s, "
           f"real-time factor {real['t_end'] / loop:.1f}, {us:.1f} us/step, "
           f"MAE {real['mae'] * 1e3:.4f} mm "
-          f"[{_mark(loop <= TARGETS['loop_s'])} <= {TARGETS['loop_s']} s]")
+          f"[{mark(loop <= TARGETS['loop_s'])} <= {TARGETS['loop_s']} s]")
     py = min(real["python_loop"])
     print(f"  the same with the Python loop (--loop python): loop {py:.3f} s, "
           f"{py / n * 1e6:.1f} us/step, MAE {real['python_mae'] * 1e3:.4f} mm")
@@ -312,9 +292,9 @@ def cmd_bench(args):
           f"({real['multirate_reason']})")
 
     if not args.quick:
-        pt = fig["process_s"] = _process_time(repeat)
+        pt = fig["process_s"] = process_time(repeat)
         print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
-              f"[{_mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
+              f"[{mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
     if not args.no_native:
         from . import bench_native
         bench_native.report(repeat, args.quick, fig, real["mae"], us)
@@ -331,7 +311,7 @@ def cmd_bench(args):
     print(f"FMI floor (trivial FMUs, same interfaces, {floor_stop:g} s), raw calls from C: "
           f"{f_us:.1f} us/step = {f_us * 40000 / 1e6:.2f} s per 40 s run")
     print(f"  our master (C loop) on the trivial FMUs: {m_us:.1f} us/step = {ratio:.2f} x floor "
-          f"[{_mark(ratio <= TARGETS['master_ratio'])} <= {TARGETS['master_ratio']}]")
+          f"[{mark(ratio <= TARGETS['master_ratio'])} <= {TARGETS['master_ratio']}]")
     print(f"  real system: {us:.1f} us/step = {us / f_us:.2f} x floor; the FMUs' own work "
           f"(model, control law, outputs) is the {us - m_us:.1f} us/step above the master")
     print(f"  Python: raw ctypes calls from a Python loop {pf_us:.1f} us/step; our Python "
@@ -354,7 +334,7 @@ def cmd_bench(args):
         fig.update(rss_long_stop_s=args.hour, rss_long_mb=hr["rss_peak_mb"])
         print(f"peak RSS, {args.hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
               f"loop {hr['loop']:.0f} s, write {hr['write_s']:.0f} s): {hr['rss_peak_mb']:.0f} MB "
-              f"[{_mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
+              f"[{mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
     if args.json:
         _write_json(args.json, fig)
     return 0

@@ -16,8 +16,6 @@ Every measurement runs in a fresh subprocess (``python -m orchestrator.bench_nat
 """
 
 import json
-import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -25,6 +23,7 @@ import time
 from pathlib import Path
 
 from .errors import BuildError
+from .floor import mark, process_time
 from .paths import FMU_DIR, ROOT
 
 TARGETS = {"native_loop_s": 0.04, "native_process_s": 0.6}
@@ -145,27 +144,6 @@ def _run_worker(task, payload, missing_ok=False):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _process_time(repeat):
-    """Best wall time of the whole ``run lemniscate --no-plot`` process, native FMUs [s]."""
-    best = math.inf
-    extra = replace_args(native_system())
-    with tempfile.TemporaryDirectory(prefix="agv-bench-") as tmp:
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "lemniscate",
-                                   "--no-plot", "--out", os.path.join(tmp, "run"), *extra],
-                                  capture_output=True, text=True, cwd=ROOT)
-            dt = time.perf_counter() - t0
-            if proc.returncode != 0:
-                raise BuildError(f"run lemniscate (native) failed: {proc.stderr.strip()[-200:]}")
-            best = min(best, dt)
-    return best
-
-
-def _mark(ok):
-    return "meets target" if ok else "MISSES target"
-
-
 # ---------------------------------------------------------------- report
 
 def report(repeat, quick, fig, python_mae, python_us):
@@ -184,7 +162,7 @@ def report(repeat, quick, fig, python_mae, python_us):
     print(f"40 s lemniscate, native FMUs (C loop): loop {loop:.4f} s, real-time factor "
           f"{nat['t_end'] / loop:.0f}, {us:.2f} us/step ({python_us / us:.0f} x faster), MAE "
           f"{nat['mae'] * 1e3:.4f} mm, {same} the pythonfmu system's "
-          f"[{_mark(loop <= TARGETS['native_loop_s'])} <= {TARGETS['native_loop_s']} s]")
+          f"[{mark(loop <= TARGETS['native_loop_s'])} <= {TARGETS['native_loop_s']} s]")
     shares = ", ".join(f"{k} {v / n * 1e9:.0f}" for k, v in
                        sorted(nat["components"].items(), key=lambda kv: -kv[1]))
     print(f"  per FMU (ns/step, instrumented pass): {shares}")
@@ -199,9 +177,10 @@ def report(repeat, quick, fig, python_mae, python_us):
           f"{'identical to' if nat['monolithic_equal'] else 'DIFFERENT from'} the FMU system's")
     if quick:
         return
-    pt = fig["native_process_s"] = _process_time(repeat)
+    pt = fig["native_process_s"] = process_time(repeat, replace_args(native_system()),
+                                                "run lemniscate (native)")
     print(f"whole process 'run lemniscate --no-plot' with the native FMUs: {pt:.2f} s "
-          f"[{_mark(pt <= TARGETS['native_process_s'])} <= {TARGETS['native_process_s']} s]")
+          f"[{mark(pt <= TARGETS['native_process_s'])} <= {TARGETS['native_process_s']} s]")
     _other_masters(repeat, fig)
 
 

@@ -3,12 +3,19 @@
 ``floor_loop`` steps the FMUs with nothing around the calls (constant inputs, no gather, no
 status checks, no recording), from C (the kernel's ``agv_floor``) or from Python; both
 benches (:mod:`orchestrator.bench` for the pythonfmu FMUs, :mod:`orchestrator.bench_native`
-for their C twins) measure the master against it.
+for their C twins) measure the master against it. Also the two measurements both benches
+make alike: the whole process (``process_time``) and the verdict word (``mark``).
 """
 
+import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 from .errors import BuildError
+from .paths import ROOT
 
 
 def floor_loop(system, n_steps, in_c):
@@ -64,3 +71,25 @@ def floor_loop(system, n_steps, in_c):
     finally:
         for s in slaves:
             s.free()
+
+
+def process_time(repeat, extra=(), what="run lemniscate"):
+    """Best wall time [s] of ``repeat`` whole ``python -m orchestrator run lemniscate
+    --no-plot`` processes with the arguments ``extra`` (both benches)."""
+    best = math.inf
+    with tempfile.TemporaryDirectory(prefix="agv-bench-") as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", "lemniscate",
+                                   "--no-plot", "--out", os.path.join(tmp, "run"), *extra],
+                                  capture_output=True, text=True, cwd=ROOT)
+            dt = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise BuildError(f"{what} failed: {proc.stderr.strip()[-200:]}")
+            best = min(best, dt)
+    return best
+
+
+def mark(ok):
+    """The word beside a figure and its target."""
+    return "meets target" if ok else "MISSES target"
