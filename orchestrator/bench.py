@@ -66,8 +66,10 @@ def register(subparsers):
                    help="skip the floor with pythonfmu's own get/set (reference line)")
     p.add_argument("--every", type=int, default=10, metavar="N",
                    help="outer-loop multiple for the multi-rate comparison (default 10)")
-    p.add_argument("--no-native", action="store_true",
-                   help="skip the native-FMU figures (orchestrator/bench_native.py)")
+    p.add_argument("--fmus", choices=("both", "python", "native"), default="both",
+                   help="the FMU sets to measure: both side by side (default), only the "
+                        "pythonfmu set, or only the native set (orchestrator/bench_native.py)")
+    p.add_argument("--no-native", action="store_true", help="the same as --fmus python")
     p.add_argument("--json", metavar="FILE",
                    help="also write every figure, the targets, versions and git commit to FILE")
     p.set_defaults(func=cmd_bench)
@@ -265,6 +267,13 @@ def cmd_bench(args):
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     fig = {"repeat": repeat, "quick": args.quick, "cpus": os.cpu_count()}  # for --json
     print(f"bench: {os.cpu_count()} CPU(s), Python {sys.version.split()[0]}, best of {repeat}")
+    fmus = "python" if args.no_native else args.fmus
+    if fmus == "native":
+        from . import bench_native
+        bench_native.report(repeat, args.quick, fig)
+        if args.json:
+            _write_json(args.json, fig)
+        return 0
 
     real = _run_worker("real", {"repeat": repeat, "every": args.every,
                                 "instrument_stop": floor_stop})
@@ -295,7 +304,7 @@ def cmd_bench(args):
         pt = fig["process_s"] = process_time(repeat)
         print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
               f"[{mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
-    if not args.no_native:
+    if fmus == "both":
         from . import bench_native
         bench_native.report(repeat, args.quick, fig, real["mae"], us)
 
@@ -343,10 +352,8 @@ def cmd_bench(args):
 def _write_json(path, fig):
     """The figures with the targets, whether each is met, versions and commit (atomic)."""
     from .results import git_commit, versions
-    met = {"loop_s": fig["loop_s"] <= TARGETS["loop_s"],
-           "master_ratio": fig["master_ratio"] <= TARGETS["master_ratio"]}
-    if "process_s" in fig:
-        met["process_s"] = fig["process_s"] <= TARGETS["process_s"]
+    met = {key: fig[key] <= TARGETS[key]
+           for key in ("loop_s", "master_ratio", "process_s") if key in fig}
     if "rss_long_mb" in fig:
         met["rss_mb"] = fig["rss_long_mb"] <= TARGETS["rss_mb"]
     from .bench_native import TARGETS as NATIVE

@@ -146,8 +146,9 @@ def _run_worker(task, payload, missing_ok=False):
 
 # ---------------------------------------------------------------- report
 
-def report(repeat, quick, fig, python_mae, python_us):
-    """Measure and print the native figures into ``fig`` (bench's --json record)."""
+def report(repeat, quick, fig, python_mae=None, python_us=None):
+    """Measure and print the native figures into ``fig`` (bench's --json record); beside the
+    pythonfmu system's MAE [m] and µs/step when given (``bench --fmus both``)."""
     from . import build_c
     missing = [n for n in build_c.available() if not (FMU_DIR / n).is_file()]
     if missing:
@@ -158,10 +159,14 @@ def report(repeat, quick, fig, python_mae, python_us):
     us = loop / n * 1e6
     fig.update(native_loop_s=loop, native_us_per_step=us, native_mae_m=nat["mae"],
                native_components_us={k: v / n * 1e6 for k, v in nat["components"].items()})
-    same = "identical to" if nat["mae"] == python_mae else "DIFFERENT from"
+    faster = same = ""
+    if python_mae is not None:
+        faster = f" ({python_us / us:.0f} x faster)"
+        same = (", identical to" if nat["mae"] == python_mae else ", DIFFERENT from") + \
+            " the pythonfmu system's"
     print(f"40 s lemniscate, native FMUs (C loop): loop {loop:.4f} s, real-time factor "
-          f"{nat['t_end'] / loop:.0f}, {us:.2f} us/step ({python_us / us:.0f} x faster), MAE "
-          f"{nat['mae'] * 1e3:.4f} mm, {same} the pythonfmu system's "
+          f"{nat['t_end'] / loop:.0f}, {us:.2f} us/step{faster}, MAE "
+          f"{nat['mae'] * 1e3:.4f} mm{same} "
           f"[{mark(loop <= TARGETS['native_loop_s'])} <= {TARGETS['native_loop_s']} s]")
     shares = ", ".join(f"{k} {v / n * 1e9:.0f}" for k, v in
                        sorted(nat["components"].items(), key=lambda kv: -kv[1]))
@@ -177,9 +182,9 @@ def report(repeat, quick, fig, python_mae, python_us):
           f"{'identical to' if nat['monolithic_equal'] else 'DIFFERENT from'} the FMU system's")
     if quick:
         return
-    pt = fig["native_process_s"] = process_time(repeat, replace_args(native_system()),
-                                                "run lemniscate (native)")
-    print(f"whole process 'run lemniscate --no-plot' with the native FMUs: {pt:.2f} s "
+    pt = fig["native_process_s"] = process_time(repeat, ["--fmus", "native"],
+                                                "run lemniscate --fmus native")
+    print(f"whole process 'run lemniscate --fmus native --no-plot': {pt:.2f} s "
           f"[{mark(pt <= TARGETS['native_process_s'])} <= {TARGETS['native_process_s']} s]")
     _other_masters(repeat, fig)
 

@@ -80,3 +80,24 @@ def test_bench_quick_reports_the_native_figures(fmu_dir, tmp_path):
     assert round(fig["native_loop_s"], 4) == loop and fig["monolithic_equal"] is True
     assert rec["met"]["native_loop_s"] == (fig["native_loop_s"] <= rec["targets"]["native_loop_s"])
     assert fig["native_floor_us"] > 0 and fig["native_master_us"] > 0
+
+
+def test_bench_fmus_picks_the_set_it_measures(fmu_dir, tmp_path):
+    """--fmus native measures only the native set (no pythonfmu loop, floor or memory lines,
+    no comparison with a run it did not make); --fmus python leaves the native lines out."""
+    out_json = tmp_path / "native.json"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick", "--fmus",
+                           "native", "--json", str(out_json)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == 0.6562  # the same run as above
+    assert "FMU default gains" not in out and "FMI floor (trivial" not in out
+    assert "pythonfmu system's" not in out and "peak RSS" not in out
+    rec = json.loads(out_json.read_text())
+    assert "loop_s" not in rec["figures"] and set(rec["met"]) == {"native_loop_s"}
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick", "--fmus",
+                           "python", "--no-stock"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "native FMUs" not in proc.stdout and "FMU default gains" in proc.stdout
