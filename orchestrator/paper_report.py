@@ -202,7 +202,7 @@ def readings_markdown(rows, curves, default):
              "closeness of all cells. The LPC cells come first because the LPC (26) involves no "
              "gain this project tunes for the comparison, while the PID's cells, and with them "
              "the cues lpc_better and lemniscate_smallest, move with the PID's gain bounds "
-             "(REPORT.md, claim 9: fitness (44) improves without end as the PID's gains grow).",
+             "(REPORT.md, claim 9: the PID's MAE with its gains scaled by 2, 4 and 16).",
              "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for i, r in enumerate(ranked, 1):
