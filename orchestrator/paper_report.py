@@ -237,6 +237,31 @@ def table3_rows(results, curves, error):
     return rows
 
 
+def cell_ratios(rows):
+    """``[(ratio this/paper, curve, controller, metric)]`` over the Table-3 cells of ``rows``
+    (:func:`table3_rows`), smallest ratio first."""
+    out = []
+    for row in rows:
+        for ctrl in ("lpc", "pid"):
+            for m in TABLE_METRICS:
+                this, paper = row[f"{m}_{ctrl}_cm"], row[f"{m}_{ctrl}_paper_cm"]
+                out.append((this / paper, row["trajectory"], ctrl, m))
+    return sorted(out)
+
+
+def disagreement_sentence(rows):
+    """How far the absolute numbers are from the paper's Table 3, counted over its cells."""
+    cells = cell_ratios(rows)
+    near = sum(1 for r, *_ in cells if 0.5 <= r <= 2.0)
+    below = sum(1 for r, *_ in cells if r < 1.0)
+    def name(cell):
+        return f"{cell[1]} {cell[2].upper()} {cell[3]}"
+    return (f"Of the paper's {len(cells)} Table-3 cells, {near} are within a factor 2 of this "
+            f"reproduction's and {below} are larger than this reproduction's; the ratio "
+            f"this/paper runs from {cells[0][0]:.3g} ({name(cells[0])}) to {cells[-1][0]:.3g} "
+            f"({name(cells[-1])}).")
+
+
 def _val(row, m, ctrl):
     return row[f"{m}_{ctrl}_{'rad_s' if m == 'YAR' else 'cm'}"]
 
@@ -679,7 +704,8 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
     L += ["PID gains used: " + "; ".join(
         f"{c} Kp {q['Kp']:.4g}, Ki {q['Ki']:.4g}, Kd {q['Kd']:.4g}" for c, q in pid_g.items()) + ".", ""]
     L += ["## Where this reproduction disagrees with the paper", "",
-          "The absolute errors differ from Table 3 (closeness in table3.md): they depend on "
+          disagreement_sentence(rows) + " "
+          "The absolute errors depend on "
           "parameters the paper does not state (PI gains, omega_v, the regularisation, the "
           "PID's structure), Table 3 has no units and is not one signal's statistics (claim "
           "10). The comparison is therefore made on the relations the paper claims, above.", ""]

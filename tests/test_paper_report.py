@@ -180,3 +180,16 @@ def test_after_startup_verdict_counts_the_lpc_wins():
     assert (wins, total) == (3, 4) and "RMSE 0.2 vs 0.1" in text
     t["circle"]["lpc"]["RMSE"] = 0.05
     assert R.after_startup_verdict(t)[0] == 4
+
+
+def test_disagreement_sentence_counts_the_cells():
+    """Hand-made rows: one curve, 8 cells; the ratios this/paper are 1 (LPC) and 0.1 (PID)."""
+    row = {"trajectory": "circle"}
+    for m in R.TABLE_METRICS:
+        row[f"{m}_lpc_cm"], row[f"{m}_lpc_paper_cm"] = 2.0, 2.0
+        row[f"{m}_pid_cm"], row[f"{m}_pid_paper_cm"] = 0.1, 1.0
+    row["MAX_lpc_cm"] = 8.0  # ratio 4: outside a factor 2
+    text = R.disagreement_sentence([row])
+    assert text.startswith("Of the paper's 8 Table-3 cells, 3 are within a factor 2")
+    assert "4 are larger than this reproduction's" in text
+    assert "from 0.1 (circle PID" in text and "to 4 (circle LPC MAX)" in text
