@@ -108,8 +108,9 @@ def _summary(run, out):
     for name, m in run.errors.items():
         print(f"  {name} error: " + "  ".join(f"{k} {m[k]:.5g}" for k in ("MAE", "RMSE", "ME", "STD", "MAX"))
               + f" [m]  YAR {m['YAR']:.5g} [rad/s]")
+    from .paths import relative
     print(f"  loop wall time {r.wall_loop:.3f} s ({r.loop} loop), real-time factor {rtf:.1f}; "
-          f"results in {out}")
+          f"results in {relative(out)}")
 
 
 def _command():
