@@ -17,6 +17,10 @@ import numpy as np
 ERRORS = {"tracking": "tracker.e", "guidance": "planner.e_gui"}  # definition -> column
 YAW_RATE = "plant.phi_h_dot"
 
+# [s] the start-up is over after this: one hump of v_refd = V_amp |sin(omega_v t)| (5 s at the
+# default omega_v = 2 pi/10 rad/s); reports give the metrics of t > STARTUP beside the whole run's
+STARTUP = 5.0
+
 METRIC_ROWS = 1 << 13  # rows per block read back for the metrics (8192 x 38 x 8 B = 2.5 MB)
 
 
@@ -100,3 +104,14 @@ def result_metrics(result, error=None):
 def all_metrics(result):
     """``{definition: metrics}`` for every error definition the run has the column of."""
     return {name: m for name in ERRORS if (m := result_metrics(result, name))}
+
+
+def late_metrics(result, error=None, t0=STARTUP):
+    """Metrics of a RunResult over the samples after ``t0`` [s] only (the tracking after the
+    start-up), for ``error`` (default the run's own); empty if the run lacks the columns.
+    Reads the whole columns (a run of 40 s: 40 000 rows)."""
+    column = ERRORS[error or error_of(result)]
+    if column not in result.columns or YAW_RATE not in result.columns:
+        return {}
+    late = result.column("time") > t0
+    return tracking_metrics(result.column(column)[late], result.column(YAW_RATE)[late])

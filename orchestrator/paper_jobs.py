@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .defaults import OPTION
+from .metrics import STARTUP as LATER  # [s] the end of the start-up
 from .system import TRAJECTORIES
 
 CURVES = tuple(TRAJECTORIES)
@@ -39,7 +40,6 @@ FIGURE_COLUMNS = ("planner.x_d", "planner.y_d", "planner.kappa_d", "plant.x_h", 
                   "planner.e_gui", "tracker.V", "plant.phi_h_dot", "plant.a_lat", "plant.V_h",
                   "planner.v_refd", "tracker.u", "tracker.w", "plant.gamma")
 START_UP = 1.0  # [s] the start-up window of the yaw-rate cue
-LATER = 5.0  # [s] after this the start-up is over (one hump of v_refd)
 
 
 @dataclass

@@ -10,7 +10,7 @@ start-up, and the start-up's peak is written in the panel.
 
 import numpy as np
 
-LATER = 5.0  # [s] after this the start-up is over (one hump of v_refd)
+from .metrics import STARTUP as LATER  # [s] the end of the start-up
 REF = dict(color="0.75", lw=4.0, solid_capstyle="round", zorder=1, label="reference")
 
 

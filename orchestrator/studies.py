@@ -49,14 +49,17 @@ def friction_samples(nominal, n, seed=DEFAULT_SEED):
 
 def mc_task(system, overrides):
     """One Monte-Carlo sample (an evaluator task): the run with plant parameter
-    ``overrides``; returns its metrics for each error definition and its outcome."""
+    ``overrides``; returns its metrics for each error definition, over the whole run and
+    after the start-up (``<definition>-late``: t > metrics.STARTUP), and its outcome."""
     from .master import simulate
-    from .metrics import all_metrics
+    from .metrics import all_metrics, late_metrics
     system.components["plant"].parameters.update(overrides)
     r = simulate(system)
     if r.reason == "interrupted":
         raise KeyboardInterrupt
-    return {"errors": all_metrics(r), "reason": r.reason, "t_end": r.t_end}
+    errors = all_metrics(r)
+    errors.update({f"{name}-late": late_metrics(r, name) for name in list(errors)})
+    return {"errors": errors, "reason": r.reason, "t_end": r.t_end}
 
 
 def _metrics_cm(metrics):
@@ -66,7 +69,7 @@ def _metrics_cm(metrics):
 
 def coupling_study(curves, options, progress):
     from .api import simulate
-    from .metrics import error_of
+    from .metrics import error_of, late_metrics
     from .studies_report import yaw_time_constant
     rows = []
     for c in curves:
@@ -81,6 +84,7 @@ def coupling_study(curves, options, progress):
                              "error": error_of(run.result),
                              "tau_ms": 1e3 * yaw_time_constant(run.parameters),
                              **_metrics_cm({k: run.metrics[k] for k in ("MAE", "MAX")}),
+                             "late_MAE_cm": 100 * late_metrics(run.result)["MAE"],
                              "wall_s": run.result.wall_loop})
                 progress()
     return rows
@@ -103,7 +107,7 @@ def friction_study(curves, options, samples, seed, workers, scheduler, progress,
             for i, out in enumerate(outs):
                 row = {"trajectory": c, "controller": ctrl, "sample": i, **params[i],
                        "reason": out["reason"], "t_end": out["t_end"]}
-                for name in ERRORS:
+                for name in (*ERRORS, *(f"{e}-late" for e in ERRORS)):
                     for k, v in _metrics_cm(out["errors"].get(name, {})).items():
                         row[f"{name}_{k}"] = v
                 rows.append(row)

@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from .files import atomic_dir
+from .metrics import STARTUP
 
 INSENSITIVE = 0.05  # a spread of the MAE below 5 % of its median counts as insensitive
 
@@ -72,13 +73,15 @@ def _coupling_section(tmp, rows, Figure):
           f"L_h^2) = {tau:.3g} ms with the PI gains used: in Gauss-Seidel order it is stable "
           f"for h < 2 tau = {2 * tau:.3g} ms, in Jacobi coupling (the plant also reads the "
           f"torque one step late) only for h < tau = {tau:.3g} ms.", "",
-          "| curve | coupling | h [ms] | outcome | t_end [s] | MAE [cm] | MAX [cm] | bound predicts |",
-          "|---|---|---|---|---|---|---|---|"]
+          "| curve | coupling | h [ms] | outcome | t_end [s] | MAE [cm] | "
+          f"MAE t > {STARTUP:g} s [cm] | MAX [cm] | bound predicts |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         pred = "stable" if r["step_ms"] * 1e-3 < stable_bound(r["coupling"], r["tau_ms"] * 1e-3) \
             else "unstable"
         md.append(f"| {r['trajectory']} | {r['coupling']} | {r['step_ms']:g} | {r['reason']} | "
-                  f"{r['t_end']:g} | {r['MAE_cm']:.4g} | {r['MAX_cm']:.4g} | {pred} |")
+                  f"{r['t_end']:g} | {r['MAE_cm']:.4g} | {r['late_MAE_cm']:.4g} | "
+                  f"{r['MAX_cm']:.4g} | {pred} |")
     agree, disagree = coupling_verdict(rows)
     md += ["", f"The bound predicts the outcome of {len(agree)} of {len(rows)} runs" +
            ("." if not disagree else "; not of: " + ", ".join(
@@ -101,12 +104,14 @@ def _friction_section(tmp, rows, meta, Figure):
     import pandas as pd
     df = pd.DataFrame(rows)
     df.to_csv(tmp / "friction_mc.csv", index=False, float_format="%.6g")
-    errors = [e for e in ("guidance", "tracking") if f"{e}_MAE_cm" in df]
+    errors = [e for e in ("guidance", "guidance-late", "tracking", "tracking-late")
+              if f"{e}_MAE_cm" in df]
     md = ["## Friction robustness (Monte-Carlo)", "",
           f"{meta['samples']} samples per controller and curve, each of "
           f"{', '.join(meta['friction'])} uniform within +-{100 * meta['spread']:.0f} % of its "
           f"nominal value (seed {meta['seed']}; the same samples for both controllers). MAE and "
-          "MAX in cm, for each error definition.", "",
+          f"MAX in cm, for each error definition, over the whole run and over t > {STARTUP:g} s "
+          "(\"-late\": the tracking after the start-up).", "",
           "| curve | controller | error | completed | MAE p5 | p25 | p50 | p75 | p95 | MAX p95 |",
           "|---|---|---|---|---|---|---|---|---|---|"]
     for (c, ctrl), g in df.groupby(["trajectory", "controller"], sort=False):

@@ -69,3 +69,25 @@ def test_run_metrics_over_spilled_chunks_agree_to_rounding(runs):
     assert b["MAX"] == a["MAX"]
     for k in ("MAE", "RMSE", "ME", "STD", "YAR"):
         assert b[k] == pytest.approx(a[k], rel=1e-14), k
+
+
+def test_late_metrics_are_those_of_the_samples_after_the_start_up():
+    """Hand-made result: 10 samples at t = 1..10 s; the guidance error is 1 m up to t = 5 s
+    and -0.1 m after (the STARTUP boundary sample t = 5 s belongs to the start-up), the yaw
+    rate 2 rad/s then 0.5: over t > 5 s, MAE = RMSE = MAX = 0.1, ME = -0.1, STD = 0, YAR =
+    0.5 exactly; the whole run's metrics keep the start-up."""
+    from orchestrator.master import RunResult
+    from orchestrator.metrics import STARTUP, late_metrics
+    assert STARTUP == 5.0
+    t = np.arange(1.0, 11.0)
+    e = np.where(t <= 5.0, 1.0, -0.1)
+    yaw = np.where(t <= 5.0, 2.0, 0.5)
+    result = RunResult(columns=["time", "planner.e_gui", "plant.phi_h_dot"],
+                       data=np.column_stack([t, e, yaw]), completed=True, reason="finished",
+                       t_end=10.0, monitor=("planner", "e_gui", 0.4))
+    late = late_metrics(result)
+    assert late == pytest.approx({"MAE": 0.1, "RMSE": 0.1, "ME": -0.1, "STD": 0.0, "MAX": 0.1,
+                                  "YAR": 0.5}, abs=1e-15)
+    assert result_metrics(result)["MAE"] == pytest.approx(0.55)  # (5 * 1 + 5 * 0.1) / 10
+    assert late_metrics(result, t0=0.0) == pytest.approx(result_metrics(result), abs=1e-15)
+    assert late_metrics(result, "tracking") == {}  # no tracker.e column

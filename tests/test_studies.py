@@ -33,3 +33,24 @@ def test_bad_input(capsys, argv, words):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+
+
+def test_a_small_studies_run_reports_the_tracking_after_the_start_up(fmu_dir, tmp_path):
+    """Both studies on the circle with 2 friction samples on the native twins (the same runs
+    bit for bit, seconds instead of minutes): every row carries the metrics over t > 5 s
+    beside the whole run's, and STUDIES.md prints them with a verdict for each."""
+    import pandas as pd
+    out = tmp_path / "st"
+    assert main(["studies", "--only", "circle", "--samples", "2", "--workers", "0",
+                 "--fmus", "native", "--out", str(out), "--no-progress"]) == 0
+    md = (out / "STUDIES.md").read_text()
+    coupling = pd.read_csv(out / "coupling.csv")
+    done = coupling[coupling["reason"] == "finished"]
+    # after the start-up the error is the tracking's: smaller than the whole run's
+    assert len(done) >= 4 and (done["late_MAE_cm"] < done["MAE_cm"]).all()
+    assert "MAE t > 5 s [cm]" in md
+    mc = pd.read_csv(out / "friction_mc.csv")
+    assert len(mc) == 4 and (mc["guidance-late_MAE_cm"] < mc["guidance_MAE_cm"]).all()
+    for e in ("guidance", "guidance-late", "tracking", "tracking-late"):
+        assert f"- circle, {e} error: " in md
+        assert f"| circle | lpc | {e} | 2/2 |" in md
