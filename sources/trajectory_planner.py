@@ -14,7 +14,8 @@ The closest point is found globally at the first step and then followed locally
 (agv_laws.curves.PathProjection), so at the lemniscate's self-crossing it stays on the
 branch being followed. The outputs of a step use the pose inputs read at that step; a
 step whose pose equals the previous step's (a vehicle at rest, or inputs left
-unconnected) reuses the previous closest point, which depends on the pose only.
+unconnected) reuses the previous closest point, which depends on the pose only. Before the
+first step (t = 0) e_gui and s_gui are 0: no pose has been read yet.
 """
 
 import math
@@ -23,7 +24,7 @@ from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
 from agv_laws.curves import (ArcLengthCurve, PathProjection, arc_length_closed_form, circle,
-                             closest_global, ellipse, lemniscate, signed_distance, unwrap)
+                             ellipse, lemniscate, unwrap)
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   register, tuple_outputs)
 
@@ -106,12 +107,12 @@ class TrajectoryPlanner(Fmi2Slave):
         self._pose = None
         _, _, phi, _, _, _ = self._path.sample(0.0, 0.0)
         self.phi_d = phi
-        # before the first step: the closest point to the pose inputs' start values, found
-        # globally without being remembered (the first step searches again, globally)
-        path = self._path
-        hx, hy = self._sensed_point()
-        tau = closest_global(path.frame, hx, hy, path.tau_at(0.0))
-        self._publish(0.0, signed_distance(path.frame(tau), hx, hy), path.arc_length(tau))
+        # before the first step no pose has been read: the pose inputs still hold their start
+        # values, not the vehicle's (a master sets them from the plant before the first
+        # step), so e_gui and s_gui are 0 ("no reading") rather than the distance of an
+        # arbitrary point; a consumer that reads the planner at t = 0 (Jacobi coupling) then
+        # gets no error instead of a wrong one
+        self._publish(0.0, 0.0, 0.0)
 
     def _sensed_point(self):
         """The controlled point (22) of the pose inputs [m]."""

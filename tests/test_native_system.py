@@ -66,12 +66,11 @@ def test_mixed_systems_give_the_python_numbers(fmu_dir, native):
 
 
 def test_mixed_pid_system_under_jacobi_and_multi_rate(fmu_dir):
-    """PID on the tracking error, Jacobi coupling, planner/tracker/IK every 5 ms: native
-    tracker and plant only. (On the guidance error this run stops at the first step: the
-    planner's e_gui before its first long step ends is the one of its initialisation, from
-    the pose inputs' start values.)"""
+    """PID on the guidance error (the default), Jacobi coupling, planner/tracker/IK every
+    5 ms: native tracker and plant only; the run completes (the planner's outputs before its
+    first long step ends are its t = 0 outputs: no reading, e_gui = 0)."""
     def system(native):
-        s = make_system("circle", controller="pid", coupling="jacobi", stop=5.0, error="tracking")
+        s = make_system("circle", controller="pid", coupling="jacobi", stop=5.0)
         for name in native:
             comp = s.components[name]
             comp.fmu = str(Path(comp.fmu).with_name(build_c.NATIVE_TWINS[Path(comp.fmu).name]))
@@ -79,5 +78,5 @@ def test_mixed_pid_system_under_jacobi_and_multi_rate(fmu_dir):
             s.components[c].every = 5
         return s
     py, mixed = simulate(system(())), simulate(system(("tracker", "plant")))
-    assert (mixed.reason, mixed.t_end) == (py.reason, py.t_end) and py.t_end > 1.0
+    assert (mixed.reason, mixed.t_end) == (py.reason, py.t_end) == ("finished", 5.0)
     assert np.array_equal(mixed.data, py.data)

@@ -151,6 +151,35 @@ def test_guidance_error_on_the_circle_uses_the_pose_set_at_that_step(fmu_dir):
     assert angle > 2 * math.pi + 1.0  # more than a lap: s_gui is continuous over laps
 
 
+@pytest.mark.parametrize("name", ["TrajectoryPlanner.fmu", "TrajectoryPlannerC.fmu"])
+def test_before_the_first_step_the_guidance_outputs_are_no_reading(fmu_dir, name):
+    """At t = 0 the pose inputs hold their start values, not the vehicle's pose: the planner
+    publishes e_gui = s_gui = 0 (no reading), not the distance of the point (0, 0) from the
+    circle (-0.62 m with a = 0.08 m), which a Jacobi consumer would act on; the first step
+    uses the pose it is given."""
+    with open_fmu(fmu_dir / name, parameters={"curve": 1}) as (fmu, vr):
+        assert fmu.getReal([vr["e_gui"], vr["s_gui"]]) == [0.0, 0.0]
+        fmu.setReal([vr["x_h"], vr["y_h"], vr["phi_h"]], [0.75, 0.0, math.pi / 2])
+        fmu.doStep(0.0, 1e-3)
+        # h = (0.75, 0.08): |h| - 0.7, the path to the left of a point outside the circle
+        e = fmu.getReal([vr["e_gui"]])[0]
+        assert e == pytest.approx(math.hypot(0.75, 0.08) - 0.7, abs=1e-12)
+
+
+def test_jacobi_pid_starts_without_a_kick(fmu_dir):
+    """The PID reads the planner's t = 0 outputs in Jacobi coupling: its first command is
+    the PID of e_gui = 0, so w = 0 (it was -122 rad/s, then 1225 rad/s from the derivative,
+    with the guidance error of the point (0, 0)). After the first step the vehicle starts
+    on the path (axle-tangent), so the command stays that of a millimetre error: |w| is
+    bounded by Kp * 1 cm + Kd * (1 cm / 1 ms) = 2 + 20 rad/s with the committed gains."""
+    import orchestrator
+    run = orchestrator.simulate("circle", controller="pid", coupling="jacobi", stop=0.05,
+                                build=False)
+    w = run["tracker.w"]
+    assert w[0] == 0.0
+    assert np.max(np.abs(w)) < 22.0, np.max(np.abs(w))
+
+
 @pytest.mark.parametrize("curve", [2, 3])
 def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
     # the sensed point is put d = 5 cm to the right of the previous step's desired point

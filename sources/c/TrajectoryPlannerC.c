@@ -474,14 +474,8 @@ static int initialize(agv_instance *c) {
     for (k = 0; k < SEGMENTS; k++) segment_forward(p, k);
     p->has_tau = 0;
     p->has_pose = 0;
-    { /* before the first step: the closest point to the pose inputs' start values, found
-         globally without being remembered (the first step searches again, globally) */
-        double hx, hy, tau, f[6];
-        sensed_point(c, &hx, &hy);
-        tau = closest_global(p, hx, hy, tau_at(p, 0.0));
-        frame(p, tau, f);
-        publish(c, 0.0, signed_distance(f, hx, hy), arc_length_of(p, tau));
-    }
+    /* before the first step no pose has been read (trajectory_planner.py): 0, 0 */
+    publish(c, 0.0, 0.0, 0.0);
 #else
     publish(c, 0.0, 0.0, 0.0);
 #endif
