@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .defaults import DEFAULTS, OPTION, OPTIONS, SCENARIO_KEYS, help_text  # noqa: F401
 from .errors import ConfigError
-from .paths import FMU_DIR, require_checkout
+from .paths import FMU_DIR, relative, require_checkout
 
 
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
@@ -96,9 +96,10 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     if system is not None:
         for name, value in (("trajectory", trajectory), ("controller", controller),
                             ("scenario", scenario), ("start", start), ("error", error),
-                            ("fmus", fmus)):
+                            ("fmus", fmus), ("gains", gains)):
             if value is not None:
-                raise ConfigError(f"give either a system (--system) or a {name}, not both "
+                what = "gains file" if name == "gains" else name
+                raise ConfigError(f"give either a system (--system) or a {what}, not both "
                                   "(edit the SSD instead)")
         from .ssp_import import read_system
         sysm = read_system(system)
@@ -120,7 +121,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                                 _pick("error", given, file_settings),
                                 _pick("fmus", given, file_settings))
         label = Path(scenario).stem if scenario is not None else sysm.label
-    settings = {name: _pick(name, given, file_settings) for name in OPTION}
+    settings = {name: _pick(name, given, file_settings) for name in OPTION
+                if system is None or name in SYSTEM_SETTINGS}
     _check_choices(settings)
     sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
     sysm.step_timeout = settings["step_timeout"]
@@ -145,9 +147,16 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     if system is None:  # the gains file fills what is still unset
         G.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])
     sysm.label = _label(label)
-    sysm.settings = dict(settings, trajectory=trajectory, scenario=scenario and str(scenario),
-                         system=system and str(system))
+    sysm.settings = dict(settings, trajectory=trajectory,
+                         scenario=scenario and relative(scenario),
+                         system=system and relative(system))
     return sysm
+
+
+# the settings an SSD system takes (the rest are fixed by the SSD: its components, their
+# parameters and the monitor; the gains file, start and error readings apply to the built-in
+# Figure 2 system only)
+SYSTEM_SETTINGS = ("stop", "step", "coupling", "e_max", "step_timeout")
 
 
 def _pick(name, given, file_settings):

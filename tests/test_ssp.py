@@ -192,6 +192,9 @@ def test_cli_export_then_run_system(fmu_dir, tmp_path, capsys):
     (["export-ssp", "spiral"], "unknown trajectory 'spiral'"),
     (["run", "lemniscate", "--system", "x.ssd"], "give either a system (--system) or a trajectory, not both"),
     (["run", "--system", "/nonexistent/x.ssp"], "system file not found"),
+    # an SSD fixes its components' parameters: a gains file would be silently ignored
+    (["run", "--system", "x.ssd", "--gains", "paper"],
+     "give either a system (--system) or a gains file, not both"),
 ])
 def test_export_and_system_usage_errors(fmu_dir, tmp_path, capsys, argv, message):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2
@@ -290,3 +293,16 @@ def test_replace_with_an_fmu_lacking_a_needed_input(exported, fmu_dir, tmp_path,
     err = error_line(capsys.readouterr().err)
     assert code == 2, err
     assert "pi_left" in err and "'v_ref'" in err
+
+
+def test_an_ssd_run_records_only_the_settings_it_takes(exported):
+    """The settings of an SSD run are the SSD's stop, step, coupling, e_max (and the
+    keyword step_timeout), not the built-in system's defaults of controller, start, error or
+    gains, which do not apply to it; the SSD is named relative to the project root."""
+    from orchestrator.config import make_system
+    from orchestrator.paths import relative
+    _, paths = exported
+    sysm = make_system(system=str(paths["ssd"]), stop=0.5)
+    assert set(sysm.settings) == {"stop", "step", "coupling", "e_max", "step_timeout",
+                                  "trajectory", "scenario", "system"}
+    assert sysm.settings["stop"] == 0.5 and sysm.settings["system"] == relative(paths["ssd"])
