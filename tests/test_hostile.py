@@ -307,7 +307,11 @@ def test_two_signals_during_a_long_step_are_an_interruption_not_a_fault(fmu_dir,
     line = proc.stderr.readline()
     while line and not line.startswith("simulating"):
         line = proc.stderr.readline()
-    time.sleep(0.5)
+    # "simulating" comes before the FMUs are loaded; on a loaded machine that takes over a
+    # second, and a signal then interrupts before the first step (nothing to save). With
+    # dt_max = 1e-8 every step takes about a second and 5 s of simulated time would take
+    # over an hour, so 3 s in the loop is certainly inside a step
+    time.sleep(3.0)
     proc.send_signal(signal.SIGTERM)
     time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)  # the second one lands inside the plant's long step
