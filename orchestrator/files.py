@@ -143,10 +143,14 @@ def check_output_dir(path, option="--out"):
         raise ConfigError(f"{option} {path}: exists and is not a directory; "
                           "choose a new directory name")
     if p.is_dir() and not written_by_project(p):
-        sample = sorted(set(os.listdir(p)) - {MARKER})[:1]
+        try:
+            sample = sorted(set(os.listdir(p)) - {MARKER})[:1]
+        except OSError:  # an unreadable directory: nothing of it can be shown
+            sample = []
+        what = f"e.g. {sample[0]!r}; " if sample else ""
         raise ConfigError(f"{option} {path}: the directory holds files this project did not "
-                          f"write (e.g. {sample[0]!r}; a result directory carries the marker "
-                          f"{MARKER}); choose a new or empty directory")
+                          f"write ({what}a result directory carries the marker {MARKER} "
+                          "listing them); choose a new or empty directory")
     _probe_writable(p, option)
     return p
 

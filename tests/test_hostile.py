@@ -92,6 +92,21 @@ def test_out_directory_with_user_files_is_refused_and_kept(fmu_dir, tmp_path, co
     assert snapshot(mine) == before and sorted(os.listdir(tmp_path)) == ["mine"]
 
 
+def test_out_holding_only_an_unreadable_marker_is_refused_in_one_line(tmp_path):
+    """A directory whose only entry is a marker that is not the project's (garbage, or a
+    directory of that name): refused with the one-line error, no example file to name (it
+    raised IndexError)."""
+    from orchestrator.errors import ConfigError
+    from orchestrator.files import MARKER, check_output_dir
+    for make in (lambda m: m.write_text("not json"), lambda m: m.mkdir()):
+        d = tmp_path / f"d{len(list(tmp_path.iterdir()))}"
+        d.mkdir()
+        make(d / MARKER)
+        with pytest.raises(ConfigError, match="holds files this project did not write "
+                                              r"\(a result directory carries the marker"):
+            check_output_dir(d)
+
+
 def test_out_as_the_current_directory_or_a_file_is_refused(fmu_dir, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
     for out in (str(tmp_path) + "/", ".", "./"):
