@@ -94,8 +94,9 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     out : path, optional
         Output directory (default ``results/tune-<kind>-<trajectory>``).
     gains_out : path, optional
-        Gains file to update with the best gains if they beat the gains already there
-        (default: write no gains file).
+        Gains file to update with the best gains if they beat the gains already there:
+        ``tuned`` or ``paper`` (the committed files, as for ``gains``) or a path (default:
+        write no gains file).
     accept_worse : bool
         Write ``gains_out`` even if the new gains are worse than the ones there.
     resume, force : bool
@@ -160,6 +161,8 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     label = f"tune-{kind}-{trajectory}" + ("" if kind == "pid" else f"-{system.settings['controller']}")
     out = _check_out(Path(out) if out else RESULTS_DIR / label)
     if gains_out is not None:
+        from .gains import gains_path
+        gains_out = gains_path(gains_out)  # "tuned", "paper": the committed files, as --gains
         _check_gains_out(gains_out)
     checkpoint = out / "checkpoint.json"
     problem = _problem(system, kind, trajectory)

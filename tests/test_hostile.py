@@ -145,6 +145,29 @@ def _tuned_copy(tmp_path):
     return gains
 
 
+def test_tune_gains_out_preset_names_the_committed_file(fmu_dir, tmp_path, capsys, monkeypatch):
+    """--gains-out tuned means the file --gains tuned reads (here a copy, by patching the
+    preset table): compared with it and kept, never a new file ./tuned beside it (it was
+    compared with gains/tuned.toml and then written to ./tuned)."""
+    from orchestrator import gains as G
+    from orchestrator.cli import main
+    copy = _tuned_copy(tmp_path)
+    before = copy.read_bytes()
+    monkeypatch.setitem(G.GAINS_PRESETS, "tuned", copy)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    bad = ["tune", "pid", "--trajectory", "circle", "--population", "2", "--generations", "0",
+           "--stop", "2", "--workers", "0", "--bounds", "Kp=0:0.1", "--bounds", "Ki=0:0.1",
+           "--bounds", "Kd=0:0.01"]
+    assert main(bad + ["--out", str(tmp_path / "t1"), "--gains-out", "tuned"]) == 0
+    assert "kept the gains in" in capsys.readouterr().err
+    assert copy.read_bytes() == before and os.listdir(work) == []
+    assert main(bad + ["--out", str(tmp_path / "t2"), "--gains-out", "tuned",
+                       "--accept-worse"]) == 0, capsys.readouterr().err  # written: into the copy
+    assert copy.read_bytes() != before and os.listdir(work) == []
+
+
 def test_tune_never_replaces_gains_unasked_nor_with_worse_ones(fmu_dir, tmp_path, capsys):
     from orchestrator.cli import main
     gains = _tuned_copy(tmp_path)
