@@ -49,14 +49,15 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None,
     from . import build as B
     from .evaluators import map_tasks
     from .files import check_output_dir
-    from .gains import load_gains
     from .paper_report import write_paper, write_partial
     from .results import git_state
     git_state()  # the commit and the tree's state as the paper starts (cached for the process)
     curves = check_trajectories(curves) if curves else CURVES
     out = check_output_dir(out if out is not None else PAPER_DIR)
     partial = check_output_dir(out.parent / f"{out.name}.partial")
-    load_gains(gains)  # a bad gains file is refused before anything runs
+    from .config import make_system
+    for c in curves:  # a bad gains file, or one without a curve's PID table, is refused
+        make_system(c, controller="pid", gains=gains)  # before anything runs
     B.ensure_built(log=lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
     todo = jobs(curves, gains)

@@ -102,9 +102,10 @@ def run_job(job):
     from .api import simulate
     options = dict(job.options)
     scale = options.pop("pid_scale", None)
-    if scale is not None:  # the committed gains of the curve, scaled
-        from .gains import load_gains
-        g = load_gains(options["gains"])["pid"][options["trajectory"]]
+    if scale is not None:  # the committed gains of the curve (as make_system resolves them), scaled
+        from .config import make_system
+        g = make_system(options["trajectory"], controller="pid",
+                        gains=options["gains"]).components["tracker"].parameters
         options["parameters"] = {f"tracker.{k}": scale * g[k] for k in ("Kp", "Ki", "Kd")}
     run = simulate(build=False, **options)
     if run.reason == "interrupted":

@@ -187,3 +187,16 @@ def test_without_a_c_compiler_run_uses_the_python_loop_and_says_so(fmu_dir, tmp_
     assert proc.stderr.strip().splitlines()[-1].startswith(
         "error: the C stepping kernel is not available: no C compiler found")
     assert "Traceback" not in proc.stderr and not (tmp_path / "c").exists()
+
+
+def test_paper_with_gains_lacking_a_curve_is_refused_before_any_run(fmu_dir, tmp_path):
+    """A gains file without the [pid.circle] table: one line naming the table, exit 2, no
+    output (it ran every job and then raised KeyError in the gain-scaling jobs)."""
+    gains = tmp_path / "g.toml"
+    gains.write_text("[pi]\nKp = 100.0\nKi = 1000.0\n[pid.lemniscate]\nKp = 1.0\nKi = 0.0\nKd = 0.0\n")
+    out = tmp_path / "p"
+    proc = cli("paper", "--gains", str(gains), "--out", str(out), "--no-progress")
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "has no [pid.circle] table" in lines[0], proc.stderr
+    assert not out.exists() and not (tmp_path / "p.partial").exists()
