@@ -44,11 +44,11 @@ class Run:
     """
 
     def __init__(self, system, result):
-        from .metrics import all_metrics, result_metrics
+        from .metrics import all_metrics, error_of
         self.system = system
         self.result = result
-        self.metrics = result_metrics(result)
-        self.errors = all_metrics(result)
+        self.errors = all_metrics(result)  # one pass over the recording per definition
+        self.metrics = self.errors.get(error_of(result), {})
 
     completed = property(lambda self: self.result.completed)
     reason = property(lambda self: self.result.reason)

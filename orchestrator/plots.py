@@ -8,6 +8,8 @@ path is shown beside the drive unit's; error panels are scaled to the tracking a
 start-up, and the start-up's peak is written in the panel.
 """
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from .metrics import STARTUP as LATER  # [s] the end of the start-up
@@ -65,9 +67,30 @@ def path(ax, ref, runs, body=True):
     ax.legend(fontsize=7)
 
 
+class _Columns(Mapping):
+    """A run's columns by name, each read from the recording when first asked for (a long,
+    spilled run: only the dozen plotted columns are read, not all of them)."""
+
+    def __init__(self, result):
+        self._result, self._read = result, {}
+
+    def __getitem__(self, name):
+        if name not in self._read:
+            if name not in self._result.columns:
+                raise KeyError(name)
+            self._read[name] = self._result.column(name)
+        return self._read[name]
+
+    def __iter__(self):
+        return iter(self._result.columns)
+
+    def __len__(self):
+        return len(self._result.columns)
+
+
 def run_plots(result, out_dir):
     """Write tracking.png and dynamics.png for one run; return the file names."""
-    col = {c: result.column(c) for c in result.columns}
+    col = _Columns(result)
     t = col["time"]
     label = result_label(result)
     names = []
