@@ -31,24 +31,10 @@ MONOLITHIC = ROOT / "benchmarks" / "monolithic.py"
 
 
 def native_system(trajectory="lemniscate", controller="lpc"):
-    """The Figure 2 system with the native twin of every FMU."""
-    from .build_c import NATIVE_TWINS
+    """The Figure 2 system with the native twin of every FMU (``--fmus native``)."""
     from .system import figure2_system
-    s = figure2_system(trajectory, controller)
-    for c in s.components.values():
-        c.fmu = str(Path(c.fmu).with_name(NATIVE_TWINS[Path(c.fmu).name]))
-    return s
+    return figure2_system(trajectory, controller, fmus="native")
 
-
-def replace_args(system):
-    """``--replace COMP=PATH`` arguments that give ``system``'s FMUs to the CLI."""
-    out = []
-    for name, c in system.components.items():
-        out += ["--replace", f"{name}={c.fmu}"]
-    return out
-
-
-# ---------------------------------------------------------------- workers (subprocess side)
 
 def _work_native(args):
     from .floor import floor_loop
@@ -193,7 +179,7 @@ def _other_masters(repeat, fig):
     with tempfile.TemporaryDirectory(prefix="agv-bench-ssp-") as tmp:
         out = Path(tmp) / "lemniscate"
         proc = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp", "lemniscate",
-                               "--out", str(out), *replace_args(native_system())],
+                               "--out", str(out), "--fmus", "native"],
                               capture_output=True, text=True, cwd=ROOT)
         if proc.returncode != 0:
             raise BuildError(f"export-ssp (native) failed: {proc.stderr.strip()[-200:]}")
