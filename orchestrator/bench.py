@@ -351,7 +351,7 @@ def cmd_bench(args):
 
 def _write_json(path, fig):
     """The figures with the targets, whether each is met, versions and commit (atomic)."""
-    from .results import git_commit, versions
+    from .results import command_line, git_commit, versions
     met = {key: fig[key] <= TARGETS[key]
            for key in ("loop_s", "master_ratio", "process_s") if key in fig}
     if "rss_long_mb" in fig:
@@ -361,7 +361,7 @@ def _write_json(path, fig):
         if key in fig:
             met[key] = fig[key] <= NATIVE[key]
     record = {"figures": fig, "targets": {**TARGETS, **NATIVE}, "met": met, "versions": versions(),
-              "git_commit": git_commit(), "command": sys.argv}
+              "git_commit": git_commit(), "command": command_line()}
     tmp = f"{path}.tmp-{os.getpid()}"
     with open(tmp, "w") as f:
         json.dump(record, f, indent=1, sort_keys=True)

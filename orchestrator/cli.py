@@ -113,10 +113,6 @@ def _summary(run, out):
           f"results in {relative(out)}")
 
 
-def _command():
-    return ["python", "-m", "orchestrator", *sys.argv[1:]]
-
-
 def cmd_run(args):
     from . import build as B
     from . import fmu_store
@@ -132,7 +128,8 @@ def cmd_run(args):
     if fmu_store.uses_project_fmus(system):
         built = B.ensure_built(log=lambda m: print(m, file=sys.stderr))
         if built:
-            print(f"built {len(built)} FMU(s) into fmus/", file=sys.stderr)
+            from .paths import FMU_DIR, relative
+            print(f"built {len(built)} FMU(s) into {relative(FMU_DIR)}", file=sys.stderr)
     with deferred_signals() as stop:  # from the first step to the last file written
         code = _run_and_save(system, args, out, stop)
     if stop[0] is True and code != EXIT_INTERRUPTED:  # a signal (not a step timeout)
@@ -161,7 +158,8 @@ def _run_and_save(system, args, out, stop):
               file=sys.stderr)
     result.label = system.label
     run = Run(system, result)
-    run.save(out, plot=not args.no_plot, command=_command())  # signals wait until it is done
+    from .results import command_line
+    run.save(out, plot=not args.no_plot, command=command_line())  # signals wait until it is done
     _summary(run, out)
     if result.reason == "interrupted":
         return EXIT_INTERRUPTED

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .errors import FmuFileError
 from .files import sha256
-from .paths import FMU_DIR, SOURCES_DIR
+from .paths import FMU_DIR, SOURCES_DIR, relative
 
 LAWS = SOURCES_DIR / "agv_laws"
 # FMU file name -> slave script in sources/
@@ -94,8 +94,9 @@ def check_installed(path, fmu_dir=FMU_DIR):
     key = (str(p), st.st_size, st.st_mtime_ns)
     if _CHECKED.get(key) != recorded:
         if sha256(p) != recorded:
-            raise FmuFileError(f"fmus/{p.name} is not the file the build wrote (its SHA-256 "
-                               "differs from fmus/manifest.json): rebuild it with "
+            where = relative(p.parent)
+            raise FmuFileError(f"{where}/{p.name} is not the file the build wrote (its SHA-256 "
+                               f"differs from {where}/manifest.json): rebuild it with "
                                "`python -m orchestrator build`")
         _CHECKED[key] = recorded
 

@@ -12,6 +12,7 @@ import json
 import math
 import platform
 import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 
@@ -54,6 +55,12 @@ def git_state():
         return head.stdout.strip() or None, bool(status.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         return None, None
+
+
+def command_line():
+    """The command line of this process as ``python -m orchestrator ...`` (the arguments as
+    given; no machine path of the script), for the outputs that record it."""
+    return ["python", "-m", "orchestrator", *sys.argv[1:]]
 
 
 def git_commit():

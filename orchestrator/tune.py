@@ -204,13 +204,14 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     atomic_write(out / "convergence.png", ga.convergence_png(
         state, f"GA {kind}, fitness {'(44)' if kind == 'pid' else '(19)'}, {trajectory}"))
     from .gains import format_gains
+    from .results import command_line
     atomic_write(out / "best.toml", format_gains(
         {"pi": values} if kind == "pi" else {"pid": {trajectory: values}},
         (f"best gains of {label}",)).encode())
     summary = {"label": label, "best": genes, "fitness": f, "reason": reason, "t_end": t_end,
                "wall_time_s": wall, "workers": ev.where, "config": config,
                "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
-               "gains_written": written, "command": _command(), "versions": provenance}
+               "gains_written": written, "command": command_line(), "versions": provenance}
     atomic_write(out / "tune.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
     return dict(summary, out=out, evaluations=state["evaluations"])
 
@@ -277,11 +278,6 @@ def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, sy
 def _versions():
     from .results import versions
     return versions()
-
-
-def _command():
-    """The command line as ``python -m orchestrator ...`` (no machine paths of the script)."""
-    return ["python", "-m", "orchestrator", *sys.argv[1:]]
 
 
 def _checkpointed(checkpoint):
