@@ -6,6 +6,7 @@ start-up); track-loss plots carry the e_MAX line, K-sensitivity errors are on a 
 
 import numpy as np
 
+from .metrics import ERRORS as ERROR_COLUMN  # error definition -> recorded column
 from .paper_jobs import K_VALUES, OFF_PATH_START
 from .plots import REF, figure, path, save, zoomed
 from .system import E_MAX
@@ -26,7 +27,7 @@ def _save(fig, out, name, names):
 def write_figures(results, curves, error, out):
     """Write every figure into ``out``; return their names."""
     names = []
-    err_col = "planner.e_gui" if error == "guidance" else "tracker.e"
+    err_col = ERROR_COLUMN[error]
     for c in curves:
         i = CURVE_INDEX[c]
         lpc, pid = results[("main", c, "lpc")]["columns"], results[("main", c, "pid")]["columns"]

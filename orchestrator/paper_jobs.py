@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .defaults import OPTION
+from .metrics import ERRORS as ERROR_COLUMN  # error definition -> recorded column
 from .metrics import STARTUP as LATER  # [s] the end of the start-up
 from .system import TRAJECTORIES
 
@@ -119,7 +120,7 @@ def run_job(job):
            "yaw_peak": _peak(yaw, t > 0), "w_peak": _peak(run["tracker.w"], t > 0),
            "gamma_max": _peak(run["plant.gamma"], t > 0),
            "gamma_max_later": _peak(run["plant.gamma"], t > LATER)}
-    for name, col in (("tracking", "tracker.e"), ("guidance", "planner.e_gui")):
+    for name, col in ERROR_COLUMN.items():
         e = np.abs(run[col])
         out[f"t_max_{name}"] = float(t[int(np.argmax(e))]) if len(e) else float("nan")
     if job.columns:

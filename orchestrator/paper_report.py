@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from .files import atomic_dir
+from .metrics import ERRORS as ERROR_COLUMN  # error definition -> recorded column
 from .paper_jobs import (A_READINGS, CURVES, ERRORS, GAMMA_LIMIT, K_VALUES, LATER, OFF_PATH_START,
                          PID_GAIN_FACTORS, POOR_PID, START_UP, STARTS)
 
@@ -321,7 +322,7 @@ def after_startup(results, curves, error, t0=LATER):
     """{curve: {ctrl: metrics in cm}} of the main runs over t > t0 only (the tracking after the
     start-up), from the recorded columns."""
     from .metrics import tracking_metrics
-    col = "planner.e_gui" if error == "guidance" else "tracker.e"
+    col = ERROR_COLUMN[error]
     out = {}
     for c in curves:
         out[c] = {}
@@ -590,7 +591,7 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
         settle, late = [], []
         for k in K_VALUES:
             col = results[("ksens", c, k)]["columns"]
-            e = col["planner.e_gui" if error == "guidance" else "tracker.e"]
+            e = col[ERROR_COLUMN[error]]
             settle.append(settle_time(col["time"], e))
             late.append(100.0 * float(np.mean(np.abs(e[col["time"] > 20.0]))))
         ok, text = k_verdict(settle, late)

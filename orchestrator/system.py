@@ -24,6 +24,7 @@ from .defaults import OPTION
 from .errors import ConfigError, FmuFileError
 from .fmi import FmuFile
 from .fmu_store import check_installed
+from .metrics import ERRORS
 from .paths import FMU_DIR
 
 TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve
@@ -89,7 +90,7 @@ CONTROLLERS = {
                                    ("plant.gamma_max", "tracker.gamma_max")),
                             offset_terms=(("tracker.a", 1.0), ("plant.L_b", -1.0))),
 }
-ERROR_COLUMNS = {"tracking": ("tracker", "e"), "guidance": ("planner", "e_gui")}
+ERROR_COLUMNS = {name: tuple(col.split(".")) for name, col in ERRORS.items()}  # (comp, var)
 ERROR_SIGNAL = {"tracking": 1, "guidance": 2}  # the PID's error_signal for each error
 assert set(ERROR_COLUMNS) == set(OPTION["error"].choices)
 
