@@ -17,7 +17,6 @@
 import hashlib
 import io
 import posixpath
-import zipfile
 
 from .errors import FmuFileError
 from .paths import relative
@@ -121,8 +120,3 @@ def register_modules(f):
     for module, digest in f.python_modules.items():
         _LOADED.setdefault(module, (digest, f.path))
 
-
-def read_member(path, member):
-    """The bytes of ``member`` in zip ``path``."""
-    with zipfile.ZipFile(path) as z:
-        return z.read(member)

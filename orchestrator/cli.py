@@ -3,7 +3,7 @@
 argparse only: each command turns its arguments into a keyword call of a library function
 (:func:`orchestrator.api.simulate`, :func:`orchestrator.tune.tune`,
 :func:`orchestrator.paper.run_paper`, ...) and prints the outcome; the defaults shown in
-the help come from :data:`orchestrator.config.OPTIONS`. No library module imports this one.
+the help come from :data:`orchestrator.defaults.OPTIONS`. No library module imports this one.
 
 Exit codes: 0 run finished (or command succeeded); 1 the run did not complete (track lost,
 diverged, FMU fault), a build failed or a cluster was lost; 2 bad input (nothing simulated,

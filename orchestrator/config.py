@@ -3,8 +3,8 @@
 ``make_system(trajectory, controller=..., parameters=..., ...)`` is the only place where a
 run is configured. The CLI, ``tune``, ``export-ssp``, ``paper``, ``studies``, ``bench`` and
 the Python API (:func:`orchestrator.simulate`) all call it with keywords; none of them
-passes an argparse namespace, and the help texts of the CLI read their defaults from
-``OPTIONS`` below.
+passes an argparse namespace, and the help texts of the CLI read their defaults from the
+same table, :data:`orchestrator.defaults.OPTIONS`.
 
 Precedence (highest first), the same for every setting:
 
@@ -27,7 +27,7 @@ import os
 import re
 from pathlib import Path
 
-from .defaults import DEFAULTS, OPTION, OPTIONS, SCENARIO_KEYS, help_text  # noqa: F401
+from .defaults import DEFAULTS, OPTION, help_text  # noqa: F401  (help_text: for the CLI)
 from .errors import ConfigError
 from .paths import FMU_DIR, relative, require_checkout
 

@@ -44,7 +44,7 @@ from .errors import ConfigError, FmuCallError
 from .fmi import Slave, extraction_for
 from .recording import CHUNK_ROWS
 from .signals import StopFlag, deferred_signals
-from .stepping import BOUND, KERNEL_STEPS, context, run_loop  # noqa: F401  (BOUND, KERNEL_STEPS: the loop's limits)
+from .stepping import context, run_loop
 from .system import split_name, start_values, topological_order, validate
 
 
