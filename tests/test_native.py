@@ -8,7 +8,6 @@ import random
 import re
 import xml.etree.ElementTree as ET
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -21,13 +20,6 @@ from orchestrator.errors import FmuCallError
 from orchestrator.fmi import FmuFile, Slave, extraction_for
 
 PAIRS = sorted(build_c.built_twins().items())
-SOURCES = Path(build_c.ROOT) / "sources"
-# Interface additions of the guidance-error work (TrajectoryPlanner: a, pose inputs, e_gui,
-# s_gui; PidTracker: error_signal, e_gui; LpcTricycleTracker.fmu): the native twins serve
-# the interfaces with and without them, and are tested against whichever this checkout has.
-GUIDANCE = 'Var("e_gui"' in (SOURCES / "trajectory_planner.py").read_text()
-PID_SIGNAL = 'Var("error_signal"' in (SOURCES / "pid_tracker.py").read_text()
-TRICYCLE = "LpcTricycleTracker.fmu" in build_c.built_twins()
 
 
 @pytest.fixture(scope="module")
@@ -136,14 +128,11 @@ DEFAULTS = {
     "AgvPlantC.fmu": {**{n: getattr(PlantParams(), n) for n in PlantParams.__dataclass_fields__},
                       "R_b": P.R_B, "x0": 0.0, "y0": 0.0, "phi0": 0.0, "dt_max": P.DT_MAX},
 }
-if GUIDANCE:
-    DEFAULTS["TrajectoryPlannerC.fmu"]["a"] = P.LPC_A
-if PID_SIGNAL:
-    DEFAULTS["PidTrackerC.fmu"]["error_signal"] = 1
-if TRICYCLE:
-    DEFAULTS["LpcTricycleTrackerC.fmu"] = {
-        "K": P.LPC_K, "a": P.LPC_A, "L_b": P.L_B, "gamma_min": P.GAMMA_MIN,
-        "gamma_max": P.GAMMA_MAX, "K_gamma": P.TRI_K_GAMMA, "speed_form": P.TRI_SPEED_FORM}
+DEFAULTS["TrajectoryPlannerC.fmu"]["a"] = P.LPC_A
+DEFAULTS["PidTrackerC.fmu"]["error_signal"] = 1
+DEFAULTS["LpcTricycleTrackerC.fmu"] = {
+    "K": P.LPC_K, "a": P.LPC_A, "L_b": P.L_B, "gamma_min": P.GAMMA_MIN,
+    "gamma_max": P.GAMMA_MAX, "K_gamma": P.TRI_K_GAMMA, "speed_form": P.TRI_SPEED_FORM}
 
 
 def _slave(path, name="t"):
@@ -196,14 +185,11 @@ BAD = [
     ("AgvPlant.fmu", {"x0": math.nan}),
     ("AgvPlant.fmu", {"dt_max": 0.0}),
 ]
-if GUIDANCE:
-    BAD += [("TrajectoryPlanner.fmu", {"a": -0.01})]
-if PID_SIGNAL:
-    BAD += [("PidTracker.fmu", {"error_signal": 3})]
-if TRICYCLE:
-    BAD += [("LpcTricycleTracker.fmu", {"a": 0.0}), ("LpcTricycleTracker.fmu", {"K_gamma": math.nan}),
-            ("LpcTricycleTracker.fmu", {"gamma_min": 0.2, "gamma_max": -0.2}),
-            ("LpcTricycleTracker.fmu", {"speed_form": 0})]
+BAD += [("TrajectoryPlanner.fmu", {"a": -0.01})]
+BAD += [("PidTracker.fmu", {"error_signal": 3})]
+BAD += [("LpcTricycleTracker.fmu", {"a": 0.0}), ("LpcTricycleTracker.fmu", {"K_gamma": math.nan}),
+        ("LpcTricycleTracker.fmu", {"gamma_min": 0.2, "gamma_max": -0.2}),
+        ("LpcTricycleTracker.fmu", {"speed_form": 0})]
 
 
 def _init_error(path, parameters):
@@ -314,12 +300,10 @@ TRACKER_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1,
 
 TRACKERS = [("LpcTracker.fmu", {}), ("LpcTracker.fmu", {"K": 0.3, "a": 0.5}), ("PidTracker.fmu", {}),
             ("PidTracker.fmu", {"Kp": -3.0, "Ki": 40.0, "Kd": 0.01, "a": 0.0})]
-if PID_SIGNAL:
-    TRACKERS += [("PidTracker.fmu", {"error_signal": 2, "Kd": 0.4})]
-if TRICYCLE:
-    TRACKERS += [("LpcTricycleTracker.fmu", {}),
-                 ("LpcTricycleTracker.fmu", {"speed_form": 2, "gamma_min": -0.6, "gamma_max": 0.5,
-                                             "K_gamma": 12.0, "L_b": 0.8})]
+TRACKERS += [("PidTracker.fmu", {"error_signal": 2, "Kd": 0.4})]
+TRACKERS += [("LpcTricycleTracker.fmu", {}),
+             ("LpcTricycleTracker.fmu", {"speed_form": 2, "gamma_min": -0.6, "gamma_max": 0.5,
+                                         "K_gamma": 12.0, "L_b": 0.8})]
 TRICYCLE_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1, 1),
                    "dy_d": (-1, 1), "v_refd": (0, 1), "x_b": (-3, 3), "y_b": (-3, 3),
                    "phi_b": (-7, 7), "gamma": (-1.5, 1.5)}
@@ -329,7 +313,7 @@ TRICYCLE_INPUTS = {"x_d": (-3, 3), "y_d": (-3, 3), "phi_d": (-7, 7), "dx_d": (-1
 def test_trackers_compute_the_same_doubles(native_dir, python, parameters):
     rng = random.Random(len(repr(parameters)))
     inputs = dict(TRICYCLE_INPUTS if python == "LpcTricycleTracker.fmu" else TRACKER_INPUTS)
-    if PID_SIGNAL and python == "PidTracker.fmu":
+    if python == "PidTracker.fmu":
         inputs["e_gui"] = (-0.3, 0.3)
     _compare(native_dir, python, parameters, inputs, 4000, rng, hs=(1e-3, 2e-3, 7e-4))
 
@@ -366,7 +350,6 @@ def test_planner_computes_the_same_doubles(native_dir, parameters, start):
              start=start, hs=(1e-3, 0.037, 0.011))
 
 
-@pytest.mark.skipif(not GUIDANCE, reason="the Python TrajectoryPlanner of this checkout has no guidance interface (e_gui); the native twin compiles its guidance code only with it")
 @pytest.mark.parametrize("curve, parameters", [(1, {}), (2, {"a": 0.3}), (3, {}), (3, {"a": 0.0})])
 def test_planner_guidance_computes_the_same_doubles(native_dir, curve, parameters):
     """e_gui and s_gui of a pose that follows the desired point with a wobble (through the
@@ -430,7 +413,6 @@ def test_plant_refuses_a_step_of_too_many_substeps_like_the_python_twin(native_d
     assert c_status == "fmi2Error"
 
 
-@pytest.mark.skipif(not GUIDANCE, reason="the Python TrajectoryPlanner of this checkout has no guidance interface (e_gui); the native twin compiles its guidance code only with it")
 @pytest.mark.parametrize("curve, pose", [(3, (0.0, 0.0)), (3, (1.1, 0.0)), (2, (0.5, 0.0)),
                                          (1, (0.0, 0.0)), (1, (0.3, 0.0))])
 def test_planner_guidance_ties_are_broken_like_the_python_twin(native_dir, curve, pose):
