@@ -111,7 +111,7 @@ def test_32_for_u1_negative_keeps_the_half_plane():
     # -0.4636, which drives the body forwards and turns it right
     g = T.steering_reference(-1.0, 0.5, 0.0)
     assert g == pytest.approx(math.pi - math.atan(0.5), abs=TOL)
-    assert math.atan(0.5 / -1.0) == pytest.approx(-0.463647609, abs=1e-9)
+    assert g != pytest.approx(math.atan(0.5 / -1.0), abs=1.0)  # not the printed atan form
     u = T.drive_speed(-1.0, 0.5)
     assert (u * math.cos(g), u * math.sin(g)) == pytest.approx((-1.0, 0.5), abs=TOL)
     # from gamma = -3 the same direction is reached by the shorter rotation: 2.677945 - 2 pi
