@@ -94,16 +94,19 @@ def lpc_step(x_d, y_d, phi_d, dx_d, dy_d, x_h, y_h, phi_h, K, a):
 
 
 class PidTracker:
-    """PID (43) on the signed lateral error ``e_lat`` [m]; output ``w`` [rad/s], ``u = v_refd``."""
+    """PID (43) on a signed error ``e`` [m] (the tracker's lateral error ``e_lat`` or the
+    planner's guidance error ``e_gui``, as the FMU's ``error_signal`` selects); output ``w``
+    [rad/s], ``u = v_refd``."""
 
     def __init__(self, Kp, Ki, Kd):
         self.Kp, self.Ki, self.Kd = Kp, Ki, Kd
         self.integral = 0.0  # [m s]
         self.previous = None  # [m]
 
-    def step(self, e_lat, h):
-        """Yaw-rate command for the error read this step; derivative by backward difference."""
-        self.integral += e_lat * h
-        deriv = 0.0 if self.previous is None else (e_lat - self.previous) / h
-        self.previous = e_lat
-        return self.Kp * e_lat + self.Ki * self.integral + self.Kd * deriv
+    def step(self, e, h):
+        """Yaw-rate command for the error ``e`` [m] read this step, over the step ``h`` [s];
+        derivative by backward difference."""
+        self.integral += e * h
+        deriv = 0.0 if self.previous is None else (e - self.previous) / h
+        self.previous = e
+        return self.Kp * e + self.Ki * self.integral + self.Kd * deriv

@@ -12,7 +12,7 @@
  *   steps N           number of base steps
  *   stop T            stop time given to fmi2SetupExperiment [s]
  *   coupling gs|jacobi
- *   monitor Y LIMIT   stop with "track_lost" when y[Y] > LIMIT (optional)
+ *   monitor Y LIMIT   stop with "track_lost" when |y[Y]| > LIMIT (optional)
  *   component NAME MODEL_IDENTIFIER GUID DIR EVERY     in the master's (Gauss-Seidel) order
  *     real VR VALUE / integer VR VALUE                parameters set before initialisation
  *     pose HEADING POINT OFFSET YX YY YPHI VRX VRY VRPHI
