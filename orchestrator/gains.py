@@ -53,11 +53,11 @@ def numbers(table, names, where):
     return out
 
 
-def apply_gains(system, spec, trajectory, controller, need_pid=True):
+def apply_gains(system, spec, trajectory, controller):
     """Set the PI gains and, for the PID tracker, the PID gains of ``system`` from gains
     ``spec``, keeping every value already set on a component (lower precedence than the
-    scenario and explicit parameters). ``need_pid=False``: a missing ``[pid.<trajectory>]``
-    table is not an error (``tune pid`` sets the PID gains itself)."""
+    scenario and explicit parameters). A missing ``[pid.<trajectory>]`` table is an error
+    only where the PID's gains are not all set already (``tune pid`` sets them itself)."""
     gains = load_gains(spec)
     path = gains["path"]
     if gains["pi"] is not None:
@@ -71,7 +71,7 @@ def apply_gains(system, spec, trajectory, controller, need_pid=True):
     params = system.components["tracker"].parameters
     table = gains["pid"].get(trajectory) if isinstance(gains["pid"], dict) else None
     if table is None:
-        if not need_pid or all(k in params for k in ("Kp", "Ki", "Kd")):
+        if all(k in params for k in ("Kp", "Ki", "Kd")):
             return
         raise ConfigError(f"gains file {path} has no [pid.{trajectory}] table "
                           f"(expected Kp, Ki, Kd for the PID on the {trajectory})")

@@ -25,10 +25,12 @@ METRIC_ROWS = 1 << 13  # rows per block read back for the metrics (8192 x 38 x 8
 
 
 def tracking_metrics(e, phi_h_dot, dt=None):
-    """MAE, RMSE, ME, STD (about ME), MAX of the tracking error ``e`` [m] and YAR [rad/s].
+    """MAE, RMSE, ME, STD (about ME), MAX of an error ``e`` [m] and YAR [rad/s].
 
     ``dt`` are the step lengths [s] of the samples (weights); equal weights if None.
-    ``e`` is the Euclidean error, so ME equals MAE; both are reported as the paper does.
+    ``e`` is either definition of :data:`ERRORS`: for the Euclidean tracking error (never
+    negative) ME equals MAE; for the signed guidance error ME is the mean offset. Both are
+    reported, as the paper does.
     """
     e = np.asarray(e, dtype=float)
     if e.size == 0:

@@ -171,7 +171,9 @@ def _fmt(x, spec=".3g"):
     return format(x, spec)
 
 
-def readings_markdown(rows, curves, default):
+def readings_markdown(rows, curves, default, gains_file):
+    """readings.md: the readings ranked, with the cues; ``gains_file`` names the PID's gains
+    (relative to the project)."""
     ranked = rank_readings(rows)
     cue_names = [k for k in ("yaw_start", "lemniscate_smallest", "table2_keeps_track",
                              "lpc_better") if k in rows[0]]
@@ -179,7 +181,7 @@ def readings_markdown(rows, curves, default):
             *cue_names, *[f"LPC MAX {c} [cm]" for c in curves], "LPC peak |w| [rad/s]"]
     lines = ["# Readings of the paper: the evidence for the default", "",
              "Every reading of what the paper leaves open, run on all curves with the LPC, the "
-             "PID with the committed gains and the PID with Table 2's gains (40 s, 1 ms, "
+             "PID with the run's gains and the PID with Table 2's gains (40 s, 1 ms, "
              "Gauss-Seidel). Start poses: A axle-zero (drive-unit axle on the first desired "
              "point, heading 0), B point-zero (the controlled point there, heading 0), C "
              "axle-tangent (axle there, heading along the tangent), D point-tangent (controlled "
@@ -190,8 +192,8 @@ def readings_markdown(rows, curves, default):
              "**Closeness**: RMS over the 24 Table-3 cells (MAE, RMSE, STD, MAX; 3 curves; LPC "
              "and PID) of log10(this / paper): 0 would be the paper's numbers, 0.3 is a typical "
              "factor of 2; inf when a run lost the track. *Closeness (LPC)* uses the 12 LPC "
-             "cells only (no PID gains involved). The PID rows use the committed gains "
-             "(gains/tuned.toml), tuned under the default reading.", "",
+             "cells only (no PID gains involved). The PID rows use the gains of "
+             f"{gains_file}.", "",
              "**Cues** (each computed): yaw_start: the LPC's yaw-rate peak in the first "
              f"{START_UP:g} s exceeds its peak after {LATER:g} s on every curve (\"the yaw rate "
              "is larger at the starting\"); lemniscate_smallest: both controllers' MAE smallest "
@@ -428,7 +430,7 @@ def max_timing(results, curves, error):
 
 
 def gain_scaling(results, curves, error):
-    """{curve: [(factor, PID MAE [cm], finished)]} of the committed PID gains scaled (factor 1
+    """{curve: [(factor, PID MAE [cm], finished)]} of the run's PID gains scaled (factor 1
     = the main run), and the LPC's MAE [cm]."""
     out = {}
     for c in curves:
@@ -444,7 +446,7 @@ def gain_scaling(results, curves, error):
 def gain_scaling_verdict(scaling):
     """``(sentences, summary)``: for each curve, up to which gain factor the finished PID's
     MAE falls, and at which factors it is below the LPC's; the summary counts the curves on
-    which the LPC leads at the committed gains (factor 1) and on which a scaled PID beats it."""
+    which the LPC leads at the run's gains (factor 1) and on which a scaled PID beats it."""
     parts, lead, overtaken = [], 0, 0
     for c, (rows, lpc) in scaling.items():
         text = ", ".join(f"x{f:g}: {mae:.3g}" + ("" if ok else " (lost)") for f, mae, ok in rows)
@@ -464,7 +466,7 @@ def gain_scaling_verdict(scaling):
                      + (f"the PID beats the LPC at {', '.join(f'x{f:g}' for f in beats)}"
                         if beats else "the LPC stays better at every factor tried"))
     n = len(scaling)
-    summary = (f"The LPC leads at the committed gains on {lead} of {n} curves; a PID with "
+    summary = (f"The LPC leads at the run's gains on {lead} of {n} curves; a PID with "
                f"scaled gains beats it on {overtaken} of {n}.")
     return parts, summary
 
@@ -633,8 +635,8 @@ def report(results, curves, tables, readings, steer, gains, wall, default):
         for c, m, t, s in timing) + ("; the MAX is a start-up value on every curve"
                                      if all(s for *_, s in timing) else "") + ".")
     parts, summary = gain_scaling_verdict(gain_scaling(results, curves, error))
-    L.append("9. *The LPC's lead over the PID depends on the PID's gains*: the GA's PID gains "
-             "(gains/tuned.toml; where they sit in their bounds: table below) scaled by "
+    L.append("9. *The LPC's lead over the PID depends on the PID's gains*: the PID gains "
+             f"of {g['path']} (where they sit in their bounds: table below) scaled by "
              + ", ".join(f"{f:g}" for f in PID_GAIN_FACTORS) + ":")
     L += [f"   - {p}." for p in parts]
     L.append(f"   {summary}")
@@ -745,6 +747,7 @@ def write_paper(out, results, curves, gains, wall):
     """Write ``results/paper/`` (or ``out``) atomically; return the Table 3 rows of the
     default error definition."""
     from .defaults import DEFAULTS
+    from .gains import load_gains
     from .paper_figures import write_figures
     default = (DEFAULTS["start"], DEFAULTS["error"], A_READINGS[0])
     tables = {e: table3_rows(results, curves, e) for e in (default[1],) + tuple(
@@ -754,7 +757,8 @@ def write_paper(out, results, curves, gains, wall):
     with atomic_dir(out) as tmp:
         (tmp / "table3.md").write_text(table3_markdown(tables, curves))
         (tmp / "table3.csv").write_text(_csv([r for rows in tables.values() for r in rows]))
-        (tmp / "readings.md").write_text(readings_markdown(readings, curves, default))
+        (tmp / "readings.md").write_text(readings_markdown(readings, curves, default,
+                                                                  load_gains(gains)["path"]))
         (tmp / "readings.csv").write_text(_csv(readings))
         (tmp / "tricycle.md").write_text(tricycle_markdown(steer))
         (tmp / "tricycle.csv").write_text(_csv(steer))

@@ -119,7 +119,7 @@ def _schedule(plan, everies, jacobi=False, limit=1000):
 
 @dataclass
 class Loop:
-    """Everything the stepping loop reads, prepared once (:func:`_context`), and its
+    """Everything the stepping loop reads, prepared once (:func:`context`), and its
     progress: ``done`` steps completed, ``rows`` of them still in ``rec.buf``."""
 
     plan: list  # Entry per component, in order

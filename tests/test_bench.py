@@ -2,7 +2,8 @@
 
 Only that the benchmark runs and reports every figure with a sane value: timings are
 not asserted (benchmarks are not timed tests; the bench itself checks the targets). The
-MAEs it prints are deterministic and must be those of the default and multi-rate runs.
+MAEs it prints are deterministic: they must be those of the same systems simulated here,
+in this process, through the master directly (a second route to the same numbers).
 """
 
 import json
@@ -11,7 +12,26 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from orchestrator.bench import OUTER
+from orchestrator.master import simulate
+from orchestrator.metrics import result_metrics
+from orchestrator.system import figure2_system
+
 ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def expected_mae_mm(fmu_dir):
+    """The MAE [mm] of the bench's default run and of its multi-rate run (outer blocks every
+    10 ms), printed to 0.1 um as the bench prints them: simulated here, not copied."""
+    default = figure2_system("lemniscate")
+    multirate = figure2_system("lemniscate")
+    for c in OUTER:
+        multirate.components[c].every = 10
+    return {name: round(result_metrics(simulate(s, loop="python"))["MAE"] * 1e3, 4)
+            for name, s in (("default", default), ("multirate", multirate))}
 
 
 def number(pattern, text):
@@ -20,7 +40,7 @@ def number(pattern, text):
     return float(m.group(1))
 
 
-def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
+def test_bench_quick_reports_every_figure(fmu_dir, tmp_path, expected_mae_mm):
     out_json = tmp_path / "bench.json"
     proc = subprocess.run([sys.executable, "-m", "orchestrator", "bench", "--quick", "--json",
                            str(out_json)], cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -30,16 +50,18 @@ def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
     loop = number(r"default \(C loop, every 1 ms, FMU default gains\): loop ([\d.]+) s", out)
     rtf = number(r"real-time factor ([\d.]+), [\d.]+ us/step", out)
     assert loop > 0 and abs(rtf - 40.0 / loop) <= 0.01 * rtf + 0.05  # both printed rounded
-    # the default run (FMU default gains, the default reading): MAE 0.6562 mm of the guidance
-    # error (printed to 0.1 um)
-    assert number(r"us/step, MAE ([\d.]+) mm", out) == 0.6562
+    # the default run (FMU default gains, the default reading): the MAE of the guidance error
+    # of the same system simulated in this process (printed to 0.1 um)
+    mae = expected_mae_mm["default"]
+    assert number(r"us/step, MAE ([\d.]+) mm", out) == mae
     # the Python loop runs the same FMI calls: the same MAE to the printed digit
-    assert number(r"--loop python\): loop [\d.]+ s, [\d.]+ us/step, MAE ([\d.]+) mm", out) == 0.6562
+    assert number(r"--loop python\): loop [\d.]+ s, [\d.]+ us/step, MAE ([\d.]+) mm", out) == mae
     # one share line per FMU, the shares add up to 100 % (rounding of 6 lines: 0.3 %)
     shares = [float(s) for s in re.findall(r"^\s+\w+\s+[\d.]+ us\s+([\d.]+) %$", out, re.M)]
     assert len(shares) == 6 and abs(sum(shares) - 100.0) <= 0.3
     # the outer loop every 10 ms is a different, deterministic run
-    assert number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out) == 0.6879
+    multirate = number(r"outer loop every 10 ms .* MAE ([\d.]+) mm \(finished\)", out)
+    assert multirate == expected_mae_mm["multirate"] and multirate != mae
     floor = number(r"FMI floor .*raw calls from C: ([\d.]+) us/step", out)
     ratio = number(r"trivial FMUs: [\d.]+ us/step = ([\d.]+) x floor", out)
     multiple = number(r"real system: [\d.]+ us/step = ([\d.]+) x floor", out)
@@ -51,7 +73,7 @@ def test_bench_quick_reports_every_figure(fmu_dir, tmp_path):
     # --json holds the same figures unrounded, the targets and the versions
     rec = json.loads(out_json.read_text())
     fig = rec["figures"]
-    assert round(fig["loop_s"], 3) == loop and round(fig["mae_m"] * 1e3, 4) == 0.6562
+    assert round(fig["loop_s"], 3) == loop and round(fig["mae_m"] * 1e3, 4) == mae
     assert round(fig["floor_us"], 1) == floor and round(fig["master_ratio"], 2) == ratio
     assert set(fig["components_us"]) == {"planner", "tracker", "ik", "pi_left", "pi_right", "plant"}
     assert rec["met"]["loop_s"] == (fig["loop_s"] <= rec["targets"]["loop_s"])
@@ -82,7 +104,7 @@ def test_bench_quick_reports_the_native_figures(fmu_dir, tmp_path):
     assert fig["native_floor_us"] > 0 and fig["native_master_us"] > 0
 
 
-def test_bench_fmus_picks_the_set_it_measures(fmu_dir, tmp_path):
+def test_bench_fmus_picks_the_set_it_measures(fmu_dir, tmp_path, expected_mae_mm):
     """--fmus native measures only the native set (no pythonfmu loop, floor or memory lines,
     no comparison with a run it did not make); --fmus python leaves the native lines out."""
     out_json = tmp_path / "native.json"
@@ -91,7 +113,8 @@ def test_bench_fmus_picks_the_set_it_measures(fmu_dir, tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == 0.6562  # the same run as above
+    # the native set runs the same system bit for bit: the pythonfmu system's MAE
+    assert number(r"native FMUs .* MAE ([\d.]+) mm", out) == expected_mae_mm["default"]
     assert "FMU default gains" not in out and "FMI floor (trivial" not in out
     assert "pythonfmu system's" not in out and "peak RSS" not in out
     rec = json.loads(out_json.read_text())

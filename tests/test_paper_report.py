@@ -169,7 +169,7 @@ def test_gain_scaling_verdict_names_where_the_pid_overtakes():
     # a gain too high for the sampled loop: the MAE rises again, and the verdict says where
     assert "up to x4, then x16 rises" in lem and "beats the LPC at x4" in lem
     assert "x16" not in lem.split("beats the LPC at")[1]
-    assert summary == ("The LPC leads at the committed gains on 3 of 3 curves; a PID with "
+    assert summary == ("The LPC leads at the run's gains on 3 of 3 curves; a PID with "
                        "scaled gains beats it on 2 of 3.")
 
 
@@ -193,3 +193,29 @@ def test_disagreement_sentence_counts_the_cells():
     assert text.startswith("Of the paper's 8 Table-3 cells, 3 are within a factor 2")
     assert "4 are larger than this reproduction's" in text
     assert "from 0.1 (circle PID" in text and "to 4 (circle LPC MAX)" in text
+
+
+def test_readings_name_the_gains_file_of_the_run():
+    """readings.md names the gains the PID rows ran with, not a fixed file: the committed
+    readings.csv, rendered for another gains file, names that file."""
+    import csv
+    from pathlib import Path
+
+    from orchestrator.defaults import DEFAULTS
+
+    def value(v):
+        if v in ("True", "False"):
+            return v == "True"
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    path = Path(__file__).resolve().parent.parent / "results" / "paper" / "readings.csv"
+    with open(path, newline="") as f:
+        rows = [{k: value(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    for r in rows:
+        r["cues"], r["n_cues"] = int(r["cues"]), int(r["n_cues"])
+    default = (DEFAULTS["start"], DEFAULTS["error"], 0.08)
+    text = R.readings_markdown(rows, R.CURVES, default, "elsewhere/my_gains.toml")
+    assert "elsewhere/my_gains.toml" in text and "gains/tuned.toml" not in text

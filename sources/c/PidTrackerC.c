@@ -10,8 +10,8 @@
  *     I += e*h;  D = 0 on the first step, else (e - e_prev)/h
  *     w = Kp*e + Ki*I + Kd*D;  u = v_refd                                     (43)
  *
- * error_signal and e_gui exist in the Python twin's interface since the guidance error was
- * added (AGV_HAS_error_signal); without them the error is e_lat, as in the twin then.
+ * error_signal selects the error, as in the Python twin: 1 = e_lat (computed here), 2 = the
+ * e_gui input.
  */
 #include <math.h>
 
@@ -39,12 +39,10 @@ static int initialize(agv_instance *c) {
     if (!(isfinite(a) && a >= 0.0))
         return agv_fail(c, "a must be finite and >= 0 m (offset of the controlled point), got %s",
                         agv_repr(a, buf));
-#ifdef AGV_HAS_error_signal
     if (c->i[VR_error_signal] != 1 && c->i[VR_error_signal] != 2)
         return agv_fail(c, "error_signal must be one of [1, 2] (1 = e_lat, the lateral error to hd(t); "
                            "2 = e_gui, the guidance error input), got %d", c->i[VR_error_signal]);
     st->guidance = c->i[VR_error_signal] == 2;
-#endif
     st->integral = 0.0;
     st->has_previous = 0;
     return 0;
@@ -65,9 +63,7 @@ static int step(agv_instance *c, double t, double h) {
     r[VR_e_lat] = e_lat;
     r[VR_V] = 0.5 * (ex * ex + ey * ey); /* [m^2] (34) */
     double err = e_lat; /* [m] the error signal of (43) */
-#ifdef AGV_HAS_e_gui
     if (st->guidance) err = r[VR_e_gui];
-#endif
     st->integral += err * h;
     deriv = st->has_previous ? (err - st->previous) / h : 0.0;
     st->previous = err;

@@ -13,8 +13,7 @@
  *     point, tangent angle (unwrapped to be continuous), velocity and curvature from the
  *     analytic first and second derivatives (ArcLengthCurve.sample).
  *
- * With the guidance outputs (AGV_HAS_e_gui: the interface since the guidance error was
- * added), also agv_laws.curves.PathProjection: the closest point of the curve to the sensed
+ * For the guidance outputs, also agv_laws.curves.PathProjection: the closest point of the curve to the sensed
  * point of the pose inputs, found globally (1024 samples, bracketed Newton, deterministic
  * ties) at the first step and then followed by a safeguarded local Newton from the
  * quadratic extrapolation of the last parameters, re-searched globally where the local
@@ -51,7 +50,6 @@ typedef struct {
     double perimeter;           /* [m] */
     double mid[SEGMENTS], scale[SEGMENTS]; /* [m], [1/m] */
     double coeffs[SEGMENTS][NODES];        /* monomial coefficients, lowest power first */
-#ifdef AGV_HAS_e_gui
     /* the arc length of a parameter: ArcLengthCurve._forward */
     double fmid[SEGMENTS], fscale[SEGMENTS]; /* [rad], [1/rad] */
     double fcoeffs[SEGMENTS][NODES];
@@ -61,7 +59,6 @@ typedef struct {
     int has_pose;
     double pose[3];              /* the pose inputs of the last search */
     double e_gui, s_gui;         /* [m] its results */
-#endif
 } State;
 
 /* ---- the curves: derivative and frame (point, first and second derivative) -------- */
@@ -215,7 +212,6 @@ static void sample(const State *p, double s, double v, double out[6]) {
     out[5] = (f[2] * f[5] - f[3] * f[4]) / (sp * sp * sp);
 }
 
-#ifdef AGV_HAS_e_gui
 /* ---- guidance: the closest point of the curve to the sensed point ----------------- */
 
 #define FOOT_TOL 1e-8       /* [rad] a Newton step this small ends the local search */
@@ -389,7 +385,6 @@ static double project(State *p, double hx, double hy, double prefer, double *e) 
     *e = signed_distance(f, hx, hy);
     return next;
 }
-#endif
 
 /* arc_length_closed_form: s(t) = integral_0^t V_amp |sin(omega_v tau)| dtau [m], t >= 0 */
 static double arc_length(double t, double V_amp, double omega_v) {
@@ -416,23 +411,16 @@ static void publish(agv_instance *c, double t, double e_gui, double s_gui) {
     r[VR_s] = s;
     r[VR_kappa_d] = q[5];
     r[VR_w_d] = v * q[5];
-#ifdef AGV_HAS_e_gui
     r[VR_e_gui] = e_gui;
     r[VR_s_gui] = s_gui;
-#else
-    (void)e_gui;
-    (void)s_gui;
-#endif
 }
 
-#ifdef AGV_HAS_e_gui
 /* TrajectoryPlanner._sensed_point: the controlled point (22) of the pose inputs [m] */
 static void sensed_point(const agv_instance *c, double *hx, double *hy) {
     double phi = c->r[VR_phi_h], a = c->r[VR_a];
     *hx = c->r[VR_x_h] + a * cos(phi);
     *hy = c->r[VR_y_h] + a * sin(phi);
 }
-#endif
 
 static int initialize(agv_instance *c) {
     static const int positive[] = {VR_a_cir, VR_a_eli, VR_b_eli, VR_a_lem, VR_omega_v};
@@ -449,11 +437,9 @@ static int initialize(agv_instance *c) {
             return agv_fail(c, "%s must be finite and > 0, got %s", names[k], agv_repr(r[positive[k]], buf));
     if (!(isfinite(r[VR_V_amp]) && r[VR_V_amp] >= 0.0))
         return agv_fail(c, "V_amp must be finite and >= 0 m/s, got %s", agv_repr(r[VR_V_amp], buf));
-#ifdef AGV_HAS_e_gui
     if (!(isfinite(r[VR_a]) && r[VR_a] >= 0.0))
         return agv_fail(c, "a must be finite and >= 0 m (offset of the sensed point), got %s",
                         agv_repr(r[VR_a], buf));
-#endif
     p->curve = curve;
     if (curve == CIRCLE) {
         p->a = p->b = r[VR_a_cir];
@@ -470,21 +456,16 @@ static int initialize(agv_instance *c) {
     for (k = 0; k < SEGMENTS; k++) segment_inverse(p, k);
     sample(p, 0.0, 0.0, q);
     c->r[VR_phi_d] = q[2];
-#ifdef AGV_HAS_e_gui
     for (k = 0; k < SEGMENTS; k++) segment_forward(p, k);
     p->has_tau = 0;
     p->has_pose = 0;
     /* before the first step no pose has been read (trajectory_planner.py): 0, 0 */
     publish(c, 0.0, 0.0, 0.0);
-#else
-    publish(c, 0.0, 0.0, 0.0);
-#endif
     return 0;
 }
 
 static int step(agv_instance *c, double t, double h) {
     double tt = t + h - c->start_time;
-#ifdef AGV_HAS_e_gui
     State *p = (State *)c->model;
     const double *r = c->r;
     if (!p->has_pose || r[VR_x_h] != p->pose[0] || r[VR_y_h] != p->pose[1] || r[VR_phi_h] != p->pose[2]) {
@@ -501,9 +482,6 @@ static int step(agv_instance *c, double t, double h) {
         p->s_gui = arc_length_of(p, tau);
     }
     publish(c, tt, p->e_gui, p->s_gui);
-#else
-    publish(c, tt, 0.0, 0.0);
-#endif
     return 0;
 }
 
