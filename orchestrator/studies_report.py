@@ -3,6 +3,7 @@
 printed beside it (the functions ``*_verdict`` below, tested with altered numbers)."""
 
 import json
+import math
 
 import numpy as np
 
@@ -10,6 +11,11 @@ from .files import atomic_dir
 from .metrics import STARTUP
 
 INSENSITIVE = 0.05  # a spread of the MAE below 5 % of its median counts as insensitive
+
+
+def _late(x):
+    """A late metric's cell: a dash where the run ended before the start-up did (NaN)."""
+    return "—" if math.isnan(x) else f"{x:.4g}"
 
 
 def yaw_time_constant(parameters):
@@ -80,7 +86,7 @@ def _coupling_section(tmp, rows, Figure):
         pred = "stable" if r["step_ms"] * 1e-3 < stable_bound(r["coupling"], r["tau_ms"] * 1e-3) \
             else "unstable"
         md.append(f"| {r['trajectory']} | {r['coupling']} | {r['step_ms']:g} | {r['reason']} | "
-                  f"{r['t_end']:g} | {r['MAE_cm']:.4g} | {r['late_MAE_cm']:.4g} | "
+                  f"{r['t_end']:g} | {r['MAE_cm']:.4g} | {_late(r['late_MAE_cm'])} | "
                   f"{r['MAX_cm']:.4g} | {pred} |")
     agree, disagree = coupling_verdict(rows)
     md += ["", f"The bound predicts the outcome of {len(agree)} of {len(rows)} runs" +
