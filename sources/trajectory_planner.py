@@ -2,20 +2,11 @@
 sampled at arc length s(t) = integral of v_refd = V_amp*|sin(omega_v t)| (section 4, 6),
 and the guidance error of the vehicle: the distance of its sensed point from the path.
 
-Guidance error (the quantity of the paper's Table 3 and Figures 10-12 in AGV practice):
-the sensed point is the controlled point (22) of the pose given as input,
-``h = (x_h + a cos phi_h, y_h + a sin phi_h)`` (the drive unit for the LPC and PID
-trackers, the body's rear axle for the tricycle form). ``e_gui = n(tau*).(c(tau*) - h)``
-is its signed distance from the curve at the closest point tau*, n the left unit normal
-of the direction of travel: positive when the path lies to the left of h, the sign of
-the trackers' e_lat. ``s_gui`` is the arc length of tau*, continuous over laps, so
-``s - s_gui`` is the along-track lag of the vehicle behind the desired point.
-The closest point is found globally at the first step and then followed locally
-(agv_laws.curves.PathProjection), so at the lemniscate's self-crossing it stays on the
-branch being followed. The outputs of a step use the pose inputs read at that step; a
-step whose pose equals the previous step's (a vehicle at rest, or inputs left
-unconnected) reuses the previous closest point, which depends on the pose only. Before the
-first step (t = 0) e_gui and s_gui are 0: no pose has been read yet.
+The guidance error (agv_laws.guidance.GuidanceSensor) is that of the pose given as
+input: the drive unit for the LPC and PID trackers, the body's rear axle for the tricycle
+form; the sign is that of the trackers' e_lat, and ``s - s_gui`` is the along-track lag of
+the vehicle behind the desired point. The outputs of a step use the pose inputs read at
+that step. Before the first step (t = 0) e_gui and s_gui are 0: no pose has been read yet.
 """
 
 import math
@@ -23,10 +14,11 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params as P
-from agv_laws.curves import (ArcLengthCurve, PathProjection, arc_length_closed_form, circle,
-                             ellipse, lemniscate, unwrap)
+from agv_laws.curves import (ArcLengthCurve, arc_length_closed_form, circle, ellipse,
+                             lemniscate, unwrap)
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   register, tuple_outputs)
+from agv_laws.guidance import GuidanceSensor
 
 INTERFACE = (
     Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
@@ -79,9 +71,7 @@ class TrajectoryPlanner(Fmi2Slave):
         self.x_h = self.y_h = self.phi_h = 0.0
         self._y = (0.0,) * len(OUTPUTS)
         self._path = None
-        self._proj = None  # PathProjection: the closest point, followed step to step
-        self._pose = None  # the pose inputs (x_h, y_h, phi_h) of the last search
-        self._guidance = (0.0, 0.0)  # its (e_gui, s_gui)
+        self._sensor = None  # GuidanceSensor of the pose inputs
         self._t0 = 0.0
         register(self, INTERFACE)
 
@@ -103,8 +93,7 @@ class TrajectoryPlanner(Fmi2Slave):
         shape = {1: lambda: circle(self.a_cir), 2: lambda: ellipse(self.a_eli, self.b_eli),
                  3: lambda: lemniscate(self.a_lem)}[self.curve]()
         self._path = ArcLengthCurve(*shape)
-        self._proj = PathProjection(self._path.frame)
-        self._pose = None
+        self._sensor = GuidanceSensor(self._path, self.a)
         _, _, phi, _, _, _ = self._path.sample(0.0, 0.0)
         self.phi_d = phi
         # before the first step no pose has been read: the pose inputs still hold their start
@@ -112,33 +101,18 @@ class TrajectoryPlanner(Fmi2Slave):
         # step), so e_gui and s_gui are 0 ("no reading") rather than the distance of an
         # arbitrary point; a consumer that reads the planner at t = 0 (Jacobi coupling) then
         # gets no error instead of a wrong one
-        self._publish(0.0, 0.0, 0.0)
+        self._publish(0.0, arc_length_closed_form(0.0, self.V_amp, self.omega_v), 0.0, 0.0)
 
-    def _sensed_point(self):
-        """The controlled point (22) of the pose inputs [m]."""
-        phi, a = self.phi_h, self.a
-        return self.x_h + a * math.cos(phi), self.y_h + a * math.sin(phi)
-
-    def _publish(self, t, e_gui, s_gui):
-        """Set the outputs to their values at time ``t`` [s] since the start."""
+    def _publish(self, t, s, e_gui, s_gui):
+        """Set the outputs to their values at time ``t`` [s] since the start, ``s`` [m] the
+        desired point's arc length then."""
         v = self.V_amp * abs(math.sin(self.omega_v * t))
-        s = arc_length_closed_form(t, self.V_amp, self.omega_v)
         x, y, phi, dx, dy, kappa = self._path.sample(s, v)
         # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d, e_gui, s_gui
         self._y = (x, y, unwrap(self.phi_d, phi), dx, dy, v, s, kappa, v * kappa, e_gui, s_gui)
 
     def do_step(self, current_time, step_size):
         t = current_time + step_size - self._t0
-        pose = (self.x_h, self.y_h, self.phi_h)
-        if pose != self._pose:  # the closest point depends on the pose only
-            self._pose = pose
-            hx, hy = self._sensed_point()
-            proj = self._proj
-            # a global search (the first step) prefers the desired point's parameter on ties
-            # and laps
-            prefer = 0.0 if proj.tau is not None else self._path.tau_at(
-                arc_length_closed_form(t, self.V_amp, self.omega_v))
-            tau, e_gui = proj.update(hx, hy, prefer)
-            self._guidance = (e_gui, self._path.arc_length(tau))
-        self._publish(t, *self._guidance)
+        s = arc_length_closed_form(t, self.V_amp, self.omega_v)
+        self._publish(t, s, *self._sensor.read(self.x_h, self.y_h, self.phi_h, s))
         return True

@@ -301,3 +301,30 @@ def test_fused_local_step_is_bitwise_foot_newton_and_signed_distance():
             expected = curves.foot_newton(frame, hx, hy, start)
             got = proj.update(hx, hy)
             assert got == (expected[0], curves.signed_distance(expected[1], hx, hy))
+
+
+def test_guidance_sensor_reads_the_sensed_point_and_reuses_an_unchanged_pose():
+    """GuidanceSensor on the circle of radius R, by hand: a pose (r - a, 0) heading 0 senses
+    the point (r, 0), whose closest point is (R, 0) (tau = 0, s_gui = 0); travelling
+    counter-clockwise the path lies to the right of a point inside, so e_gui = r - R.
+    The same pose again is not searched again; a first reading a lap later (s_ref one
+    perimeter on) finds the same point on that lap: s_gui = 2 pi R."""
+    from agv_laws.guidance import GuidanceSensor
+
+    R, a, r = P.A_CIR, 0.08, 0.9 * P.A_CIR
+    path = curves.ArcLengthCurve(*curves.circle(R))
+    sensor = GuidanceSensor(path, a)
+    e, s_gui = sensor.read(r - a, 0.0, 0.0, 0.0)
+    # e: one subtraction and a division by |c'| = R (rounding ~1e-16 m); s_gui: the forward
+    # polynomial at tau within Newton's 1e-14 rad of 0 (rounding-level, ~1e-13 m)
+    assert e == pytest.approx(r - R, abs=1e-12) and s_gui == pytest.approx(0.0, abs=1e-12)
+    searches = sensor.projection.global_searches
+    assert sensor.read(r - a, 0.0, 0.0, 123.0) == (e, s_gui)  # the same pose: the same reading
+    assert sensor.projection.global_searches == searches
+    # a pose that moved is read anew: the sensed point at heading pi/2 is (r - a, a)
+    e2, _ = sensor.read(r - a, 0.0, math.pi / 2, 0.0)
+    assert e2 == pytest.approx(math.hypot(r - a, a) - R, abs=1e-12)
+    later = GuidanceSensor(path, a)
+    e1, s1 = later.read(r - a, 0.0, 0.0, path.perimeter)
+    assert e1 == pytest.approx(r - R, abs=1e-12)
+    assert s1 == pytest.approx(2.0 * math.pi * R, abs=1e-9)  # perimeter: quadrature, ~1e-12

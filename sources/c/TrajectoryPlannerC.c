@@ -13,13 +13,14 @@
  *     point, tangent angle (unwrapped to be continuous), velocity and curvature from the
  *     analytic first and second derivatives (ArcLengthCurve.sample).
  *
- * For the guidance outputs, also agv_laws.curves.PathProjection: the closest point of the curve to the sensed
- * point of the pose inputs, found globally (1024 samples, bracketed Newton, deterministic
+ * For the guidance outputs, also agv_laws.guidance.GuidanceSensor with
+ * agv_laws.curves.PathProjection: the closest point of the curve to the sensed point of the
+ * pose inputs, found globally (1024 samples, bracketed Newton, deterministic
  * ties) at the first step and then followed by a safeguarded local Newton from the
  * quadratic extrapolation of the last parameters, re-searched globally where the local
  * minimum disappears; its signed distance e_gui and arc length s_gui (the forward
  * polynomials ArcLengthCurve._segment_forward / arc_length). A step whose pose equals the
- * previous one (==) reuses the previous closest point, as the Python planner does (which
+ * previous one (==) reuses the previous closest point, as GuidanceSensor does (which
  * also treats an input never set again as unchanged when it is NaN; this one re-searches).
  *
  * (About 500 lines, one file on purpose: it is agv_laws.curves and the planner FMU, function
@@ -415,7 +416,7 @@ static void publish(agv_instance *c, double t, double e_gui, double s_gui) {
     r[VR_s_gui] = s_gui;
 }
 
-/* TrajectoryPlanner._sensed_point: the controlled point (22) of the pose inputs [m] */
+/* GuidanceSensor.read (agv_laws/guidance.py): the controlled point (22) of the pose inputs [m] */
 static void sensed_point(const agv_instance *c, double *hx, double *hy) {
     double phi = c->r[VR_phi_h], a = c->r[VR_a];
     *hx = c->r[VR_x_h] + a * cos(phi);
