@@ -63,7 +63,7 @@ def _add_system_options(p, trajectory=True):
     p.add_argument("--replace", action="append", default=[], metavar="COMP=PATH.fmu",
                    help="use another FMU file for a component, e.g. --replace pi_left=my_pi.fmu")
     p.add_argument("--scenario", metavar="FILE.toml",
-                   help="TOML file with the run's settings, [parameters.COMP], [fmus], [every] "
+                   help="TOML file with the run's settings, [parameters.COMP], [replace], [every] "
                         "(see README)")
     p.add_argument("--stop", type=_number, help=help_text("stop"))
     p.add_argument("--step", type=_number, help=help_text("step"))

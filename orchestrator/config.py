@@ -10,7 +10,7 @@ Precedence (highest first), the same for every setting:
 
 1. the keyword argument (on the command line: the option, ``--set``, ``--replace``,
    ``--every``);
-2. the scenario file (``scenario=``: its keys and its ``[parameters]``, ``[fmus]``,
+2. the scenario file (``scenario=``: its keys and its ``[parameters]``, ``[replace]``,
    ``[every]`` tables), or the SSD/SSP system (``system=``: its parameter sets, step,
    coupling and monitor);
 3. the gains file (``gains=``, PI and PID gains only);
@@ -114,8 +114,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         trajectory = trajectory if trajectory is not None else data.get("trajectory")
         if trajectory is None:
             raise ConfigError(f"no trajectory given; allowed: {', '.join(S.TRAJECTORIES)}")
-        file_settings = {k: data[k] for k in OPTION if k in data
-                         and not (k == "fmus" and isinstance(data[k], dict))}
+        file_settings = {k: data[k] for k in OPTION if k in data}
         sysm = S.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
                                 _pick("start", given, file_settings),
                                 _pick("error", given, file_settings),
@@ -127,8 +126,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
     sysm.step_timeout = settings["step_timeout"]
     sysm.monitor = (sysm.monitor[0], sysm.monitor[1], _e_max(settings["e_max"]))
-    # component files: keyword > scenario [fmus]
-    for comp, path in (data["fmus"] if isinstance(data.get("fmus"), dict) else {}).items():
+    # component files: keyword > scenario [replace]
+    for comp, path in data.get("replace", {}).items():
         S.component(sysm, comp).fmu = str(base / path)
     for comp, path in (replace or {}).items():
         if not isinstance(path, (str, os.PathLike)) or not str(path).strip():

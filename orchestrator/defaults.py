@@ -51,7 +51,7 @@ DEFAULTS = {o.name: o.default for o in OPTIONS}
 
 # Keys a scenario file may hold: the run settings above, the trajectory, and three tables
 # (``fmus`` is the FMU set as a string, or a table of component = FMU file).
-SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "every")
+SCENARIO_KEYS = ("trajectory",) + tuple(OPTION) + ("parameters", "replace", "every")
 
 
 def help_text(name):

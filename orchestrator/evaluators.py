@@ -156,12 +156,19 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     # no dashboard, and the HTTP servers Dask starts anyway (scheduler, workers) serve no
     # route at all (no /health, /metrics or /json): nothing of the cluster is readable
+    environ = dict(os.environ)
     with dask.config.set(NO_HTTP):
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                processes=True, dashboard_address=None,
                                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                silence_logs=logging.ERROR)
-        return Client(cluster, set_as_default=False), cluster
+    # Dask's nanny sets its pre-spawn variables (OMP_NUM_THREADS=1, ...) in this process's
+    # environment before each worker starts, and leaves them: give the caller's back (a
+    # worker started again later gets them again from the nanny)
+    for key in set(os.environ) - set(environ):
+        del os.environ[key]
+    os.environ.update(environ)
+    return Client(cluster, set_as_default=False), cluster
 
 
 class DaskEvaluator:

@@ -24,6 +24,14 @@ STARTUP = 5.0
 METRIC_ROWS = 1 << 13  # rows per block read back for the metrics (8192 x 38 x 8 B = 2.5 MB)
 
 
+def _wsum(w, x):
+    """sum(w * x) by numpy's own pairwise summation, not ``np.dot``: a BLAS dot product
+    splits long vectors over its threads, so its last bit depends on the thread count
+    (OPENBLAS_NUM_THREADS, the machine's cores, a Dask worker's environment); this does
+    not, so the same run gives the same metrics everywhere."""
+    return np.add.reduce(w * x)
+
+
 def tracking_metrics(e, phi_h_dot, dt=None):
     """MAE, RMSE, ME, STD (about ME), MAX of an error ``e`` [m] and YAR [rad/s].
 
@@ -37,14 +45,14 @@ def tracking_metrics(e, phi_h_dot, dt=None):
         return {k: float("nan") for k in ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")}
     w = np.ones_like(e) if dt is None else np.asarray(dt, dtype=float)
     w = w / w.sum()
-    me = float(np.dot(w, e))
+    me = float(_wsum(w, e))
     return {
-        "MAE": float(np.dot(w, np.abs(e))),  # (45)
-        "RMSE": float(np.sqrt(np.dot(w, e * e))),  # (46)
+        "MAE": float(_wsum(w, np.abs(e))),  # (45)
+        "RMSE": float(np.sqrt(_wsum(w, e * e))),  # (46)
         "ME": me,  # (47)
-        "STD": float(np.sqrt(np.dot(w, (e - me) ** 2))),  # (48)
+        "STD": float(np.sqrt(_wsum(w, (e - me) ** 2))),  # (48)
         "MAX": float(np.max(np.abs(e))),  # (49)
-        "YAR": float(np.dot(w, np.abs(np.asarray(phi_h_dot, dtype=float)))),
+        "YAR": float(_wsum(w, np.abs(np.asarray(phi_h_dot, dtype=float)))),
     }
 
 
@@ -54,7 +62,7 @@ def block_metrics(blocks, n, je, jy):
     ``blocks()`` yields 2-D arrays of rows (called twice: ME first, then the spread about
     it, as in (48)); ``n`` is the total number of rows; ``je`` and ``jy`` are the columns of
     the tracking error and the yaw rate. With one block this is exactly
-    ``tracking_metrics`` (the same dot products on the same arrays); over several blocks
+    ``tracking_metrics`` (the same sums on the same arrays); over several blocks
     the sums are taken block by block, which changes only the rounding."""
     if n == 0:
         return tracking_metrics([], [])
@@ -63,16 +71,16 @@ def block_metrics(blocks, n, je, jy):
     for b in blocks():
         e = b[:, je]
         w = np.full(len(e), 1.0 / n)  # = ones/n, the weights of tracking_metrics
-        s_abs += np.dot(w, np.abs(e))
-        s_e += np.dot(w, e)
-        s_e2 += np.dot(w, e * e)
-        s_yar += np.dot(w, np.abs(b[:, jy]))
+        s_abs += _wsum(w, np.abs(e))
+        s_e += _wsum(w, e)
+        s_e2 += _wsum(w, e * e)
+        s_yar += _wsum(w, np.abs(b[:, jy]))
         maxima.append(np.max(np.abs(e)))
     me = float(s_e)
     s_var = 0.0
     for b in blocks():
         e = b[:, je]
-        s_var += np.dot(np.full(len(e), 1.0 / n), (e - me) ** 2)
+        s_var += _wsum(np.full(len(e), 1.0 / n), (e - me) ** 2)
     return {"MAE": float(s_abs), "RMSE": float(np.sqrt(s_e2)), "ME": me,
             "STD": float(np.sqrt(s_var)), "MAX": float(np.max(maxima)), "YAR": float(s_yar)}
 

@@ -1,10 +1,12 @@
 """Scenario files: the choices of a run as TOML data (README, "A scenario file").
 
 A scenario holds the keys of :data:`orchestrator.defaults.SCENARIO_KEYS`: the trajectory, the
-run settings of :data:`orchestrator.defaults.OPTIONS`, and the tables ``[parameters.COMP]``
-(``variable = number``), ``[fmus]`` (``component = "path.fmu"``, relative to the file; or
-``fmus = "native"``, the FMU set) and ``[every]`` (``component = N``). Anything else is a one-line error naming the key; values
-of the wrong type are refused here, before anything is simulated.
+run settings of :data:`orchestrator.defaults.OPTIONS` (among them ``fmus = "native"``, the
+FMU set), and the tables ``[parameters.COMP]`` (``variable = number``), ``[replace]``
+(``component = "path.fmu"``, relative to the file: the keyword ``replace=``, the CLI's
+``--replace``) and ``[every]`` (``component = N``); the tables are the keywords of
+:func:`orchestrator.config.make_system`. Anything else is a one-line error naming the key;
+values of the wrong type are refused here, before anything is simulated.
 """
 
 import tomllib
@@ -53,14 +55,14 @@ def load_scenario(path):
     if unknown:
         raise ConfigError(f"scenario file {path}: unknown key {quote(unknown[0])}; "
                           f"allowed: {', '.join(SCENARIO_KEYS)}")
-    for key in ("parameters", "every"):
+    if isinstance(data.get("fmus"), dict):
+        raise ConfigError(f"scenario file {path}: fmus is the FMU set (\"python\" or "
+                          "\"native\"); name component files in a [replace] table "
+                          "(component = \"path.fmu\")")
+    for key in ("parameters", "replace", "every"):
         if key in data and not isinstance(data[key], dict):
             raise ConfigError(f"scenario file {path}: [{key}] must be a table")
-    if "fmus" in data and not isinstance(data["fmus"], (str, dict)):
-        raise ConfigError(f"scenario file {path}: fmus must be an FMU set (\"python\" or "
-                          f"\"native\") or a table of component = FMU file, got {quote(data['fmus'])}")
-    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items()
-                                               if o.choices and k != "fmus"):
+    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items() if o.choices):
         if key in data and not isinstance(data[key], str):
             raise ConfigError(f"scenario file {path}: {key} must be a string, got {quote(data[key])}")
     for key in ("stop", "step", "step_timeout", "e_max"):  # TOML writes infinity as inf
@@ -73,9 +75,9 @@ def load_scenario(path):
         for var, value in table.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{comp}.{var} must be a number, got {quote(value)}")
-    for comp, value in (data["fmus"] if isinstance(data.get("fmus"), dict) else {}).items():
+    for comp, value in data.get("replace", {}).items():
         if not isinstance(value, str):
-            raise ConfigError(f"scenario file {path}: [fmus] {comp} must be a path string, "
+            raise ConfigError(f"scenario file {path}: [replace] {comp} must be a path string, "
                               f"got {quote(value)}")
     for comp, value in data.get("every", {}).items():
         _number(path, f"[every] {comp}", value, integer=True)

@@ -45,9 +45,12 @@ def test_cli_and_scenario_select_the_native_set(fmu_dir, tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "scen" / "metrics.json").read_text())
     assert s["MAE"] == m["MAE"] and s["fmus"] == m["fmus"]  # the same files, the same run
-    # the table form of [fmus] still names one component's file; anything else is refused
+    # fmus is the set only: a table of files is refused with the name of the table for them
+    scenario.write_text('trajectory = "lemniscate"\n[fmus]\npi_left = "x.fmu"\n')
+    line = error_line(cli("run", "--scenario", str(scenario)).stderr)
+    assert "fmus is the FMU set" in line and "[replace]" in line
     scenario.write_text('trajectory = "lemniscate"\nfmus = 3\n')
-    assert "fmus must be an FMU set" in error_line(cli("run", "--scenario", str(scenario)).stderr)
+    assert "fmus must be a string" in error_line(cli("run", "--scenario", str(scenario)).stderr)
     assert "invalid choice: 'rust'" in error_line(cli("run", "circle", "--fmus", "rust").stderr)
 
 
@@ -68,3 +71,23 @@ def test_export_ssp_and_tune_take_the_native_set(fmu_dir, tmp_path):
 def test_a_system_keeps_its_own_files(fmu_dir, tmp_path):
     with pytest.raises(orchestrator.ConfigError, match="give either a system"):
         make_system(system=str(tmp_path), fmus="native")
+
+
+def test_a_scenario_mixes_the_native_set_with_replaced_files(fmu_dir, tmp_path):
+    """fmus = "native" and a [replace] table together: the native set with the pythonfmu PI
+    on the left wheel (paths relative to the scenario file), the same run as the same mix
+    made from keywords; the mix is bitwise the all-Python run (the twins are bitwise equal)."""
+    scenario = tmp_path / "mixed.toml"
+    scenario.write_text('trajectory = "circle"\nstop = 2.0\nfmus = "native"\n[replace]\n'
+                        'pi_left = "PiSpeedController.fmu"\n')
+    import shutil
+    shutil.copy(fmu_dir / "PiSpeedController.fmu", tmp_path)
+    mixed = orchestrator.simulate(scenario=str(scenario))
+    files = {n: c.fmu.rsplit("/", 1)[1] for n, c in mixed.system.components.items()}
+    assert files["pi_left"] == "PiSpeedController.fmu"
+    assert files["pi_right"] == "PiSpeedControllerC.fmu" and files["plant"] == "AgvPlantC.fmu"
+    keywords = orchestrator.simulate("circle", stop=2.0, fmus="native",
+                                     replace={"pi_left": str(tmp_path / "PiSpeedController.fmu")})
+    python = orchestrator.simulate("circle", stop=2.0)
+    assert np.array_equal(mixed.result.data, keywords.result.data)
+    assert np.array_equal(mixed.result.data, python.result.data)

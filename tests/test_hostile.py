@@ -527,13 +527,19 @@ def test_the_local_dask_cluster_serves_nothing_over_http_and_does_not_profile():
     """The local cluster of tune/paper/studies: Dask starts HTTP servers in the scheduler and
     in each worker anyway; they must serve no route (/health, /metrics, /json/...: 404), so
     nothing of the cluster is readable from the machine's network, and the workers' stack
-    profiler (for a dashboard that is off) must be off."""
+    profiler (for a dashboard that is off) must be off; the caller's environment is left as
+    it was."""
     import urllib.error
     import urllib.request
 
+    import os
+
     from orchestrator.evaluators import dask_client
+    environ = dict(os.environ)
     client, cluster = dask_client(1, None, 10, None)
     try:
+        # nor does it leave Dask's worker variables (OMP_NUM_THREADS=1, ...) in this process
+        assert dict(os.environ) == environ
         ports = [cluster.scheduler.http_server.port]
         ports += list(client.run(lambda dask_worker: dask_worker.http_server.port).values())
         assert len(ports) == 2

@@ -91,3 +91,31 @@ def test_late_metrics_are_those_of_the_samples_after_the_start_up():
     assert result_metrics(result)["MAE"] == pytest.approx(0.55)  # (5 * 1 + 5 * 0.1) / 10
     assert late_metrics(result, t0=0.0) == pytest.approx(result_metrics(result), abs=1e-15)
     assert late_metrics(result, "tracking") == {}  # no tracker.e column
+
+
+def test_metrics_do_not_depend_on_the_blas_thread_count():
+    """The same errors give the same metrics, to the last bit, whatever the BLAS threads:
+    computed in fresh interpreters with OPENBLAS_NUM_THREADS (and OMP, MKL) 1 and 2. A BLAS
+    dot product over 40 000 samples splits the sum over its threads (its last bit moved
+    this way: Dask sets these variables to 1 in the process that starts a local cluster)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    script = ("import json, numpy as np\n"
+              "from orchestrator.metrics import tracking_metrics, block_metrics\n"
+              "rng = np.random.default_rng(7)\n"
+              "e = rng.normal(1e-3, 5e-4, 40000); y = rng.normal(0.0, 1.0, 40000)\n"
+              "rows = np.column_stack([e, y])\n"
+              "out = [tracking_metrics(e, y), block_metrics(lambda: [rows], len(rows), 0, 1)]\n"
+              "print(json.dumps([{k: v.hex() for k, v in m.items()} for m in out]))\n")
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads,
+                   MKL_NUM_THREADS=threads)
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              env=env, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        outs.append(json.loads(proc.stdout))
+    assert outs[0] == outs[1]
+    assert outs[0][0] == outs[0][1]  # one block: block_metrics is tracking_metrics, bitwise
