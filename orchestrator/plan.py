@@ -94,14 +94,15 @@ def write_plan(system, out_dir):
 def main(argv=None):
     from .build_c import NATIVE_TWINS
     from .config import make_system
-    from .system import CONTROLLERS, TRAJECTORIES
+    from .defaults import OPTION
+    from .system import CONTROLLERS, COUPLINGS, TRAJECTORIES
     p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
                                 description="Write a Figure 2 system as a plan for "
                                             "sources/c/tools/agv_system_host.c")
     p.add_argument("trajectory", choices=list(TRAJECTORIES))
-    p.add_argument("--controller", choices=list(CONTROLLERS), default="lpc")
-    p.add_argument("--coupling", choices=("gs", "jacobi"), default="gs")
-    p.add_argument("--stop", type=float, default=40.0)
+    p.add_argument("--controller", choices=list(CONTROLLERS), default=OPTION["controller"].default)
+    p.add_argument("--coupling", choices=list(COUPLINGS), default=OPTION["coupling"].default)
+    p.add_argument("--stop", type=float, default=OPTION["stop"].default)
     p.add_argument("--native", action="store_true", help="the native (C) twin of every FMU")
     p.add_argument("--out", required=True, help="output folder (plan.txt, fmus/)")
     args = p.parse_args(argv)

@@ -18,12 +18,11 @@ import numpy as np
 
 from .errors import ConfigError
 from .paths import RESULTS_DIR
-from .system import TRAJECTORIES, check_trajectories
+from .system import COUPLINGS, TRAJECTORIES, check_trajectories
 
 STUDIES_DIR = RESULTS_DIR / "studies"
 STUDIES = ("coupling", "friction")
 STEPS_MS = (0.5, 1.0, 2.0, 5.0, 10.0)  # [ms]
-COUPLINGS = ("gs", "jacobi")
 FRICTION = ("F_sw", "F_vw", "C_roll", "F_sh", "F_vh")  # plant parameters varied
 SPREAD = 0.5  # +-50 %
 DEFAULT_SAMPLES = 200

@@ -39,8 +39,8 @@ NATIVE_TWINS = {
     "LpcTricycleTracker.fmu": "LpcTricycleTrackerC.fmu",
 }
 FMU_SETS = {"python": {}, "native": NATIVE_TWINS}  # file name -> the set's file name
-COUPLINGS = ("gs", "jacobi")
-E_MAX = 0.40  # [m] error at which the track is lost (section 5)
+COUPLINGS = OPTION["coupling"].choices
+E_MAX = OPTION["e_max"].default  # [m] error at which the track is lost (section 5)
 INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
 
 TRACKER_INPUTS = ("x_d", "y_d", "phi_d", "dx_d", "dy_d", "v_refd")
@@ -159,8 +159,8 @@ class System:
     start_pose: StartPose = None  # None: the plant starts where its parameters say
     links: list = field(default_factory=list)  # Connection parameter -> parameter, at t0
     loop_breakers: tuple = ("plant",)
-    step: float = 1e-3  # [s] base communication step
-    stop: float = 40.0  # [s] stop time
+    step: float = OPTION["step"].default  # [s] base communication step
+    stop: float = OPTION["stop"].default  # [s] stop time
     coupling: str = "gs"  # "gs" Gauss-Seidel in dependency order, or "jacobi"
     monitor: tuple = ("tracker", "e", E_MAX)  # stop with track_lost when |value| exceeds
     step_timeout: float = None  # [s] wall-time limit of one FMU call; None = no limit
