@@ -38,7 +38,8 @@ OPTIONS = (
                                  "'Model choices'): axle-zero (A: drive-unit axle on the first "
                                  "desired point, heading 0), point-zero (B: the controlled point "
                                  "there, heading 0), axle-tangent (C: axle there, heading along "
-                                 "the tangent), point-tangent (D: controlled point there, tangent)",
+                                 "the tangent), point-tangent (D: controlled point there, "
+                                 "tangent); for lpc-tricycle the axle and point of the body",
            ("axle-zero", "point-zero", "axle-tangent", "point-tangent")),
     Option("fmus", "python", "the FMU set of the built-in system: python (the pythonfmu FMUs) "
                              "or native (their C twins, the same interfaces and numbers; built "

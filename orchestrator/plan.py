@@ -65,7 +65,7 @@ def write_plan(system, out_dir):
         if sp is not None and split_name(sp.target[0])[0] == name:
             # system.start_values: (x0, y0, phi0) from the first point (x_d, y_d, phi_d);
             # a target parameter set explicitly keeps its value (-1: not set by the pose)
-            offset = start_offset(system, files) if sp.point == "controlled" else 0.0
+            offset = start_offset(system, files)
             targets = [-1 if split_name(t)[1] in c.parameters
                        else f.variables[split_name(t)[1]].valueReference for t in sp.target]
             lines.append(f"  pose {sp.heading} {sp.point} {offset!r} "

@@ -67,14 +67,17 @@ class Tracker:
     planner's guidance sensor (``SENSOR_INPUTS``); ``extra``: further plant outputs the
     tracker reads (same names); ``links``: (source, target) parameters the tracker takes from
     the plant unless set; ``offset_terms``: the controlled point's offset ahead of the
-    drive-unit axle for the start pose (:class:`StartPose`); ``guidance_input``: the tracker
-    has an input ``e_gui`` (the planner's guidance error) and an ``error_signal`` parameter."""
+    drive-unit axle for the start pose (:class:`StartPose`), ``axle_terms`` that of the axle
+    of the pose the tracker controls (none: the drive unit's own); ``guidance_input``: the
+    tracker has an input ``e_gui`` (the planner's guidance error) and an ``error_signal``
+    parameter."""
 
     fmu: str
     pose: tuple = ("x_h", "y_h", "phi_h")
     extra: tuple = ()
     links: tuple = ()
     offset_terms: tuple = (("tracker.a", 1.0),)
+    axle_terms: tuple = ()
     guidance_input: bool = False
 
 
@@ -88,7 +91,8 @@ CONTROLLERS = {
                             links=(("plant.L_b", "tracker.L_b"),
                                    ("plant.gamma_min", "tracker.gamma_min"),
                                    ("plant.gamma_max", "tracker.gamma_max")),
-                            offset_terms=(("tracker.a", 1.0), ("plant.L_b", -1.0))),
+                            offset_terms=(("tracker.a", 1.0), ("plant.L_b", -1.0)),
+                            axle_terms=(("plant.L_b", -1.0),)),  # the body's rear axle
 }
 ERROR_COLUMNS = {name: tuple(col.split(".")) for name, col in ERRORS.items()}  # (comp, var)
 ERROR_SIGNAL = {"tracking": 1, "guidance": 2}  # the PID's error_signal for each error
@@ -100,10 +104,12 @@ class StartPose:
     """How the plant's initial pose follows from the planner's first point at t0.
 
     ``heading``: ``zero`` (phi0 = 0) or ``tangent`` (phi0 = the curve's tangent angle
-    phi_d(0)). ``point``: ``axle`` (the drive-unit axle centre (x0, y0) on the first point)
-    or ``controlled`` (the controlled point, ``offset`` ahead of the axle along phi0, on it:
-    (x0, y0) = (x_d, y_d) - offset (cos phi0, sin phi0)). ``offset`` is the sum of the
-    parameter values ``coef * comp.var`` of ``offset_terms``. Each of the plant's
+    phi_d(0)). ``point``: ``axle`` (the axle centre of the pose the tracker controls on the
+    first point: the drive unit's, or for the tricycle form the body's rear axle) or
+    ``controlled`` (the controlled point on it). The point lies ``offset`` ahead of the
+    drive-unit axle (x0, y0) along phi0, so (x0, y0) = (x_d, y_d) - offset (cos phi0, sin
+    phi0); ``offset`` is the sum of the parameter values ``coef * comp.var`` of
+    ``offset_terms`` (controlled) or ``axle_terms`` (axle; none: 0). Each of the plant's
     ``x0, y0, phi0`` set explicitly keeps its value."""
 
     heading: str
@@ -111,11 +117,17 @@ class StartPose:
     source: tuple = ("planner.x_d", "planner.y_d", "planner.phi_d")  # outputs at t0
     target: tuple = ("plant.x0", "plant.y0", "plant.phi0")  # parameters
     offset_terms: tuple = (("tracker.a", 1.0),)
+    axle_terms: tuple = ()
+
+    @property
+    def terms(self):
+        """The terms of the offset of the point placed on the first point."""
+        return self.offset_terms if self.point == "controlled" else self.axle_terms
 
     def pose(self, x_d, y_d, phi_d, offset):
         """(x0, y0, phi0) [m, m, rad] for the first point (x_d, y_d, phi_d)."""
         phi0 = phi_d if self.heading == "tangent" else 0.0
-        if self.point == "axle":
+        if not offset:  # the drive-unit axle itself: exactly the first point
             return x_d, y_d, phi0
         return x_d - offset * math.cos(phi0), y_d - offset * math.sin(phi0), phi0
 
@@ -221,7 +233,8 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
     return System(
         components={c.name: c for c in comps},
         connections=[_conn(p) for p in pairs],
-        start_pose=StartPose(sp.heading, sp.point, offset_terms=tr.offset_terms),
+        start_pose=StartPose(sp.heading, sp.point, offset_terms=tr.offset_terms,
+                             axle_terms=tr.axle_terms),
         links=[_conn(p) for p in (("tracker.a", "planner.a"),) + tr.links],
         monitor=(*ERROR_COLUMNS[error], E_MAX),
         label=f"{trajectory}-{controller}" + ("" if fmus == "python" else f"-{fmus}"),
@@ -316,9 +329,10 @@ def parameter_value(system, files, name):
 
 
 def start_offset(system, files):
-    """The controlled point's offset ahead of the drive-unit axle for ``start_pose`` [m]."""
-    return sum(coef * float(parameter_value(system, files, name))
-               for name, coef in system.start_pose.offset_terms)
+    """The offset [m] ahead of the drive-unit axle of the point ``start_pose`` places on the
+    first point (:attr:`StartPose.terms`; 0.0 for the drive-unit axle)."""
+    return sum((coef * float(parameter_value(system, files, name))
+                for name, coef in system.start_pose.terms), 0.0)
 
 
 def start_values(system, files, first):
@@ -328,7 +342,7 @@ def start_values(system, files, first):
     sp = system.start_pose
     if sp is None:
         return {}
-    offset = start_offset(system, files) if sp.point == "controlled" else 0.0
+    offset = start_offset(system, files)
     pose = sp.pose(*(float(first(name)) for name in sp.source), offset)
     out = {}
     for name, value in zip(sp.target, pose):
@@ -422,8 +436,7 @@ def validate(system):
         src, dst = split_name(sp.source[0])[0], split_name(sp.target[0])[0]
         if order.index(src) > order.index(dst):
             raise ConfigError(f"start pose: {src} must come before {dst}")
-        if sp.point == "controlled":
-            start_offset(system, files)
+        start_offset(system, files)
     comp, var, _ = system.monitor
     if comp in files:
         files[comp].variable(var, "output", comp)

@@ -50,11 +50,13 @@ def read_csv(path):
 @pytest.mark.parametrize("trajectory, controller, coupling, start", [
     ("lemniscate", "lpc", "gs", None), ("ellipse", "pid", "jacobi", None),
     ("circle", "pid", "gs", "point-tangent"), ("lemniscate", "lpc", "jacobi", "point-zero"),
+    ("ellipse", "lpc-tricycle", "gs", None),  # the axle placed is the body's, L_b behind
 ])
 def test_c_host_runs_the_native_system_without_python(fmu_dir, host, tmp_path, trajectory,
                                                       controller, coupling, start):
-    """Both couplings, both controllers, the default start pose (axle on the first point,
-    heading 0) and two others (the controlled point there; heading along the tangent)."""
+    """Both couplings, the three controllers, the default start pose (axle on the first
+    point, heading along the tangent; for the tricycle form the body's rear axle) and two
+    others (the controlled point there; heading 0)."""
     system = native_system(trajectory, controller, coupling, start=start)
     plan = write_plan(system, tmp_path / "plan")
     proc = run_host(host, plan, tmp_path / "out.csv")  # env -i: an empty environment

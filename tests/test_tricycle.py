@@ -334,3 +334,48 @@ def test_steering_loop_respects_the_limit(fmu_dir):
     assert max(gammas) <= hi + 1e-12 and min(gammas) >= lo - 1e-12
     assert max(gammas) > hi - 1e-3  # it does saturate
     assert rows[-1][2]["e"] > 0.1  # and the circle cannot be followed
+
+
+LIMIT = {"plant.gamma_max": math.pi / 2, "plant.gamma_min": -math.pi / 2}  # Algorithm 1, (9)
+
+
+@pytest.mark.parametrize("curve,start,mae_cm,gamma_late_deg", [
+    # measured 2026-12-16 (MAE cm; max |gamma| after 5 s, deg): C 0.0445 / 57.5, D 0.00756 /
+    # 57.5 on the circle; C 0.249 / 81.5, D 0.214 / 81.4 on the ellipse; C 0.116 / 66.1, D
+    # 0.0866 / 66.1 on the lemniscate. Bounds: about 1.5 x the MAE, 3 deg above the angle
+    ("circle", "axle-tangent", 0.07, 61.0), ("circle", "point-tangent", 0.012, 61.0),
+    ("ellipse", "axle-tangent", 0.4, 85.0), ("ellipse", "point-tangent", 0.33, 85.0),
+    ("lemniscate", "axle-tangent", 0.18, 70.0), ("lemniscate", "point-tangent", 0.13, 70.0),
+])
+def test_the_tricycle_form_keeps_every_curve_under_the_steering_limit(fmu_dir, curve, start,
+                                                                      mae_cm, gamma_late_deg):
+    """The closed loop (native set: bitwise the pythonfmu set, tests/test_native_system.py)
+    with |gamma| <= 90 deg: the tricycle form finishes all three curves from start C (its
+    body's rear axle on the first point: the drive unit L_b ahead along the tangent) and D,
+    gamma stays inside the limit, and the guidance MAE is millimetric."""
+    import numpy as np
+
+    import orchestrator
+    run = orchestrator.simulate(curve, controller="lpc-tricycle", start=start,
+                                parameters=LIMIT, fmus="native")
+    assert run.completed and run.t_end == 40.0
+    gamma = np.abs(run["plant.gamma"])
+    assert gamma.max() <= math.pi / 2  # the plant's limit (it clamps gamma)
+    assert np.degrees(gamma[run["time"] > 5.0].max()) < gamma_late_deg
+    assert run.metrics["MAE"] * 100 < mae_cm
+    if start == "axle-tangent":  # the body's rear axle on the first point, heading along it
+        p, L_b = run.parameters["plant"], run.parameters["plant"]["L_b"]
+        x_d, y_d, phi = run["planner.x_d"][0], run["planner.y_d"][0], p["phi0"]
+        first = (p["x0"] - L_b * math.cos(phi), p["y0"] - L_b * math.sin(phi))
+        ref = orchestrator.simulate(curve, stop=0.001, fmus="native")  # the first point
+        assert first == pytest.approx((ref.parameters["plant"]["x0"],
+                                       ref.parameters["plant"]["y0"]), abs=1e-12)
+        assert abs(x_d - first[0]) < 0.01 and abs(y_d - first[1]) < 0.01  # 1 ms later
+
+
+def test_under_the_limit_the_differential_form_loses_the_circle(fmu_dir):
+    """The contrast of tricycle.md, from the default start: the differential LPC (26) with
+    |gamma| <= 90 deg loses the circle (measured: at 6.838 s), the tricycle form keeps it."""
+    import orchestrator
+    run = orchestrator.simulate("circle", parameters=LIMIT, fmus="native")
+    assert run.reason == "track_lost" and 5.0 < run.t_end < 10.0

@@ -19,8 +19,9 @@
  *                     the start pose (orchestrator.system.StartPose): from the first point
  *                     (x_d, y_d, phi_d) = y[YX], y[YY], y[YPHI] of earlier components after
  *                     their initialisation, phi0 = phi_d (HEADING tangent) or 0 (zero), and
- *                     (x0, y0) = (x_d, y_d) (POINT axle) or (x_d, y_d) - OFFSET (cos phi0,
- *                     sin phi0) (controlled); parameters VRX, VRY, VRPHI := x0, y0, phi0
+ *                     (x0, y0) = (x_d, y_d) - OFFSET (cos phi0, sin phi0), OFFSET the
+ *                     distance of the point placed there (POINT axle or controlled) ahead
+ *                     of the drive-unit axle; parameters VRX, VRY, VRPHI := x0, y0, phi0
  *                     (a VR of -1: set explicitly, left alone)
  *     output VR NAME  the component's outputs, in the order of the output array y
  *     input VR Y      input VR := y[Y] (Gauss-Seidel) or the previous step's y[Y] (Jacobi)
@@ -66,7 +67,7 @@
 typedef struct {
     char name[64], model[128], guid[64], dir[1024];
     long every;
-    int n_real, n_int, n_out, n_in, has_pose, pose_tangent, pose_controlled;
+    int n_real, n_int, n_out, n_in, has_pose, pose_tangent;
     fmi2ValueReference real_vr[MAX_VARS], int_vr[MAX_VARS];
     long pose_y[3], pose_vr[3];
     double pose_offset;
@@ -162,8 +163,8 @@ static int initialise(Component *k, const char *base, double stop, const double 
     if (k->has_pose) { /* orchestrator.system.StartPose.pose */
         double x_d = y[k->pose_y[0]], y_d = y[k->pose_y[1]], phi_d = y[k->pose_y[2]], pose[3];
         double phi0 = k->pose_tangent ? phi_d : 0.0;
-        pose[0] = k->pose_controlled ? x_d - k->pose_offset * cos(phi0) : x_d;
-        pose[1] = k->pose_controlled ? y_d - k->pose_offset * sin(phi0) : y_d;
+        pose[0] = k->pose_offset != 0.0 ? x_d - k->pose_offset * cos(phi0) : x_d;
+        pose[1] = k->pose_offset != 0.0 ? y_d - k->pose_offset * sin(phi0) : y_d;
         pose[2] = phi0;
         for (j = 0; j < 3; j++)
             if (k->pose_vr[j] >= 0) {
@@ -240,7 +241,6 @@ static int read_plan(const char *path, double *h, long *steps, double *stop, int
                     return bad_plan(path, n, "pose: Y must be an output of an earlier component");
             k->has_pose = 1;
             k->pose_tangent = !strcmp(heading, "tangent");
-            k->pose_controlled = !strcmp(point, "controlled");
         } else if (!strcmp(word, "output")) {
             if (k->n_out == MAX_VARS || sscanf(line, "%*s %u %63s", &k->out_vr[k->n_out], k->out_name[k->n_out]) != 2)
                 return bad_plan(path, n, "output VR NAME");
