@@ -32,9 +32,8 @@ PID_GAIN_FACTORS = (2.0, 4.0, 16.0)  # the committed PID gains times these
 POOR_PID = {"Kp": 4.0, "Ki": 0.0, "Kd": 0.0}  # Figures 7-9: proportional only, far too low
 GAMMA_LIMIT = math.pi / 2  # [rad] the steering limit tried (9)
 # The steering comparison starts each form with its own controlled point on the first desired
-# point, heading along the tangent (D): the tricycle form's point is on the body, L_b - a
-# behind the drive unit, so a start with the drive unit on the path (C) would begin 0.92 m
-# off the path, beyond e_MAX.
+# point, heading along the tangent (D), so both begin on the path (the tricycle form's point
+# is on the body, L_b - a behind the drive unit; its C start puts the body's rear axle there).
 STEER_START = "point-tangent"
 FIGURE_COLUMNS = ("planner.x_d", "planner.y_d", "planner.kappa_d", "plant.x_h", "plant.y_h",
                   "plant.x_b", "plant.y_b", "tracker.e", "tracker.e_x", "tracker.e_y",
