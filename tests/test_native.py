@@ -3,6 +3,7 @@ same bad parameters with the same one-line message and fmi2Error, and computes t
 doubles step by step (tolerance 0: the C code performs the same IEEE double operations in
 the same order, compiled without FMA contraction, and calls the same libm)."""
 
+import inspect
 import math
 import random
 import re
@@ -159,9 +160,41 @@ def test_native_defaults_are_agv_laws_params(native_dir, native):
         s.free()
 
 
-def test_plant_gravity_is_agv_laws_params_G():
-    text = (build_c.C_SOURCES / "AgvPlantC.c").read_text()
-    assert float(re.search(r"#define G ([0-9.eE+-]+)", text).group(1)) == P.G
+# the constants each C twin copies from its Python twin: (C file, #define, the Python value)
+def _copied_constants():
+    from agv_laws import curves, tricycle
+    sig = inspect.signature(curves.ArcLengthCurve.__init__).parameters
+    return [("AgvPlantC.c", "G", P.G),
+            ("TrajectoryPlannerC.c", "PI", math.pi),
+            ("TrajectoryPlannerC.c", "TWO_PI", curves.TWO_PI),
+            ("TrajectoryPlannerC.c", "SEGMENTS", sig["segments"].default),
+            ("TrajectoryPlannerC.c", "NODES", sig["nodes"].default),
+            *[("TrajectoryPlannerC.c", n, getattr(curves, n)) for n in
+              ("FOOT_TOL", "FOOT_MAX_STEP", "FOOT_MAX_ITER", "GLOBAL_SAMPLES", "TIE", "TIE_TAU")],
+            ("LpcTricycleTrackerC.c", "TWO_PI", tricycle.TWO_PI)]
+
+
+def _c_defines(source):
+    """The numeric ``#define NAME expression`` lines of a C twin, evaluated in order (an
+    expression may use earlier ones, e.g. TWO_PI = 2.0 * PI)."""
+    values = {}
+    for m in re.finditer(r"^#define (\w+) ([^\\\n]+?)\s*(?:/\*.*)?$",
+                         (build_c.C_SOURCES / source).read_text(), re.M):
+        try:
+            values[m.group(1)] = eval(m.group(2), {"__builtins__": {}}, dict(values))
+        except (NameError, SyntaxError, TypeError):
+            pass  # not a number (a macro with arguments, a type, ...)
+    return values
+
+
+@pytest.mark.parametrize("source,name,value", _copied_constants())
+def test_c_constants_are_the_python_twins(source, name, value):
+    """Each constant a C twin copies by hand (gravity, the planner's segments, nodes and
+    search tolerances, 2 pi) evaluates to the Python twin's value, exactly: a changed
+    tolerance on one side only would split the twins' runs."""
+    defines = _c_defines(source)
+    assert name in defines, f"no numeric #define {name} in {source}"
+    assert defines[name] == value, (source, name, defines[name])
 
 
 # ---- bad parameters: the same one-line message as the Python FMU, and fmi2Error ----------
