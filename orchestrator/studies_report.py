@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from .files import atomic_dir
-from .metrics import STARTUP
+from .metrics import ERRORS, STARTUP
 
 INSENSITIVE = 0.05  # a spread of the MAE below 5 % of its median counts as insensitive
 
@@ -110,8 +110,8 @@ def _friction_section(tmp, rows, meta, Figure):
     import pandas as pd
     df = pd.DataFrame(rows)
     df.to_csv(tmp / "friction_mc.csv", index=False, float_format="%.6g")
-    errors = [e for e in ("guidance", "guidance-late", "tracking", "tracking-late")
-              if f"{e}_MAE_cm" in df]
+    errors = [f"{e}{part}" for e in sorted(ERRORS) for part in ("", "-late")
+              if f"{e}{part}_MAE_cm" in df]  # guidance, guidance-late, tracking, tracking-late
     md = ["## Friction robustness (Monte-Carlo)", "",
           f"{meta['samples']} samples per controller and curve, each of "
           f"{', '.join(meta['friction'])} uniform within +-{100 * meta['spread']:.0f} % of its "

@@ -173,7 +173,7 @@ class System:
     loop_breakers: tuple = ("plant",)
     step: float = OPTION["step"].default  # [s] base communication step
     stop: float = OPTION["stop"].default  # [s] stop time
-    coupling: str = "gs"  # "gs" Gauss-Seidel in dependency order, or "jacobi"
+    coupling: str = OPTION["coupling"].default  # "gs" Gauss-Seidel (dependency order), "jacobi"
     monitor: tuple = ("tracker", "e", E_MAX)  # stop with track_lost when |value| exceeds
     step_timeout: float = None  # [s] wall-time limit of one FMU call; None = no limit
     label: str = "custom"
@@ -197,7 +197,7 @@ def _conn(pair):
 
 
 def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START,
-                   error=DEFAULT_ERROR, fmus="python"):
+                   error=DEFAULT_ERROR, fmus=OPTION["fmus"].default):
     """The paper's Figure 2 for ``trajectory`` and ``controller``, the plant starting as
     the reading ``start`` (a key of ``START_POSES``) says, the track-loss test on the
     error definition ``error`` (``tracking`` or ``guidance``)."""
