@@ -71,7 +71,7 @@ class AgvPlant(Fmi2Slave):
     # exit_initialization_mode use; None = unbounded
     RANGES = {name: (0.0, None) for name in params.PLANT_POSITIVE + params.PLANT_NONNEGATIVE
               + ("dt_max", "gamma_rate_max")}
-    DERIVED_STATE = ("_fast",)  # fast_plant(_p): no pickle carries a generated function
+    DERIVED_STATE = ("_fast",)  # fast_plant(_p): a generated function, rebuilt, never in a state
     INITIAL_OUTPUTS = {
         "x_h": ("x0",), "y_h": ("y0",), "phi_h": ("phi0",),
         "x_b": ("x0", "phi0", "L_b"), "y_b": ("y0", "phi0", "L_b"), "phi_b": ("phi0",),

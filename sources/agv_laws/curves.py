@@ -22,6 +22,15 @@ _GL = (
 )
 
 
+def _shape(name, args, point, deriv, frame):
+    """``(point, deriv, frame)``, each tagged with ``shape = (name, args, role)``: the data
+    that rebuilds it (``SHAPES[name](*args)``), so an FMU state names a curve by its
+    parameters and never carries code (agv_laws.fmi_state)."""
+    for role, f in (("point", point), ("deriv", deriv), ("frame", frame)):
+        f.shape = (name, args, role)
+    return point, deriv, frame
+
+
 def circle(a):
     """(37)-(38): ``(point, deriv, frame)`` functions of the parameter tau [rad]; ``frame``
     returns point, first and second derivative at once (one sin/cos)."""
@@ -29,8 +38,8 @@ def circle(a):
         s, c = math.sin(t), math.cos(t)
         return a * c, a * s, -a * s, a * c, -a * c, -a * s
 
-    return (lambda t: (a * math.cos(t), a * math.sin(t)),
-            lambda t: (-a * math.sin(t), a * math.cos(t)), frame)
+    return _shape("circle", (a,), lambda t: (a * math.cos(t), a * math.sin(t)),
+                  lambda t: (-a * math.sin(t), a * math.cos(t)), frame)
 
 
 def ellipse(a, b):
@@ -39,8 +48,8 @@ def ellipse(a, b):
         s, c = math.sin(t), math.cos(t)
         return a * c, b * s, -a * s, b * c, -a * c, -b * s
 
-    return (lambda t: (a * math.cos(t), b * math.sin(t)),
-            lambda t: (-a * math.sin(t), b * math.cos(t)), frame)
+    return _shape("ellipse", (a, b), lambda t: (a * math.cos(t), b * math.sin(t)),
+                  lambda t: (-a * math.sin(t), b * math.cos(t)), frame)
 
 
 def lemniscate(a):
@@ -71,7 +80,10 @@ def lemniscate(a):
         return (k * c / d, k * c * s / d, -k * s * (3.0 - s2) / d2, k * (1.0 - 3.0 * s2) / d2,
                 -kc3 * (3.0 - 12.0 * s2 + s2 * s2), kc3 * (6.0 * s2 - 10.0) * s)
 
-    return point, deriv, frame
+    return _shape("lemniscate", (a,), point, deriv, frame)
+
+
+SHAPES = {"circle": circle, "ellipse": ellipse, "lemniscate": lemniscate}  # by name, for FMU state
 
 
 def arc_length_closed_form(t, V_amp, omega_v):
@@ -97,6 +109,8 @@ class ArcLengthCurve:
         self.point = point
         self.deriv = deriv
         self.frame = frame
+        self.segments = segments
+        self.nodes = nodes
         self._length = _gauss_legendre_length(deriv)
         self.knots = [TWO_PI * i / segments for i in range(segments + 1)]
         cum = [0.0]
