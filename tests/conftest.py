@@ -5,6 +5,7 @@ instances that are always freed."""
 import atexit
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -118,3 +119,20 @@ def one_line(proc, code=2):
     """The one error line of a command that exited with ``code``."""
     assert proc.returncode == code, proc.stdout + proc.stderr
     return error_line(proc.stderr)
+
+
+@pytest.fixture
+def terminal_signals():
+    """SIGINT raises KeyboardInterrupt and SIGTERM, SIGHUP are at their defaults, in this
+    process and so in every process it starts, as in a terminal: for the tests that send
+    signals, whatever disposition the suite was started with (a background job or nohup
+    starts it with SIGINT or SIGHUP ignored, which children inherit and which the project
+    rightly leaves alone; orchestrator.signals). Restored afterwards."""
+    wanted = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL,
+              signal.SIGHUP: signal.SIG_DFL}
+    old = {sig: signal.signal(sig, handler) for sig, handler in wanted.items()}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)

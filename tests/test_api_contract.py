@@ -115,6 +115,7 @@ def test_run_data_cannot_be_changed_behind_save(fmu_dir, tmp_path):
 
 # ------------------------------------------------------------------ finding 8: interrupts
 
+@pytest.mark.usefixtures("terminal_signals")
 def test_a_signal_while_the_instances_are_freed_is_not_swallowed(fmu_dir, monkeypatch):
     """Finding 8: a Ctrl-C that lands while simulate frees its instances raised nothing and
     the API returned "finished"; now it raises KeyboardInterrupt once the instances are

@@ -329,6 +329,7 @@ def test_step_timeout_stops_a_slow_python_step_promptly(fmu_dir, tmp_path):
     assert wall < 20  # the 5000 steps would take minutes
 
 
+@pytest.mark.usefixtures("terminal_signals")
 def test_two_signals_during_a_long_step_are_an_interruption_not_a_fault(fmu_dir, tmp_path):
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "circle", "--stop", "5",
@@ -354,6 +355,7 @@ def test_two_signals_during_a_long_step_are_an_interruption_not_a_fault(fmu_dir,
 
 # ------------------------------------------------------------------------- loses finished work
 
+@pytest.mark.usefixtures("terminal_signals")
 def test_a_signal_while_the_results_are_written_saves_them(fmu_dir, tmp_path, monkeypatch, capsys):
     from orchestrator.cli import main
     from orchestrator.outputs import results

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.usefixtures("terminal_signals")  # signals sent: as in a terminal
 
 
 @pytest.mark.parametrize("loop", ["c", "python"])
@@ -185,3 +186,31 @@ def test_signal_reaches_a_loop_of_c_fmus_only(fmu_dir, loop):
     reason, t_end = stdout.split()
     assert reason == "interrupted", stderr
     assert 0.0 < float(t_end) < 1e6
+
+
+def test_only_distributeds_interrupted_sync_record_is_dropped():
+    """The paper test above met it under load: distributed.utils.sync's cancel callback reads
+    an unbound ``future`` when the call is broken into, and tornado logs the NameError with a
+    traceback. The filter drops that record and no other (another NameError, another
+    function of that file)."""
+    import logging
+    import os
+
+    from orchestrator.tuning.evaluators import _InterruptedSyncNoise
+
+    def record(function, filename):
+        code = compile(f"def {function}():\n    return future\n", filename, "exec")
+        namespace = {}
+        exec(code, namespace)
+        try:
+            namespace[function]()
+        except NameError as exc:
+            return logging.LogRecord("tornado.application", logging.ERROR, filename, 1,
+                                     "Exception in callback", None, (NameError, exc, exc.__traceback__))
+
+    utils = os.path.join("site-packages", "distributed", "utils.py")
+    f = _InterruptedSyncNoise()
+    assert not f.filter(record("cancel", utils))
+    assert f.filter(record("cancel", os.path.join("site-packages", "mine", "utils.py")))
+    assert f.filter(record("gather", utils))
+    assert f.filter(logging.LogRecord("tornado.application", logging.ERROR, "x", 1, "plain", None, None))

@@ -14,6 +14,8 @@ from orchestrator.config import make_system
 from orchestrator.reports import studies_partial
 from orchestrator.ssp import export as ssp_export
 
+pytestmark = pytest.mark.usefixtures("terminal_signals")  # signals sent: as in a terminal
+
 
 def tree(d):
     """{relative path: bytes or None (a directory)} of everything below ``d``."""

@@ -14,6 +14,8 @@ import pytest
 from orchestrator.paths import ROOT
 from orchestrator.signals import STOP_SIGNALS, deferred_signals
 
+pytestmark = pytest.mark.usefixtures("terminal_signals")  # signals sent: as in a terminal
+
 
 def test_sighup_during_a_run_saves_the_finished_steps(fmu_dir, tmp_path):
     """Finding 15: SIGHUP ended a run with exit 129 and nothing saved; now it is a stop
@@ -75,3 +77,20 @@ def test_paper_interrupted_while_writing_its_report_keeps_what_finished(fmu_dir,
         assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.partial"]
         s = json.loads((tmp_path / "paper.partial" / "summary.json").read_text())
         assert s["finished_runs"] == s["of"] == len(s["runs"]) > 0
+
+
+def test_the_signal_tests_pass_when_the_suite_starts_with_sigint_ignored(fmu_dir):
+    """A background job or nohup starts the suite with SIGINT (SIGHUP) ignored, which every
+    child inherits; the tests that send signals set the disposition they need themselves
+    (conftest.terminal_signals), so they pass there too: one that signals a child process,
+    one that signals this process."""
+    def ignore():
+        for sig in (signal.SIGINT, signal.SIGHUP):
+            signal.signal(sig, signal.SIG_IGN)
+
+    tests = ["tests/test_signals_keep.py::test_sighup_during_a_run_saves_the_finished_steps",
+             "tests/test_api_contract.py::test_a_signal_while_the_instances_are_freed_is_not_swallowed"]
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests],
+                          cwd=ROOT, preexec_fn=ignore, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert "2 passed" in done.stdout

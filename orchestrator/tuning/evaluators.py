@@ -21,6 +21,7 @@ times) on the workers left; a lost cluster is a :class:`ClusterError` (exit code
 
 import atexit
 import hashlib
+import logging
 import os
 import shutil
 import sys
@@ -138,11 +139,10 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     """``(client, cluster)``: a client of ``scheduler``, or of a new LocalCluster with
     ``workers`` single-threaded worker processes (default one per core) and no dashboard
     (``cluster`` is None for an existing scheduler)."""
-    import logging
-
     import dask
     from distributed import Client, LocalCluster
     check_scheduler(scheduler, connect_timeout, security)
+    _drop_interrupted_sync_noise()
     if scheduler:
         try:
             return Client(scheduler, timeout=connect_timeout, set_as_default=False,
@@ -281,7 +281,31 @@ def map_tasks(func, items, workers=None, on_result=None):
             cluster.close()
 
 
+class _InterruptedSyncNoise(logging.Filter):
+    """Drops the one record distributed's own defect makes when a blocking call is broken
+    into (Ctrl-C, SIGTERM): the cancel callback of ``distributed.utils.sync`` reads its
+    ``future`` before it is bound and tornado logs that NameError, with a traceback, from
+    the loop thread, while the interruption itself is handled and reported."""
+
+    def filter(self, record):
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, NameError) and exc.__traceback__ is not None:
+            tb = exc.__traceback__
+            while tb.tb_next is not None:
+                tb = tb.tb_next
+            code = tb.tb_frame.f_code
+            if code.co_name == "cancel" and code.co_filename.endswith(
+                    os.path.join("distributed", "utils.py")):
+                return False
+        return True
+
+
+def _drop_interrupted_sync_noise():
+    log = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _InterruptedSyncNoise) for f in log.filters):
+        log.addFilter(_InterruptedSyncNoise())
+
+
 def _quiet():
-    import logging
     for name in ("distributed", "tornado", "asyncio"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
