@@ -17,7 +17,7 @@ co-simulation calls. It never imports ``sources/``. Importing this package is ch
 names above load their modules on first use.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # pyproject.toml and CHANGELOG.md say the same
 __all__ = ["simulate", "sweep", "make_system", "Run", "DEFAULTS", "ConfigError", "SUPPORTED_PYTHON"]
 
 # The CPython versions (major, minor) the suite passes on and whose runs are compared byte for

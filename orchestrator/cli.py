@@ -111,9 +111,9 @@ def _summary(run, out):
     for name, m in run.errors.items():
         print(f"  {name} error: " + "  ".join(f"{k} {m[k]:.5g}" for k in ("MAE", "RMSE", "ME", "STD", "MAX"))
               + f" [m]  YAR {m['YAR']:.5g} [rad/s]")
-    from orchestrator.paths import relative
+    from orchestrator.paths import shown
     print(f"  loop wall time {r.wall_loop:.3f} s ({r.loop} loop), real-time factor {rtf:.1f}; "
-          f"results in {relative(out)}")
+          f"results in {shown(out)}")
 
 
 def cmd_run(args):

@@ -43,7 +43,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     trajectory : str, optional
         ``circle``, ``ellipse`` or ``lemniscate`` (or given by the scenario file).
     controller : str, optional
-        ``lpc`` (default), ``pid`` or ``lpc-tricycle``.
+        The trajectory tracker: ``lpc`` (default), ``pid``, ``lpc-tricycle``,
+        ``pure-pursuit`` or ``stanley`` (``orchestrator.cosim.system.CONTROLLERS``).
     scenario : str or path, optional
         A TOML scenario file (see README); its paths are relative to the file.
     system : str or path, optional

@@ -52,6 +52,16 @@ def relative(path):
     return str(path)
 
 
+def shown(path):
+    """``path`` as a message to the user names it: relative to the working directory when it
+    lies inside it, else absolute (a checkout's ``results/`` seen from elsewhere)."""
+    p = Path(os.path.abspath(path))
+    try:
+        return p.relative_to(Path.cwd()).as_posix() or "."
+    except ValueError:
+        return str(p)
+
+
 def require_checkout(what):
     """Raise :class:`ConfigError` unless the project's own files (``sources/`` and ``gains/``)
     are where ``ROOT`` says: ``what`` needs them. A clone and a wheel both have them; the

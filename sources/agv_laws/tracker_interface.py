@@ -1,7 +1,10 @@
-"""The tracker interface shared by LpcTracker.fmu and PidTracker.fmu.
+"""The tracker interface: the signals every trajectory tracker of the project shares.
 
-Both trackers have exactly these inputs and outputs (same names, order, units),
-so the master swaps one for the other without rewiring.
+LpcTracker, PidTracker, PurePursuitTracker and StanleyTracker declare all of these inputs
+and outputs (same names, order, units) and add their own parameters and extra inputs or
+outputs after them; LpcTricycleTracker declares the desired-path inputs and the outputs but
+reads the body's pose (``x_b, y_b, phi_b, gamma``) instead of the drive unit's. So the
+master swaps one tracker for another without rewiring: any other input is wired by name.
 """
 
 from .fmi_adapter import INPUT, OUTPUT, Var
