@@ -64,9 +64,9 @@ def test_bad_input_raises_config_error_before_anything_runs():
 
 
 def _readme_test():
+    """The README's example test (the one that defines a ``test_`` function)."""
     text = (ROOT / "README.md").read_text()
-    section = text.split("## Python API", 1)[1]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    return next(c for c in re.findall(r"```python\n(.*?)```", text, re.S) if "def test_" in c)
 
 
 def test_readme_example_test_passes_as_written(fmu_dir, tmp_path):
