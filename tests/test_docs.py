@@ -161,6 +161,7 @@ def test_every_documented_command_parses():
     """Each documented command and its options are accepted by the CLI's parser (nothing is
     run): a renamed command or option, or a stale spelling, fails here."""
     from orchestrator.cli import make_parser
+    from orchestrator.cosim.system import TRAJECTORIES
     commands = documented_commands()
     assert len(commands) > 30 and any(f == "scenarios/realistic.toml" for f, _ in commands)
     bad = []
@@ -168,9 +169,14 @@ def test_every_documented_command_parses():
         if argv in (["--help"],):
             continue
         try:
-            make_parser().parse_args(argv)
+            args = make_parser().parse_args(argv)
         except SystemExit:
             bad.append(f"{where}: python -m orchestrator {shlex.join(argv)}")
+            continue
+        # values argparse takes as free text but the command checks later
+        if any(t not in TRAJECTORIES for t in getattr(args, "only", None) or ()):
+            bad.append(f"{where}: python -m orchestrator {shlex.join(argv)} (--only takes "
+                       f"trajectories: {', '.join(TRAJECTORIES)})")
     assert not bad, "commands the CLI refuses:\n" + "\n".join(bad)
 
 
