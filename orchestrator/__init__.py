@@ -1,6 +1,6 @@
 """FMI co-simulation master for AGV trajectory-tracking control.
 
-The public API (README, "Python API")::
+The public API (docs/api.md)::
 
     from orchestrator import simulate
     run = simulate("lemniscate")          # what `python -m orchestrator run lemniscate` runs

@@ -46,7 +46,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         The trajectory tracker: ``lpc`` (default), ``pid``, ``lpc-tricycle``,
         ``pure-pursuit`` or ``stanley`` (``orchestrator.cosim.system.CONTROLLERS``).
     scenario : str or path, optional
-        A TOML scenario file (see README); its paths are relative to the file.
+        A TOML scenario file (docs/running.md); its paths are relative to the file.
     system : str or path, optional
         An SSD file, a folder holding ``SystemStructure.ssd`` or a ``.ssp`` archive, instead
         of the built-in Figure 2 system (then ``trajectory``, ``controller`` and
@@ -67,7 +67,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         Track-loss threshold [m] (default 0.40; ``math.inf`` never stops).
     start : str, optional
         The plant's initial pose: ``axle-zero``, ``point-zero``,
-        ``axle-tangent`` (default) or ``point-tangent`` (README, "Model choices"); parameters
+        ``axle-tangent`` (default) or ``point-tangent`` (docs/choices.md); parameters
         ``plant.x0``, ``plant.y0``, ``plant.phi0`` set explicitly keep their values.
     error : str, optional
         The error definition of the track-loss test, the PID's input and the headline

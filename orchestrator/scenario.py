@@ -1,4 +1,4 @@
-"""Scenario files: the choices of a run as TOML data (README, "A scenario file").
+"""Scenario files: the choices of a run as TOML data (docs/running.md, "Scenario files").
 
 A scenario holds the keys of :data:`orchestrator.defaults.SCENARIO_KEYS`: the trajectory, the
 run settings of :data:`orchestrator.defaults.OPTIONS` (among them ``fmus = "native"``, the

@@ -9,7 +9,7 @@ Besides the connections that carry signals every step, a system declares what ha
 once, before the first step:
 
 - ``start_pose`` (:class:`StartPose`): how the plant's initial pose follows from the
-  planner's first point, one of the readings in ``START_POSES`` (README, "Model choices");
+  planner's first point, one of the readings in ``START_POSES`` (docs/choices.md);
 - ``links``: parameters that take another component's parameter value unless set
   explicitly (the planner's sensor offset ``a`` is the tracker's ``a``), applied only when
   both components have the parameter.
@@ -158,7 +158,7 @@ class StartPose:
         return x_d - offset * math.cos(phi0), y_d - offset * math.sin(phi0), phi0
 
 
-# The readings of the initial pose (README, "Model choices"; the evidence in results/paper).
+# The readings of the initial pose (docs/choices.md; the evidence in results/paper).
 START_POSES = {
     "axle-zero": StartPose("zero", "axle"),  # (A) drive-unit axle on the first point, heading 0
     "point-zero": StartPose("zero", "controlled"),  # (B) controlled point on it, heading 0

@@ -1,6 +1,6 @@
 """Tracking metrics (45)-(49) and the yaw-rate figure YAR, time-weighted by the step.
 
-Two error definitions, each a recorded column (README, "Model choices"):
+Two error definitions, each a recorded column (docs/choices.md):
 
 - ``tracking``: ``tracker.e``, the Euclidean distance of the controlled point from the
   moving reference point hd(t) (a distance, so ME equals MAE);

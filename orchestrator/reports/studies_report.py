@@ -22,7 +22,7 @@ def _late(x):
 
 def yaw_time_constant(parameters):
     """tau = 2 I_h R_h / (Kp L_h^2) [s] of the sampled PI yaw loop, from a run's parameters
-    (README, "Coupling and the PI gains")."""
+    (docs/choices.md, "Coupling and the PI gains")."""
     p, pi = parameters["plant"], parameters["pi_left"]
     return 2.0 * p["I_h"] * p["R_h"] / (pi["Kp"] * p["L_h"] ** 2)
 

@@ -14,7 +14,7 @@ writes them into a private temporary directory once and removes it when it exits
 Dask by default starts a LocalCluster with one single-threaded worker process per core
 (dashboard off), and stops it afterwards. ``scheduler="tcp://HOST:PORT"`` (or ``tls://``
 with ``security=`` Dask's own TLS options) uses an existing cluster. A scheduler runs
-whatever its clients send: connect only to one you trust (README, "Trust").
+whatever its clients send: connect only to one you trust (docs/failures.md, "Trust").
 A worker that dies takes its running tasks with it: they are resubmitted (``RETRIES``
 times) on the workers left; a lost cluster is a :class:`ClusterError` (exit code 1).
 """

@@ -36,7 +36,7 @@ from orchestrator.files import atomic_write
 
 # Default gain bounds [low, high]. PID: Table 2 lies well inside. PI: the sampled yaw
 # loop of the wheel-speed PI has the pole 1 - h/tau with tau = 2 I_h R_h/(Kp L_h^2)
-# (README, "Coupling and the PI gains"); Kp <= 150 keeps it at >= -0.02 for h = 1 ms in
+# (docs/choices.md, "Coupling and the PI gains"); Kp <= 150 keeps it at >= -0.02 for h = 1 ms in
 # Gauss-Seidel coupling, while a free GA drifts to Kp ~ 290 (pole -0.95, on the edge).
 DEFAULT_BOUNDS = {
     "pid": {"Kp": (0.0, 200.0), "Ki": (0.0, 500.0), "Kd": (0.0, 10.0)},
