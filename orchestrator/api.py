@@ -38,16 +38,20 @@ class Run:
         MAE, RMSE, ME, STD, MAX [m] of the run's error (45)-(49) and YAR [rad/s].
     errors : dict
         The same metrics for every error definition the run records (``tracking``,
-        ``guidance``).
+        ``guidance``, ``along``: the lag behind hd(t) along the path).
+    errors_late : dict
+        ``errors`` over the samples after the start-up only (t > 5 s,
+        ``orchestrator.outputs.metrics.STARTUP``).
     parameters : dict
         ``{component: {parameter: value}}`` as the FMUs report them after initialisation.
     """
 
     def __init__(self, system, result):
-        from orchestrator.outputs.metrics import all_metrics, error_of
+        from orchestrator.outputs.metrics import all_late_metrics, all_metrics, error_of
         self.system = system
         self.result = result
         self.errors = all_metrics(result)  # one pass over the recording per definition
+        self.errors_late = all_late_metrics(result)
         self.metrics = self.errors.get(error_of(result), {})
 
     completed = property(lambda self: self.result.completed)
@@ -96,7 +100,8 @@ class Run:
         from orchestrator.paths import RESULTS_DIR
         target = Path(out) if out is not None else RESULTS_DIR / self.system.label
         return write_run(target, self.result, self.metrics, plot=plot, command=command,
-                         errors=self.errors, settings=self.system.settings)
+                         errors=self.errors, settings=self.system.settings,
+                         late=self.errors_late)
 
     def __repr__(self):
         mae = self.metrics.get("MAE")

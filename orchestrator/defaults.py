@@ -73,3 +73,8 @@ def help_text(name):
 # distance of the controlled point from the path (the planner's guidance sensor).
 ERRORS = {"tracking": "tracker.e", "guidance": "planner.e_gui"}  # definition -> column
 assert set(ERRORS) == set(OPTION["error"].choices)
+# Every error definition a run records metrics of: the two above and the along-track error,
+# the controlled point's signed lag behind hd(t) measured along the path (planner.e_along =
+# s - s_gui), which separates a path follower's drift from its distance to the path; no
+# track-loss test watches it (a path follower without along-track feedback drifts for ever)
+RECORDED_ERRORS = {**ERRORS, "along": "planner.e_along"}

@@ -5,7 +5,7 @@ and the guidance error of the vehicle: the distance of its sensed point from the
 The guidance error (agv_laws.guidance.GuidanceSensor) is that of the pose given as
 input: the drive unit for the LPC and PID trackers, the body's rear axle for the tricycle
 form; the sign is that of the trackers' e_lat, and ``s - s_gui`` is the along-track lag of
-the vehicle behind the desired point. The outputs of a step use the pose inputs read at
+the vehicle behind the desired point (output e_along, the along-track error). The outputs of a step use the pose inputs read at
 that step. Before the first step (t = 0) e_gui and s_gui are 0: no pose has been read yet.
 """
 
@@ -51,6 +51,9 @@ INTERFACE = (
     Var("phi_gui", OUTPUT, "rad", "tangent angle of the path at the closest point, in (-pi, pi]"),
     Var("x_la", OUTPUT, "m", "x of the look-ahead point (L_ahead beyond the closest point)"),
     Var("y_la", OUTPUT, "m", "y of the look-ahead point"),
+    # the along-track error (appended: the value references above are unchanged)
+    Var("e_along", OUTPUT, "m", "along-track error: the lag s - s_gui of the sensed point "
+        "behind the desired point, measured along the path (+ = behind)"),
 )
 
 
@@ -131,9 +134,9 @@ class TrajectoryPlanner(Fmi2Slave):
         v = self.V_amp * abs(math.sin(self.omega_v * t))
         x, y, phi, dx, dy, kappa = self._path.sample(s, v)
         # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d, e_gui, s_gui,
-        # phi_gui, x_la, y_la
+        # phi_gui, x_la, y_la, e_along
         self._y = (x, y, unwrap(self.phi_d, phi), dx, dy, v, s, kappa, v * kappa, e_gui, s_gui,
-                   phi_gui, x_la, y_la)
+                   phi_gui, x_la, y_la, s - s_gui)
 
     def do_step(self, current_time, step_size):
         t = current_time + step_size - self._t0

@@ -131,3 +131,37 @@ def test_metrics_do_not_depend_on_the_blas_thread_count():
         outs.append(json.loads(proc.stdout))
     assert outs[0] == outs[1]
     assert outs[0][0] == outs[0][1]  # one block: block_metrics is tracking_metrics, bitwise
+
+
+def test_the_along_track_error_closes_the_triangle_on_the_circle(fmu_dir):
+    """Three recorded errors, two routes: on the circle of radius R a point at signed lateral
+    offset e_gui (+ = path on its left: outside the counter-clockwise circle, at radius
+    R + e_gui) that lags e_along behind hd(t) along the path sits at the angle e_along/R from
+    hd(t), so by the law of cosines its distance to hd(t), the tracking error tracker.e, is
+    sqrt(R^2 + (R + e_gui)^2 - 2 R (R + e_gui) cos(e_along / R)). Pure pursuit: the controlled
+    point is a = 8 cm ahead of the axle it steers, so both errors are large. Tolerance 1e-9 m:
+    the planner's closest-point search stops at Newton steps of 1e-8 rad (quadratic
+    convergence leaves far less), everything else is rounding."""
+    import orchestrator
+    run = orchestrator.simulate("circle", controller="pure-pursuit", stop=3.0, fmus="native",
+                                build=False)
+    R = run.parameters["planner"]["a_cir"]
+    late = run["time"] > 0.5  # the first readings: the guidance search is still global
+    e_gui, e_along, e = run["planner.e_gui"][late], run["planner.e_along"][late], run["tracker.e"][late]
+    closed = np.sqrt(R * R + (R + e_gui) ** 2 - 2 * R * (R + e_gui) * np.cos(e_along / R))
+    assert np.max(np.abs(closed - e)) < 1e-9
+    assert np.min(np.abs(e_along)) > 0.07  # ahead by about a: a real lag, not zero
+    assert set(run.errors) == {"tracking", "guidance", "along"}
+
+
+def test_every_run_records_the_late_metrics_of_every_error(fmu_dir):
+    """errors_late is (45)-(49) of each recorded error over t > 5 s, by the one formula of
+    ``tracking_metrics`` on the columns cut by hand (another route than late_metrics')."""
+    import orchestrator
+    run = orchestrator.simulate("lemniscate", stop=7.0, fmus="native", build=False)
+    late = run["time"] > 5.0
+    for name, column in (("tracking", "tracker.e"), ("guidance", "planner.e_gui"),
+                         ("along", "planner.e_along")):
+        expected = tracking_metrics(run[column][late], run["plant.phi_h_dot"][late])
+        assert run.errors_late[name] == expected, name
+        assert run.errors_late[name] != run.errors[name]

@@ -88,7 +88,7 @@ def test_curvature_at_the_start(fmu_dir, curve, kappa0):
 
 # ---- guidance error: distance of the sensed point from the path ----
 
-GUIDANCE = ["e_gui", "s_gui"]
+GUIDANCE = ["e_gui", "s_gui", "e_along"]
 OLD_VARIABLES = ["curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v", "x_d", "y_d",
                  "phi_d", "dx_d", "dy_d", "v_refd", "s", "kappa_d", "w_d"]
 
@@ -107,7 +107,9 @@ def test_guidance_variables_are_appended_and_the_fmu_validates(fmu_dir):
         ("phi_h", "input", "Real"), ("e_gui", "output", "Real"), ("s_gui", "output", "Real"),
         # then the geometric trackers' (appended again: everything above keeps its reference)
         ("L_ahead", "parameter", "Real"), ("phi_gui", "output", "Real"), ("x_la", "output", "Real"),
-        ("y_la", "output", "Real")]
+        ("y_la", "output", "Real"),
+        # then the along-track error (#29)
+        ("e_along", "output", "Real")]
     start = {v.name: v.start for v in md.modelVariables}
     assert float(start["a"]) == 0.08  # params.LPC_A
     assert float(start["L_ahead"]) == 0.3  # params.L_AHEAD
@@ -190,7 +192,9 @@ def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
     # its left) and s_gui = the previous s, an independent route (s is the closed-form
     # integral of v_refd, s_gui the closest point's arc length). 20 s: past the
     # lemniscate's self-crossing twice (where the other branch passes within 0.02 mm of the
-    # point: staying on the followed branch is what keeps e_gui = d) and past a lap.
+    # point: staying on the followed branch is what keeps e_gui = d) and past a lap. The
+    # along-track error is then the lag of the previous desired point: the step's arc
+    # length s - s_prev (a third route: never negative, v_refd >= 0).
     # Tolerance: tau(s) and s(tau) are exact to ~1e-13, Newton to rounding: 1e-11 m
     a, d, h = 0.05, 0.05, 2e-3
 
@@ -205,6 +209,8 @@ def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
     for _, _, _, out in rows:
         assert out["e_gui"] == pytest.approx(d, abs=1e-11)
         assert out["s_gui"] == pytest.approx(s_prev, abs=1e-11)
+        assert out["e_along"] == pytest.approx(out["s"] - s_prev, abs=1e-11)
+        assert out["e_along"] >= -1e-11
         s_prev = out["s"]
     perimeter = {2: None, 3: 2 * LEMNISCATE_CONSTANT * math.sqrt(2) * 1.6}[curve]
     if perimeter:

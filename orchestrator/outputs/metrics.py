@@ -1,20 +1,24 @@
 """Tracking metrics (45)-(49) and the yaw-rate figure YAR, time-weighted by the step.
 
-Two error definitions, each a recorded column (docs/choices.md):
+Three error definitions, each a recorded column (docs/choices.md):
 
 - ``tracking``: ``tracker.e``, the Euclidean distance of the controlled point from the
   moving reference point hd(t) (a distance, so ME equals MAE);
 - ``guidance``: ``planner.e_gui``, the signed distance of the controlled point from the
   path itself (the closest point of the curve; positive with the path on the left), the
-  "guidance error" of AGV practice: its ME is the mean offset and STD the spread about it.
+  "guidance error" of AGV practice: its ME is the mean offset and STD the spread about it;
+- ``along``: ``planner.e_along``, the controlled point's signed lag behind hd(t) along the
+  path (s - s_gui, positive behind): what the tracking error adds to the guidance error, the
+  drift of a path follower that sets its speed without along-track feedback.
 
-Every run reports the metrics of each definition its columns allow; the run's own error
-(the one its track-loss test watches) gives the top-level figures of ``metrics.json``.
+Every run reports the metrics of each definition its columns allow, over the whole run and
+after the start-up (``t > STARTUP``); the run's own error (the one its track-loss test
+watches, tracking or guidance) gives the top-level figures of ``metrics.json``.
 """
 
 import numpy as np
 
-from orchestrator.defaults import ERRORS
+from orchestrator.defaults import RECORDED_ERRORS
 
 YAW_RATE = "plant.phi_h_dot"
 
@@ -83,7 +87,7 @@ def error_of(result):
     (``tracking`` if it watches none of them)."""
     monitor = getattr(result, "monitor", None)
     if monitor:
-        for name, column in ERRORS.items():
+        for name, column in RECORDED_ERRORS.items():
             if column == f"{monitor[0]}.{monitor[1]}":
                 return name
     return "tracking"
@@ -93,7 +97,7 @@ def result_metrics(result, error=None):
     """Metrics of a RunResult for the error definition ``error`` (default: the run's own,
     :func:`error_of`), computed chunk by chunk of the recording, so a long run needs no
     whole column in memory. Empty if the run lacks the columns."""
-    column = ERRORS[error or error_of(result)]
+    column = RECORDED_ERRORS[error or error_of(result)]
     if column not in result.columns or YAW_RATE not in result.columns:
         return {}
     rec = result.recording
@@ -106,14 +110,19 @@ def result_metrics(result, error=None):
 
 def all_metrics(result):
     """``{definition: metrics}`` for every error definition the run has the column of."""
-    return {name: m for name in ERRORS if (m := result_metrics(result, name))}
+    return {name: m for name in RECORDED_ERRORS if (m := result_metrics(result, name))}
+
+
+def all_late_metrics(result, t0=STARTUP):
+    """:func:`all_metrics` over the samples after ``t0`` [s] only (:func:`late_metrics`)."""
+    return {name: m for name in RECORDED_ERRORS if (m := late_metrics(result, name, t0))}
 
 
 def late_metrics(result, error=None, t0=STARTUP):
     """Metrics of a RunResult over the samples after ``t0`` [s] only (the tracking after the
     start-up), for ``error`` (default the run's own); empty if the run lacks the columns.
     Reads the whole columns (a run of 40 s: 40 000 rows)."""
-    column = ERRORS[error or error_of(result)]
+    column = RECORDED_ERRORS[error or error_of(result)]
     if column not in result.columns or YAW_RATE not in result.columns:
         return {}
     late = result.column("time") > t0

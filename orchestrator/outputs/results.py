@@ -138,9 +138,10 @@ def _c_formatter(ncols):
     return format_block
 
 
-def run_record(result, metrics, command=None, errors=None, settings=None):
+def run_record(result, metrics, command=None, errors=None, settings=None, *, late=None):
     """The metrics.json content of a RunResult: ``metrics`` (the run's own error
-    definition) at the top, ``errors`` (every definition), the outcome, every parameter as
+    definition) at the top, ``errors`` (every definition) and ``late`` (every definition
+    after the start-up, :data:`orchestrator.outputs.metrics.STARTUP`) as ``errors_late``, the outcome, every parameter as
     the FMUs report it, the FMU files (relative to the project root), versions, the
     commit and the command."""
     from orchestrator.outputs.metrics import error_of
@@ -148,6 +149,7 @@ def run_record(result, metrics, command=None, errors=None, settings=None):
     rec.update({
         "error": error_of(result),
         "errors": errors or {},
+        "errors_late": late or {},
         "completed": result.completed,
         "reason": result.reason,
         "message": result.message,
@@ -173,13 +175,14 @@ def run_record(result, metrics, command=None, errors=None, settings=None):
     return jsonable(rec)
 
 
-def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, settings=None):
+def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, settings=None, *,
+              late=None):
     """Write the run into ``out_dir`` atomically; return the path."""
     with atomic_dir(out_dir, "run") as tmp:
         chunks = getattr(result, "chunks", None)  # bounded memory for long runs
         write_csv(tmp / "timeseries.csv", result.columns,
                   chunks(CSV_BLOCK_ROWS) if chunks else result.data)
-        record = run_record(result, metrics, command, errors, settings)
+        record = run_record(result, metrics, command, errors, settings, late=late)
         if plot and len(result.data):
             from orchestrator.outputs.plots import run_plots
             record["plots"] = run_plots(result, tmp)

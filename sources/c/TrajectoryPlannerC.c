@@ -395,7 +395,7 @@ static double arc_length(double t, double V_amp, double omega_v) {
 }
 
 /* TrajectoryPlanner._publish: the outputs at time t [s] since the start, and the guidance
- * outputs e_gui, s_gui, phi_gui, x_la, y_la of the last reading */
+ * outputs e_gui, s_gui, phi_gui, x_la, y_la of the last reading (and e_along = s - s_gui) */
 static void publish(agv_instance *c, double t, const double g[5]) {
     const State *p = (const State *)c->model;
     double *r = c->r;
@@ -418,6 +418,7 @@ static void publish(agv_instance *c, double t, const double g[5]) {
     r[VR_phi_gui] = g[2];
     r[VR_x_la] = g[3];
     r[VR_y_la] = g[4];
+    r[VR_e_along] = s - g[1]; /* the along-track error: lag behind hd(t) along the path */
 }
 
 /* GuidanceSensor.read (agv_laws/guidance.py): the controlled point (22) of the pose inputs [m] */
