@@ -40,6 +40,7 @@ nav:
       - Model choices: choices.md
       - The model: model.md
       - Failure behaviour: failures.md
+      - Trust model: trust.md
   - Integration:
       - Other FMI tools: interop.md
       - Notes for integrators: integrators.md

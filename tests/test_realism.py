@@ -3,14 +3,18 @@ small study runs end to end on the native set with the steering rate within its 
 
 import json
 import math
+from statistics import NormalDist
+
+import pytest
 
 from orchestrator.reports import realism_report as R
 
 
-def c(mean, std=0.0, n=5, finished=None, lost_at=None):
+def c(mean, std=0.0, n=5, finished=None, lost_at=None, by_seed=None):
     finished = n if finished is None else finished
     return {"n": n, "finished": finished, "mean": mean, "std": std, "worst": mean,
-            "lost_at": lost_at}
+            "lost_at": lost_at, "ci95": (mean - std, mean + std), "modes": [],
+            "by_seed": by_seed if by_seed is not None else {}}
 
 
 def test_cell_ignores_lost_runs_and_says_when():
@@ -18,14 +22,60 @@ def test_cell_ignores_lost_runs_and_says_when():
             {"MAE_cm": 3.0, "reason": "finished", "t_end": 40.0},
             {"MAE_cm": 99.0, "reason": "track_lost", "t_end": 6.5}]
     x = R.cell(rows)
-    assert (x["n"], x["finished"], x["mean"], x["std"], x["lost_at"]) == (3, 2, 2.0, 1.0, 6.5)
+    # the sample standard deviation of (1, 3): sqrt(((1-2)^2 + (3-2)^2)/(2-1)) = sqrt(2)
+    assert (x["n"], x["finished"], x["mean"], x["lost_at"]) == (3, 2, 2.0, 6.5)
+    assert x["std"] == math.sqrt(2.0)
+    # 95 % CI of the mean, Student's t with 1 degree of freedom: t = 12.7062047...,
+    # half-width t * sqrt(2)/sqrt(2) = 12.706 (hand: tables give 12.706)
+    assert x["ci95"][1] - 2.0 == pytest.approx(12.7062047, rel=1e-7)
 
 
-def test_the_leader_and_whether_the_gap_beats_the_spreads():
-    v = R.leader_verdict({"lpc": c(1.0, 0.1), "pid": c(2.0, 0.1)})
-    assert v.startswith("lpc (1 cm) leads pid (2 cm) by 50 %, more than")
+def test_statistics_of_twenty_seeds_by_hand():
+    """mean 0.5, sample std of 0..1 in 20 equal steps: sqrt(sum((k/19 - 0.5)^2)/19) =
+    sqrt(20*21/(12*19*19)) ... computed here by the defining sums (another route than numpy's),
+    and t(0.975, 19) = 2.0930241 (tables: 2.093)."""
+    values = [k / 19 for k in range(20)]
+    x = R.cell([{"MAE_cm": v, "reason": "finished", "t_end": 40.0, "sensor.seed": 100 + k}
+                for k, v in enumerate(values)])
+    mean = sum(values) / 20
+    std = math.sqrt(sum((v - mean) ** 2 for v in values) / 19)
+    assert x["mean"] == pytest.approx(mean, abs=1e-15) and x["std"] == pytest.approx(std, rel=1e-14)
+    assert x["ci95"][1] - x["mean"] == pytest.approx(2.0930241 * std / math.sqrt(20), rel=1e-7)
+    assert x["modes"] == []  # uniform: the best split explains 75 %, under MODE_SHARE
+    assert x["by_seed"][105] == values[5]
+
+
+def test_two_modes_are_found_with_their_shares():
+    """The issue's case: 13 of 20 seeds at 0.23-0.25 cm and 7 at 0.29-0.36 cm."""
+    low = [0.23 + 0.02 * k / 12 for k in range(13)]
+    high = [0.29 + 0.07 * k / 6 for k in range(7)]
+    m = R.modes(low + high)
+    assert [round(share, 2) for share, _ in m] == [0.65, 0.35]
+    assert m[0][1] == pytest.approx(sum(low) / 13) and m[1][1] == pytest.approx(sum(high) / 7)
+    normal = [0.25 + 0.01 * NormalDist().inv_cdf((k + 0.5) / 20) for k in range(20)]
+    assert R.modes(normal) == []  # a normal sample: about 64 % explained
+
+
+def test_a_lead_is_decided_seed_by_seed_with_a_sign_test():
+    """a better on 15 of 16 seeds: two-sided exact sign test p = 2 * 17 / 2^16 = 5.19e-4
+    (hand: P(X <= 1) = (1 + 16)/65536 for X ~ Bin(16, 1/2)); on 9 of 16: p = 0.80."""
+    a = c(1.0, 0.1, n=16, by_seed={s: 1.0 for s in range(16)})
+    b = c(1.1, 0.1, n=16, by_seed={s: (1.1 if s else 0.5) for s in range(16)})
+    wins, pairs, p = R.paired(a, b)
+    assert (wins, pairs) == (15, 16) and p == pytest.approx(2 * 17 / 2 ** 16, rel=1e-12)
+    v = R.leader_verdict({"a": a, "b": b})
+    assert "better on 15 of 16 paired seeds" in v and "significant at 0.05" in v and "not" not in v
+    b9 = c(1.1, 0.1, n=16, by_seed={s: (1.1 if s < 9 else 0.5) for s in range(16)})
+    assert R.paired(a, b9)[2] == pytest.approx(0.8036, abs=1e-4)
+    assert "not significant" in R.leader_verdict({"a": a, "b": b9})
+
+
+def test_the_leader_and_its_paired_lead():
+    v = R.leader_verdict({"lpc": c(1.0, 0.1, by_seed={1: 1.0, 2: 1.0}),
+                          "pid": c(2.0, 0.1, by_seed={1: 2.0, 2: 2.0})})
+    assert v.startswith("lpc (1 cm) leads pid (2 cm) by 50 %, better on 2 of 2 paired seeds")
     v = R.leader_verdict({"lpc": c(1.9, 0.3), "pid": c(2.0, 0.3)})
-    assert v.startswith("lpc (1.9 cm) leads pid") and "less than" in v
+    assert v.startswith("lpc (1.9 cm) leads pid") and "no seed differs" in v
     v = R.leader_verdict({"lpc": c(1.0, 0.1, finished=4, lost_at=3.0), "pid": c(2.0, 0.1)})
     assert v.startswith("only pid") and "lost the track on 1 run(s): lpc" in v
     assert R.leader_verdict({"lpc": c(1.0, finished=0)}).startswith("no controller finished")
@@ -119,3 +169,23 @@ def test_an_interrupted_study_keeps_its_finished_runs(fmu_dir, tmp_path, monkeyp
     assert not out.exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "3 of" in err[0] and "realism/ is unchanged" in err[0]
+
+
+def test_a_path_tighter_than_the_stop_allows_is_marked_infeasible():
+    """The circle (kappa = 1/0.7 1/m) against the ±90° stop with L_b = 1 m: the drive unit
+    follows at most sin(90°)/L_b = 1 1/m for long, so every step is too tight; with L_b =
+    0.5 m (2 1/m) none is, and without a stop gamma may wind up: none."""
+    from orchestrator.reports.realism import tight_share
+    stop = {"gamma_min": -math.pi / 2, "gamma_max": math.pi / 2, "L_b": 1.0}
+    kappa = [1 / 0.7] * 10
+    assert tight_share(kappa, stop) == 1.0
+    assert tight_share(kappa, {**stop, "L_b": 0.5}) == 0.0
+    assert tight_share(kappa, {**stop, "gamma_min": -1.7976931348623157e308,
+                               "gamma_max": 1.7976931348623157e308}) == 0.0
+    # ±30°: sin(30°)/1 = 0.5 1/m; half of these steps are tighter
+    assert tight_share([0.4, 0.6, -0.6, 0.1], {**stop, "gamma_min": -math.pi / 6,
+                                               "gamma_max": math.pi / 6}) == 0.5
+    rows = [{"controller": "lpc", "tight_share": 1.0}, {"controller": "pid", "tight_share": 0.25}]
+    assert R.feasibility("lpc", rows).startswith("**infeasible**")
+    assert R.feasibility("pid", rows) == "feasible: tighter on 25 % of the steps"
+    assert R.feasibility("lpc-tricycle", rows) == "body point: not bound"

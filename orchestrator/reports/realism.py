@@ -21,6 +21,7 @@ on Dask, as ``tune``). :func:`run_realism` computes the rows;
 computed from the numbers.
 """
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -52,7 +53,7 @@ ABLATION = {"none": {k: v for off in _OFF.values() for k, v in off.items()},
             "all": {}}
 ABLATION_CONTROLLERS = ("lpc", "lpc-tricycle")
 STUDY_PARTS = ("compare", "K", "pid_scale", "K_gamma", "ablation")  # the study's row tables
-DEFAULT_SEEDS = 5
+DEFAULT_SEEDS = 20  # enough for the spreads and paired tests quoted (issue #29)
 FIRST_SEED = 101  # the study's seeds are FIRST_SEED, FIRST_SEED + 1, ...
 TUNE_SEED = 1  # the noise seed the PID is re-tuned on (not one of the study's)
 TUNE_GA = {"population": 16, "generations": 8, "seed": 7}  # small: minutes on the native set
@@ -75,7 +76,23 @@ def task(system, overrides):
     torque = max(float(np.max(np.abs(r.column(f"{s}.M")))) for s in ("pi_left", "pi_right")) \
         if len(t) else 0.0
     return {"metrics": result_metrics(r, "guidance"), "late": late_metrics(r, "guidance"),
-            "reason": r.reason, "t_end": r.t_end, "gamma_rate_max": rate, "torque_max": torque}
+            "reason": r.reason, "t_end": r.t_end, "gamma_rate_max": rate, "torque_max": torque,
+            "tight_share": tight_share(r.column("planner.kappa_d"), r.parameters["plant"])}
+
+
+def tight_share(kappa, plant):
+    """The share of the run's steps on which the desired path is tighter than the drive unit
+    can follow for long under the steering stop. The drive unit's path has the curvature
+    (dphi_b/dt + dgamma/dt) / V_h = sin(gamma) / L_b + (dgamma/dt) / V_h ((7), (9)): beyond
+    sin(min(|gamma_lim|, pi/2)) / L_b it needs gamma to keep turning one way, which the stop
+    ends (docs/model.md, "Steering limit"); so a path of larger curvature |kappa_d| over a
+    long stretch (the circle: every step) cannot be followed by a point of the drive unit.
+    0 without a stop (the largest double or inf: gamma may wind up for ever)."""
+    lim = min(abs(plant["gamma_min"]), abs(plant["gamma_max"]))
+    if len(kappa) == 0 or lim >= sys.float_info.max:
+        return 0.0
+    k_max = math.sin(min(lim, math.pi / 2)) / plant["L_b"]  # [1/m]
+    return float(np.mean(np.abs(kappa) > k_max))
 
 
 def _system(curve, controller, realistic, fmus):
@@ -106,7 +123,7 @@ def _runs(curve, controller, realistic, points, ctx, tag=None):
                      "MAE_cm": 100 * m.get("MAE", np.nan), "MAX_cm": 100 * m.get("MAX", np.nan),
                      "late_MAE_cm": 100 * late.get("MAE", np.nan), "YAR": m.get("YAR", np.nan),
                      "gamma_rate_max": out["gamma_rate_max"], "torque_max": out["torque_max"],
-                     **(tag or {})})
+                     "tight_share": out["tight_share"], **(tag or {})})
     return rows
 
 

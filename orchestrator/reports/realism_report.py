@@ -2,9 +2,13 @@
 of :mod:`orchestrator.reports.realism`.
 
 Every verdict is computed by a function below from the cells it prints beside it (a cell:
-a configuration's mean and spread over the seeds); tests/test_realism.py feeds them altered
-numbers. Only configurations that finished on every seed are ranked: a mean over runs that
-lost the track is no tracking error.
+a configuration's runs over the seeds: mean, sample standard deviation (ddof = 1), the 95 %
+confidence interval of the mean (Student's t), its modes, and each seed's value);
+tests/test_realism.py feeds them altered numbers. Only configurations that finished on every
+seed are ranked: a mean over runs that lost the track is no tracking error. "A beats B" is
+decided seed by seed: the seeds on which both finished are paired, A is better on those
+where its MAE is lower, and a two-sided exact sign test (ties dropped) gives the p-value;
+a lead is called significant at p < ``ALPHA``.
 """
 
 import csv
@@ -12,23 +16,75 @@ import json
 import math
 
 import numpy as np
+from scipy import stats
 
 from orchestrator.files import atomic_dir
 from orchestrator.outputs.results import jsonable
 from orchestrator.reports.realism import STUDY_PARTS
 
 RATE_TOL = 1e-9  # relative: the recorded steering rate against its limit (rounding only)
+ALPHA = 0.05  # significance level of the paired sign test
+MODE_SHARE = 0.8  # two modes when the best two-group split explains more of the variance
+MODE_MIN = 2  # runs each mode holds at least
+
+
+def modes(values):
+    """``[(share, mean), (share, mean)]`` when the runs fall into two modes, else ``[]``.
+
+    Criterion: the best split of the sorted values into a lower and an upper group (the one
+    of largest between-group variance, Otsu's rule) explains more than ``MODE_SHARE`` of
+    their variance, each group holding at least ``MODE_MIN`` runs. For a normal sample the
+    best split explains about 2/pi = 64 %, for a uniform one 75 %."""
+    v = np.sort(np.asarray(values, dtype=float))
+    n = len(v)
+    total = float(np.var(v)) if n else 0.0
+    if n < 2 * MODE_MIN or not total > 0.0:
+        return []
+    best, at = 0.0, None
+    for i in range(MODE_MIN, n - MODE_MIN + 1):
+        lo, hi = v[:i], v[i:]
+        between = (i / n) * ((n - i) / n) * (hi.mean() - lo.mean()) ** 2
+        if between > best:
+            best, at = between, i
+    if at is None or best / total <= MODE_SHARE:
+        return []
+    return [(at / n, float(v[:at].mean())), ((n - at) / n, float(v[at:].mean()))]
 
 
 def cell(rows):
-    """One configuration's summary over its seeds: ``n``, ``finished``, ``mean``, ``std``
-    (population) and ``worst`` of the guidance MAE [cm] over the finished runs."""
-    done = [r["MAE_cm"] for r in rows if r["reason"] == "finished"]
-    return {"n": len(rows), "finished": len(done),
-            "mean": float(np.mean(done)) if done else math.nan,
-            "std": float(np.std(done)) if done else math.nan,
-            "worst": float(np.max(done)) if done else math.nan,
-            "lost_at": min((r["t_end"] for r in rows if r["reason"] != "finished"), default=None)}
+    """One configuration's summary over its seeds, of the guidance MAE [cm] of the finished
+    runs: ``n``, ``finished``, ``mean``, ``std`` (sample, ddof = 1; 0 for one run), ``ci95``
+    (the 95 % confidence interval of the mean, Student's t; None below two runs), ``modes``
+    (:func:`modes`), ``worst``, ``lost_at`` and ``by_seed`` (``{sensor.seed: MAE}``)."""
+    done = [r for r in rows if r["reason"] == "finished"]
+    values = [r["MAE_cm"] for r in done]
+    k = len(values)
+    mean = float(np.mean(values)) if k else math.nan
+    std = float(np.std(values, ddof=1)) if k > 1 else (0.0 if k else math.nan)
+    half = float(stats.t.ppf(0.975, k - 1)) * std / math.sqrt(k) if k > 1 else None
+    return {"n": len(rows), "finished": k, "mean": mean, "std": std,
+            "ci95": (mean - half, mean + half) if half is not None else None,
+            "modes": modes(values), "worst": float(np.max(values)) if k else math.nan,
+            "lost_at": min((r["t_end"] for r in rows if r["reason"] != "finished"), default=None),
+            "by_seed": {r.get("sensor.seed"): r["MAE_cm"] for r in done}}
+
+
+def paired(a, b):
+    """``(wins, pairs, p)``: the seeds both cells finished on, those where ``a`` has the lower
+    MAE, and the two-sided exact sign test's p-value (ties dropped; None without a pair)."""
+    common = [s for s in a.get("by_seed", {}) if s in b.get("by_seed", {})]
+    wins = sum(a["by_seed"][s] < b["by_seed"][s] for s in common)
+    losses = sum(a["by_seed"][s] > b["by_seed"][s] for s in common)
+    p = float(stats.binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else None
+    return wins, len(common), p
+
+
+def _paired_text(a, b):
+    wins, pairs, p = paired(a, b)
+    if p is None:
+        return f"better on {wins} of {pairs} paired seeds (no test: no seed differs)"
+    verdict = "significant" if p < ALPHA else "not significant"
+    return f"better on {wins} of {pairs} paired seeds (sign test p = {p:.2g}: {verdict} at {ALPHA:g})"
 
 
 def cells_by(rows, key):
@@ -61,13 +117,12 @@ def leader_verdict(cells):
     if len(order) == 1:
         return f"only {_show(order[0], cells[order[0]])} finished every seed" + tail
     a, b = cells[order[0]], cells[order[1]]
-    gap, spread = b["mean"] - a["mean"], a["std"] + b["std"]
+    gap = b["mean"] - a["mean"]
     lead = f"{order[0]} ({a['mean']:.3g} cm) leads {order[1]} ({b['mean']:.3g} cm) by " \
            f"{100 * gap / b['mean']:.0f} %"
     if a["n"] == 1 and b["n"] == 1:
         return lead + " (one deterministic run each)" + tail
-    clear = "more" if gap > spread else "less"
-    return lead + f", {clear} than their two spreads together ({spread:.2g} cm)" + tail
+    return lead + ", " + _paired_text(a, b) + tail
 
 
 def flip_verdict(realistic, nominal):
@@ -112,7 +167,7 @@ def claim9_verdict(scales, lpc):
     beat = [s for s in ranked(scales) if s > 1.0 and scales[s]["mean"] < lpc["mean"]]
     if beat:
         return (f"survives: the PID x{beat[0]:g} ({scales[beat[0]]['mean']:.3g} cm) beats the "
-                f"LPC ({lpc['mean']:.3g} cm)")
+                f"LPC ({lpc['mean']:.3g} cm), {_paired_text(scales[beat[0]], lpc)}")
     return f"does not survive: no PID x2 or x4 that finished beats the LPC ({lpc['mean']:.3g} cm)"
 
 
@@ -142,6 +197,24 @@ def rate_verdict(rows, limit):
             f"{'within' if ok else 'beyond'} the limit of {limit:g} rad/s"), ok
 
 
+BODY_POINT = ("lpc-tricycle",)  # controllers whose controlled point is on the body
+FEASIBILITY = ("a point of the drive unit cannot follow for long a path tighter than "
+               "sin(min(|gamma_lim|, 90°)) / L_b (orchestrator.reports.realism.tight_share); a "
+               "row is infeasible when its path is that tight on every step, and the tricycle "
+               "form's controlled point, on the body, is not bound by it.")
+
+
+def feasibility(controller, rows):
+    """The feasibility cell of ``controller`` among ``rows`` (its realistic runs)."""
+    if controller in BODY_POINT:
+        return "body point: not bound"
+    shares = [r.get("tight_share", 0.0) for r in rows if r["controller"] == controller]
+    share = min(shares) if shares else 0.0
+    if share >= 1.0:
+        return "**infeasible**: tighter on 100 % of the steps"
+    return f"feasible: tighter on {100 * share:.0f} % of the steps" if share else "feasible"
+
+
 def _table(head, lines):
     return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + \
         ["| " + " | ".join(str(x) for x in line) + " |" for line in lines]
@@ -150,8 +223,14 @@ def _table(head, lines):
 def _cell_text(c):
     if c["finished"] < c["n"]:
         return f"lost on {c['n'] - c['finished']}/{c['n']} (first at {c['lost_at']:.3g} s)"
+    if c["n"] == 1:
+        return f"{c['mean']:.3g}"
     spread = c["std"] if c["std"] > 1e-12 * abs(c["mean"]) else 0.0  # equal runs: rounding only
-    return f"{c['mean']:.3g} ± {spread:.2g}" if c["n"] > 1 else f"{c['mean']:.3g}"
+    lo, hi = c["ci95"]
+    text = f"{c['mean']:.3g} ± {spread:.2g} (95 % CI {lo:.3g} to {hi:.3g})"
+    if c.get("modes"):
+        text += "; two modes: " + ", ".join(f"{100 * share:.0f} % at {m:.3g}" for share, m in c["modes"])
+    return text
 
 
 def _split(rows, curve, realistic, **match):
@@ -176,11 +255,14 @@ def sections(rows, meta, limit):
         k_nom = cells_by(_split(rows["K"], curve, False), "tracker.K")
         scales = cells_by(_split(rows["pid_scale"], curve, True), "scale")
         kg = cells_by(_split(rows["K_gamma"], curve, True), "tracker.K_gamma")
-        md += [f"## {curve}", "", "Guidance MAE [cm], mean ± spread over the seeds (realistic); "
-               "one deterministic run (nominal: no noise, no limits; its PID has the committed "
-               "gains of gains/tuned.toml, the realistic one the gains re-tuned under the scenario).", ""]
-        md += _table(["controller", "realistic", "nominal"],
-                     [(k, _cell_text(real[k]), _cell_text(nom[k])) for k in real])
+        md += [f"## {curve}", "", "Guidance MAE [cm], mean ± sample standard deviation over the "
+               "seeds with the 95 % confidence interval of the mean (realistic); one deterministic "
+               "run (nominal: no noise, no limits; its PID has the committed gains of "
+               "gains/tuned.toml, the realistic one the gains re-tuned under the scenario). "
+               "Under the stop: " + FEASIBILITY, ""]
+        md += _table(["controller", "realistic", "nominal", "path under the steering stop"],
+                     [(k, _cell_text(real[k]), _cell_text(nom[k]), feasibility(k, comp))
+                      for k in real])
         md += ["", f"- Leader (realistic): {leader_verdict(real)}.",
                f"- Leader (nominal): {leader_verdict(nom)}.",
                f"- Ranking: {flip_verdict(real, nom)}.", ""]
