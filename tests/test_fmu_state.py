@@ -196,3 +196,134 @@ def test_pythonfmu_takes_fixed_parameters_until_initialisation_ends(fmu_dir, nam
             s.initialized = False
         finally:
             s.free()
+
+
+# ---- issue #30, item 15: a restored native state has every field checked -----------------
+
+_TAG = b"agv-cosim FMU state 1\n"
+
+
+class _NativeState:
+    """The serialised state of a native twin (sources/c/agv_fmu.c), field by field: the
+    header (tag, GUID, size), then the snapshot: r[N] doubles and i[N] ints by value
+    reference, the start time, the phase, the model's size, the model's State (last)."""
+
+    def __init__(self, data, md):
+        self.data = bytearray(data)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.n = max(self.vr.values()) + 1
+        self.head = len(_TAG) + len(md.guid) + 8
+        assert self.data.startswith(_TAG)
+        start = self.head + (12 * self.n + 7) // 8 * 8
+        self.phase_at = start + 8
+        (self.size,) = struct.unpack_from("<Q", self.data, start + 16)  # the model's State
+        assert len(self.data) == start + 24 + self.size
+
+    def real(self, name, value):
+        struct.pack_into("<d", self.data, self.head + 8 * self.vr[name], value)
+
+    def integer(self, name, value):
+        struct.pack_into("<i", self.data, self.head + 8 * self.n + 4 * self.vr[name], value)
+
+    def model(self, offset, fmt, *values):
+        """Write struct format ``fmt`` at byte ``offset`` of the model's State."""
+        struct.pack_into("<" + fmt, self.data, len(self.data) - self.size + offset, *values)
+
+
+# (FMU, the corruption, the text the refusal must name)
+_BAD_FIELDS = [
+    # the issue's case: n % every on the next step was SIGFPE
+    ("PoseSensorC.fmu", lambda s: s.model(0, "qq", -2**63, -1), "field n (steps done) is -9223372036854775808"),
+    ("PoseSensorC.fmu", lambda s: s.model(0, "qq", 5, -1), "field every"),
+    ("PoseSensorC.fmu", lambda s: s.model(0, "qq", 5, 0), "field every"),
+    ("PoseSensorC.fmu", lambda s: s.real("T_s", -1.0), "T_s must be finite and >= 0"),
+    ("PidTrackerC.fmu", lambda s: s.integer("error_signal", 7), "error_signal must be one of [1, 2]"),
+    ("PidTrackerC.fmu", lambda s: s.model(16, "i", 2), "field has_previous is 2"),
+    ("PidTrackerC.fmu", lambda s: s.model(20, "i", 1), "field guidance is 1"),
+    ("TrajectoryPlannerC.fmu", lambda s: s.integer("curve", 9), "curve must be one of [1, 2, 3]"),
+    ("TrajectoryPlannerC.fmu", lambda s: s.model(0, "i", -5), "field curve is -5"),
+    ("TrajectoryPlannerC.fmu", lambda s: s.model(8, "d", float("nan")), "fields a, b are nan"),
+    ("TrajectoryPlannerC.fmu", lambda s: s.model(24 + 8 * 3, "d", 7.0), "field knots[3]"),
+    ("LpcTricycleTrackerC.fmu", lambda s: s.integer("speed_form", 0), "speed_form must be one of [1, 2]"),
+    ("LpcTricycleTrackerC.fmu", lambda s: s.model(0, "i", 3), "field unused is 3"),
+    ("AgvPlantC.fmu", lambda s: s.real("m", -1.0), "m must be > 0"),
+    ("AgvPlantC.fmu", lambda s: s.model(0, "d", 9.0), "field half is 9.0"),
+    ("PiSpeedControllerC.fmu", lambda s: s.real("Kp", float("inf")), "Kp must be finite"),
+    ("InverseKinematicsC.fmu", lambda s: s.real("L_h", 0.0), "L_h must be finite and > 0"),
+    ("LpcTrackerC.fmu", lambda s: s.real("a", 0.0), "a must be finite and > 0"),
+    ("PurePursuitTrackerC.fmu", lambda s: s.real("L_ahead", -1.0), "L_ahead must be finite and > 0"),
+    ("StanleyTrackerC.fmu", lambda s: s.real("delta_max", 2.0), "delta_max must be in (0, pi/2)"),
+    ("StanleyTrackerC.fmu", lambda s: s.model(0, "i", -1), "field unused is -1"),
+    # the runtime's own fields (agv_fmu.c, check_snapshot)
+    ("PiSpeedControllerC.fmu", lambda s: struct.pack_into("<i", s.data, s.phase_at, 9), "phase is 9"),
+    ("PiSpeedControllerC.fmu", lambda s: struct.pack_into("<d", s.data, s.phase_at - 8, float("nan")),
+     "start time is not finite"),
+]
+
+
+@pytest.mark.parametrize("name,corrupt,text", _BAD_FIELDS,
+                         ids=[f"{n[:-4]}-{t.split()[1] if t.startswith('field') else t.split()[0]}"
+                              for n, _, t in _BAD_FIELDS])
+def test_native_refuses_a_restored_state_with_a_field_out_of_range(fmu_dir, name, corrupt, text):
+    """Genuine header, GUID and size, one field out of its range: fmi2DeSerializeFMUstate
+    answers fmi2Error with a line naming the field (the runtime's check and the model's
+    restored(), sources/c/agv_fmu.h); the instance lives on: the genuine bytes restore and
+    step as before."""
+    md, var = _variables(fmu_dir, name)
+    s = _slave(fmu_dir, name)
+    try:
+        _init(s)
+        _run(s, var["input"], var["output"], 0.0, 20, seed=4)
+        good = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
+        state = _NativeState(good, md)
+        corrupt(state)
+        assert bytes(state.data) != good and len(state.data) == len(good)
+        with pytest.raises(FmuCallError) as err:
+            s.call("deSerializeFMUstate", bytes(state.data))
+        assert err.value.status == "fmi2Error"
+        assert "fmi2DeSerializeFMUstate: refused, the state's" in s.log_text() and text in s.log_text(), \
+            s.log_text()
+        s.failed = False
+        first = _run(s, var["input"], var["output"], 0.02, 5, seed=5)
+        restored = s.fmu.deSerializeFMUstate(good)
+        s.fmu.setFMUstate(restored)
+        assert _run(s, var["input"], var["output"], 0.02, 5, seed=5) == first
+    finally:
+        s.free()
+
+
+def test_native_refuses_model_fields_set_before_initialisation(fmu_dir):
+    """Before fmi2ExitInitializationMode the model's State is all zero (initialize sets it
+    up): a state of that phase with a State byte set is refused."""
+    md, _ = _variables(fmu_dir, "PoseSensorC.fmu")
+    s = _slave(fmu_dir, "PoseSensorC.fmu")
+    try:
+        state = _NativeState(s.fmu.serializeFMUstate(s.fmu.getFMUstate()), md)
+        state.model(0, "qq", -2**63, -1)
+        with pytest.raises(FmuCallError):
+            s.call("deSerializeFMUstate", bytes(state.data))
+        assert "model fields are set before initialization ended" in s.log_text(), s.log_text()
+    finally:
+        s.free()
+
+
+def test_native_length_error_says_which_length(fmu_dir):
+    """Issue #30, item 18: a header whose recorded size differs from this FMU's, in bytes of
+    the right total length, said '310 bytes, this FMU's state takes 310'."""
+    md, _ = _variables(fmu_dir, "PiSpeedControllerC.fmu")
+    s = _slave(fmu_dir, "PiSpeedControllerC.fmu")
+    try:
+        data = bytearray(s.fmu.serializeFMUstate(s.fmu.getFMUstate()))
+        at = len(_TAG) + len(md.guid)
+        (size,) = struct.unpack_from("<Q", data, at)
+        struct.pack_into("<Q", data, at, size + 8)
+        with pytest.raises(FmuCallError):
+            s.call("deSerializeFMUstate", bytes(data))
+        assert s.log_text() == (f"fmi2DeSerializeFMUstate: the state's header records {size + 8} bytes "
+                                f"of state, this FMU's state has {size}"), s.log_text()
+        with pytest.raises(FmuCallError):
+            s.call("deSerializeFMUstate", bytes(data[:-1]))
+        assert s.log_text() == (f"fmi2DeSerializeFMUstate: {len(data) - 1} bytes, this FMU's state "
+                                f"takes {len(data)}"), s.log_text()
+    finally:
+        s.free()

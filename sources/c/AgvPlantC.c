@@ -99,11 +99,8 @@ static void outputs(agv_instance *c) {
     r[VR_hitch] = agv_hypot(xh - xb - L_b * cb, yh - yb - L_b * sb);
 }
 
-static int initialize(agv_instance *c) {
-    State *st = (State *)c->model;
-    const double *r = c->r;
-    double x0 = r[VR_x0], y0 = r[VR_y0], phi0 = r[VR_phi0];
-    if (check(c) != 0) return -1;
+/* agv_laws.plant.constants: the State's fields derived from the parameters */
+static void constants(const double *r, State *st) {
     st->half = 0.5 * r[VR_L_h];
     st->F_sw = r[VR_F_sw];
     st->F_vw = r[VR_F_vw];
@@ -123,6 +120,14 @@ static int initialize(agv_instance *c) {
     st->limited = st->gamma_max != INFINITY || st->gamma_min != -INFINITY;
     st->gamma_rate_max = agv_limit(r[VR_gamma_rate_max]);
     st->rate_limited = st->gamma_rate_max != INFINITY;
+}
+
+static int initialize(agv_instance *c) {
+    State *st = (State *)c->model;
+    const double *r = c->r;
+    double x0 = r[VR_x0], y0 = r[VR_y0], phi0 = r[VR_phi0];
+    if (check(c) != 0) return -1;
+    constants(r, st);
     /* initial_state: at rest, body aligned behind the drive unit (gamma = 0) */
     st->x[0] = 0.0;
     st->x[1] = 0.0;
@@ -232,4 +237,26 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step)
+/* a restored state: the parameters, and every field derived from them equal to what they
+ * give (constants); the state x follows the inputs (any double) */
+static int restored(agv_instance *c) {
+    const State *st = (const State *)c->model;
+    State ref;
+    char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
+    if (check(c) != 0) return -1;
+    constants(c->r, &ref);
+#define SAME_DOUBLE(f) \
+    if (!(st->f == ref.f)) \
+        return agv_fail(c, "field " #f " is %s, the parameters give %s", agv_repr(st->f, b1), agv_repr(ref.f, b2));
+#define SAME_INT(f) \
+    if (st->f != ref.f) return agv_fail(c, "field " #f " is %d, the parameters give %d", st->f, ref.f);
+    SAME_DOUBLE(half) SAME_DOUBLE(F_sw) SAME_DOUBLE(F_vw) SAME_DOUBLE(R_h) SAME_DOUBLE(v_eps)
+    SAME_DOUBLE(k_aero) SAME_DOUBLE(k_roll) SAME_DOUBLE(F_vh) SAME_DOUBLE(F_sh) SAME_DOUBLE(two_R_h)
+    SAME_DOUBLE(L_h) SAME_DOUBLE(m) SAME_DOUBLE(I_h) SAME_DOUBLE(L_b) SAME_DOUBLE(gamma_min)
+    SAME_DOUBLE(gamma_max) SAME_DOUBLE(gamma_rate_max) SAME_INT(limited) SAME_INT(rate_limited)
+#undef SAME_DOUBLE
+#undef SAME_INT
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step, restored)

@@ -18,7 +18,7 @@ typedef struct {
     double integral; /* [m] integral of the wheel-speed error */
 } State;
 
-static int initialize(agv_instance *c) {
+static int check_parameters(agv_instance *c) {
     static const int gains[] = {VR_Kp, VR_Ki};
     static const char *names[] = {"Kp", "Ki"};
     char buf[AGV_REPR_SIZE];
@@ -30,9 +30,17 @@ static int initialize(agv_instance *c) {
     if (isnan(M_max) || M_max <= 0.0)
         return agv_fail(c, "M_max must be > 0 N.m (1.7976931348623157e+308 or inf = no limit), got %s",
                         agv_repr(M_max, buf));
+    return 0;
+}
+
+static int initialize(agv_instance *c) {
+    if (check_parameters(c)) return -1;
     ((State *)c->model)->integral = 0.0;
     return 0;
 }
+
+/* a restored state: the parameters; the integral follows the inputs (any double) */
+static int restored(agv_instance *c) { return check_parameters(c); }
 
 static int step(agv_instance *c, double t, double h) {
     State *st = (State *)c->model;
@@ -55,4 +63,4 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step)
+AGV_MODEL(State, initialize, step, restored)

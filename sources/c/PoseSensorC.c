@@ -8,6 +8,7 @@
  *                       out (frexp, atanh series): no libm function whose last bit may vary
  *     every N-th step (T_s = N h; 0 = every step): (x, y, phi) + sigma * normals, else hold
  */
+#include <limits.h>
 #include <math.h>
 #include <stdint.h>
 
@@ -80,11 +81,10 @@ static int normals(uint64_t seed, long long k, double out[3]) {
     return -1;
 }
 
-static int initialize(agv_instance *c) {
+static int check_parameters(agv_instance *c) {
     static const int vrs[] = {VR_sigma_xy, VR_sigma_phi, VR_T_s};
     static const char *names[] = {"sigma_xy", "sigma_phi", "T_s"};
     char buf[AGV_REPR_SIZE];
-    State *st = (State *)c->model;
     int k;
     for (k = 0; k < 3; k++) {
         double v = c->r[vrs[k]];
@@ -93,6 +93,12 @@ static int initialize(agv_instance *c) {
     }
     if (c->i[VR_seed] < 0)
         return agv_fail(c, "seed must be 0 to 2147483647, got %d", c->i[VR_seed]);
+    return 0;
+}
+
+static int initialize(agv_instance *c) {
+    State *st = (State *)c->model;
+    if (check_parameters(c)) return -1;
     st->n = 0;
     st->every = 0;
     return 0;
@@ -150,4 +156,18 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step)
+/* a restored state: the parameters; n (steps done) in 0 .. LLONG_MAX - 1 and every (N) >= 1,
+ * or both 0 before the first step (n % every, n / every, n + 1 must be defined); the held
+ * sample follows the inputs (any double) */
+static int restored(agv_instance *c) {
+    const State *st = (const State *)c->model;
+    if (check_parameters(c)) return -1;
+    if (st->n < 0 || st->n == LLONG_MAX)
+        return agv_fail(c, "field n (steps done) is %lld (must be 0 to %lld)", st->n, LLONG_MAX - 1);
+    if (st->every < 0 || (st->every == 0 && st->n != 0))
+        return agv_fail(c, "field every (the sampling period in steps) is %lld with n = %lld (must be "
+                           ">= 1, or 0 before the first step)", st->every, st->n);
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step, restored)

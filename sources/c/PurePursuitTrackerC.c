@@ -52,4 +52,12 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step)
+/* a restored state: the parameters as initialize checks them (it only checks), and State
+ * unused (zero) */
+static int restored(agv_instance *c) {
+    const State *st = (const State *)c->model;
+    if (st->unused != 0) return agv_fail(c, "field unused is %d (must be 0)", st->unused);
+    return initialize(c);
+}
+
+AGV_MODEL(State, initialize, step, restored)

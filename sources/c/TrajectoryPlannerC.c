@@ -427,13 +427,11 @@ static void sensed_point(const agv_instance *c, double *hx, double *hy) {
     *hy = c->r[VR_y_h] + a * sin(phi);
 }
 
-static int initialize(agv_instance *c) {
+static int check_parameters(agv_instance *c) {
     static const int positive[] = {VR_a_cir, VR_a_eli, VR_b_eli, VR_a_lem, VR_omega_v};
     static const char *names[] = {"a_cir", "a_eli", "b_eli", "a_lem", "omega_v"};
-    State *p = (State *)c->model;
     const double *r = c->r;
     int curve = c->i[VR_curve], k;
-    double q[6];
     char buf[AGV_REPR_SIZE];
     if (curve != CIRCLE && curve != ELLIPSE && curve != LEMNISCATE)
         return agv_fail(c, "curve must be one of [1, 2, 3] (circle, ellipse, lemniscate), got %d", curve);
@@ -448,6 +446,13 @@ static int initialize(agv_instance *c) {
     if (!(isfinite(r[VR_L_ahead]) && r[VR_L_ahead] >= 0.0))
         return agv_fail(c, "L_ahead must be finite and >= 0 m (look-ahead distance), got %s",
                         agv_repr(r[VR_L_ahead], buf));
+    return 0;
+}
+
+/* the curve's constants of State (curve, a, b) from the parameters */
+static void curve_constants(const agv_instance *c, State *p) {
+    const double *r = c->r;
+    int curve = c->i[VR_curve];
     p->curve = curve;
     if (curve == CIRCLE) {
         p->a = p->b = r[VR_a_cir];
@@ -456,7 +461,16 @@ static int initialize(agv_instance *c) {
         p->b = r[VR_b_eli];
     } else {
         p->a = sqrt(2.0) * r[VR_a_lem];
+        p->b = 0.0; /* unused */
     }
+}
+
+static int initialize(agv_instance *c) {
+    State *p = (State *)c->model;
+    int k;
+    double q[6];
+    if (check_parameters(c)) return -1;
+    curve_constants(c, p);
     for (k = 0; k <= SEGMENTS; k++) p->knots[k] = TWO_PI * k / SEGMENTS;
     p->cum[0] = 0.0;
     for (k = 0; k < SEGMENTS; k++) p->cum[k + 1] = p->cum[k] + length(p, p->knots[k], p->knots[k + 1]);
@@ -507,4 +521,47 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step)
+/* a restored state: the parameters; the curve's constants equal to what they give; the
+ * tables of initialize finite (knots exactly theirs, cum from 0 increasing to the perimeter,
+ * scales > 0); the flags 0 or 1. The search memory (tau, d1, d2, pose, the guidance results)
+ * follows the inputs: any double (segment() and arc_length_of() clamp every index). */
+static int restored(agv_instance *c) {
+    const State *p = (const State *)c->model;
+    State ref;
+    char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
+    int k, j;
+    if (check_parameters(c)) return -1;
+    curve_constants(c, &ref);
+    if (p->curve != ref.curve)
+        return agv_fail(c, "field curve is %d, the parameter curve is %d", p->curve, ref.curve);
+    if (!(p->a == ref.a) || !(p->b == ref.b))
+        return agv_fail(c, "fields a, b are %s, %s; the parameters give %s, %s", agv_repr(p->a, b1),
+                        agv_repr(p->b, b2), agv_repr(ref.a, b1), agv_repr(ref.b, b2));
+    for (k = 0; k <= SEGMENTS; k++) {
+        if (!(p->knots[k] == TWO_PI * k / SEGMENTS))
+            return agv_fail(c, "field knots[%d] is %s (must be 2 pi %d/%d)", k, agv_repr(p->knots[k], b1), k,
+                            SEGMENTS);
+        if (!(isfinite(p->cum[k]) && (k == 0 ? p->cum[0] == 0.0 : p->cum[k] > p->cum[k - 1])))
+            return agv_fail(c, "field cum[%d] is %s (must be finite, 0 at 0 and increasing)", k,
+                            agv_repr(p->cum[k], b1));
+    }
+    if (!(p->perimeter == p->cum[SEGMENTS]))
+        return agv_fail(c, "field perimeter is %s, cum[%d] is %s", agv_repr(p->perimeter, b1), SEGMENTS,
+                        agv_repr(p->cum[SEGMENTS], b2));
+    for (k = 0; k < SEGMENTS; k++) {
+        if (!(isfinite(p->mid[k]) && isfinite(p->scale[k]) && p->scale[k] > 0.0))
+            return agv_fail(c, "field mid[%d] or scale[%d] is not finite (scale > 0)", k, k);
+        if (!(isfinite(p->fmid[k]) && isfinite(p->fscale[k]) && p->fscale[k] > 0.0))
+            return agv_fail(c, "field fmid[%d] or fscale[%d] is not finite (fscale > 0)", k, k);
+        for (j = 0; j < NODES; j++)
+            if (!(isfinite(p->coeffs[k][j]) && isfinite(p->fcoeffs[k][j])))
+                return agv_fail(c, "field coeffs[%d][%d] or fcoeffs[%d][%d] is not finite", k, j, k, j);
+    }
+    if (p->has_tau != 0 && p->has_tau != 1)
+        return agv_fail(c, "field has_tau is %d (must be 0 or 1)", p->has_tau);
+    if (p->has_pose != 0 && p->has_pose != 1)
+        return agv_fail(c, "field has_pose is %d (must be 0 or 1)", p->has_pose);
+    return 0;
+}
+
+AGV_MODEL(State, initialize, step, restored)

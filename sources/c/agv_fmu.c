@@ -10,12 +10,15 @@
  *     an fmi2Error (then only fmi2Reset and fmi2FreeInstance make sense);
  *   - FMU state (get, set, serialise) is supported for the whole state: values, the model's
  *     State, the start time and the state machine (canGetAndSetFMUstate and
- *     canSerializeFMUstate are "true");
+ *     canSerializeFMUstate are "true"); a state to restore (fmi2SetFMUstate,
+ *     fmi2DeSerializeFMUstate) has every field checked first (check_snapshot and the
+ *     model's restored(), agv_fmu.h) and is refused with fmi2Error naming the field;
  *   - directional derivatives and input derivatives are not supported (the model
  *     description says so) and return fmi2Error.
  * Every fmi2Error is logged as one line with category logStatusError, with logging on or
  * off, so a host always has the reason.
  */
+#include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
@@ -125,6 +128,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     if (!c) return fmi2Error;
     if (c->state != AGV_INSTANTIATED)
         return error(c, "fmi2SetupExperiment is allowed only after fmi2Instantiate or fmi2Reset");
+    if (!isfinite(startTime))
+        return error(c, "fmi2SetupExperiment: the start time must be finite");
     c->start_time = startTime;
     return fmi2OK;
 }
@@ -318,13 +323,66 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *out) {
     return fmi2OK;
 }
 
+/* ---- restoring a state: every field checked before use ---------------------- */
+
+#define AGV_WHY_SIZE 512
+
+/* the logger of the scratch instance of check_snapshot: keeps the message */
+static void capture(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                    fmi2String fmt, ...) {
+    va_list ap;
+    (void)name; (void)status; (void)category;
+    va_start(ap, fmt);
+    vsnprintf((char *)env, AGV_WHY_SIZE, fmt, ap);
+    va_end(ap);
+}
+
+/* fmi2OK if snapshot s can be restored into c: the runtime's fields (the phase, the start
+ * time, the model's size), a model State that is zero before initialisation, and after it
+ * the model's own check (agv_model.restored, see agv_fmu.h) on a scratch instance holding
+ * the snapshot's values; else fmi2Error with one line naming the field. */
+static fmi2Status check_snapshot(agv_instance *c, const char *fn, const agv_snapshot *s) {
+    agv_instance scratch;
+    char why[AGV_WHY_SIZE] = "";
+    size_t k;
+    if (s->model_size != agv_this_model.state_size)
+        return error(c, "%s: not a state of this FMU", fn);
+    if ((int)s->state < (int)AGV_INSTANTIATED || (int)s->state > (int)AGV_ERROR)
+        return error(c, "%s: refused, the state's phase is %d (must be %d to %d)", fn, (int)s->state,
+                     (int)AGV_INSTANTIATED, (int)AGV_ERROR);
+    if (!isfinite(s->start_time))
+        return error(c, "%s: refused, the state's start time is not finite", fn);
+    if (s->state == AGV_INSTANTIATED || s->state == AGV_INITIALIZATION) {
+        const unsigned char *m = (const unsigned char *)s->model;
+        for (k = 0; k < agv_this_model.state_size; k++)
+            if (m[k])
+                return error(c, "%s: refused, the state's model fields are set before initialization "
+                                "ended (byte %lu is not 0)", fn, (unsigned long)k);
+        return fmi2OK;
+    }
+    if (s->state != AGV_STEPPING) /* terminated or failed: the model is never used again */
+        return fmi2OK;
+    memcpy(scratch.r, s->r, sizeof scratch.r);
+    memcpy(scratch.i, s->i, sizeof scratch.i);
+    scratch.model = (void *)s->model; /* restored() only reads it */
+    scratch.start_time = s->start_time;
+    scratch.state = s->state;
+    scratch.logging = 1;
+    scratch.name = c->name;
+    memset(&scratch.cb, 0, sizeof scratch.cb);
+    scratch.cb.logger = capture;
+    scratch.cb.componentEnvironment = why;
+    if (agv_this_model.restored(&scratch) != 0)
+        return error(c, "%s: refused, the state's %s", fn, why[0] ? why : "fields are out of range");
+    return fmi2OK;
+}
+
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     agv_instance *c = (agv_instance *)comp;
     const agv_snapshot *s = (const agv_snapshot *)state;
     if (!c) return fmi2Error;
     if (!s) return error(c, "fmi2SetFMUstate: NULL state");
-    if (s->model_size != agv_this_model.state_size)
-        return error(c, "fmi2SetFMUstate: not a state of this FMU");
+    if (check_snapshot(c, "fmi2SetFMUstate", s) != fmi2OK) return fmi2Error;
     memcpy(c->r, s->r, sizeof c->r);
     memcpy(c->i, s->i, sizeof c->i);
     c->start_time = s->start_time;
@@ -384,13 +442,25 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte b[], size_
     p += sizeof AGV_GUID - 1;
     memcpy(&recorded, p, sizeof recorded);
     p += sizeof recorded;
-    if (recorded != size || n != AGV_HEADER_SIZE + size)
+    if (n != AGV_HEADER_SIZE + size)
         return error(c, "fmi2DeSerializeFMUstate: %lu bytes, this FMU's state takes %lu", (unsigned long)n,
                      (unsigned long)(AGV_HEADER_SIZE + size));
-    s = *out ? (agv_snapshot *)*out : (agv_snapshot *)calloc(1, size);
+    if (recorded != size)
+        return error(c, "fmi2DeSerializeFMUstate: the state's header records %lu bytes of state, this "
+                        "FMU's state has %lu", (unsigned long)recorded, (unsigned long)size);
+    s = (agv_snapshot *)calloc(1, size); /* checked before it replaces a given state */
     if (!s) return error(c, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(s, p, size);
-    *out = s;
+    if (check_snapshot(c, "fmi2DeSerializeFMUstate", s) != fmi2OK) {
+        free(s);
+        return fmi2Error;
+    }
+    if (*out) {
+        memcpy(*out, s, size);
+        free(s);
+    } else {
+        *out = s;
+    }
     return fmi2OK;
 }
 

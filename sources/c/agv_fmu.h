@@ -12,10 +12,25 @@
  *     static int initialize(agv_instance *c) { ... }       fmi2ExitInitializationMode:
  *                                                          check the parameters, set up
  *     static int step(agv_instance *c, double t, double h) { ... }     fmi2DoStep
- *     AGV_MODEL(State, initialize, step)
+ *     static int restored(agv_instance *c) { ... }         a restored FMU state: check
+ *                                                          every field before any use
+ *     AGV_MODEL(State, initialize, step, restored)
  *
- * Both functions return 0, or agv_fail(...) (which logs one line with fmi2Error and
- * returns -1); the instance is then in the error state. Values live in c->r[VR_x] (Real)
+ * The three functions return 0, or agv_fail(...) (which logs one line with fmi2Error and
+ * returns -1); after initialize or step the instance is then in the error state.
+ *
+ * restored is the one place where a model states which values of its fields a state can
+ * hold (the bytes of fmi2DeSerializeFMUstate come from outside). The runtime calls it on
+ * a scratch instance holding the state to restore, in fmi2DeSerializeFMUstate and
+ * fmi2SetFMUstate, for a state after initialisation (fmi2ExitInitializationMode
+ * succeeded, not terminated); before that it requires the model's State to be all zero
+ * (as set_start_values leaves it; initialize sets it up) and checks its own fields (the
+ * phase, the start time). restored must check the parameters the step uses (what
+ * initialize checks) and every field of State: an int (flag, count, index, divisor, code)
+ * in its range, a double derived from the parameters consistent with them; a double that
+ * follows the inputs may be any double (the arithmetic on it is floating-point only and
+ * every index taken from one is clamped). A refusal names the field: the runtime logs
+ * "<function>: refused, the state's <agv_fail's text>" and answers fmi2Error. Values live in c->r[VR_x] (Real)
  * and c->i[VR_x] (Integer), indexed by value reference, start values set at
  * fmi2Instantiate and fmi2Reset; the model's state is c->model.
  */
@@ -64,10 +79,11 @@ typedef struct {
     size_t state_size;
     int (*initialize)(agv_instance *c);
     int (*step)(agv_instance *c, double t, double h);
+    int (*restored)(agv_instance *c);
 } agv_model;
 
-#define AGV_MODEL(State, initialize, step) \
-    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step};
+#define AGV_MODEL(State, initialize, step, restored) \
+    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored};
 
 AGV_INTERNAL extern const agv_model agv_this_model;
 
