@@ -327,3 +327,88 @@ def test_native_length_error_says_which_length(fmu_dir):
                                 f"takes {len(data)}"), s.log_text()
     finally:
         s.free()
+
+
+# ---- issue #30, item 16: the guarded pythonfmu FMUs answer like the native twins ---------
+
+def _refused(s, function, *args):
+    """Call ``function``; it must answer fmi2Error (not fmi2Fatal); the log line."""
+    with pytest.raises(FmuCallError) as err:
+        s.call(function, *args)
+    assert err.value.status == "fmi2Error", (function, err.value)
+    s.failed = False
+    return s.log_text()
+
+
+@pytest.mark.parametrize("name", PYTHON + NATIVE)
+def test_bad_value_references_are_fmi2error_like_the_native_twins(fmu_dir, name):
+    """A wrong-type, unknown, Boolean or String value reference, a NULL array and a write to
+    an output after initialisation: fmi2Error with the native runtime's line (pythonfmu
+    alone: fmi2Fatal, the instance dead; NULL: a segfault; the output write: accepted); the
+    value is kept and the next steps are bitwise those of an instance that got none of it."""
+    import ctypes
+    md, var = _variables(fmu_dir, name)
+    real_vrs = {v.valueReference for v in md.modelVariables if v.type == "Real"}
+    out = [v for v in var["output"] if v.initial != "calculated"][-1]
+    s = _slave(fmu_dir, name, "s")
+    ref = _slave(fmu_dir, name, "ref")
+    try:
+        _init(s)
+        _init(ref)
+        n = out.valueReference
+        assert n in real_vrs and n not in {v.valueReference for v in md.modelVariables if v.type != "Real"}
+        unknown = 10**6
+        one = (ctypes.c_double * 1)(0.0)
+        expected = [
+            (("setInteger", [n], [1]), f"fmi2SetInteger: no Integer variable with value reference {n}"),
+            (("getInteger", [n]), f"fmi2GetInteger: no Integer variable with value reference {n}"),
+            (("setReal", [unknown], [1.0]), f"fmi2SetReal: no Real variable with value reference {unknown}"),
+            (("getReal", [unknown]), f"fmi2GetReal: no Real variable with value reference {unknown}"),
+            (("setBoolean", [0], [True]), "fmi2SetBoolean: this FMU has no variables of that type"),
+            (("getBoolean", [0]), "fmi2GetBoolean: this FMU has no variables of that type"),
+            (("setString", [0], ["x"]), "fmi2SetString: this FMU has no variables of that type"),
+            (("getString", [0]), "fmi2GetString: this FMU has no variables of that type"),
+            (("fmi2SetReal", s.fmu.component, None, 1, one), "fmi2SetReal: NULL argument"),
+            (("fmi2GetReal", s.fmu.component, None, 1, one), "fmi2GetReal: NULL argument"),
+            (("setReal", [n], [123.0]),
+             f"fmi2SetReal: {out.name} is an output; its start value is settable only before "
+             "initialization ends"),
+        ]
+        kept = s.fmu.getReal([n])
+        for call, text in expected:
+            assert _refused(s, *call) == text, call
+        assert s.fmu.getReal([n]) == kept
+        assert (_run(s, var["input"], var["output"], 0.0, 30, seed=6)
+                == _run(ref, var["input"], var["output"], 0.0, 30, seed=6))
+    finally:
+        s.free()
+        ref.free()
+
+
+@pytest.mark.parametrize("name", PYTHON + NATIVE)
+def test_a_serialised_early_state_brings_its_phase_back(fmu_dir, name):
+    """A state taken before initialisation, serialised and restored (into the same or a
+    fresh instance) in initialisation mode: a write to a fixed parameter is legal and
+    accepted (the guard refused it: it took every deserialised state as one after
+    initialisation); a state taken after initialisation restored the same way refuses it."""
+    p = _fixed_parameters(fmu_dir, name)[0]
+    setter, getter = ("setInteger", "getInteger") if p.type == "Integer" else ("setReal", "getReal")
+    a = _slave(fmu_dir, name, "a")
+    b = _slave(fmu_dir, name, "b")
+    try:
+        early = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
+        _init(a)
+        late = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
+        for s in (a, b):
+            if s is b:
+                s.call("setupExperiment", None, 0.0)
+                s.call("enterInitializationMode")
+            s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(early))
+            value = getattr(s.fmu, getter)([p.valueReference])
+            s.call(setter, [p.valueReference], value)  # accepted
+            s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(late))
+            assert "is a fixed parameter" in _refused(s, setter, [p.valueReference], value)
+            s.initialized = True
+    finally:
+        a.free()
+        b.free()

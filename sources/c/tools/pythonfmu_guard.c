@@ -5,16 +5,23 @@
  * requires (docs/fmi-notes.md). This library is binaries/linux64/<modelIdentifier>.so; it
  * loads pythonfmu's binary, renamed <modelIdentifier>_pythonfmu.so in the same directory
  * (GUARD_BINARY), with RTLD_LOCAL on the first call and forwards every FMI 2.0 call to it
- * unchanged, except one: between fmi2ExitInitializationMode and fmi2Reset of an instance,
- * fmi2SetReal/fmi2SetInteger/fmi2SetBoolean/fmi2SetString on a value reference of a fixed or
- * constant variable is refused with fmi2Error and a log line naming it, without forwarding
- * (the instance keeps its value and runs on). Those value references come from
- * guard_table.h, generated at build time from the FMU's own modelDescription.xml
- * (orchestrator/building/guard.py). Instances are tracked by their component pointer
- * (fmi2Instantiate adds, fmi2FreeInstance removes); fmi2SetFMUstate sets the phase of the
- * state restored (a state taken before the end of initialisation is remembered as such;
- * any other, also a deserialised one, is after it). pythonfmu's library is never unloaded
- * (unloading it while the interpreter lives crashes the garbage collector).
+ * unchanged, except what the native twins' runtime (sources/c/agv_fmu.c) refuses and
+ * pythonfmu would answer with fmi2Fatal (the instance dead) or a crash; the guard answers
+ * those fmi2Error with the twins' log line, without forwarding, and the instance runs on:
+ *   - fmi2Get/Set{Real,Integer,Boolean,String} with nvr > 0 and a NULL array;
+ *   - a value reference of no variable of that type (wrong type, unknown; Boolean and
+ *     String: this FMU has none);
+ *   - between fmi2ExitInitializationMode and fmi2Reset of an instance, a write to a fixed
+ *     parameter or an output (FMI 2.0: then only inputs and tunable parameters); at any
+ *     time a write to a constant, a calculated output or a local variable.
+ * The variables come from guard_table.h, generated at build time from the FMU's own
+ * modelDescription.xml (orchestrator/building/guard.py). Instances are tracked by their
+ * component pointer (fmi2Instantiate adds, fmi2FreeInstance removes); fmi2SetFMUstate sets
+ * the phase of the state restored: a state taken before the end of initialisation is
+ * remembered as such, also through serialisation (the guard appends GUARD_TRAILER and the
+ * phase to pythonfmu's bytes and strips them again); any other state (also bytes without
+ * the trailer) is after it. pythonfmu's library is never unloaded (unloading it while the
+ * interpreter lives crashes the garbage collector).
  *
  * The dl functions are bound to their original symbol versions (glibc 2.34 gave them new
  * ones in libc), so this library needs no newer glibc than pythonfmu's binary does.
@@ -26,6 +33,24 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+
+/* what a write to a variable is allowed (guard_table.h is generated with these names) */
+typedef enum {
+    GUARD_NONE,       /* no variable of the type has this value reference */
+    GUARD_FIXED,      /* fixed parameter: until initialisation ends */
+    GUARD_TUNABLE,    /* tunable parameter: at any time */
+    GUARD_INPUT,      /* input: at any time */
+    GUARD_OUTPUT,     /* output with a start value (initial exact): until initialisation ends */
+    GUARD_CALCULATED, /* output computed at initialisation, calculated parameter: never */
+    GUARD_LOCAL,      /* local or independent: never */
+    GUARD_CONSTANT    /* never */
+} guard_kind;
+
+typedef struct {
+    const char *name;
+    guard_kind kind;
+} guard_var;
+
 #include "guard_table.h"
 
 __asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
@@ -143,6 +168,9 @@ static record *instance(void *c) {
     return r;
 }
 
+static int is_early(fmi2FMUstate s);
+static void remember_early(fmi2Component c, fmi2FMUstate s);
+
 /* ---- the exported functions ------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return load() ? inner.GetTypesPlatform() : fmi2TypesPlatform; }
@@ -220,16 +248,12 @@ fmi2Status fmi2Reset(fmi2Component c) {
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     READY(fmi2Error)
     fmi2Status st = inner.GetFMUstate(c, state);
-    record *r = instance(c), *s;
-    if (r && !r->initialized && (st == fmi2OK || st == fmi2Warning) && state && *state) {
-        take();
-        s = find(early_states, *state);
-        give();
-        if (!s && (s = (record *)calloc(1, sizeof *s)) != NULL) {
-            s->key = *state;
-            s->owner = c;
-            add(&early_states, s);
-        }
+    record *r = instance(c);
+    if (r && (st == fmi2OK || st == fmi2Warning) && state && *state) {
+        if (!r->initialized)
+            remember_early(c, *state);
+        else if (is_early(*state))
+            drop(&early_states, *state); /* a given state overwritten after initialisation */
     }
     return st;
 }
@@ -238,13 +262,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     READY(fmi2Error)
     fmi2Status st = inner.SetFMUstate(c, state);
     record *r = instance(c);
-    int early;
-    if (r && (st == fmi2OK || st == fmi2Warning)) {
-        take();
-        early = find(early_states, state) != NULL;
-        give();
-        r->initialized = !early;
-    }
+    if (r && (st == fmi2OK || st == fmi2Warning)) r->initialized = !is_early(state);
     return st;
 }
 
@@ -256,42 +274,149 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     return st;
 }
 
-/* The name of the fixed or constant variable vr of a type's table, else NULL. */
-static const char *fixed(const char *const *names, size_t n, fmi2ValueReference vr) {
-    return vr < n ? names[vr] : NULL;
+/* ---- values: refused as the native twins refuse them ---------------------------- */
+
+/* Why a write to a variable of kind k cannot be made now (NULL: it can); the native
+ * runtime's texts (agv_fmu.c, not_settable). */
+static const char *not_settable(guard_kind k, int initialized) {
+    switch (k) {
+    case GUARD_FIXED:
+        return initialized ? "a fixed parameter, settable only before initialization ends" : NULL;
+    case GUARD_OUTPUT:
+        return initialized ? "an output; its start value is settable only before initialization ends" : NULL;
+    case GUARD_TUNABLE:
+    case GUARD_INPUT:
+        return NULL;
+    case GUARD_CALCULATED:
+        return "an output calculated at initialization (initial=\"calculated\"), not settable";
+    case GUARD_CONSTANT:
+        return "a constant, not settable";
+    default:
+        return "a local variable, not settable";
+    }
 }
 
-/* fmi2Error (logged) if instance c has ended initialisation and vr[] names a fixed
- * variable of the table; else fmi2OK. */
-static fmi2Status refuse(fmi2Component c, const char *fn, const fmi2ValueReference vr[], size_t nvr,
-                         const char *const *names, size_t n) {
-    record *r;
+/* fmi2OK if the call may be forwarded: a known instance, the arrays given, every value
+ * reference one of a variable of the type (table vars, n entries) and, for a write
+ * (set = 1), settable now; else fmi2Error with one logged line (nothing forwarded). */
+static fmi2Status check(fmi2Component c, const char *fn, const char *type, const fmi2ValueReference vr[],
+                        size_t nvr, const void *value, const guard_var *vars, size_t n, int set) {
+    record *r = instance(c);
+    const char *why = NULL;
+    char text[512];
     size_t k;
-    const char *which = NULL;
-    if (!n || !vr || !(r = instance(c)) || !r->initialized) return fmi2OK;
-    for (k = 0; k < nvr && !which; k++) which = fixed(names, n, vr[k]);
-    if (!which) return fmi2OK;
+    if (!r) return fmi2Error; /* no instance of this library (NULL or freed): nothing to call */
+    if (nvr == 0) return fmi2OK;
+    if (!vr || !value) {
+        snprintf(text, sizeof text, "%s: NULL argument", fn);
+    } else {
+        for (k = 0; k < nvr; k++) {
+            if (vr[k] >= n || vars[vr[k]].kind == GUARD_NONE) {
+                if (n == 0 && (type[0] == 'B' || type[0] == 'S'))
+                    snprintf(text, sizeof text, "%s: this FMU has no variables of that type", fn);
+                else
+                    snprintf(text, sizeof text, "%s: no %s variable with value reference %u", fn, type, vr[k]);
+                break;
+            }
+            if (set && (why = not_settable(vars[vr[k]].kind, r->initialized)) != NULL) {
+                snprintf(text, sizeof text, "%s: %s is %s", fn, vars[vr[k]].name, why);
+                break;
+            }
+        }
+        if (k == nvr) return fmi2OK;
+    }
     /* the host formats the message printf-style: pass it as an argument, never as format */
-    if (r->logger)
-        r->logger(r->env, r->name, fmi2Error, "logStatusError",
-                  "%s: %s is a fixed parameter, settable only before initialization ends",
-                  fn, which);
+    if (r->logger) r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s", text);
     return fmi2Error;
 }
 
-#define GUARD_COUNT(a) (sizeof(a) / sizeof((a)[0]) - 1) /* each table ends with a NULL */
-#define GUARD_SET(T, CT)                                                                        \
-    fmi2Status fmi2Set##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,           \
-                          const CT value[]) {                                                   \
-        READY(fmi2Error)                                                                        \
-        if (refuse(c, "fmi2Set" #T, vr, nvr, GUARD_FIXED_##T, GUARD_COUNT(GUARD_FIXED_##T)))    \
-            return fmi2Error;                                                                   \
-        return inner.Set##T(c, vr, nvr, value);                                                 \
+#define GUARD_COUNT(a) (sizeof(a) / sizeof((a)[0]) - 1) /* each table ends with {NULL, GUARD_NONE} */
+#define GUARD_VALUES(T, CT)                                                                       \
+    fmi2Status fmi2Set##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,             \
+                          const CT value[]) {                                                     \
+        READY(fmi2Error)                                                                          \
+        if (check(c, "fmi2Set" #T, #T, vr, nvr, value, GUARD_VARS_##T, GUARD_COUNT(GUARD_VARS_##T), 1)) \
+            return fmi2Error;                                                                     \
+        return nvr ? inner.Set##T(c, vr, nvr, value) : fmi2OK;                                    \
+    }                                                                                             \
+    fmi2Status fmi2Get##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CT value[]) { \
+        READY(fmi2Error)                                                                          \
+        if (check(c, "fmi2Get" #T, #T, vr, nvr, value, GUARD_VARS_##T, GUARD_COUNT(GUARD_VARS_##T), 0)) \
+            return fmi2Error;                                                                     \
+        return nvr ? inner.Get##T(c, vr, nvr, value) : fmi2OK;                                    \
     }
-GUARD_SET(Real, fmi2Real)
-GUARD_SET(Integer, fmi2Integer)
-GUARD_SET(Boolean, fmi2Boolean)
-GUARD_SET(String, fmi2String)
+GUARD_VALUES(Real, fmi2Real)
+GUARD_VALUES(Integer, fmi2Integer)
+GUARD_VALUES(Boolean, fmi2Boolean)
+GUARD_VALUES(String, fmi2String)
+
+/* ---- serialised states: the phase travels with pythonfmu's bytes -------------------- */
+
+/* appended to pythonfmu's bytes, then one byte: 'I' (taken before initialisation ended) or
+ * 'S' (after) */
+#define GUARD_TRAILER "\nagv-cosim guard phase "
+#define GUARD_TRAILER_SIZE (sizeof GUARD_TRAILER - 1 + 1)
+
+static int is_early(fmi2FMUstate s) {
+    int early;
+    take();
+    early = find(early_states, s) != NULL;
+    give();
+    return early;
+}
+
+static void remember_early(fmi2Component c, fmi2FMUstate s) {
+    record *e;
+    if (!s || is_early(s) || !(e = (record *)calloc(1, sizeof *e))) return;
+    e->key = s;
+    e->owner = c;
+    add(&early_states, e);
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
+    READY(fmi2Error)
+    fmi2Status st = inner.SerializedFMUstateSize(c, s, size);
+    if ((st == fmi2OK || st == fmi2Warning) && size) *size += GUARD_TRAILER_SIZE;
+    return st;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) {
+    READY(fmi2Error)
+    fmi2Status st;
+    record *r = instance(c);
+    if (!b || size < GUARD_TRAILER_SIZE) {
+        if (r && r->logger)
+            r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s",
+                      "fmi2SerializeFMUstate: NULL argument or a buffer smaller than fmi2SerializedFMUstateSize");
+        return fmi2Error;
+    }
+    st = inner.SerializeFMUstate(c, s, b, size - GUARD_TRAILER_SIZE);
+    if (st == fmi2OK || st == fmi2Warning) {
+        memcpy(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1);
+        b[size - 1] = is_early(s) ? 'I' : 'S';
+    }
+    return st;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) {
+    READY(fmi2Error)
+    fmi2Status st;
+    int early = 0;
+    if (b && size >= GUARD_TRAILER_SIZE &&
+        memcmp(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1) == 0 &&
+        (b[size - 1] == 'I' || b[size - 1] == 'S')) {
+        early = b[size - 1] == 'I';
+        size -= GUARD_TRAILER_SIZE;
+    }
+    st = inner.DeSerializeFMUstate(c, b, size, s);
+    if ((st == fmi2OK || st == fmi2Warning) && s && *s) {
+        if (early)
+            remember_early(c, *s);
+        else if (is_early(*s))
+            drop(&early_states, *s); /* a given state overwritten with a later one */
+    }
+    return st;
+}
 
 /* ---- forwarded unchanged ------------------------------------------------------ */
 
@@ -304,27 +429,6 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { READY(fmi2Error) return inner.EnterInitializationMode(c); }
 fmi2Status fmi2Terminate(fmi2Component c) { READY(fmi2Error) return inner.Terminate(c); }
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
-    READY(fmi2Error) return inner.GetReal(c, vr, n, v);
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    READY(fmi2Error) return inner.GetInteger(c, vr, n, v);
-}
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    READY(fmi2Error) return inner.GetBoolean(c, vr, n, v);
-}
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    READY(fmi2Error) return inner.GetString(c, vr, n, v);
-}
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
-    READY(fmi2Error) return inner.SerializedFMUstateSize(c, s, size);
-}
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) {
-    READY(fmi2Error) return inner.SerializeFMUstate(c, s, b, size);
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) {
-    READY(fmi2Error) return inner.DeSerializeFMUstate(c, b, size, s);
-}
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real du[],
                                         fmi2Real dz[]) {
