@@ -21,6 +21,11 @@ class BuildError(AgvCosimError, RuntimeError):
     """Building an FMU from ``sources/`` failed."""
 
 
+class ToolError(AgvCosimError, RuntimeError):
+    """An external program the project runs (a C compiler, fmi-check's checker or fmusim)
+    did not finish within its time limit; its process group was killed."""
+
+
 class FmuCallError(AgvCosimError, RuntimeError):
     """An FMI call returned a status worse than warning.
 

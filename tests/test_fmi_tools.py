@@ -14,6 +14,18 @@ from conftest import cli, one_line
 
 from orchestrator.building import fmi_tools
 
+MODEL = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{{0}}">
+  <CoSimulation modelIdentifier="{name}"/>
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="2" dependencies=""/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+
 SUMMARY = ("FMU check summary:\nFMU reported:\n\t{fmu} warning(s) and error(s)\nChecker reported:\n"
            "\t{warn} Warning(s)\n\t{err} Error(s)\n")
 
@@ -24,40 +36,63 @@ def _tool(path, body):
     return path
 
 
-def fake_checker(tmp_path, fmu=0, warn=0, err=0, rows=fmi_tools.CHECKER_ROWS, rc=0, native_row="0,1"):
-    """A checker that writes the summary with these counts and ``rows`` output rows (the
-    native twins' rows say ``native_row``); arguments as fmuCheck takes them."""
+def _rows_awk(rows, step, value):
+    """Shell: ``rows`` rows "t,value" with t = 0, step, 2 step, ... (increasing, finite)."""
+    return (f"awk -v n={rows} -v v=\"{value}\" 'BEGIN {{ for (i = 0; i < n; i++) "
+            f"printf \"%.17g,%s\\n\", i * {step}, v }}'")
+
+
+def fake_checker(tmp_path, fmu=0, warn=0, err=0, rows=fmi_tools.CHECKER_ROWS, rc=0, native_row="1",
+                 header='"time","y"'):
+    """A checker that writes the summary with these counts and ``rows`` output rows of t
+    and y = 1 (the native twins' say y = ``native_row``); arguments as fmuCheck takes them."""
     summary = SUMMARY.format(fmu=fmu, warn=warn, err=err)
     return _tool(tmp_path / "fmuCheck", f"""
 while [ $# -gt 1 ]; do case "$1" in -e) log="$2"; shift 2;; -o) csv="$2"; shift 2;; *) shift;; esac; done
 printf '{summary}' > "$log"
-row=0,1; case "$1" in *C.fmu) row={native_row};; esac
-echo '"time","y"' > "$csv"; i=0; while [ $i -lt {rows} ]; do echo $row >> "$csv"; i=$((i+1)); done
+y=1; case "$1" in *C.fmu) y={native_row};; esac
+echo '{header}' > "$csv"; {_rows_awk(rows, 0.08, "$y")} >> "$csv"
 exit {rc}
 """)
 
 
-def fake_fmusim(tmp_path, logged="", rows=fmi_tools.FMUSIM_ROWS, rc=0):
-    """An fmusim that logs ``logged`` and writes ``rows`` rows."""
+def fake_fmusim(tmp_path, logged="", rows=fmi_tools.FMUSIM_ROWS, rc=0, body=None):
+    """An fmusim that logs ``logged`` and writes ``rows`` rows of t and y = 1 (or runs
+    ``body`` after logging)."""
+    body = body or "echo '\"time\",\"y\"' > \"$csv\"; " + _rows_awk(rows, 0.001, 1) + ' >> "$csv"'
     return _tool(tmp_path / "fmusim", f"""
 while [ $# -gt 1 ]; do case "$1" in --log-file) log="$2"; shift 2;; --output-file) csv="$2"; shift 2;; *) shift;; esac; done
 printf '{logged}' > "$log"
-echo '"time","y"' > "$csv"; seq 1 {rows} >> "$csv"
+{body}
 exit {rc}
 """)
+
+
+def _fmu(path, name):
+    """A file with a model description only (input u, output y): what fmi-check reads."""
+    import zipfile
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", MODEL.format(name=name))
+    return path
 
 
 @pytest.fixture
 def fmu_dir(tmp_path):
     d = tmp_path / "fmus"
     d.mkdir()
-    for name in ("Pi.fmu", "PiC.fmu"):  # a pythonfmu FMU and its native twin (names only)
-        (d / name).write_bytes(b"not opened by the stand-in tools")
+    for name in ("Pi", "PiC"):  # a pythonfmu FMU and its native twin (descriptions only)
+        _fmu(d / f"{name}.fmu", name)
     return d
 
 
+def check(fmu_dir, **tools):
+    """check_fmus on the stand-ins: no FMU here can run, so no comparison with the project's
+    run (the last tests of this file compare on real FMUs)."""
+    return fmi_tools.check_fmus(fmu_dir, reference=None, **tools)
+
+
 def test_clean_runs_and_identical_twins_pass(fmu_dir, tmp_path):
-    runs = fmi_tools.check_fmus(fmu_dir, checker=fake_checker(tmp_path), fmusim=fake_fmusim(tmp_path))
+    runs = check(fmu_dir, checker=fake_checker(tmp_path), fmusim=fake_fmusim(tmp_path))
     assert [(r.tool, r.fmu, r.passed) for r in runs] == [
         ("checker", "Pi.fmu", True), ("fmusim", "Pi.fmu", True),
         ("checker", "PiC.fmu", True), ("fmusim", "PiC.fmu", True)]
@@ -69,7 +104,7 @@ def test_clean_runs_and_identical_twins_pass(fmu_dir, tmp_path):
 @pytest.mark.parametrize("counts", [dict(fmu=1), dict(warn=1), dict(err=2), dict(rc=1),
                                     dict(rows=fmi_tools.CHECKER_ROWS - 1)])
 def test_each_checker_finding_fails_the_run(fmu_dir, tmp_path, counts):
-    runs = fmi_tools.check_fmus(fmu_dir, checker=fake_checker(tmp_path, **counts))
+    runs = check(fmu_dir, checker=fake_checker(tmp_path, **counts))
     assert not any(r.passed for r in runs)
     text, ok = fmi_tools.report(runs)
     assert not ok and "0 of 2 tool runs passed" in text and "NOT all passed" in text
@@ -77,28 +112,26 @@ def test_each_checker_finding_fails_the_run(fmu_dir, tmp_path, counts):
 
 def test_a_log_without_the_summary_is_no_pass(fmu_dir, tmp_path):
     checker = _tool(tmp_path / "fmuCheck", "exit 0\n")  # says nothing, writes nothing
-    runs = fmi_tools.check_fmus(fmu_dir, checker=checker)
+    runs = check(fmu_dir, checker=checker)
     assert [(r.tool_errors, r.rows, r.passed) for r in runs] == [(-1, 0, False)] * 2
 
 
 @pytest.mark.parametrize("fake", [dict(logged="[WARNING] something\\n"), dict(rc=139),
                                   dict(rows=fmi_tools.FMUSIM_ROWS - 1)])
 def test_each_fmusim_finding_fails_the_run(fmu_dir, tmp_path, fake):
-    runs = fmi_tools.check_fmus(fmu_dir, fmusim=fake_fmusim(tmp_path, **fake))
+    runs = check(fmu_dir, fmusim=fake_fmusim(tmp_path, **fake))
     assert [r.passed for r in runs] == [False, False]
 
 
 def test_a_twin_that_writes_other_numbers_fails(fmu_dir, tmp_path):
-    runs = fmi_tools.check_fmus(fmu_dir, checker=fake_checker(tmp_path, native_row="0,1.0000001"))
+    runs = check(fmu_dir, checker=fake_checker(tmp_path, native_row="1.0000001"))
     assert all(r.passed for r in runs)  # each run on its own is clean ...
     assert fmi_tools.twin_pairs(runs) == {("checker", "Pi.fmu", "PiC.fmu"): False}
     text, ok = fmi_tools.report(runs)  # ... but the twins disagree
     assert not ok and "| checker | Pi.fmu | PiC.fmu | NO |" in text
 
 
-def test_the_command_prints_the_table_and_exits_1_unless_all_passed(fmu_dir, tmp_path):
-    good = cli("fmi-check", "--fmu-dir", str(fmu_dir), "--checker", str(fake_checker(tmp_path)))
-    assert good.returncode == 0 and "all passed" in good.stdout, good.stderr
+def test_the_command_exits_1_unless_all_passed(fmu_dir, tmp_path):
     bad = cli("fmi-check", "--fmu-dir", str(fmu_dir), env={"AGV_FMUCHECK": str(fake_checker(tmp_path, err=1))})
     assert bad.returncode == 1 and "NOT all passed" in bad.stdout, bad.stderr
 
@@ -122,16 +155,6 @@ def test_an_empty_fmu_directory_is_a_one_line_error(tmp_path):
 
 # ---- --state: the round trip through fmusim (save at 1 s, restore in a new process)
 
-MODEL = """<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{{0}}">
-  <CoSimulation modelIdentifier="{name}"/>
-  <ModelVariables>
-    <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
-    <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>
-  </ModelVariables>
-  <ModelStructure><Outputs><Unknown index="2" dependencies=""/></Outputs></ModelStructure>
-</fmiModelDescription>
-"""
 
 
 @pytest.fixture
@@ -159,14 +182,14 @@ while [ $# -gt 1 ]; do case "$1" in
 v=v; [ -n "$initial" ] && v={restored}
 if [ -n "$final" ]; then printf 0123456789 > "$final"; {'exit 139' if crash_on_save else ':'}; fi
 echo '"time","y"' > "$csv"
-[ "$stop" = 40 ] && {{ seq 1 {fmi_tools.FMUSIM_ROWS} >> "$csv"; exit 0; }}  # the plain run
+[ "$stop" = 40 ] && {{ {_rows_awk(fmi_tools.FMUSIM_ROWS, 0.001, 1)} >> "$csv"; exit 0; }}  # the plain run
 awk -v a="$start" -v b="$stop" -v v="$v" 'BEGIN {{ for (i = a * 1024; i <= b * 1024; i++) printf "%.10g,%s\\n", i / 1024, v }}' >> "$csv"
 exit 0
 """)
 
 
 def test_a_state_round_trip_that_continues_the_run_passes(state_fmus, tmp_path):
-    runs = fmi_tools.check_fmus(state_fmus, fmusim=fake_state_fmusim(tmp_path), state=True)
+    runs = check(state_fmus, fmusim=fake_state_fmusim(tmp_path), state=True)
     states = [r for r in runs if isinstance(r, fmi_tools.StateRun)]
     assert [(r.fmu, r.returncodes, r.state_bytes, r.rows, r.passed) for r in states] == [
         ("Pi.fmu", (0, 0, 0), 10, 1024, True), ("PiC.fmu", (0, 0, 0), 10, 1024, True)]
@@ -177,7 +200,7 @@ def test_a_state_round_trip_that_continues_the_run_passes(state_fmus, tmp_path):
 
 @pytest.mark.parametrize("fake", [dict(restored="w"), dict(crash_on_save=True)])
 def test_a_restore_that_changes_the_run_or_a_crash_fails(state_fmus, tmp_path, fake):
-    runs = fmi_tools.check_fmus(state_fmus, fmusim=fake_state_fmusim(tmp_path, **fake), state=True)
+    runs = check(state_fmus, fmusim=fake_state_fmusim(tmp_path, **fake), state=True)
     states = [r for r in runs if isinstance(r, fmi_tools.StateRun)]
     assert not any(r.passed for r in states)
     assert "0 of 2 state round trips passed: NOT all passed" in fmi_tools.report(runs)[0]
@@ -198,10 +221,133 @@ def test_native_fmus_need_no_shared_libpython_but_pythonfmu_ones_do(state_fmus, 
     def no_libpython():
         raise ConfigError("this Python (x) is not a shared-library build (Py_ENABLE_SHARED)")
     monkeypatch.setattr(fmi_tools, "python_host_environment", no_libpython)
-    runs = fmi_tools.check_fmus(state_fmus, fmusim=fake_fmusim(tmp_path))
+    runs = check(state_fmus, fmusim=fake_fmusim(tmp_path))
     assert [r.passed for r in runs] == [True, True]
     with zipfile.ZipFile(state_fmus / "Py.fmu", "w") as z:
         z.writestr("modelDescription.xml", MODEL.format(name="Py").replace(
             'guid="{0}"', 'guid="{0}" generationTool="PythonFMU 0.7.0"'))
     with pytest.raises(ConfigError, match="not a shared-library build"):
-        fmi_tools.check_fmus(state_fmus, fmusim=fake_fmusim(tmp_path))
+        check(state_fmus, fmusim=fake_fmusim(tmp_path))
+
+
+# ---- issue #30, item 14: a tool that hangs, floods or only prints rows ----------------------
+
+def test_a_hanging_tool_is_a_one_line_error_and_its_process_group_is_killed(fmu_dir, tmp_path):
+    """fmusim that starts a child and hangs: after --timeout the command stops with one
+    line naming the tool and the FMU, and the child is gone too (it was left running)."""
+    import os
+    import time
+    pid_file = tmp_path / "child.pid"
+    hang = fake_fmusim(tmp_path, body=f"sleep 600 & echo $! > {pid_file}; sleep 600")
+    t0 = time.monotonic()
+    proc = cli("fmi-check", "--fmu-dir", str(fmu_dir), "--fmusim", str(hang), "--timeout", "1")
+    assert time.monotonic() - t0 < 60
+    assert one_line(proc, code=1) == ("error: fmi-check: fmusim on Pi.fmu did not finish within 1 s "
+                                      "(--timeout); it was killed with its process group")
+    child = int(pid_file.read_text())
+    for _ in range(50):
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"the hanging tool's child {child} still runs")
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "x"])
+def test_a_bad_timeout_is_a_one_line_error(fmu_dir, tmp_path, value):
+    proc = cli("fmi-check", "--fmu-dir", str(fmu_dir), "--fmusim", str(fake_fmusim(tmp_path)),
+               "--timeout", value)
+    assert (f"argument --timeout: invalid float value: '{value}'" if value == "x" else
+            f"fmi-check --timeout must be a finite number of seconds > 0, got {float(value)!r}") \
+        in one_line(proc)
+
+
+def test_a_tool_that_floods_its_output_is_killed_and_not_passed(fmu_dir, tmp_path):
+    """`yes` as fmusim's output: read up to OUTPUT_CAP, then killed (memory stays bounded),
+    and the run is not passed, with the reason."""
+    flood = fake_fmusim(tmp_path, body='echo \'"time","y"\' > "$csv"; yes flood')
+    runs = check(fmu_dir, fmusim=flood)
+    assert [r.passed for r in runs] == [False, False]
+    assert all(r.problem == f"it printed more than {fmi_tools.OUTPUT_CAP} bytes (killed)" for r in runs)
+    text, ok = fmi_tools.report(runs)
+    assert not ok and f"- fmusim on Pi.fmu: it printed more than {fmi_tools.OUTPUT_CAP} bytes" in text
+
+
+@pytest.mark.parametrize("body,problem", [
+    # the issue's case: only 40001 numbers, one a line, under a header
+    ('echo \'"time","y"\' > "$csv"; seq 1 40001 >> "$csv"', "CSV line 2 has 1 fields, the header 2"),
+    ('seq 1 40002 > "$csv"', "its CSV's first column is ['1'], not 'time'"),
+    ('echo \'"time","z"\' > "$csv"; ' + _rows_awk(40001, 0.001, 1) + ' >> "$csv"',
+     "its CSV's columns are ['z'], the FMU's outputs are ['y']"),
+    ('echo \'"time","y"\' > "$csv"; ' + _rows_awk(40001, 0.001, "nan") + ' >> "$csv"',
+     "CSV line 2 holds a value that is not finite"),
+    ('echo \'"time","y"\' > "$csv"; ' + _rows_awk(40001, 0, 1) + ' >> "$csv"', "does not increase"),
+    (":", "it wrote no CSV"),
+])
+def test_rows_alone_do_not_pass(fmu_dir, tmp_path, body, problem):
+    runs = check(fmu_dir, fmusim=fake_fmusim(tmp_path, body=body))
+    assert not any(r.passed for r in runs)
+    assert all(problem in r.problem for r in runs), [r.problem for r in runs]
+
+
+def test_values_are_compared_with_the_reference(fmu_dir, tmp_path):
+    """Each row against ``reference`` (the project's run by default): y = 1 everywhere
+    passes, one value off by 1e-5 relative does not, naming the output and the time."""
+    def ones(fmu, times):
+        return [{"y": 1.0} for _ in times]
+    good = fmi_tools.check_fmus(fmu_dir, fmusim=fake_fmusim(tmp_path), reference=ones)
+    assert [r.passed for r in good] == [True, True]
+    off = fake_fmusim(tmp_path, body='echo \'"time","y"\' > "$csv"; ' + _rows_awk(40001, 0.001, 1)
+                      + ' | sed "3s/,1$/,1.00001/" >> "$csv"')
+    bad = fmi_tools.check_fmus(fmu_dir, fmusim=off, reference=ones)
+    assert [r.problem for r in bad] == ["at t = 0.002 s y is 1.00001, the project's run gives 1.0"] * 2
+
+
+FMPY_CHECKER = r"""#!{python}
+# fmuCheck as this test needs it, on fmpy: -h H -e LOG -o CSV FMU; 500 output points to 40 s
+import os, sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+a = sys.argv[1:]
+opt = dict(zip(a[:-1:2], a[1:-1:2]))
+md = read_model_description(a[-1])
+outs = [v for v in md.modelVariables if v.causality == "output"]
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(a[-1]),
+                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+fmu.instantiate(); fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode(); fmu.exitInitializationMode()
+h = float(opt["-h"]); lines = []
+for n in range(40001):
+    if n % 80 == 0:
+        row = fmu.getReal([v.valueReference for v in outs])
+        if n == 80 * 250 and os.environ.get("FAKE_OFF"):
+            k = [v.name for v in outs].index(os.environ["FAKE_OFF"]); row[k] = row[k] * 1.001 + 1e-6
+        lines.append(",".join([repr(n * h)] + [repr(x) for x in row]))
+    if n < 40000:
+        fmu.doStep(n * h, h)
+open(opt["-o"], "w").write(",".join(['"time"'] + ['"%s"' % v.name for v in outs]) + "\n" + "\n".join(lines) + "\n")
+open(opt["-e"], "w").write({summary!r})
+"""
+
+
+def test_a_real_fmu_matches_the_projects_own_run(tmp_path):
+    """TrajectoryPlannerC (outputs that move with time) in a stand-in checker on fmpy, another
+    process: the CSV has the FMU's outputs and the project's values, the command exits 0; the
+    same with x_d off by 1e-3 at t = 20 s exits 1 naming x_d."""
+    import shutil
+    import sys
+    from orchestrator.building import build
+    from orchestrator.paths import FMU_DIR
+    build.ensure_built()
+    d = tmp_path / "real"
+    d.mkdir()
+    shutil.copy(FMU_DIR / "TrajectoryPlannerC.fmu", d)
+    checker = _tool(tmp_path / "fmuCheck", "")
+    checker.write_text(FMPY_CHECKER.format(python=sys.executable, summary=SUMMARY.format(fmu=0, warn=0, err=0)))
+    good = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker))
+    assert good.returncode == 0 and "1 of 1 tool runs passed" in good.stdout, good.stdout + good.stderr
+    bad = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker), env={"FAKE_OFF": "x_d"})
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    assert "- checker on TrajectoryPlannerC.fmu: at t = 20 s x_d is " in bad.stdout, bad.stdout

@@ -28,7 +28,6 @@ file (or its absence).
 import hashlib
 import os
 import shutil
-import subprocess
 import zipfile
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from orchestrator.cosim.fmu_store import PYTHON_FMUS, install, intact, manifest
 from orchestrator.cosim.system import NATIVE_TWINS  # the one table of Python FMU -> native twin
 from orchestrator.errors import BuildError
 from orchestrator.paths import FMU_DIR, ROOT, SOURCES_DIR
-from orchestrator.toolchain import compiler, compiler_version, first_error
+from orchestrator.toolchain import compile_bounded, compiler, compiler_version, first_error
 
 C_SOURCES = ROOT / "sources" / "c"
 # Python FMU file name -> its native twin (same interface, value references and law). The
@@ -134,7 +133,7 @@ def source_hash(fmu_name, cc=None, fmu_dir=FMU_DIR, win=None):
 
 
 def _compile(cmd, fmu_name, target):
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = compile_bounded(cmd, f"{fmu_name} for {target}")
     if proc.returncode != 0 or not Path(cmd[cmd.index("-o") + 1]).is_file():
         raise BuildError(f"compiling {fmu_name} for {target} failed: {first_error(proc)}")
 

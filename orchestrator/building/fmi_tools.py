@@ -29,19 +29,27 @@ pythonfmu FMU, ConfigError before anything runs; native FMUs need neither).
 Nothing is written outside a temporary directory, which is removed.
 """
 
+import csv
+import io
+import math
 import os
 import re
-import subprocess
 import sys
 import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, ToolError
+from orchestrator.toolchain import run_bounded
 
 CHECKER_ROWS = 501  # fmuCheck's default: 500 output points after t = 0
 FMUSIM_ROWS = 40001  # t = 0 and every 1 ms step to the DefaultExperiment's 40 s
-TIMEOUT = 900  # [s] one tool run on one FMU (a pythonfmu FMU takes about 10 s in fmusim)
+TIMEOUT = 900  # [s] default of --timeout: one tool run on one FMU (a pythonfmu FMU takes about 10 s in fmusim)
+OUTPUT_CAP = 1 << 20  # [bytes] of a tool's stdout and of its stderr read (more: killed, not passed)
+LOG_CAP = 1 << 20  # [bytes] of a tool's log file read (more: not passed)
+CSV_CAP = 64 << 20  # [bytes] of a tool's CSV read (fmusim's largest here is about 20 MB)
+H = 0.001  # [s] the communication step of both tools' runs
+REL_TOL, ABS_TOL = 1e-6, 1e-9  # a tool's value against the project's run (printed digits)
 STATE_SPLIT, STATE_STOP = 1, 2  # [s] run A ends, runs B and C end
 STATE_INTERVAL = "0.0009765625"  # [s] 2^-10: exact times and steps in A, B and C
 _SUMMARY = re.compile(r"FMU reported:\s*(\d+) warning\(s\) and error\(s\)\s*Checker reported:\s*"
@@ -61,12 +69,13 @@ class ToolRun:
     rows: int
     expected_rows: int
     csv: bytes
+    problem: str = ""  # what else is wrong: its output, the CSV's columns or values
 
     @property
     def passed(self):
         """The verdict, from the numbers above."""
         return (self.returncode == 0 and self.fmu_problems == 0 and self.tool_warnings == 0
-                and self.tool_errors == 0 and self.rows == self.expected_rows)
+                and self.tool_errors == 0 and self.rows == self.expected_rows and not self.problem)
 
 
 def _executable(path, option):
@@ -106,32 +115,154 @@ def _host_environment(fmus):
         return {}
 
 
-def _rows(csv_path):
-    return len(csv_path.read_bytes().splitlines()) - 1 if csv_path.is_file() else 0
+def _read_capped(path, cap):
+    """The bytes of ``path`` (b"" if missing), or None if it holds more than ``cap``."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(cap + 1)
+    except FileNotFoundError:
+        return b""
+    return None if len(data) > cap else data
 
 
-def run_checker(checker, fmu, work, env):
+def _tool(tool, fmu, cmd, work, env, timeout):
+    """Run one tool on one FMU (:func:`orchestrator.toolchain.run_bounded`): its own process
+    group, killed with everything it started when it ends, prints more than OUTPUT_CAP, or
+    runs longer than ``timeout`` (then ToolError)."""
+    try:
+        proc = run_bounded(cmd, timeout=timeout, cap=OUTPUT_CAP, env=env, cwd=work)
+    except OSError as exc:
+        raise ToolError(f"fmi-check: cannot run {tool} ({cmd[0]}) on {fmu.name}: {exc}") from None
+    if proc.timed_out:
+        raise ToolError(f"fmi-check: {tool} on {fmu.name} did not finish within {timeout:g} s "
+                        "(--timeout); it was killed with its process group")
+    return proc
+
+
+def _outputs(fmu):
+    """The output names of ``fmu`` in model-description order (None if it has no readable
+    model description)."""
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception:  # not an FMU: the tool's own verdict says so
+        return None
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+def _csv_table(data, outputs):
+    """(times, rows of floats, problem) of a tool's CSV: a header of time and the FMU's
+    outputs (any quoting, in any order; ``outputs`` None: not checked), then rows of as many
+    finite numbers with increasing times; problem "" when all of that holds."""
+    if data is None:
+        return [], [], f"its CSV is larger than {CSV_CAP} bytes"
+    if not data:
+        return [], [], "it wrote no CSV"
+    try:
+        table = list(csv.reader(io.StringIO(data.decode())))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        return [], [], f"its CSV cannot be read: {exc}"
+    header = [h.strip() for h in table[0]] if table else []
+    if not header or header[0] != "time":
+        return [], [], f"its CSV's first column is {header[:1]!r}, not 'time'"
+    if outputs is not None and sorted(header[1:]) != sorted(outputs):
+        return [], [], (f"its CSV's columns are {header[1:]!r}, the FMU's outputs are {outputs!r}")
+    times, rows = [], []
+    for k, row in enumerate(table[1:], start=2):
+        if len(row) != len(header):
+            return times, rows, f"CSV line {k} has {len(row)} fields, the header {len(header)}"
+        try:
+            values = [float(x) for x in row]
+        except ValueError:
+            return times, rows, f"CSV line {k} holds a field that is not a number: {row!r}"[:300]
+        if not all(math.isfinite(v) for v in values):
+            return times, rows, f"CSV line {k} holds a value that is not finite: {row!r}"[:300]
+        if times and not values[0] > times[-1]:
+            return times, rows, f"CSV line {k}: time {values[0]!r} does not increase"
+        times.append(values[0])
+        rows.append(dict(zip(header[1:], values[1:])))
+    return times, rows, ""
+
+
+def project_reference(fmu, times):
+    """The project's own run of ``fmu`` as the tools run it (inputs at their start values,
+    from 0 at the H step, this project's FMI master, orchestrator.cosim.fmi): ``{output:
+    value}`` at each of ``times`` (each on the H grid), in order."""
+    from orchestrator.cosim.fmi import FmuFile, Slave, extraction_for
+    f = FmuFile(str(fmu))
+    outputs = [v for v in f.md.modelVariables if v.causality == "output"]
+    names, vr = [v.name for v in outputs], [v.valueReference for v in outputs]
+    steps = [round(t / H) for t in times]
+    s = Slave("reference", f, extraction_for(f), logging_on=False)
+    out = []
+    try:
+        s.call("setupExperiment", None, 0.0)
+        s.call("enterInitializationMode")
+        s.call("exitInitializationMode")
+        s.initialized = True
+        n = 0
+        for k in steps:
+            while n < k:
+                s.call("doStep", n * H, H)
+                n += 1
+            out.append(dict(zip(names, s.fmu.getReal(vr))))
+    finally:
+        s.free()
+    return out
+
+
+def _compare(fmu, times, rows, reference):
+    """"" if the tool's rows are the project's run of ``fmu`` (``reference``) within
+    REL_TOL/ABS_TOL at every row, else where they first differ."""
+    if reference is None or not rows:
+        return ""
+    off = next((t for t in times if abs(t - round(t / H) * H) > 1e-9 * max(1.0, t)), None)
+    if off is not None:
+        return f"time {off!r} is not on the {H:g} s grid of the project's run"
+    try:
+        ref = reference(fmu, times)
+    except Exception as exc:  # an FMU the project cannot run is not passed
+        return f"the project's own run of it failed: {' '.join(str(exc).split())}"[:300]
+    for t, row, want in zip(times, rows, ref):
+        for name, value in row.items():
+            w = want.get(name)
+            if w is None or not abs(value - w) <= ABS_TOL + REL_TOL * abs(w):
+                return f"at t = {t:g} s {name} is {value!r}, the project's run gives {w!r}"
+    return ""
+
+
+def _finish(tool, fmu, proc, counts, csv_path, expected_rows, reference):
+    data = _read_capped(csv_path, CSV_CAP)
+    times, rows, problem = _csv_table(data, _outputs(fmu))
+    if proc.flooded:
+        problem = f"it printed more than {OUTPUT_CAP} bytes (killed)"
+    if not problem and len(rows) == expected_rows:
+        problem = _compare(fmu, times, rows, reference)
+    return ToolRun(tool, fmu.name, proc.returncode, *counts, len(rows), expected_rows, data or b"",
+                   problem)
+
+
+def run_checker(checker, fmu, work, env, timeout=TIMEOUT, reference=None):
     """The FMU Compliance Checker on ``fmu`` (a :class:`ToolRun`)."""
-    log, csv = work / f"{fmu.stem}.chk.log", work / f"{fmu.stem}.chk.csv"
-    proc = subprocess.run([checker, "-l", "3", "-h", "0.001", "-e", str(log), "-o", str(csv),
-                           str(fmu)], capture_output=True, timeout=TIMEOUT, env=env, cwd=work)
-    text = log.read_text(errors="replace") if log.is_file() else ""
+    log, csv_path = work / f"{fmu.stem}.chk.log", work / f"{fmu.stem}.chk.csv"
+    proc = _tool("the checker", fmu, [checker, "-l", "3", "-h", str(H), "-e", str(log), "-o", str(csv_path),
+                                      str(fmu)], work, env, timeout)
+    text = (_read_capped(log, LOG_CAP) or b"").decode(errors="replace")
     m = _SUMMARY.search(text)
     counts = tuple(map(int, m.groups())) if m else (-1, -1, -1)  # no summary: not passed
-    return ToolRun("checker", fmu.name, proc.returncode, *counts, _rows(csv), CHECKER_ROWS,
-                   csv.read_bytes() if csv.is_file() else b"")
+    return _finish("checker", fmu, proc, counts, csv_path, CHECKER_ROWS, reference)
 
 
-def run_fmusim(fmusim, fmu, work, env):
+def run_fmusim(fmusim, fmu, work, env, timeout=TIMEOUT, reference=None):
     """fmusim on ``fmu`` (a :class:`ToolRun`; ``fmu_problems``: the lines it logged)."""
-    log, csv = work / f"{fmu.stem}.sim.log", work / f"{fmu.stem}.sim.csv"
-    proc = subprocess.run([fmusim, "--interface-type", "cs", "--log-level", "ok", "--logging-on",
-                           "--log-file", str(log), "--output-file", str(csv), str(fmu)],
-                          capture_output=True, timeout=TIMEOUT, env=env, cwd=work)
-    logged = len(log.read_text(errors="replace").splitlines()) if log.is_file() else 0
+    log, csv_path = work / f"{fmu.stem}.sim.log", work / f"{fmu.stem}.sim.csv"
+    proc = _tool("fmusim", fmu, [fmusim, "--interface-type", "cs", "--log-level", "ok", "--logging-on",
+                                 "--log-file", str(log), "--output-file", str(csv_path), str(fmu)],
+                 work, env, timeout)
+    text = _read_capped(log, LOG_CAP)
+    logged = len(text.splitlines()) if text is not None else LOG_CAP  # a flood: not passed
     printed = len((proc.stdout + proc.stderr).splitlines())
-    return ToolRun("fmusim", fmu.name, proc.returncode, logged + printed, 0, 0, _rows(csv),
-                   FMUSIM_ROWS, csv.read_bytes() if csv.is_file() else b"")
+    return _finish("fmusim", fmu, proc, (logged + printed, 0, 0), csv_path, FMUSIM_ROWS, reference)
 
 
 @dataclass(frozen=True)
@@ -162,7 +293,7 @@ def _held_inputs(fmu, path):
     return path
 
 
-def run_state_round_trip(fmusim, fmu, work, env):
+def run_state_round_trip(fmusim, fmu, work, env, timeout=TIMEOUT):
     """Runs A, B and C of ``--state`` on ``fmu`` (a :class:`StateRun`)."""
     stem, state = fmu.stem, work / f"{fmu.stem}.state"
     base = [fmusim, "--interface-type", "cs", "--output-interval", STATE_INTERVAL,
@@ -173,11 +304,11 @@ def run_state_round_trip(fmusim, fmu, work, env):
             "c": ["--stop-time", str(STATE_STOP)]}
     codes, rows = [], {}
     for tag, extra in runs.items():
-        csv = work / f"{stem}.{tag}.csv"
-        proc = subprocess.run(base + ["--output-file", str(csv), *extra, str(fmu)],
-                              capture_output=True, timeout=TIMEOUT, env=env, cwd=work)
-        codes.append(proc.returncode)
-        rows[tag] = csv.read_bytes().splitlines() if csv.is_file() else []
+        out = work / f"{stem}.{tag}.csv"
+        proc = _tool(f"fmusim (--state, run {tag.upper()})", fmu,
+                     base + ["--output-file", str(out), *extra, str(fmu)], work, env, timeout)
+        codes.append(proc.returncode if not proc.flooded else "flooded")
+        rows[tag] = (_read_capped(out, CSV_CAP) or b"").splitlines()
     after = [k for k, row in enumerate(rows["c"]) if row.split(b",")[0] == str(STATE_SPLIT).encode()]
     same = bool(after) and len(rows["b"]) > 2 and rows["b"][0] == rows["c"][0] and \
         rows["b"][2:] == rows["c"][after[0] + 1:]  # B's row 1 is its start point, t = 1 s
@@ -185,7 +316,8 @@ def run_state_round_trip(fmusim, fmu, work, env):
                     max(len(rows["b"]) - 2, 0), same)
 
 
-def check_fmus(fmu_dir, checker=None, fmusim=None, state=False):
+def check_fmus(fmu_dir, checker=None, fmusim=None, state=False, timeout=TIMEOUT,
+               reference=project_reference):
     """Run the given tools on every FMU in ``fmu_dir``.
 
     Parameters
@@ -196,6 +328,12 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False):
         The FMU Compliance Checker's executable and fmusim's; at least one (ConfigError).
     state : bool
         Also fmusim's state round trip on every FMU (needs ``fmusim``; ConfigError).
+    timeout : float
+        [s] Most one tool run on one FMU may take (ToolError naming both, the tool's
+        process group killed); finite and > 0 (ConfigError).
+    reference : callable or None
+        ``reference(fmu, times)``: the values each CSV row must hold (default: the
+        project's own run, :func:`project_reference`); None: not compared.
 
     Returns
     -------
@@ -209,6 +347,9 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False):
                           "(or $AGV_FMUSIM): neither tool is part of this project")
     if state and fmusim is None:
         raise ConfigError("fmi-check --state needs --fmusim PATH (or $AGV_FMUSIM)")
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or \
+            not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError(f"fmi-check --timeout must be a finite number of seconds > 0, got {timeout!r}")
     fmus = sorted(Path(fmu_dir).glob("*.fmu"))
     if not fmus:
         raise ConfigError(f"no .fmu files in {fmu_dir} (python -m orchestrator build)")
@@ -219,11 +360,11 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False):
         work = Path(tmp)
         for fmu in fmus:
             if checker:
-                runs.append(run_checker(checker, fmu, work, env))
+                runs.append(run_checker(checker, fmu, work, env, timeout, reference))
             if fmusim:
-                runs.append(run_fmusim(fmusim, fmu, work, env))
+                runs.append(run_fmusim(fmusim, fmu, work, env, timeout, reference))
         if state:
-            runs += [run_state_round_trip(fmusim, fmu, work, env) for fmu in fmus]
+            runs += [run_state_round_trip(fmusim, fmu, work, env, timeout) for fmu in fmus]
     return runs
 
 
@@ -250,6 +391,9 @@ def report(runs):
         lines.append(f"| {r.tool} | {r.fmu} | {r.returncode} | {r.fmu_problems} | "
                      f"{r.tool_warnings} | {r.tool_errors} | {r.rows} ({r.expected_rows}) | "
                      f"{'passed' if r.passed else 'FAILED'} |")
+    problems = [f"- {r.tool} on {r.fmu}: {r.problem}" for r in runs if r.problem]
+    if problems:
+        lines += ["", "Not passed besides the numbers:"] + problems
     pairs = twin_pairs(runs)
     lines += ["", "| tool | pythonfmu FMU | native twin | same CSV bytes |", "|---|---|---|---|"]
     lines += [f"| {t} | {p} | {c} | {'yes' if same else 'NO'} |" for (t, p, c), same in pairs.items()]

@@ -19,14 +19,13 @@ no newer glibc than pythonfmu's binary, whose needs (glibc, GLIBCXX) the master 
 """
 
 import posixpath
-import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from orchestrator.building import build_c
 from orchestrator.cosim import binaries
 from orchestrator.errors import BuildError
-from orchestrator.toolchain import compiler, compiler_version, first_error
+from orchestrator.toolchain import compile_bounded, compiler, compiler_version, first_error
 
 SOURCE = build_c.C_SOURCES / "tools" / "pythonfmu_guard.c"
 TYPES = ("Real", "Integer", "Boolean", "String")
@@ -106,7 +105,7 @@ def compile_guard(xml_bytes, out_dir, cc):
     (out_dir / "guard_table.h").write_text(table(xml_bytes))
     so = out_dir / "guard.so"
     cmd = [cc, *CFLAGS, f"-I{out_dir}", f"-I{build_c.fmi_headers()}", str(SOURCE), "-o", str(so)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = compile_bounded(cmd, "the fixed-parameter guard")
     if proc.returncode != 0 or not so.is_file():
         raise BuildError(f"compiling the fixed-parameter guard failed: {first_error(proc)}")
     return so.read_bytes()

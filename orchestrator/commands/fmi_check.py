@@ -2,7 +2,7 @@
 
 import os
 
-from orchestrator.building.fmi_tools import check_fmus, report
+from orchestrator.building.fmi_tools import TIMEOUT, check_fmus, report
 from orchestrator.paths import FMU_DIR
 
 
@@ -10,7 +10,7 @@ def cmd_fmi_check(args):
     """Print the table of :func:`orchestrator.building.fmi_tools.check_fmus`; exit 0 only if
     every run passed and every native twin wrote its pythonfmu twin's CSV."""
     text, ok = report(check_fmus(args.fmu_dir, checker=args.checker, fmusim=args.fmusim,
-                                 state=args.state))
+                                 state=args.state, timeout=args.timeout))
     print(text)
     return 0 if ok else 1
 
@@ -22,8 +22,9 @@ def register(sub):
                                    "built outside this project (docs/fmi-notes.md), on every "
                                    "FMU of the FMU directory over its DefaultExperiment, and "
                                    "compare each native twin's output with its pythonfmu "
-                                   "FMU's; print the table with computed verdicts; exit 1 "
-                                   "unless all passed.")
+                                   "FMU's and each CSV (columns, finite values) with the "
+                                   "project's own run of the FMU; print the table with "
+                                   "computed verdicts; exit 1 unless all passed.")
     p.add_argument("--checker", default=os.environ.get("AGV_FMUCHECK") or None, metavar="PATH",
                    help="the checker's executable (default $AGV_FMUCHECK)")
     p.add_argument("--fmusim", default=os.environ.get("AGV_FMUSIM") or None, metavar="PATH",
@@ -31,6 +32,10 @@ def register(sub):
     p.add_argument("--state", action="store_true",
                    help="also a state round trip through fmusim on every FMU (save at 1 s, "
                         "restore in a new process, compare with one run to 2 s)")
+    p.add_argument("--timeout", type=float, default=TIMEOUT, metavar="SECONDS",
+                   help=f"most one tool run on one FMU may take (default {TIMEOUT}); a tool still "
+                        "running then is killed with every process it started, and the command "
+                        "stops with a one-line error naming the tool and the FMU")
     p.add_argument("--fmu-dir", default=str(FMU_DIR), metavar="DIR",
                    help="the FMUs to check (default fmus/, as `build` writes it)")
     p.set_defaults(func=cmd_fmi_check)

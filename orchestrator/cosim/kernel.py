@@ -21,7 +21,6 @@ import contextlib
 import ctypes
 import functools
 import hashlib
-import subprocess
 from ctypes import POINTER, c_double, c_int, c_long, c_uint, c_void_p
 from pathlib import Path
 
@@ -102,7 +101,7 @@ def compile_kernel():
     """Path of the compiled kernel, compiling it first if needed or if the library there is
     damaged (truncated, not ELF, functions missing); BuildError on failure."""
     from orchestrator.errors import BuildError
-    from orchestrator.toolchain import compiler, first_error
+    from orchestrator.toolchain import compile_bounded, compiler, first_error
     cc = compiler()
     so = _library_path(cc)
     if so.is_file() and _checked(so) is not None:
@@ -116,8 +115,8 @@ def compile_kernel():
         raise BuildError(f"cannot write the C kernel into {KERNEL_DIR}: {exc}") from None
     with contextlib.ExitStack() as stack:
         stack.push(staged.__exit__)
-        proc = subprocess.run([cc, *CFLAGS, f"-I{COUPLING_HEADER.parent}", *map(str, _sources()),
-                               "-o", str(tmp), "-lm"], capture_output=True, text=True)
+        proc = compile_bounded([cc, *CFLAGS, f"-I{COUPLING_HEADER.parent}", *map(str, _sources()),
+                                "-o", str(tmp), "-lm"], SOURCE.name)
         if proc.returncode != 0:
             raise BuildError(f"compiling {SOURCE.name} failed: {first_error(proc)}")
         if _checked(Path(tmp)) is None:
