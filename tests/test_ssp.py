@@ -317,6 +317,21 @@ BAD_SSDS = {
         [('name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/PiSpeedController.fmu"',
           'name="pi_right" type="application/x-fmu-sharedlibrary" source="resources/InverseKinematics.fmu"')],
         ["component pi_right", "InverseKinematics.fmu", "no variable 'v_ref'"]),
+    # issue #30, item 18: agv:Master's step was ignored when invalid; a self-loop accepted
+    "agv:Master step not a number": (
+        [('step="0.001" coupling="gs"', 'step="fast" coupling="gs"')],
+        ["agv:Master: step='fast' is not a number"]),
+    "agv:Master step not positive": (
+        [('step="0.001" coupling="gs"', 'step="-0.001" coupling="gs"')],
+        ["agv:Master: step='-0.001' must be a finite number > 0"]),
+    "agv:Master step unlike the base step": (
+        [('step="0.001" coupling="gs"', 'step="0.002" coupling="gs"')],
+        ["agv:Master: step='0.002' differs from the FixedStepAlgorithm's baseStepSize 0.001"]),
+    "a component's output fed to its own input": (
+        [('startElement="planner" startConnector="x_d" endElement="tracker" endConnector="x_d"',
+          'startElement="tracker" startConnector="u" endElement="tracker" endConnector="x_d"')],
+        ["algebraic loop: tracker.u feeds tracker.x_d of the same component: declare tracker a "
+         "loop breaker"]),
     "not SSP 1.0": (
         [('version="1.0" name="lemniscate_lpc"', 'name="lemniscate_lpc"')],
         ["does not follow the SSP 1.0 schema", "version"]),

@@ -146,3 +146,17 @@ def test_fast_outer_loop_preset_sets_the_rates(fmu_dir):
     s = check("--scenario", str(ROOT / "scenarios" / "fast_outer_loop.toml"), trajectory=None)
     assert {n: c.every for n, c in s.components.items()} == {
         "planner": 10, "tracker": 10, "ik": 10, "pi_left": 1, "pi_right": 1, "plant": 1}
+
+
+def test_a_self_loop_is_a_loop_unless_the_block_breaks_loops(fmu_dir):
+    """Issue #30, item 18: tracker.u -> tracker.x_d was accepted while every other loop
+    without a breaker is refused; the plant (a breaker) may still feed itself."""
+    from orchestrator.cosim.wiring import Connection
+    s = figure2_system("circle")
+    s.connections = [c for c in s.connections if (c.dst, c.dst_var) != ("tracker", "x_d")]
+    s.connections.append(Connection("tracker", "u", "tracker", "x_d"))
+    with pytest.raises(ConfigError, match="algebraic loop: tracker.u feeds tracker.x_d of the same "
+                                          "component: declare tracker a loop breaker"):
+        topological_order(s)
+    s.loop_breakers = ("plant", "tracker")
+    assert topological_order(s)[-1] == "plant"

@@ -201,6 +201,7 @@ def _read(ssd_path):
     label = root.get("name") or sysel.get("name") or ssd_path.stem
     system = System(components={}, connections=[], label=label)
     exp = root.find("ssd:DefaultExperiment", NS)
+    base_step = None  # the FixedStepAlgorithm's, if the SSD has one
     if exp is not None:
         where = f"{ssd_path.name}: DefaultExperiment"
         if _number(exp, "startTime", where, 0.0) != 0.0:
@@ -210,8 +211,8 @@ def _read(ssd_path):
         fixed = exp.find("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
                          "/osp:Algorithm/osp:FixedStepAlgorithm", NS)
         if fixed is not None:
-            system.step = _number(fixed, "baseStepSize", f"{ssd_path.name}: FixedStepAlgorithm",
-                                  positive=True)
+            system.step = base_step = _number(fixed, "baseStepSize", f"{ssd_path.name}: FixedStepAlgorithm",
+                                              positive=True)
         master = exp.find(f"ssd:Annotations/ssc:Annotation[@type='{AGV_TYPE}']/agv:Master", NS)
     else:
         master = None
@@ -274,6 +275,12 @@ def _read(ssd_path):
     if master is not None:
         # the run's own label: the SSD's names are identifiers made from it (export)
         system.label = master.get("label") or system.label
+        if master.get("step") is not None:  # checked like every other number, never ignored
+            step = _number(master, "step", "agv:Master", positive=True)
+            if base_step is not None and step != base_step:
+                raise ConfigError(f"agv:Master: step={master.get('step')[:40]!r} differs from the "
+                                  f"FixedStepAlgorithm's baseStepSize {base_step!r}")
+            system.step = step
         system.coupling = master.get("coupling", system.coupling)
         system.loop_breakers = tuple(master.get("loopBreakers", "").split())
         if master.get("monitor"):
