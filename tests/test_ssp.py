@@ -330,8 +330,7 @@ BAD_SSDS = {
     "a component's output fed to its own input": (
         [('startElement="planner" startConnector="x_d" endElement="tracker" endConnector="x_d"',
           'startElement="tracker" startConnector="u" endElement="tracker" endConnector="x_d"')],
-        ["algebraic loop: tracker.u feeds tracker.x_d of the same component: declare tracker a "
-         "loop breaker"]),
+        ["algebraic loop: tracker feeds its own input; declare tracker a loop breaker"]),
     "not SSP 1.0": (
         [('version="1.0" name="lemniscate_lpc"', 'name="lemniscate_lpc"')],
         ["does not follow the SSP 1.0 schema", "version"]),

@@ -155,8 +155,8 @@ def test_a_self_loop_is_a_loop_unless_the_block_breaks_loops(fmu_dir):
     s = figure2_system("circle")
     s.connections = [c for c in s.connections if (c.dst, c.dst_var) != ("tracker", "x_d")]
     s.connections.append(Connection("tracker", "u", "tracker", "x_d"))
-    with pytest.raises(ConfigError, match="algebraic loop: tracker.u feeds tracker.x_d of the same "
-                                          "component: declare tracker a loop breaker"):
+    with pytest.raises(ConfigError, match="^algebraic loop: tracker feeds its own input; declare "
+                                          "tracker a loop breaker$"):
         topological_order(s)
     s.loop_breakers = ("plant", "tracker")
     assert topological_order(s)[-1] == "plant"

@@ -293,19 +293,15 @@ def check_trajectories(names):
 
 
 def topological_order(system):
-    """Component order for Gauss-Seidel: each block after the blocks it reads from,
-    except that the outputs of loop breakers count as values of the previous step. A loop
-    without a breaker is a ConfigError, also a block's output fed to its own input (a loop
-    of one block: as much a loop as any other)."""
+    """Component order for Gauss-Seidel: each block after the blocks it reads from, except
+    that the outputs of loop breakers count as values of the previous step."""
     names = list(system.components)
     deps = {n: set() for n in names}
     for c in system.connections:
-        if c.src in system.loop_breakers:
-            continue
-        if c.src == c.dst:
-            raise ConfigError(f"algebraic loop: {c.src}.{c.src_var} feeds {c.dst}.{c.dst_var} of the "
-                              f"same component: declare {c.src} a loop breaker")
-        deps[c.dst].add(c.src)
+        if c.src not in system.loop_breakers:
+            deps[c.dst].add(c.src)
+    for n in (n for n in names if n in deps[n]):  # a block that feeds itself: a loop of one
+        raise ConfigError(f"algebraic loop: {n} feeds its own input; declare {n} a loop breaker")
     order = []
     while len(order) < len(names):
         ready = [n for n in names if n not in order and deps[n] <= set(order)]
