@@ -21,7 +21,9 @@
  * remembered as such, also through serialisation (the guard appends GUARD_TRAILER and the
  * phase to pythonfmu's bytes and strips them again); any other state (also bytes without
  * the trailer) is after it. pythonfmu's library is never unloaded (unloading it while the
- * interpreter lives crashes the garbage collector).
+ * interpreter lives crashes the garbage collector), and neither is this one (RTLD_NODELETE:
+ * Ecos closes and reopens an FMU's library between two of its instances, which reset the
+ * records of the first).
  *
  * The dl functions are bound to their original symbol versions (glibc 2.34 gave them new
  * ones in libc), so this library needs no newer glibc than pythonfmu's binary does.
@@ -99,6 +101,10 @@ static int load(void) {
     } else if ((size_t)snprintf(path, sizeof path, "%.*s/%s", (int)(slash - me.dli_fname),
                                 me.dli_fname, GUARD_BINARY) >= sizeof path) {
         snprintf(load_error, sizeof load_error, "path of %s too long", GUARD_BINARY);
+    } else if (!dlopen(me.dli_fname, RTLD_LAZY | RTLD_NOLOAD | RTLD_NODELETE)) {
+        /* pinned like pythonfmu's binary: a host that closes and reopens the library (Ecos
+         * does, between two instances of one FMU) keeps the records of its instances */
+        snprintf(load_error, sizeof load_error, "cannot pin %s: %s", me.dli_fname, dlerror());
     } else if (!(h = dlopen(path, RTLD_NOW | RTLD_LOCAL))) {
         snprintf(load_error, sizeof load_error, "cannot load pythonfmu's binary: %s", dlerror());
     } else {
@@ -296,7 +302,7 @@ static const char *not_settable(guard_kind k, int initialized) {
     }
 }
 
-/* fmi2OK if the call may be forwarded: a known instance, the arrays given, every value
+/* fmi2OK if the call may be forwarded: an instance, the arrays given, every value
  * reference one of a variable of the type (table vars, n entries) and, for a write
  * (set = 1), settable now; else fmi2Error with one logged line (nothing forwarded). */
 static fmi2Status check(fmi2Component c, const char *fn, const char *type, const fmi2ValueReference vr[],
@@ -305,7 +311,7 @@ static fmi2Status check(fmi2Component c, const char *fn, const char *type, const
     const char *why = NULL;
     char text[512];
     size_t k;
-    if (!r) return fmi2Error; /* no instance of this library (NULL or freed): nothing to call */
+    if (!c) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (!vr || !value) {
         snprintf(text, sizeof text, "%s: NULL argument", fn);
@@ -318,7 +324,8 @@ static fmi2Status check(fmi2Component c, const char *fn, const char *type, const
                     snprintf(text, sizeof text, "%s: no %s variable with value reference %u", fn, type, vr[k]);
                 break;
             }
-            if (set && (why = not_settable(vars[vr[k]].kind, r->initialized)) != NULL) {
+            /* an instance without a record (none should be) counts as not yet initialised */
+            if (set && (why = not_settable(vars[vr[k]].kind, r && r->initialized)) != NULL) {
                 snprintf(text, sizeof text, "%s: %s is %s", fn, vars[vr[k]].name, why);
                 break;
             }
@@ -326,7 +333,7 @@ static fmi2Status check(fmi2Component c, const char *fn, const char *type, const
         if (k == nvr) return fmi2OK;
     }
     /* the host formats the message printf-style: pass it as an argument, never as format */
-    if (r->logger) r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s", text);
+    if (r && r->logger) r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s", text);
     return fmi2Error;
 }
 
