@@ -317,9 +317,9 @@ def _register_tune(sub):
         description="Tune the PID tracker gains Kp, Ki, Kd on one trajectory with fitness (44), "
                     "or the PI wheel-speed gains Kp, Ki with fitness (19), by a genetic algorithm "
                     "(DEAP) whose fitness evaluations run on Dask workers.")
-    p.add_argument("kind", choices=("pid", "pi", "pure-pursuit", "stanley"),
-                   help="pid, pure-pursuit, stanley: that tracker's gains, (44); pi: wheel-speed "
-                        "gains, (19)")
+    from orchestrator.tuning.tune import KINDS
+    p.add_argument("kind", choices=KINDS,
+                   help="pi: wheel-speed gains, (19); any other: that tracker's gains, (44)")
     p.add_argument("--trajectory", help=f"one of {', '.join(TRAJECTORIES)} (default lemniscate)")
     p.add_argument("--generations", type=_integer, default=None,
                    help=f"generations after the initial population (default {d['generations']}; "

@@ -29,12 +29,17 @@ import numpy as np
 from orchestrator.cosim.system import E_MAX
 
 # genes of each kind -> the component parameters they set
-GENES = {
-    "pid": (("Kp", ("tracker",)), ("Ki", ("tracker",)), ("Kd", ("tracker",))),
-    "pi": (("Kp", ("pi_left", "pi_right")), ("Ki", ("pi_left", "pi_right"))),
-    "pure-pursuit": (("L_ahead", ("tracker",)),),  # linked to planner.L_ahead
-    "stanley": (("k", ("tracker",)), ("k_soft", ("tracker",))),
-}
+PI_COMPONENTS = ("pi_left", "pi_right")  # the PI gains are the same in both wheels' PIs
+
+
+def genes_of(kind):
+    """``((gain, components), ...)`` of a tuning ``kind`` in the order of its bounds
+    (:data:`orchestrator.tuning.ga.DEFAULT_BOUNDS`, where each kind's genes are declared):
+    the PI's gains go to both wheels' PIs, a tracker's to the tracker (pure pursuit's
+    L_ahead is linked to planner.L_ahead)."""
+    from orchestrator.tuning.ga import DEFAULT_BOUNDS
+    comps = PI_COMPONENTS if kind == "pi" else ("tracker",)
+    return tuple((name, comps) for name in DEFAULT_BOUNDS[kind])
 
 
 def lost_penalty(t_end, t_sim):
@@ -65,7 +70,7 @@ def fitness_19(u, v_h, h, t_sim, completed, t_end=None):
 
 def set_genes(system, kind, genes):
     """Write the gene values into the component parameters of ``system`` (in place)."""
-    for (name, comps), value in zip(GENES[kind], genes):
+    for (name, comps), value in zip(genes_of(kind), genes):
         for comp in comps:
             system.components[comp].parameters[name] = float(value)
 

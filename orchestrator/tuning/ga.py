@@ -45,6 +45,11 @@ DEFAULT_BOUNDS = {
     # 20 1/s (atan saturates beyond), softening 1 cm/s to 1 m/s
     "pure-pursuit": {"L_ahead": (0.05, 1.0)},
     "stanley": {"k": (0.0, 20.0), "k_soft": (0.01, 1.0)},
+    # the Lyapunov trackers (issue #29: tuned with the PID's budget): the paper's K = 0.5-1.5
+    # and the realism study's best nominal 12 lie well inside; the tricycle form's steering
+    # loop K_gamma (not in the paper) 3-1000 as in results/paper/tricycle.md
+    "lpc": {"K": (0.1, 50.0)},
+    "lpc-tricycle": {"K": (0.1, 50.0), "K_gamma": (1.0, 2000.0)},
 }
 DEFAULTS = {"population": 50, "generations": 10, "crossover": 0.8, "mutation": 0.2,
             "elite": 0.05, "seed": 1}

@@ -2,7 +2,8 @@
 
 A gains file holds ``[pi] Kp, Ki`` (fitness (19)) and, per tracker with tuned gains
 (:data:`TRACKER_GAINS`), ``[pid.<trajectory>] Kp, Ki, Kd``, ``[pure-pursuit.<trajectory>]
-L_ahead`` and ``[stanley.<trajectory>] k, k_soft`` (fitness (44)); other keys of a table record how the values were obtained. ``tuned``
+L_ahead``, ``[stanley.<trajectory>] k, k_soft``, ``[lpc.<trajectory>] K`` and
+``[lpc-tricycle.<trajectory>] K, K_gamma`` (fitness (44)); other keys of a table record how the values were obtained. ``tuned``
 names ``gains/tuned.toml`` (found by ``tune``, the default of every run), ``paper`` names
 ``gains/paper.toml`` (Table 2; the paper gives no PI gains). In the configuration layer a
 gains file fills only what the scenario and the explicit parameters leave unset
@@ -22,7 +23,11 @@ GAINS_PRESETS = {"tuned": GAINS_DIR / "tuned.toml", "paper": GAINS_DIR / "paper.
 PI_COMPONENTS = ("pi_left", "pi_right")
 # controller -> the tracker gains a gains file holds for it per trajectory (tuned by (44))
 TRACKER_GAINS = {"pid": ("Kp", "Ki", "Kd"), "pure-pursuit": ("L_ahead",),
-                 "stanley": ("k", "k_soft")}
+                 "stanley": ("k", "k_soft"), "lpc": ("K",), "lpc-tricycle": ("K", "K_gamma")}
+# trackers whose tuned gains a run never takes from the gains file by itself: the Lyapunov
+# trackers keep the paper's K (the reproduction; the tricycle loop the project's K_gamma);
+# their tuned gains are the comparison's own row (orchestrator.reports.trackers: tuned_gains)
+PAPER_GAINS_FIRST = ("lpc", "lpc-tricycle")
 
 
 def gains_path(spec):
@@ -60,10 +65,11 @@ def numbers(table, names, where):
 
 
 def apply_gains(system, spec, trajectory, controller):
-    """Set the PI gains and, for the PID tracker, the PID gains of ``system`` from gains
-    ``spec``, keeping every value already set on a component (lower precedence than the
-    scenario and explicit parameters). A missing ``[pid.<trajectory>]`` table is an error
-    only where the PID's gains are not all set already (``tune pid`` sets them itself)."""
+    """Set the PI gains and the tracker's gains of ``system`` from gains ``spec``, keeping
+    every value already set on a component (lower precedence than the scenario and explicit
+    parameters). The Lyapunov trackers (``PAPER_GAINS_FIRST``) keep their defaults.
+    A missing ``[<tracker>.<trajectory>]`` table is an error only where the tracker's gains
+    are not all set already (``tune`` sets them itself)."""
     gains = load_gains(spec)
     path = gains["path"]
     if gains["pi"] is not None:
@@ -72,8 +78,8 @@ def apply_gains(system, spec, trajectory, controller):
             if comp in system.components:
                 for k, v in pi.items():
                     system.components[comp].parameters.setdefault(k, v)
-    if controller not in TRACKER_GAINS:  # the Lyapunov trackers: no tuned gains (K is the paper's)
-        return
+    if controller not in TRACKER_GAINS or controller in PAPER_GAINS_FIRST:
+        return  # a user's tracker, or a Lyapunov tracker with the paper's K
     names = TRACKER_GAINS[controller]
     params = system.components["tracker"].parameters
     table = gains[controller].get(trajectory) if isinstance(gains[controller], dict) else None

@@ -27,8 +27,10 @@ from orchestrator.files import atomic_write, check_output_dir, mark
 from orchestrator.paths import RESULTS_DIR, relative
 from orchestrator.tuning import ga
 
-KINDS = ("pid", "pi", "pure-pursuit", "stanley")  # pi: the PI gains; else a tracker's, by (44)
-TRACKER_NAMES = {"pid": "PID", "pure-pursuit": "pure pursuit", "stanley": "Stanley"}
+KINDS = ("pid", "pi", "pure-pursuit", "stanley", "lpc", "lpc-tricycle")  # pi: the PI gains;
+# else a tracker's, by (44)
+TRACKER_NAMES = {"pid": "PID", "pure-pursuit": "pure pursuit", "stanley": "Stanley",
+                 "lpc": "Lyapunov (differential)", "lpc-tricycle": "Lyapunov (tricycle)"}
 OUTPUTS = ("checkpoint.json", "history.csv", "convergence.png", "best.toml", "tune.json")
 
 
