@@ -52,8 +52,12 @@ INTERFACE = (
     Var("res_11", OUTPUT, "m/s", "residual of constraint (11)"),
     Var("hitch", OUTPUT, "m", "distance error of the hitch |p_h - p_b - L_b e_b|"),
     # appended: the value references above are unchanged
-    Var("gamma_rate_max", PARAMETER, "rad/s", "steering-rate limit |d gamma/dt| of the drive "
-        "unit relative to the body, applied with (9) after every RK4 sub-step, >= 0; "
+    Var("gamma_rate_max", PARAMETER, "rad/s", "steering-rate limit |d gamma/dt| = |phi_h_dot - "
+        "phi_b_dot| of the drive unit relative to the body, a bound on its yaw rate in every "
+        "RK4 stage and after every sub-step, >= 0; "
+        "1.7976931348623157e+308 (the largest double) or +inf = none"),
+    Var("v_wheel_max", PARAMETER, "m/s", "wheel-speed limit |v_L|, |v_R| of the drive motors, "
+        "applied to the motion in every RK4 stage and after every sub-step, >= 0; "
         "1.7976931348623157e+308 (the largest double) or +inf = none"),
 )
 
@@ -70,7 +74,7 @@ class AgvPlant(Fmi2Slave):
     # min/max declared in the model description (FMI: inclusive), from what the checks of
     # exit_initialization_mode use; None = unbounded
     RANGES = {name: (0.0, None) for name in params.PLANT_POSITIVE + params.PLANT_NONNEGATIVE
-              + ("dt_max", "gamma_rate_max")}
+              + ("dt_max", "gamma_rate_max", "v_wheel_max")}
     DERIVED_STATE = ("_fast",)  # fast_plant(_p): a generated function, rebuilt, never in a state
     INITIAL_OUTPUTS = {
         "x_h": ("x0",), "y_h": ("y0",), "phi_h": ("phi0",),

@@ -229,6 +229,8 @@ BAD = [
     ("AgvPlant.fmu", {"dt_max": 0.0}),
     ("AgvPlant.fmu", {"gamma_rate_max": -1.0}),
     ("AgvPlant.fmu", {"gamma_rate_max": math.nan}),
+    ("AgvPlant.fmu", {"v_wheel_max": -1.0}),
+    ("AgvPlant.fmu", {"v_wheel_max": math.nan}),
 ]
 BAD += [("TrajectoryPlanner.fmu", {"a": -0.01})]
 BAD += [("PidTracker.fmu", {"error_signal": 3})]
@@ -446,6 +448,11 @@ def test_inverse_kinematics_computes_the_same_doubles(native_dir):
     {"gamma_rate_max": 2.0},
     {"gamma_rate_max": 0.0},
     {"gamma_rate_max": 5.0, "gamma_min": -0.35, "gamma_max": 0.3, "dt_max": 3e-4},
+    # the wheel-speed limit alone and with the others (these torques drive the wheels past
+    # 1 m/s within the run: 0.4 binds early, 0 holds the vehicle)
+    {"v_wheel_max": 0.4},
+    {"v_wheel_max": 0.0},
+    {"v_wheel_max": 0.6, "gamma_rate_max": 1.5, "gamma_min": -0.35, "gamma_max": 0.3},
 ])
 def test_plant_computes_the_same_doubles(native_dir, parameters):
     """Random torques, step sizes that need 1 to 7 RK4 sub-steps, the steering limit hit:

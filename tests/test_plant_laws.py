@@ -1,5 +1,5 @@
 """The readable plant is the oracle of the fast one: ``advance`` (``rk4_step`` over
-``derivatives``, then ``clamp_steering``: eqs (1)-(9) as written in the paper's order) and
+``derivatives``, then ``clamp_steering`` and ``constrain``: eqs (1)-(9) as written in the paper's order) and
 the generated integrator ``fast_plant(p)`` the FMU runs agree bit for bit on random
 parameters, states, torques and steps; and ``derivatives`` itself against (1)-(9) evaluated
 by hand. A unit test on the laws in sources/agv_laws (the orchestrator never imports them;
@@ -35,7 +35,7 @@ def test_fast_integrator_is_bitwise_the_readable_reference():
     # exact equality (not closeness) over 3000 random draws: any change of a term of (1)-(9),
     # of an RK4 weight or stage, or of the clamp in either form changes some of the floats
     rng = random.Random(22)
-    clamped = {"max": 0, "min": 0, "rate": 0}
+    clamped = {"max": 0, "min": 0, "rate": 0, "wheel": 0}
     for n in range(3000):
         p = random_params(rng)
         x = random_state(rng)
@@ -47,6 +47,8 @@ def test_fast_integrator_is_bitwise_the_readable_reference():
             p.gamma_max = gamma + rng.uniform(0, 0.02)
         if rng.random() < 0.5:  # a steering-rate limit that binds (|gamma'| is up to ~20 rad/s here)
             p.gamma_rate_max = rng.choice((0.0, rng.uniform(0.01, 5.0)))
+        if rng.random() < 0.3:  # a wheel-speed limit that binds (|v| is up to ~2.5 m/s here)
+            p.v_wheel_max = rng.choice((0.0, rng.uniform(0.05, 2.0)))
         M_L, M_R = rng.uniform(-20, 20), rng.uniform(-20, 20)
         h = rng.choice((1e-3, 2e-3, 2.5e-3, 0.01))
         dt_max = rng.choice((1e-3, 2e-3, 0.01))
@@ -58,7 +60,15 @@ def test_fast_integrator_is_bitwise_the_readable_reference():
         if p.gamma_rate_max < params.NO_LIMIT:  # within the rate over the step (h = n dt)
             assert abs(g - gamma) <= p.gamma_rate_max * h * (1 + 1e-9) + 1e-14, n  # ulps of |phi| <= 10
             clamped["rate"] += abs(abs(g - gamma) - p.gamma_rate_max * h) < 1e-12
-    assert min(clamped.values()) > 100  # both sides of the angle limit and the rate limit bound
+            # the state's yaw rate is the rate the heading turns at: within the bound
+            pbd = ref[0] * math.sin(g) / p.L_b
+            assert abs(ref[1] - pbd) <= p.gamma_rate_max * (1 + 1e-12) + 1e-12, n
+        if p.v_wheel_max < params.NO_LIMIT:  # the wheels never run faster than the limit
+            half = 0.5 * p.L_h
+            v_R, v_L = ref[0] + ref[1] * half, ref[0] - ref[1] * half
+            assert max(abs(v_R), abs(v_L)) <= p.v_wheel_max * (1 + 1e-12) + 1e-15, n
+            clamped["wheel"] += abs(max(abs(v_R), abs(v_L)) - p.v_wheel_max) < 1e-12
+    assert min(clamped.values()) > 100, clamped  # both sides of the angle limit, the rate and wheel limits bound
 
 
 def test_fast_integrator_follows_a_trajectory_bitwise():
@@ -125,29 +135,85 @@ def test_rk4_step_is_fourth_order_on_a_linear_system():
 
 def test_clamp_steering_keeps_constraint_9():
     p = plant.PlantParams(gamma_min=-0.5, gamma_max=0.7)
-    assert plant.clamp_steering(p, [0, 0, 0, 0, 1.0, 0, 0, 0.1], 0.0, 1e-3)[4] == 0.1 + 0.7
-    assert plant.clamp_steering(p, [0, 0, 0, 0, -1.0, 0, 0, 0.1], 0.0, 1e-3)[4] == 0.1 - 0.5
-    assert plant.clamp_steering(p, [0, 0, 0, 0, 0.3, 0, 0, 0.1], 0.0, 1e-3)[4] == 0.3  # inside
+    assert plant.clamp_steering(p, [0, 0, 0, 0, 1.0, 0, 0, 0.1])[4] == 0.1 + 0.7
+    assert plant.clamp_steering(p, [0, 0, 0, 0, -1.0, 0, 0, 0.1])[4] == 0.1 - 0.5
+    assert plant.clamp_steering(p, [0, 0, 0, 0, 0.3, 0, 0, 0.1])[4] == 0.3  # inside
 
 
-def test_clamp_steering_limits_the_rate_then_the_angle():
-    # gamma0 = 0.2 rad at the sub-step's start, dt = 0.01 s, rate 2 rad/s: gamma may move
-    # 0.02 rad. phi_b = 0.1, so phi_h = 0.1 + 0.2 +- 0.02 at the bounds (sums as the law forms
-    # them: phi_b + (gamma0 +- rate dt))
+def test_effective_bounds_the_relative_yaw_rate():
+    # V = 1 m/s, gamma = 0.3 rad, L_b = 1 m: phi_b_dot = sin(0.3) = 0.2955 rad/s; with a
+    # rate limit of 2 rad/s the yaw rate w may lie in phi_b_dot +- 2 (sums as the law forms
+    # them); V is left alone (the constraint torque turns the unit, it does not push it)
     p = plant.PlantParams(gamma_rate_max=2.0)
-    up = plant.clamp_steering(p, [0, 0, 0, 0, 0.9, 0, 0, 0.1], 0.2, 0.01)[4]
-    assert up == 0.1 + (0.2 + 2.0 * 0.01)
-    down = plant.clamp_steering(p, [0, 0, 0, 0, -0.5, 0, 0, 0.1], 0.2, 0.01)[4]
-    assert down == 0.1 + (0.2 - 2.0 * 0.01)
-    assert plant.clamp_steering(p, [0, 0, 0, 0, 0.31, 0, 0, 0.1], 0.2, 0.01)[4] == 0.31  # inside
-    # then the angle limit, which is absolute: gamma_max = 0.21 binds below gamma0 + rate dt
-    q = plant.PlantParams(gamma_rate_max=2.0, gamma_max=0.21)
-    assert plant.clamp_steering(q, [0, 0, 0, 0, 0.9, 0, 0, 0.1], 0.2, 0.01)[4] == 0.1 + 0.21
+    pbd = 1.0 * math.sin(0.4 - 0.1) / p.L_b
+    assert plant.effective(p, 1.0, 9.0, 0.4, 0.1) == (1.0, pbd + 2.0)
+    assert plant.effective(p, 1.0, -9.0, 0.4, 0.1) == (1.0, pbd - 2.0)
+    assert plant.effective(p, 1.0, 0.5, 0.4, 0.1) == (1.0, 0.5)  # inside
+    x = plant.constrain(p, [1.0, 9.0, 0, 0, 0.4, 0, 0, 0.1])  # the state projected
+    assert x[:2] == [1.0, pbd + 2.0] and x[4] == 0.4
     # no limit (the default, NO_LIMIT) leaves the state alone
-    assert plant.clamp_steering(plant.PlantParams(), [0, 0, 0, 0, 9.0, 0, 0, 0.1], 0.2, 0.01)[4] == 9.0
+    assert plant.constrain(plant.PlantParams(), [1.0, 9.0, 0, 0, 9.0, 0, 0, 0.1])[:2] == [1.0, 9.0]
+
+
+def test_effective_stops_the_turn_at_the_steering_stop():
+    # at gamma_max the drive unit may turn back or follow the body (w = phi_b_dot), not on
+    p = plant.PlantParams(gamma_max=0.3)
+    pb = 0.1
+    ph = pb + 0.3
+    pbd = 1.0 * math.sin(ph - pb) / p.L_b
+    assert plant.effective(p, 1.0, 5.0, ph, pb) == (1.0, pbd)
+    assert plant.effective(p, 1.0, -5.0, ph, pb) == (1.0, -5.0)  # back from the stop
+    assert plant.effective(p, 1.0, 5.0, ph - 0.01, pb) == (1.0, 5.0)  # not at it
+    q = plant.PlantParams(gamma_min=-0.3)
+    assert plant.effective(q, 1.0, -5.0, pb - 0.3, pb)[1] == 1.0 * math.sin(-0.3) / q.L_b
+
+
+def test_effective_saturates_the_wheel_speeds():
+    # L_h = 0.3 m: V = 1.2, w = 2 gives v_R = 1.5, v_L = 0.9; limited to 1.3 m/s the right
+    # wheel runs at 1.3 and the turn keeps its radius: V and w scaled by 1.3/1.5
+    p = plant.PlantParams(v_wheel_max=1.3)
+    V, w = plant.effective(p, 1.2, 2.0, 0.0, 0.0)
+    top = abs(1.2 + 2.0 * (0.5 * p.L_h))
+    assert (V, w) == (1.2 * (1.3 / top), 2.0 * (1.3 / top))
+    assert V + w * 0.15 == pytest.approx(1.3, abs=1e-15) and V / w == pytest.approx(0.6)
+    assert plant.effective(p, -2.0, 0.0, 0.0, 0.0) == (-2.0 * (1.3 / 2.0), 0.0)  # backwards too
+    assert plant.effective(p, 1.0, 1.0, 0.0, 0.0) == (1.0, 1.0)  # inside: untouched
+    assert plant.effective(plant.PlantParams(), 9.0, 9.0, 0.0, 0.0) == (9.0, 9.0)
+
+
+def test_the_limited_heading_turns_at_the_state_yaw_rate():
+    # the point of issue 29 (1): under the steering-rate limit and the stop, phi_h_dot (the
+    # state w) is the rate the heading turns at; torques that ask for far more yaw rate than
+    # the limit allows (M_R - M_L = 12 N m: w' ~ 270 rad/s^2 unlimited). Measured as a
+    # finite difference over 1 ms steps against the mean of w at the step's ends.
+    for limits in ({"gamma_rate_max": 3.0}, {"gamma_max": 0.5, "gamma_min": -0.5},
+                   {"v_wheel_max": 1.0, "gamma_rate_max": 3.0}):
+        p = plant.PlantParams(**limits)
+        fast = plant.fast_plant(p)
+        x = plant.initial_state(p, 0.0, 0.0, 0.0)
+        worst, bound, impacts = 0.0, 0, 0
+        h = 1e-3
+        for n in range(3000):
+            M_L, M_R = (0.0, 12.0) if (n // 500) % 2 == 0 else (12.0, 0.0)
+            y = fast(x, M_L, M_R, h, 1e-3)
+            err = abs((y[4] - x[4]) / h - 0.5 * (x[1] + y[1]))
+            if abs(y[1] - x[1]) < 1.0:  # w continuous; else the stop's impact (docs/model.md)
+                worst = max(worst, err)
+            else:
+                impacts += 1
+            pbd = y[0] * math.sin(y[4] - y[7]) / p.L_b
+            bound += abs(abs(y[1] - pbd) - 3.0) < 1e-9 or abs(y[1] - pbd) < 1e-9
+            x = y
+        assert worst < 0.05, (limits, worst)
+        assert impacts <= (6 if "gamma_max" in limits else 0), limits  # one per torque reversal
+        assert bound > 500, limits  # the limit bound for a good part of the run
+        if "v_wheel_max" in limits:
+            assert max(abs(x[0] + x[1] * 0.15), abs(x[0] - x[1] * 0.15)) <= 1.0 + 1e-12
 
 
 def test_a_negative_or_nan_rate_limit_is_refused():
     for bad in (-1.0, math.nan):
         with pytest.raises(ValueError, match="gamma_rate_max must be >= 0"):
             plant.PlantParams(gamma_rate_max=bad).check()
+        with pytest.raises(ValueError, match="v_wheel_max must be >= 0"):
+            plant.PlantParams(v_wheel_max=bad).check()

@@ -46,6 +46,7 @@ def as_limit(value):
 GAMMA_MIN = -NO_LIMIT  # [rad] steering limit (9); paper gives none (docs/model.md)
 GAMMA_MAX = NO_LIMIT  # [rad] steering limit (9)
 GAMMA_RATE_MAX = NO_LIMIT  # [rad/s] steering-rate limit |d gamma/dt|, with (9)  # not in paper
+V_WHEEL_MAX = NO_LIMIT  # [m/s] wheel-speed limit |v_L|, |v_R| of the drive motors  # not in paper
 
 # Trajectories (37)-(42), section 5.1
 A_CIR = 0.7  # [m] circle radius (37)-(38)
@@ -87,3 +88,7 @@ SENSOR_SIGMA_XY = 0.0  # [m] position noise, each axis  # not in paper
 SENSOR_SIGMA_PHI = 0.0  # [rad] heading noise  # not in paper
 SENSOR_T_S = 0.0  # [s] measurement period; 0 = every communication step  # not in paper
 SENSOR_SEED = 0  # [-] seed of the noise stream (agv_laws.noise)  # not in paper
+SENSOR_SIGMA_GM_XY = 0.0  # [m] Gauss-Markov position error, each axis; 0 = none  # not in paper
+SENSOR_TAU_XY = 1.0  # [s] its correlation time  # not in paper
+SENSOR_SIGMA_GM_PHI = 0.0  # [rad] Gauss-Markov heading error; 0 = none  # not in paper
+SENSOR_TAU_PHI = 1.0  # [s] its correlation time  # not in paper

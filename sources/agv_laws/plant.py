@@ -36,6 +36,7 @@ class PlantParams:
     gamma_min: float = params.GAMMA_MIN  # [rad]
     gamma_max: float = params.GAMMA_MAX  # [rad]
     gamma_rate_max: float = params.GAMMA_RATE_MAX  # [rad/s] limit of |d gamma/dt|
+    v_wheel_max: float = params.V_WHEEL_MAX  # [m/s] limit of |v_L|, |v_R|
 
     def check(self):
         """Raise ValueError naming the first parameter outside its physical range."""
@@ -56,6 +57,8 @@ class PlantParams:
             )
         if not self.gamma_rate_max >= 0.0:
             raise ValueError(f"gamma_rate_max must be >= 0 rad/s, got {self.gamma_rate_max!r}")
+        if not self.v_wheel_max >= 0.0:
+            raise ValueError(f"v_wheel_max must be >= 0 m/s, got {self.v_wheel_max!r}")
 
 
 def sgn(v, v_eps):
@@ -63,9 +66,67 @@ def sgn(v, v_eps):
     return math.tanh(v / v_eps)
 
 
+STOP_TOL = 1e-9  # [rad] within this of the steering stop counts as at it (rounding of phi_h - phi_b)
+
+
+def constrained(p):
+    """Whether any limit of the motion is set: the wheel speed, the steering rate or the
+    steering angle (9) (``+-NO_LIMIT`` = none, :func:`params.as_limit`)."""
+    return (params.as_limit(p.v_wheel_max) != math.inf
+            or params.as_limit(p.gamma_rate_max) != math.inf
+            or params.as_limit(p.gamma_max) != math.inf
+            or params.as_limit(p.gamma_min) != -math.inf)
+
+
+def effective(p, V, w, phi_h, phi_b):
+    """The speeds ``(V, w)`` the limits let the vehicle move at, for the state speeds
+    ``(V, w)`` at the steering ``phi_h - phi_b`` (docs/model.md, "The limits act on the
+    motion"), in this order:
+
+    - the steering-rate limit on the relative yaw rate ``w - phi_b_dot``, ``phi_b_dot =
+      V sin(gamma) / L_b`` (7): ``w`` clamped to ``phi_b_dot +- gamma_rate_max``;
+    - the steering stop (9): at or beyond ``gamma_max`` (``phi_h >= phi_b + gamma_max``) a
+      ``w`` above ``phi_b_dot`` becomes ``phi_b_dot``; likewise at ``gamma_min``;
+    - the wheel-speed limit: when the faster wheel, ``max(|V + w L_h/2|, |V - w L_h/2|)``,
+      exceeds ``v_wheel_max``, both ``V`` and ``w`` are scaled by ``v_wheel_max / top``:
+      the turn's radius is kept, and a scaling by at most 1 keeps the two bounds above.
+
+    Without limits ``(V, w)`` are returned untouched. The stages of RK4 move with these
+    speeds and the state's speeds are set to them after every sub-step: a projection that
+    keeps ``v_R - v_L = L_h phi_h_dot``."""
+    rate = params.as_limit(p.gamma_rate_max)
+    lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
+    if rate != math.inf or hi != math.inf or lo != -math.inf:
+        pbd = V * math.sin(phi_h - phi_b) / p.L_b  # (7)
+        if rate != math.inf:
+            if w > pbd + rate:
+                w = pbd + rate
+            elif w < pbd - rate:
+                w = pbd - rate
+        if phi_b + (hi - STOP_TOL) <= phi_h <= phi_b + (hi + STOP_TOL):  # at the stop
+            if w > pbd:
+                w = pbd
+        elif phi_b + (lo - STOP_TOL) <= phi_h <= phi_b + (lo + STOP_TOL):
+            if w < pbd:
+                w = pbd
+    vmax = params.as_limit(p.v_wheel_max)
+    if vmax != math.inf:
+        half = 0.5 * p.L_h
+        a, b = abs(V + w * half), abs(V - w * half)  # v_R, v_L (5)-(6)
+        top = a if a > b else b
+        if top > vmax:
+            scale = vmax / top
+            V = V * scale
+            w = w * scale
+    return V, w
+
+
 def derivatives(p, x, M_L, M_R):
-    """Right-hand side of (1)-(8) for wheel torques ``M_L, M_R`` [N m]."""
+    """Right-hand side of (1)-(8) for wheel torques ``M_L, M_R`` [N m], at the speeds the
+    limits let the vehicle move at (:func:`effective`; the state's own without limits)."""
     V, w, _xh, _yh, phi_h, _xb, _yb, phi_b = x
+    if constrained(p):
+        V, w = effective(p, V, w, phi_h, phi_b)
     half = 0.5 * p.L_h
     v_R = V + w * half  # (5)-(6)
     v_L = V - w * half
@@ -104,25 +165,24 @@ def rk4_step(p, x, M_L, M_R, dt):
     return [xi + c * (a + 2.0 * b + 2.0 * d + e) for xi, a, b, d, e in zip(x, k1, k2, k3, k4)]
 
 
-def clamp_steering(p, x, gamma0, dt):
-    """Algorithm 1's steering limit (9) after a sub-step ``dt`` [s] that started at the
-    steering angle ``gamma0``: first the rate limit, ``|gamma - gamma0| <= gamma_rate_max
-    dt``, then the angle limit, ``phi_b + gamma_min <= phi_h <= phi_b + gamma_max``, both by
-    moving phi_h as Algorithm 1 does (``+-NO_LIMIT`` = none, :func:`params.as_limit`)."""
-    rate = params.as_limit(p.gamma_rate_max)
-    if rate != math.inf:
-        rdt = rate * dt
-        gamma = x[4] - x[7]
-        if gamma > gamma0 + rdt:
-            x[4] = x[7] + (gamma0 + rdt)
-        elif gamma < gamma0 - rdt:
-            x[4] = x[7] + (gamma0 - rdt)
+def clamp_steering(p, x):
+    """Algorithm 1's steering limit (9) after a sub-step, ``phi_b + gamma_min <= phi_h <=
+    phi_b + gamma_max``, by moving phi_h as Algorithm 1 does (``+-NO_LIMIT`` = none,
+    :func:`params.as_limit`); the speeds are then projected by :func:`constrain`."""
     phi_h, phi_b = x[4], x[7]
     lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
     if phi_h > phi_b + hi:
         x[4] = phi_b + hi
     elif phi_h < phi_b + lo:
         x[4] = phi_b + lo
+    return x
+
+
+def constrain(p, x):
+    """The state ``x`` with its speeds ``(V_h, w_h)`` set to :func:`effective` ones (after
+    every sub-step, after :func:`clamp_steering`); ``x`` itself without limits."""
+    if constrained(p):
+        x[0], x[1] = effective(p, x[0], x[1], x[4], x[7])
     return x
 
 
@@ -147,14 +207,14 @@ def substeps(h, dt_max):
 
 def advance(p, x, M_L, M_R, h, dt_max):
     """Integrate over a communication step ``h`` [s] in ceil(h/dt_max) equal RK4 sub-steps,
-    each followed by the steering limit: the readable reference (``rk4_step`` over
-    ``derivatives``, ``clamp_steering``) that :func:`advance_fast` must equal bit for bit
+    each followed by the steering limit and the projection of the speeds: the readable
+    reference (``rk4_step`` over ``derivatives``, ``clamp_steering``, ``constrain``) that :func:`advance_fast` must equal bit for bit
     (tests/test_plant_laws.py)."""
     n = substeps(h, dt_max)
     dt = h / n
     x = list(x)
     for _ in range(n):
-        x = clamp_steering(p, rk4_step(p, x, M_L, M_R, dt), x[4] - x[7], dt)
+        x = constrain(p, clamp_steering(p, rk4_step(p, x, M_L, M_R, dt)))
     return x
 
 
@@ -183,6 +243,8 @@ class Constants(NamedTuple):
     gamma_max: float
     rate_limited: bool  # a finite steering-rate limit
     gamma_rate_max: float  # [rad/s]
+    wheel_limited: bool  # a finite wheel-speed limit
+    v_wheel_max: float  # [m/s]
 
 
 def constants(p):
@@ -195,6 +257,8 @@ def constants(p):
         gamma_min=params.as_limit(p.gamma_min), gamma_max=params.as_limit(p.gamma_max),
         rate_limited=params.as_limit(p.gamma_rate_max) != math.inf,
         gamma_rate_max=params.as_limit(p.gamma_rate_max),
+        wheel_limited=params.as_limit(p.v_wheel_max) != math.inf,
+        v_wheel_max=params.as_limit(p.v_wheel_max),
     )
 
 
@@ -227,70 +291,105 @@ _STATE = """\
         ph{i} = ph + {c} * {w_j}
         pb{i} = pb + {c} * dpb{j}
 """
+# with limits (``constrained``): the speeds a stage moves at, ``effective`` on (V, w) in place
+_EFFECTIVE = """\
+        if steer_limited:
+            pbd = {V} * sin({phi_h} - {phi_b}) / L_b
+            if rate_limited:
+                if {w} > pbd + gamma_rate_max:
+                    {w} = pbd + gamma_rate_max
+                elif {w} < pbd - gamma_rate_max:
+                    {w} = pbd - gamma_rate_max
+            if {phi_b} + (gamma_max - STOP_TOL) <= {phi_h} <= {phi_b} + (gamma_max + STOP_TOL):
+                if {w} > pbd:
+                    {w} = pbd
+            elif {phi_b} + (gamma_min - STOP_TOL) <= {phi_h} <= {phi_b} + (gamma_min + STOP_TOL):
+                if {w} < pbd:
+                    {w} = pbd
+        if wheel_limited:
+            a = abs({V} + {w} * half)
+            b = abs({V} - {w} * half)
+            top = a if a > b else b
+            if top > v_wheel_max:
+                scale = v_wheel_max / top
+                {V} = {V} * scale
+                {w} = {w} * scale
+"""
 _UPDATE = "        {y} = {y} + c6 * ({d}1 + 2.0 * {d}2 + 2.0 * {d}3 + {d}4)\n"
 _FAST = """\
-def make(k, substeps, functions):
+def make(k, substeps, functions, stop_tol):
     def advance_fast(x, M_L, M_R, h, dt_max, k=k, functions=functions):
         (half, F_sw, F_vw, R_h, v_eps, k_aero, k_roll, F_vh, F_sh, two_R_h, L_h, m, I_h, L_b,
-         limited, gamma_min, gamma_max, rate_limited, gamma_rate_max) = k  # locals: faster
+         limited, gamma_min, gamma_max, rate_limited, gamma_rate_max, wheel_limited,
+         v_wheel_max) = k  # locals: faster
         tanh, cos, sin = functions  # than closure cells
+        STOP_TOL = stop_tol
+        steer_limited = limited or rate_limited
         n = substeps(h, dt_max)
         dt = h / n
         hdt = 0.5 * dt
         c6 = dt / 6.0
-        rdt = gamma_rate_max * dt
         V, w, xh, yh, ph, xb, yb, pb = x
         for _ in range(n):
-            g0 = ph - pb
 {body}\
-            if rate_limited:  # clamp_steering: the rate limit
-                if ph - pb > g0 + rdt:
-                    ph = pb + (g0 + rdt)
-                elif ph - pb < g0 - rdt:
-                    ph = pb + (g0 - rdt)
-            if limited:  # clamp_steering: the angle limit
-                if ph > pb + gamma_max:
-                    ph = pb + gamma_max
-                elif ph < pb + gamma_min:
-                    ph = pb + gamma_min
         return [V, w, xh, yh, ph, xb, yb, pb]
 
     return advance_fast
 """
+_ANGLE = """\
+        if limited:  # clamp_steering: the angle limit
+            if ph > pb + gamma_max:
+                ph = pb + gamma_max
+            elif ph < pb + gamma_min:
+                ph = pb + gamma_min
+"""
 
 
-def fast_source():
-    """The source of the generated fast integrator (``fast_plant`` compiles it)."""
-    body = _STAGE.format(i=1, V="V", w="w", phi_h="ph", phi_b="pb")
+def fast_source(limits=False):
+    """The source of the generated fast integrator (``fast_plant`` compiles it): without
+    limits the plain RK4 of ``derivatives``; with ``limits`` (:func:`constrained`) each stage
+    moves at its :func:`effective` speeds and the state is projected after each sub-step."""
+    if limits:
+        body = "        V1 = V\n        w1 = w\n" + _EFFECTIVE.format(V="V1", w="w1", phi_h="ph", phi_b="pb")
+        body += _STAGE.format(i=1, V="V1", w="w1", phi_h="ph", phi_b="pb")
+    else:
+        body = _STAGE.format(i=1, V="V", w="w", phi_h="ph", phi_b="pb")
     for i, c in ((2, "hdt"), (3, "hdt"), (4, "dt")):
         j = i - 1
-        body += _STATE.format(i=i, j=j, c=c, w_j="w" if j == 1 else f"w{j}")
+        body += _STATE.format(i=i, j=j, c=c, w_j="w" if j == 1 and not limits else f"w{j}")
+        if limits:
+            body += _EFFECTIVE.format(V=f"V{i}", w=f"w{i}", phi_h=f"ph{i}", phi_b=f"pb{i}")
         body += _STAGE.format(i=i, V=f"V{i}", w=f"w{i}", phi_h=f"ph{i}", phi_b=f"pb{i}")
     derivative = {"V": "dV", "xh": "dxh", "yh": "dyh", "ph": None, "w": "dw", "xb": "dxb",
                   "yb": "dyb", "pb": "dpb"}
     for y, d in derivative.items():
         if d is None:  # phi_h' = w at each stage
-            body += "        ph = ph + c6 * (w + 2.0 * w2 + 2.0 * w3 + w4)\n"
+            w1 = "w1" if limits else "w"
+            body += f"        ph = ph + c6 * ({w1} + 2.0 * w2 + 2.0 * w3 + w4)\n"
         else:
             body += _UPDATE.format(y=y, d=d)
+    body += _ANGLE
+    if limits:  # constrain: the state's speeds projected at the end of the sub-step
+        body += _EFFECTIVE.format(V="V", w="w", phi_h="ph", phi_b="pb")
     body = "".join("    " + line + "\n" for line in body.splitlines())
     return _FAST.format(body=body)
 
 
-@functools.lru_cache(maxsize=1)
-def _fast_code():
+@functools.lru_cache(maxsize=2)
+def _fast_code(limits):
     """The compiled :func:`fast_source` (compiled on first use, once per process)."""
-    return compile(fast_source(), "<agv_laws.plant.fast_source>", "exec")
+    return compile(fast_source(limits), "<agv_laws.plant.fast_source>", "exec")
 
 
 def fast_plant(p):
     """The fast integrator of the parameters ``p``: a function ``advance_fast(x, M_L, M_R,
     h, dt_max)`` with the arithmetic of :func:`advance` (``rk4_step`` over ``derivatives``,
-    ``clamp_steering``), generated from the one stage ``_STAGE`` (:func:`fast_source`) with
-    the :class:`Constants` of ``p`` bound; it returns the new state as a list."""
+    ``clamp_steering``, ``constrain``), generated from the one stage ``_STAGE``
+    (:func:`fast_source`) with the :class:`Constants` of ``p`` bound; it returns the new
+    state as a list."""
     namespace = {}
-    exec(_fast_code(), namespace)
-    return namespace["make"](constants(p), substeps, (math.tanh, math.cos, math.sin))
+    exec(_fast_code(constrained(p)), namespace)
+    return namespace["make"](constants(p), substeps, (math.tanh, math.cos, math.sin), STOP_TOL)
 
 
 OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",

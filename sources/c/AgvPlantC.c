@@ -17,6 +17,7 @@
 #include "agv_pymath.h"
 
 #define G 9.8 /* [m/s^2] gravity as printed in (3), agv_laws.params.G */
+#define STOP_TOL 1e-9 /* [rad] agv_laws.plant.STOP_TOL: within this of the steering stop is at it */
 
 typedef struct {
     /* agv_laws.plant.constants: each the leading sub-product of an expression of
@@ -30,6 +31,9 @@ typedef struct {
     double gamma_min, gamma_max;
     int rate_limited; /* a finite steering-rate limit */
     double gamma_rate_max; /* [rad/s] */
+    int wheel_limited; /* a finite wheel-speed limit */
+    double v_wheel_max; /* [m/s] */
+    int constrained;  /* any of the limits: agv_laws.plant.constrained */
     double x[8];     /* the state */
 } State;
 
@@ -62,6 +66,8 @@ static int check(agv_instance *c) {
                         agv_repr(r[VR_gamma_max], b2));
     if (!(r[VR_gamma_rate_max] >= 0.0))
         return agv_fail(c, "gamma_rate_max must be >= 0 rad/s, got %s", agv_repr(r[VR_gamma_rate_max], b1));
+    if (!(r[VR_v_wheel_max] >= 0.0))
+        return agv_fail(c, "v_wheel_max must be >= 0 m/s, got %s", agv_repr(r[VR_v_wheel_max], b1));
     for (k = 0; k < 4; k++)
         if (!isfinite(r[pose[k]]))
             return agv_fail(c, "%s must be finite, got %s", pose_n[k], agv_repr(r[pose[k]], b1));
@@ -123,6 +129,9 @@ static int initialize(agv_instance *c) {
     st->limited = st->gamma_max != INFINITY || st->gamma_min != -INFINITY;
     st->gamma_rate_max = agv_limit(r[VR_gamma_rate_max]);
     st->rate_limited = st->gamma_rate_max != INFINITY;
+    st->v_wheel_max = agv_limit(r[VR_v_wheel_max]);
+    st->wheel_limited = st->v_wheel_max != INFINITY;
+    st->constrained = st->limited || st->rate_limited || st->wheel_limited;
     /* initial_state: at rest, body aligned behind the drive unit (gamma = 0) */
     st->x[0] = 0.0;
     st->x[1] = 0.0;
@@ -155,6 +164,36 @@ static int initialize(agv_instance *c) {
         hb = V * sin(g_) / L_b;                                                                \
     } while (0)
 
+/* agv_laws.plant.effective (the fast form's _EFFECTIVE): the speeds (V, w) the limits let
+ * the vehicle move at, at the steering ph - pb, in place: the steering-rate limit on
+ * w - phi_b_dot, the steering stop (9), then the wheel-speed limit (V and w scaled so that
+ * the faster wheel runs at v_wheel_max). */
+static void effective(const State *st, double *V, double *w, double ph, double pb) {
+    if (st->limited || st->rate_limited) {
+        const double pbd = *V * sin(ph - pb) / st->L_b; /* (7) */
+        if (st->rate_limited) {
+            if (*w > pbd + st->gamma_rate_max)
+                *w = pbd + st->gamma_rate_max;
+            else if (*w < pbd - st->gamma_rate_max)
+                *w = pbd - st->gamma_rate_max;
+        }
+        if (pb + (st->gamma_max - STOP_TOL) <= ph && ph <= pb + (st->gamma_max + STOP_TOL)) { /* at the stop */
+            if (*w > pbd) *w = pbd;
+        } else if (pb + (st->gamma_min - STOP_TOL) <= ph && ph <= pb + (st->gamma_min + STOP_TOL)) {
+            if (*w < pbd) *w = pbd;
+        }
+    }
+    if (st->wheel_limited) {
+        const double a = fabs(*V + *w * st->half), b = fabs(*V - *w * st->half); /* (5)-(6) */
+        const double top = a > b ? a : b;
+        if (top > st->v_wheel_max) {
+            const double scale = st->v_wheel_max / top;
+            *V = *V * scale;
+            *w = *w * scale;
+        }
+    }
+}
+
 static int step(agv_instance *c, double t, double h) {
     State *st = (State *)c->model;
     const double half = st->half, F_sw = st->F_sw, F_vw = st->F_vw, R_h = st->R_h, v_eps = st->v_eps;
@@ -163,7 +202,8 @@ static int step(agv_instance *c, double t, double h) {
     const double M_L = c->r[VR_M_L], M_R = c->r[VR_M_R]; /* [N m] held over the step */
     double V = st->x[0], w = st->x[1], xh = st->x[2], yh = st->x[3];
     double ph = st->x[4], xb = st->x[5], yb = st->x[6], pb = st->x[7];
-    double dt_max = c->r[VR_dt_max], n_real = h / dt_max, dt, hdt, c6, rdt;
+    double dt_max = c->r[VR_dt_max], n_real = h / dt_max, dt, hdt, c6;
+    const int lim = st->constrained;
     long n, k;
     (void)t;
     if (!(n_real <= 1e6)) /* agv_laws.plant.substeps: at most MAX_SUBSTEPS = 10**6 */
@@ -175,29 +215,31 @@ static int step(agv_instance *c, double t, double h) {
     dt = h / (double)n;
     hdt = 0.5 * dt;
     c6 = dt / 6.0;
-    rdt = st->gamma_rate_max * dt;
     for (k = 0; k < n; k++) {
-        const double g0 = ph - pb; /* the steering angle at the sub-step's start */
         double V1, w1, V2, w2, V3, w3, V4, w4, p2, q2, p3, q3, p4, q4;
         double a1, b1, c1, d1, f1, e1, h1, a2, b2, c2, d2, f2, e2, h2;
         double a3, b3, c3, d3, f3, e3, h3, a4, b4, c4, d4, f4, e4, h4;
         V1 = V; /* stage 1: state x */
         w1 = w;
+        if (lim) effective(st, &V1, &w1, ph, pb); /* the speeds the stage moves at */
         STAGE(V1, w1, ph, pb, a1, b1, c1, d1, f1, e1, h1);
         V2 = V + hdt * a1; /* stage 2: x + dt/2 k1 */
         w2 = w + hdt * b1;
         p2 = ph + hdt * w1;
         q2 = pb + hdt * h1;
+        if (lim) effective(st, &V2, &w2, p2, q2);
         STAGE(V2, w2, p2, q2, a2, b2, c2, d2, f2, e2, h2);
         V3 = V + hdt * a2; /* stage 3: x + dt/2 k2 */
         w3 = w + hdt * b2;
         p3 = ph + hdt * w2;
         q3 = pb + hdt * h2;
+        if (lim) effective(st, &V3, &w3, p3, q3);
         STAGE(V3, w3, p3, q3, a3, b3, c3, d3, f3, e3, h3);
         V4 = V + dt * a3; /* stage 4: x + dt k3 */
         w4 = w + dt * b3;
         p4 = ph + dt * w3;
         q4 = pb + dt * h3;
+        if (lim) effective(st, &V4, &w4, p4, q4);
         STAGE(V4, w4, p4, q4, a4, b4, c4, d4, f4, e4, h4);
         V = V + c6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
         w = w + c6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
@@ -207,18 +249,13 @@ static int step(agv_instance *c, double t, double h) {
         xb = xb + c6 * (f1 + 2.0 * f2 + 2.0 * f3 + f4);
         yb = yb + c6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4);
         pb = pb + c6 * (h1 + 2.0 * h2 + 2.0 * h3 + h4);
-        if (st->rate_limited) { /* clamp_steering: the rate limit */
-            if (ph - pb > g0 + rdt)
-                ph = pb + (g0 + rdt);
-            else if (ph - pb < g0 - rdt)
-                ph = pb + (g0 - rdt);
-        }
         if (st->limited) { /* clamp_steering, Algorithm 1 / (9): the angle limit */
             if (ph > pb + st->gamma_max)
                 ph = pb + st->gamma_max;
             else if (ph < pb + st->gamma_min)
                 ph = pb + st->gamma_min;
         }
+        if (lim) effective(st, &V, &w, ph, pb); /* constrain: the state moves as it may */
     }
     st->x[0] = V;
     st->x[1] = w;
