@@ -21,18 +21,28 @@ INTERFACE = (
     Var("x_m", OUTPUT, "m", "measured x (0 before the first step)"),
     Var("y_m", OUTPUT, "m", "measured y"),
     Var("phi_m", OUTPUT, "rad", "measured heading"),
+    # appended: the value references above are unchanged
+    Var("sigma_gm_xy", PARAMETER, "m", "stationary standard deviation of the correlated "
+        "(first-order Gauss-Markov) position error, each axis; 0 = none"),
+    Var("tau_xy", PARAMETER, "s", "correlation time of the position error, > 0"),
+    Var("sigma_gm_phi", PARAMETER, "rad", "stationary standard deviation of the correlated "
+        "(first-order Gauss-Markov) heading error; 0 = none"),
+    Var("tau_phi", PARAMETER, "s", "correlation time of the heading error, > 0"),
 )
 
 
 @fmi2_slave
 class PoseSensor(Fmi2Slave):
     author = "agv-cosim"
-    description = "Pose sensor: additive Gaussian noise, sample and hold (agv_laws.sensor)"
+    description = ("Pose sensor: additive Gaussian white and Gauss-Markov noise, sample and "
+                   "hold (agv_laws.sensor)")
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
     # min/max declared in the model description (FMI: inclusive), from what the checks of
     # agv_laws.sensor.check use; None = unbounded (seed's top is fmi2Integer's own)
-    RANGES = {"sigma_xy": (0.0, None), "sigma_phi": (0.0, None), "T_s": (0.0, None), "seed": (0, None)}
+    RANGES = {"sigma_xy": (0.0, None), "sigma_phi": (0.0, None), "T_s": (0.0, None), "seed": (0, None),
+              "sigma_gm_xy": (0.0, None), "sigma_gm_phi": (0.0, None), "tau_xy": (0.0, None),
+              "tau_phi": (0.0, None)}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -40,6 +50,10 @@ class PoseSensor(Fmi2Slave):
         self.sigma_phi = params.SENSOR_SIGMA_PHI
         self.T_s = params.SENSOR_T_S
         self.seed = params.SENSOR_SEED
+        self.sigma_gm_xy = params.SENSOR_SIGMA_GM_XY
+        self.tau_xy = params.SENSOR_TAU_XY
+        self.sigma_gm_phi = params.SENSOR_SIGMA_GM_PHI
+        self.tau_phi = params.SENSOR_TAU_PHI
         self.x = self.y = self.phi = 0.0
         self.x_m = self.y_m = self.phi_m = 0.0
         self._law = None
@@ -47,7 +61,9 @@ class PoseSensor(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._law = Law(SensorParams(float(self.sigma_xy), float(self.sigma_phi),
-                                     float(self.T_s), int(self.seed)))
+                                     float(self.T_s), int(self.seed), float(self.sigma_gm_xy),
+                                     float(self.tau_xy), float(self.sigma_gm_phi),
+                                     float(self.tau_phi)))
 
     def do_step(self, current_time, step_size):
         self.x_m, self.y_m, self.phi_m = self._law.step(self.x, self.y, self.phi, step_size)

@@ -139,7 +139,10 @@ DEFAULTS["LpcTricycleTrackerC.fmu"] = {
     "K": agv_params.LPC_K, "a": agv_params.LPC_A, "L_b": agv_params.L_B, "gamma_min": agv_params.GAMMA_MIN,
     "gamma_max": agv_params.GAMMA_MAX, "K_gamma": agv_params.TRI_K_GAMMA, "speed_form": agv_params.TRI_SPEED_FORM}
 DEFAULTS["PoseSensorC.fmu"] = {"sigma_xy": agv_params.SENSOR_SIGMA_XY, "sigma_phi": agv_params.SENSOR_SIGMA_PHI,
-                               "T_s": agv_params.SENSOR_T_S, "seed": agv_params.SENSOR_SEED}
+                               "T_s": agv_params.SENSOR_T_S, "seed": agv_params.SENSOR_SEED,
+                               "sigma_gm_xy": agv_params.SENSOR_SIGMA_GM_XY, "tau_xy": agv_params.SENSOR_TAU_XY,
+                               "sigma_gm_phi": agv_params.SENSOR_SIGMA_GM_PHI,
+                               "tau_phi": agv_params.SENSOR_TAU_PHI}
 
 
 def _slave(path, name="t"):
@@ -170,6 +173,7 @@ def test_native_defaults_are_agv_laws_params(native_dir, native):
 # the constants each C twin copies from its Python twin: (C file, #define, the Python value)
 def _copied_constants():
     from agv_laws import curves, noise, sensor, tricycle
+    from agv_laws import plant as agv_plant_laws
     sig = inspect.signature(curves.ArcLengthCurve.__init__).parameters
     return [("AgvPlantC.c", "G", agv_params.G),
             ("TrajectoryPlannerC.c", "PI", math.pi),
@@ -181,7 +185,8 @@ def _copied_constants():
             ("LpcTricycleTrackerC.c", "TWO_PI", tricycle.TWO_PI),
             ("StanleyTrackerC.c", "TWO_PI", 2.0 * math.pi),  # agv_laws.geometric.stanley
             *[("PoseSensorC.c", n, getattr(noise, n)) for n in ("TWO_M53", "LN2", "SQRT_HALF", "DRAWS_PER_SAMPLE")],
-            ("PoseSensorC.c", "PERIOD_TOL", sensor.PERIOD_TOL)]
+            ("PoseSensorC.c", "PERIOD_TOL", sensor.PERIOD_TOL),
+            ("AgvPlantC.c", "STOP_TOL", agv_plant_laws.STOP_TOL)]
 
 
 def _c_defines(source):
@@ -241,7 +246,9 @@ BAD += [("PurePursuitTracker.fmu", {"L_ahead": 0.0}), ("PurePursuitTracker.fmu",
         ("StanleyTracker.fmu", {"k_soft": 0.0}), ("StanleyTracker.fmu", {"delta_max": 1.6}),
         ("StanleyTracker.fmu", {"a": 0.0}), ("TrajectoryPlanner.fmu", {"L_ahead": -0.1})]
 BAD += [("PoseSensor.fmu", {"sigma_xy": -0.001}), ("PoseSensor.fmu", {"sigma_phi": math.inf}),
-        ("PoseSensor.fmu", {"T_s": math.nan}), ("PoseSensor.fmu", {"seed": -1})]
+        ("PoseSensor.fmu", {"T_s": math.nan}), ("PoseSensor.fmu", {"seed": -1}),
+        ("PoseSensor.fmu", {"sigma_gm_xy": -0.001}), ("PoseSensor.fmu", {"tau_xy": 0.0}),
+        ("PoseSensor.fmu", {"tau_phi": math.inf}), ("PoseSensor.fmu", {"sigma_gm_phi": math.nan})]
 
 
 def _init_error(path, parameters):
@@ -404,6 +411,11 @@ def test_tricycle_twins_hold_the_steering_angle_at_rest(native_dir):
     ({"sigma_xy": 0.05, "sigma_phi": 0.0, "T_s": 0.003, "seed": 2147483647}, (1e-3,)),
     ({"sigma_xy": 0.0, "sigma_phi": 0.2, "T_s": 0.01, "seed": 0}, (2e-3,)),
     ({}, (1e-3, 7e-4)),  # no noise: the pose itself, every step of any size
+    # the Gauss-Markov errors, alone, with the white noise, per channel, every step of any size
+    ({"sigma_gm_xy": 0.003, "tau_xy": 0.05, "sigma_gm_phi": 0.002, "tau_phi": 0.2, "seed": 5}, (1e-3,)),
+    ({"sigma_xy": 0.002, "sigma_phi": 0.0035, "T_s": 0.02, "sigma_gm_xy": 0.003, "tau_xy": 2.0,
+      "sigma_gm_phi": 0.003, "tau_phi": 5.0, "seed": 1}, (1e-3,)),
+    ({"sigma_gm_phi": 0.01, "tau_phi": 0.004, "seed": 2147483647}, (1e-3, 7e-4)),
 ])
 def test_pose_sensor_computes_the_same_doubles(native_dir, parameters, hs):
     """The noise stream (SplitMix64, the polar method, the written-out ln) and the sample and

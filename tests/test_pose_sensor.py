@@ -135,3 +135,88 @@ def test_bad_parameters_are_refused(field, value):
     p = SensorParams(0.0, 0.0, 0.0, 0)._replace(**{field: value})
     with pytest.raises(ValueError, match=field):
         PoseSensor(p)
+
+
+def _gm_series(n, h_s, tau, sigma, channel, seed=3):
+    """``n`` samples of the Gauss-Markov error of one channel (0 = x, 2 = phi), read through
+    the sensor at a pose of 0 with no white noise, one sample a step of ``h_s``."""
+    if channel == 0:
+        p = SensorParams(0.0, 0.0, h_s, seed, sigma_gm_xy=sigma, tau_xy=tau)
+    else:
+        p = SensorParams(0.0, 0.0, h_s, seed, sigma_gm_phi=sigma, tau_phi=tau)
+    s = PoseSensor(p)
+    return [s.step(0.0, 0.0, 0.0, h_s)[channel] for _ in range(n)]
+
+
+@pytest.mark.parametrize("channel", [0, 2])
+def test_gauss_markov_error_has_its_stationary_variance_and_correlation(channel):
+    # AR(1) with a = exp(-h_s/tau) = exp(-0.4) = 0.670 and variance sigma^2, stationary from
+    # the first sample. Over N = 60000 samples (hand-derived spreads of the estimators, for an
+    # AR(1) of Gaussian innovations, Bartlett's formulas):
+    #   sample variance / sigma^2:  sd = sqrt(2 (1 + a^2) / ((1 - a^2) N)) = 0.0089
+    #   lag-1 autocorrelation:      sd = sqrt((1 - a^2) / N)               = 0.0030
+    #   lag-2 autocorrelation a^2:  sd = sqrt(((1 + a^2)(1 - a^4)/(1 - a^2) - 4 a^4) / N) = 0.0046
+    # tolerances are 5 sd (a false failure below 1e-6 for the seed fixed here anyway).
+    N, h_s, tau, sigma = 60000, 0.02, 0.05, 0.003
+    a = math.exp(-h_s / tau)
+    e = _gm_series(N, h_s, tau, sigma, channel)
+    mean = statistics.fmean(e)
+    var = statistics.fmean([(v - mean) ** 2 for v in e])
+    assert abs(var / sigma ** 2 - 1) < 5 * math.sqrt(2 * (1 + a * a) / ((1 - a * a) * N))
+    assert abs(mean) < 5 * sigma * math.sqrt((1 + a) / ((1 - a) * N))  # sd of an AR(1) mean
+    def rho(j):
+        return statistics.fmean([(e[k] - mean) * (e[k + j] - mean) for k in range(N - j)]) / var
+    assert abs(rho(1) - a) < 5 * math.sqrt((1 - a * a) / N)
+    assert abs(rho(2) - a * a) < 5 * 0.006
+    # the correlation time is the parameter's: a white sequence would give rho(1) ~ 0
+    assert rho(1) > 0.6
+
+
+def test_gauss_markov_error_is_slow_when_tau_is_long():
+    # tau = 2 s at h_s = 0.02 s: a = exp(-0.01) = 0.990; lag-1 within 5 sqrt((1-a^2)/N)
+    N, h_s, tau = 20000, 0.02, 2.0
+    a = math.exp(-h_s / tau)
+    e = _gm_series(N, h_s, tau, 0.004, 0)
+    mean = statistics.fmean(e)
+    num = statistics.fmean([(e[k] - mean) * (e[k + 1] - mean) for k in range(N - 1)])
+    den = statistics.fmean([(v - mean) ** 2 for v in e])
+    assert abs(num / den - a) < 5 * math.sqrt((1 - a * a) / N)
+
+
+def test_gauss_markov_error_leaves_the_white_noise_and_is_added_on_top():
+    # its own stream: the white noise of the same seed is unchanged, and the measured pose
+    # is the white-noise measurement plus the Gauss-Markov error, channel by channel
+    white = PoseSensor(SensorParams(0.002, 0.0035, 0.0, 9))
+    both = PoseSensor(SensorParams(0.002, 0.0035, 0.0, 9, sigma_gm_xy=0.003, tau_xy=1.0,
+                                   sigma_gm_phi=0.004, tau_phi=3.0))
+    for k in range(200):
+        w = white.step(1.0, -2.0, 0.5, 1e-3)
+        b = both.step(1.0, -2.0, 0.5, 1e-3)
+        ex, ey, ephi = both.gm
+        assert b == (w[0] + ex, w[1] + ey, w[2] + ephi)
+        assert ex != 0.0 and ephi != 0.0
+    # sigma_gm = 0 (the default): exactly the white-noise sensor
+    off = PoseSensor(SensorParams(0.002, 0.0035, 0.0, 9, 0.0, 0.5, 0.0, 0.5))
+    white = PoseSensor(SensorParams(0.002, 0.0035, 0.0, 9))
+    assert [off.step(1.0, 2.0, 3.0, 1e-3) for _ in range(50)] == \
+        [white.step(1.0, 2.0, 3.0, 1e-3) for _ in range(50)]
+
+
+def test_gauss_markov_first_sample_is_stationary_and_the_recursion_is_the_formula():
+    p = SensorParams(0.0, 0.0, 0.0, 4, sigma_gm_xy=0.003, tau_xy=0.5)
+    s = PoseSensor(p)
+    h = 0.01
+    e0 = s.step(0.0, 0.0, 0.0, h)[0]
+    z = noise.normals(4 + 2 ** 32, 0)
+    assert e0 == 0.003 * z[0]
+    e1 = s.step(0.0, 0.0, 0.0, h)[0]
+    a = math.exp(-h / 0.5)
+    assert e1 == a * e0 + 0.003 * math.sqrt(1 - a * a) * noise.normals(4 + 2 ** 32, 1)[0]
+
+
+@pytest.mark.parametrize("field, value", [("sigma_gm_xy", -1e-3), ("sigma_gm_phi", math.inf),
+                                          ("tau_xy", 0.0), ("tau_phi", math.nan)])
+def test_bad_gauss_markov_parameters_are_refused(field, value):
+    p = SensorParams(0.0, 0.0, 0.0, 1)._replace(**{field: value})
+    with pytest.raises(ValueError, match=field):
+        PoseSensor(p)

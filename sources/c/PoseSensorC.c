@@ -7,6 +7,8 @@
  *     normals(seed, k): Marsaglia's polar method on uniforms k*64 ... k*64+63, ln written
  *                       out (frexp, atanh series): no libm function whose last bit may vary
  *     every N-th step (T_s = N h; 0 = every step): (x, y, phi) + sigma * normals, else hold
+ *     plus the Gauss-Markov errors e = a e + sigma_gm sqrt(1 - a^2) n, a = exp(-h_s/tau), on
+ *     the normals of stream seed + GM_STREAM (agv_laws.sensor.PoseSensor.correlated)
  */
 #include <math.h>
 #include <stdint.h>
@@ -23,11 +25,13 @@
 #define SQRT_HALF 0.7071067811865476
 #define DRAWS_PER_SAMPLE 64
 #define PERIOD_TOL 1e-9
+#define GM_STREAM UINT64_C(4294967296) /* 2^32: agv_laws.sensor.GM_STREAM */
 
 typedef struct {
     long long n;     /* communication steps done */
     long long every; /* N; 0 until the first step */
     double held[3];  /* the last sample */
+    double gm[3];    /* the Gauss-Markov errors of x, y, phi at the last sample */
 } State;
 
 static uint64_t mix(uint64_t z) {
@@ -81,20 +85,58 @@ static int normals(uint64_t seed, long long k, double out[3]) {
 }
 
 static int initialize(agv_instance *c) {
-    static const int vrs[] = {VR_sigma_xy, VR_sigma_phi, VR_T_s};
-    static const char *names[] = {"sigma_xy", "sigma_phi", "T_s"};
+    static const int vrs[] = {VR_sigma_xy, VR_sigma_phi, VR_T_s, VR_sigma_gm_xy, VR_sigma_gm_phi};
+    static const char *names[] = {"sigma_xy", "sigma_phi", "T_s", "sigma_gm_xy", "sigma_gm_phi"};
+    static const int taus[] = {VR_tau_xy, VR_tau_phi};
+    static const char *tau_names[] = {"tau_xy", "tau_phi"};
     char buf[AGV_REPR_SIZE];
     State *st = (State *)c->model;
     int k;
-    for (k = 0; k < 3; k++) {
+    for (k = 0; k < 5; k++) {
         double v = c->r[vrs[k]];
         if (!(isfinite(v) && v >= 0.0))
             return agv_fail(c, "%s must be finite and >= 0, got %s", names[k], agv_repr(v, buf));
+    }
+    for (k = 0; k < 2; k++) {
+        double v = c->r[taus[k]];
+        if (!(isfinite(v) && v > 0.0))
+            return agv_fail(c, "%s must be finite and > 0 s, got %s", tau_names[k], agv_repr(v, buf));
     }
     if (c->i[VR_seed] < 0)
         return agv_fail(c, "seed must be 0 to 2147483647, got %d", c->i[VR_seed]);
     st->n = 0;
     st->every = 0;
+    st->gm[0] = st->gm[1] = st->gm[2] = 0.0;
+    return 0;
+}
+
+/* PoseSensor.correlated: the Gauss-Markov errors advanced to sample k (period h_s) */
+static int correlated(agv_instance *c, long long k, double h_s) {
+    State *st = (State *)c->model;
+    const double *r = c->r;
+    double z[3];
+    if (normals((uint64_t)c->i[VR_seed] + GM_STREAM, k, z))
+        return agv_fail(c, "sample %lld of seed %d: fewer than two accepted pairs in %d "
+                        "(probability below 1e-18)", k, c->i[VR_seed], DRAWS_PER_SAMPLE / 2);
+    if (r[VR_sigma_gm_xy] != 0.0) {
+        if (k == 0) {
+            st->gm[0] = r[VR_sigma_gm_xy] * z[0];
+            st->gm[1] = r[VR_sigma_gm_xy] * z[1];
+        } else {
+            const double a = exp(-h_s / r[VR_tau_xy]);
+            const double b = r[VR_sigma_gm_xy] * sqrt(1.0 - a * a);
+            st->gm[0] = a * st->gm[0] + b * z[0];
+            st->gm[1] = a * st->gm[1] + b * z[1];
+        }
+    }
+    if (r[VR_sigma_gm_phi] != 0.0) {
+        if (k == 0) {
+            st->gm[2] = r[VR_sigma_gm_phi] * z[2];
+        } else {
+            const double a = exp(-h_s / r[VR_tau_phi]);
+            st->gm[2] = a * st->gm[2] + r[VR_sigma_gm_phi] * sqrt(1.0 - a * a) * z[2];
+        }
+    }
     return 0;
 }
 
@@ -139,6 +181,16 @@ static int step(agv_instance *c, double t, double h) {
         pose[2] = r[VR_phi];
         if (measure(c, st->n / st->every, pose))
             return -1;
+        if (r[VR_sigma_gm_xy] != 0.0 || r[VR_sigma_gm_phi] != 0.0) {
+            if (correlated(c, st->n / st->every, r[VR_T_s] != 0.0 ? r[VR_T_s] : h))
+                return -1;
+            if (r[VR_sigma_gm_xy] != 0.0) {
+                pose[0] = pose[0] + st->gm[0];
+                pose[1] = pose[1] + st->gm[1];
+            }
+            if (r[VR_sigma_gm_phi] != 0.0)
+                pose[2] = pose[2] + st->gm[2];
+        }
         st->held[0] = pose[0];
         st->held[1] = pose[1];
         st->held[2] = pose[2];
