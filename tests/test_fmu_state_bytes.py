@@ -107,7 +107,8 @@ def test_the_payload_is_real(tmp_path):
 @pytest.mark.parametrize("name", PYTHON)
 def test_every_state_is_plain_tagged_data(fmu_dir, name):
     """The bytes of a state after 200 steps are the header and JSON whose every object is
-    one of the four tagged forms (no other way to name anything)."""
+    one of the four tagged forms (no other way to name anything), then the fixed-parameter
+    guard's trailer of one phase byte (sources/c/tools/pythonfmu_guard.c), where built."""
     s = _slave(fmu_dir, name)
     try:
         s.call("setupExperiment", None, 0.0)
@@ -119,6 +120,9 @@ def test_every_state_is_plain_tagged_data(fmu_dir, name):
         data = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
     finally:
         s.free()
+    trailer = b"\nagv-cosim guard phase "  # the guard's phase byte after it (guard.py)
+    if data[-len(trailer) - 1:-1] == trailer:
+        data = data[:-len(trailer) - 1]
     head, cls, body = data.split(b"\n", 2)
     assert head + b"\n" == fmi_state._TAG and cls.decode() == Path(name).stem
     forms = {frozenset({"tuple"}), frozenset({"object", "fields"}), frozenset({"curve"}),
