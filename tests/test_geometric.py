@@ -66,3 +66,31 @@ def test_each_finishes_every_curve_with_its_tuned_gains(fmu_dir, trajectory, con
     fed = {"pure-pursuit": "planner.x_la -> tracker.x_la (by name)",
            "stanley": "planner.phi_gui -> tracker.phi_gui (by name)"}[controller]
     assert fed in run.result.wiring["connections"]
+
+
+def test_pure_pursuits_guidance_error_is_also_taken_at_the_axle_it_steers(fmu_dir):
+    """Pure pursuit steers its drive-unit axle, so the run also records the guidance error
+    there (component "steered", a = 0; error definition guidance-steered). On the circle of
+    radius R = 0.7 m centred at 0 both are |p| - R of the pose each read (closed form,
+    another route than the planner's closest-point search: 1e-9 m). The axle sits on the path (under 0.1 mm after
+    the start), and the controlled point a = 8 cm ahead of it along the tangent lies
+    sqrt(R^2 + a^2) - R = 4.555 mm outside: the point-a error is that geometric offset (to
+    the axle's error and a times the heading's deviation from the tangent: 1e-4 m), not a
+    tracking result. The LPC steers the point a itself: no second sensor."""
+    import numpy as np
+    run = simulate("circle", controller="pure-pursuit", fmus="native", stop=10.0, build=False)
+    late = run["time"] > 5.0
+    axle, point = run["steered.e_gui"][late], run["planner.e_gui"][late]
+    x, y, phi = (run[f"plant.{v}"][late] for v in ("x_h", "y_h", "phi_h"))
+    R, a = 0.7, run.parameters["planner"]["a"]
+    assert run.parameters["steered"]["a"] == 0.0 and a == 0.08
+    assert np.max(np.abs(axle - (np.hypot(x, y) - R))) < 1e-9
+    # the planner steps before the plant (Gauss-Seidel, Figure 2 order) and so reads the
+    # pose of the step before; the steered sensor, which nothing reads, steps after it
+    h = np.hypot(x + a * np.cos(phi), y + a * np.sin(phi)) - R
+    assert np.max(np.abs(point[1:] - h[:-1])) < 1e-9
+    assert np.max(np.abs(axle)) < 1e-4
+    assert np.max(np.abs(point - (math.sqrt(R * R + a * a) - R))) < 1e-4
+    assert run.errors["guidance-steered"]["MAE"] < run.errors["guidance"]["MAE"] / 50
+    lpc = simulate("circle", controller="lpc", fmus="native", stop=0.1, build=False)
+    assert "steered" not in lpc.parameters and "guidance-steered" not in lpc.errors

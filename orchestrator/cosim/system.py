@@ -83,13 +83,16 @@ class Tracker:
     the tracker takes from the plant unless set (when both have them); ``offset_terms``:
     the controlled point's offset ahead of the drive-unit axle for the start pose
     (:class:`StartPose`), ``axle_terms`` that of the axle of the pose the tracker controls
-    (none: the drive unit's own)."""
+    (none: the drive unit's own); ``steers_axle``: the tracker steers its pose's axle, not
+    the controlled point, so a second guidance sensor (component ``steered``, ``a = 0``)
+    takes the guidance error there too (the error definition ``guidance-steered``)."""
 
     fmu: str
     pose: tuple = ("x_h", "y_h", "phi_h")
     links: tuple = ()
     offset_terms: tuple = (("tracker.a", 1.0),)
     axle_terms: tuple = ()
+    steers_axle: bool = False
 
 
 TRICYCLE_LINKS = (("plant.L_b", "tracker.L_b"), ("plant.gamma_min", "tracker.gamma_min"),
@@ -106,7 +109,7 @@ CONTROLLERS = {
     # the standard geometric trackers (sources/agv_laws/geometric.py): pure pursuit steers
     # the drive unit towards the planner's look-ahead point x_la, y_la; Stanley steers the
     # controlled point with e_gui and phi_gui (both wired by name)
-    "pure-pursuit": Tracker("PurePursuitTracker.fmu"),
+    "pure-pursuit": Tracker("PurePursuitTracker.fmu", steers_axle=True),
     "stanley": Tracker("StanleyTracker.fmu"),
 }
 # parameters every Figure 2 system links (when both ends have them, orchestrator.cosim.wiring):
@@ -117,9 +120,12 @@ FIGURE2_LINKS = (("tracker.a", "planner.a"), ("tracker.L_ahead", "planner.L_ahea
 # point: fed by name before the planner's); the planner keeps reading the true pose, so its
 # e_gui, the headline guidance error, stays the true one. "guidance" takes every path
 # parameter of the planner and the tracker's offsets.
-GUIDANCE_LINKS = tuple((f"planner.{p}", f"guidance.{p}") for p in
-                       ("curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v")) + (
+PATH_PARAMETERS = ("curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v")
+GUIDANCE_LINKS = tuple((f"planner.{p}", f"guidance.{p}") for p in PATH_PARAMETERS) + (
     ("tracker.a", "guidance.a"), ("tracker.L_ahead", "guidance.L_ahead"))
+# A tracker that steers its axle (Tracker.steers_axle) has a second guidance sensor,
+# "steered", on the true pose with a = 0: its e_gui is the guidance error at the axle
+STEERED_LINKS = tuple((f"planner.{p}", f"steered.{p}") for p in PATH_PARAMETERS)
 ERROR_COLUMNS = {name: tuple(col.split(".")) for name, col in ERRORS.items()}  # (comp, var)
 ERROR_SIGNAL = {"tracking": 1, "guidance": 2}  # the PID's error_signal for each error
 assert set(ERROR_COLUMNS) == set(OPTION["error"].choices)
@@ -262,6 +268,11 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         optional = [_conn((f"sensor.{m}", f"tracker.{v}")) for m, v in zip(measured, tr.pose)]
         links += GUIDANCE_LINKS
         feeders = ("guidance",) + FEEDERS
+    if tr.steers_axle:  # a measurement only: nothing reads it
+        comps.append(Component("steered", os.path.join(d, name("TrajectoryPlanner.fmu")),
+                               {"curve": TRAJECTORIES[trajectory], "a": 0.0}))
+        pairs += [(f"plant.{v}", f"steered.{s}") for v, s in zip(tr.pose, SENSOR_INPUTS)]
+        links += STEERED_LINKS
     sp = START_POSES[start]
     return System(
         optional=optional,

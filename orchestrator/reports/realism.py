@@ -31,6 +31,7 @@ import numpy as np
 from orchestrator.cosim.system import TRAJECTORIES, check_trajectories
 from orchestrator.errors import ConfigError
 from orchestrator.paths import RESULTS_DIR, ROOT
+from orchestrator.reports.realism_report import STUDY_PARTS, write_outputs
 
 REALISM_DIR = RESULTS_DIR / "realism"
 SCENARIO = ROOT / "scenarios" / "realistic.toml"
@@ -52,7 +53,6 @@ ABLATION = {"none": {k: v for off in _OFF.values() for k, v in off.items()},
                for part in _OFF},
             "all": {}}
 ABLATION_CONTROLLERS = ("lpc", "lpc-tricycle")
-STUDY_PARTS = ("compare", "K", "pid_scale", "K_gamma", "ablation")  # the study's row tables
 DEFAULT_SEEDS = 20  # enough for the spreads and paired tests quoted (issue #29)
 FIRST_SEED = 101  # the study's seeds are FIRST_SEED, FIRST_SEED + 1, ...
 TUNE_SEED = 1  # the noise seed the PID is re-tuned on (not one of the study's)
@@ -218,7 +218,6 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
     from orchestrator.files import check_output_dir, private_temporary
     from orchestrator.reports.studies_partial import keeping_finished, partial_dir
     from orchestrator.outputs.results import versions
-    from orchestrator.reports.realism_report import write_outputs
     from orchestrator.tuning.evaluators import check_scheduler
     versions()  # the commit and the tree's state as the study starts
     curves = check_trajectories(curves)

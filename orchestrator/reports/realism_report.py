@@ -20,8 +20,8 @@ from scipy import stats
 
 from orchestrator.files import atomic_dir
 from orchestrator.outputs.results import jsonable
-from orchestrator.reports.realism import STUDY_PARTS
 
+STUDY_PARTS = ("compare", "K", "pid_scale", "K_gamma", "ablation")  # the study's row tables
 RATE_TOL = 1e-9  # relative: the recorded steering rate against its limit (rounding only)
 ALPHA = 0.05  # significance level of the paired sign test
 MODE_SHARE = 0.8  # two modes when the best two-group split explains more of the variance
@@ -199,7 +199,7 @@ def rate_verdict(rows, limit):
 
 BODY_POINT = ("lpc-tricycle",)  # controllers whose controlled point is on the body
 FEASIBILITY = ("a point of the drive unit cannot follow for long a path tighter than "
-               "sin(min(|gamma_lim|, 90°)) / L_b (orchestrator.reports.realism.tight_share); a "
+               "sin(min(|gamma_lim|, 90°)) / L_b (`orchestrator.reports.realism.tight_share`); a "
                "row is infeasible when its path is that tight on every step, and the tricycle "
                "form's controlled point, on the body, is not bound by it.")
 

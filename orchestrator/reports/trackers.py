@@ -1,12 +1,16 @@
-"""Table 3 with four controllers: the paper's LPC and PID beside the standard geometric path
-trackers, pure pursuit (Coulter 1992) and Stanley (Thrun et al. 2006; Hoffmann et al. 2007).
+"""Table 3 with every controller: the paper's LPC (its K and a tuned K) and PID beside the
+standard geometric path trackers, pure pursuit (Coulter 1992) and Stanley (Thrun et al. 2006;
+Hoffmann et al. 2007), and the user's own trackers.
 
-``python -m orchestrator trackers`` runs the four on all three curves under the default
-reading (start C, guidance error, 40 s, Gauss-Seidel, 1 ms) with the gains of the gains file
-(``tuned``: each tracker's gains found by the same GA on fitness (44) per curve; the LPC's K
-is the paper's) and writes ``results/trackers/``: ``TRACKERS.md`` (the table in both error
-definitions, in cm like the paper's Table 3, and verdicts computed from it),
-``trackers.csv`` and ``trackers_paths.png``.
+``python -m orchestrator trackers`` runs them on all three curves under the default reading
+(start C, guidance error, 40 s, Gauss-Seidel, 1 ms) with the gains of the gains file
+(``tuned``: each tuned row's gains found by the same GA with the same budget on fitness (44)
+per curve) and writes ``results/trackers/``: ``TRACKERS.md`` (the tables of four error
+definitions, whole run and after the start-up, in cm like the paper's Table 3, and verdicts
+computed from them), ``trackers.csv`` and ``trackers_paths.png``. The comparison is fair by
+construction: the same GA budget for every tuned gain, gains on a bound marked, the guidance
+error also taken at the point each controller steers (``STEERED``), and no tracking-error
+verdict for a controller without along-track feedback (``ALONG_FEEDBACK``).
 """
 
 import csv
@@ -16,20 +20,75 @@ import time
 from orchestrator.cosim.system import TRAJECTORIES
 from orchestrator.paths import RESULTS_DIR
 
-CONTROLLERS = ("lpc", "pid", "pure-pursuit", "stanley")
-NAMES = {"lpc": "LPC (26)", "pid": "PID (43)", "pure-pursuit": "pure pursuit",
-         "stanley": "Stanley"}
+CONTROLLERS = ("lpc", "lpc-tuned", "pid", "pure-pursuit", "stanley")  # the built-in rows
+NAMES = {"lpc": "LPC (26), paper K", "lpc-tuned": "LPC (26), tuned", "pid": "PID (43)",
+         "pure-pursuit": "pure pursuit", "stanley": "Stanley"}
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX")  # [m], printed in cm; YAR [rad/s]
 COMPARED = ("MAE", "RMSE", "MAX")  # the metrics the verdicts compare (lower is better)
 TRACKERS_DIR = RESULTS_DIR / "trackers"
 GAINS = {"pid": ("Kp", "Ki", "Kd"), "pure-pursuit": ("L_ahead",), "stanley": ("k", "k_soft"),
-         "lpc": ("K",)}
+         "lpc": ("K",), "lpc-tuned": ("K",)}
+# the controller of each built-in row, and whether it has along-track feedback (a speed
+# command that closes the lag behind hd(t)): the path followers set u = v_refd, so their
+# tracking error is along-track drift, and no tracking-error verdict is drawn for them
+CONTROLLER_OF = {"lpc-tuned": "lpc"}
+ALONG_FEEDBACK = {"lpc": True, "lpc-tuned": True, "pid": False, "pure-pursuit": False,
+                  "stanley": False}
+# the point each controller steers, where its guidance error is also taken: pure pursuit
+# steers the drive-unit axle towards the look-ahead point, the others the controlled point a
+STEERED = {"pure-pursuit": "axle"}
+BOUND_SHARE = 0.01  # a tuned gain within 1 % of its bounds' width from a bound is marked
+DEFINITIONS = ("guidance", "guidance-steered", "tracking", "along")
+WHAT = {"guidance": "guidance error at the controlled point a (distance from the path)",
+        "guidance-steered": "guidance error at the point each controller steers",
+        "tracking": "tracking error (distance to hd(t))",
+        "along": "along-track error (lag behind hd(t) along the path)"}
+
+
+def tuned_gains(gains, controller, curve):
+    """``{gain: (value, (low, high))}`` of the gains file's ``[controller.curve]`` table
+    (its bounds as recorded there), or {} without one."""
+    from orchestrator.tuning.gains import TRACKER_GAINS, load_gains
+    table = load_gains(gains).get(controller, {}).get(curve)
+    if not table:
+        return {}
+    bounds = dict(item.split("=", 1) for item in str(table.get("bounds", "")).split())
+    out = {}
+    for g in TRACKER_GAINS[controller]:
+        lo, _, hi = bounds.get(g, "nan:nan").partition(":")
+        out[g] = (float(table[g]), (float(lo), float(hi)))
+    return out
+
+
+def at_bound(value, bounds):
+    """True when ``value`` lies within ``BOUND_SHARE`` of the bounds' width from one."""
+    lo, hi = bounds
+    width = hi - lo
+    return width == width and (value - lo <= BOUND_SHARE * width or hi - value <= BOUND_SHARE * width)
+
+
+def _entries(curve, gains, add):
+    """``(row key, simulate keywords, tuned gains)`` of every row on ``curve``."""
+    out = []
+    for key in CONTROLLERS:
+        ctl = CONTROLLER_OF.get(key, key)
+        tuned = tuned_gains(gains, ctl, curve) if key != "lpc" else {}
+        kw = {"controller": ctl, "gains": gains}
+        if key == "lpc-tuned":
+            if not tuned:
+                continue  # no [lpc.<curve>] table: no tuned row
+            kw["parameters"] = {f"tracker.{g}": v for g, (v, _) in tuned.items()}
+        out.append((key, kw, tuned))
+    for label, path in (add or {}).items():
+        out.append((label, {"controller": "lpc", "replace": {"tracker": str(path)}, "gains": gains}, {}))
+    return out
 
 
 def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tuned",
-                 log=print):
+                 log=print, add=None):
     """Run every controller on every curve, write ``out`` (default ``results/trackers``);
-    return the rows (one per curve and controller)."""
+    return the rows (one per curve and controller). ``add``: ``{label: FMU path}``, trackers
+    of the user's own that replace the tracker of the LPC's Figure 2 system (wired by name)."""
     from orchestrator.api import simulate
     from orchestrator.files import atomic_dir, check_output_dir
     from orchestrator.outputs.results import versions
@@ -38,23 +97,32 @@ def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tun
     t0 = time.perf_counter()
     rows, paths = [], {}
     for curve in curves:
-        for ctl in CONTROLLERS:
-            run = simulate(curve, controller=ctl, fmus=fmus, gains=gains)
-            row = {"trajectory": curve, "controller": ctl, "completed": run.completed,
+        for key, kw, tuned in _entries(curve, gains, add):
+            run = simulate(curve, fmus=fmus, **kw)
+            names = GAINS.get(key, ())
+            row = {"trajectory": curve, "controller": key, "completed": run.completed,
                    "reason": run.reason, "t_end": run.t_end,
-                   "gains": {k: run.parameters["tracker"][k] for k in GAINS[ctl]}}
-            for definition, m in run.errors.items():
-                row.update({f"{definition}.{k}": m[k] for k in METRICS + ("YAR",)})
+                   "gains": {k: run.parameters["tracker"][k] for k in names},
+                   "at_bound": sorted(g for g, (v, b) in tuned.items() if at_bound(v, b)),
+                   "steered": STEERED.get(key, "point a"),
+                   "along_feedback": ALONG_FEEDBACK.get(key)}
+            errors = dict(run.errors)
+            late = dict(run.errors_late)
+            steered = "guidance-steered" if "guidance-steered" in errors else "guidance"
+            errors["guidance-steered"], late["guidance-steered"] = errors[steered], late[steered]
+            for definition in DEFINITIONS:
+                row.update({f"{definition}.{k}": errors[definition][k] for k in METRICS + ("YAR",)})
+                row.update({f"{definition}.late.{k}": late[definition][k] for k in METRICS})
             rows.append(row)
-            paths[(curve, ctl)] = (run["plant.x_h"][::20], run["plant.y_h"][::20])
+            paths[(curve, key)] = (run["plant.x_h"][::20], run["plant.y_h"][::20])
             paths[(curve, "ref")] = (run["planner.x_d"][::20], run["planner.y_d"][::20])
-            log(f"{curve:>10} {ctl:>12}: {run.reason}, guidance MAE "
+            log(f"{curve:>10} {key:>14}: {run.reason}, guidance MAE "
                 f"{row['guidance.MAE'] * 100:.4g} cm")
     wall = time.perf_counter() - t0
     with atomic_dir(out) as tmp:
         (tmp / "trackers.csv").write_text(_csv(rows))
         (tmp / "TRACKERS.md").write_text(markdown(rows, curves, gains, fmus, wall, versions()))
-        _plot(paths, curves, tmp / "trackers_paths.png")
+        _plot(paths, curves, tmp / "trackers_paths.png", [k for k, _, _ in _entries(curves[0], gains, add)])
     return rows
 
 
@@ -65,73 +133,112 @@ def _csv(rows):
     w.writerow(keys)
     for r in rows:
         w.writerow([f"{r[k]:.10g}" if isinstance(r[k], float) else
-                    " ".join(f"{n}={v:.6g}" for n, v in r[k].items()) if k == "gains" else r[k]
+                    " ".join(f"{n}={v:.6g}" for n, v in r[k].items()) if k == "gains" else
+                    " ".join(r[k]) if isinstance(r[k], list) else r[k]
                     for k in keys])
     return f.getvalue()
 
 
-def better_pairs(rows, a, b, definition, curves):
+def better_pairs(rows, a, b, definition, curves, late=False):
     """``(wins, total)``: the (curve, metric) pairs of ``COMPARED`` where controller ``a``
-    has the strictly lower value than ``b`` in ``definition`` (a run that did not complete
-    loses every pair)."""
+    has the strictly lower value than ``b`` in ``definition`` (after the start-up with
+    ``late``; a run that did not complete loses every pair)."""
     by = {(r["trajectory"], r["controller"]): r for r in rows}
+    prefix = f"{definition}.late" if late else definition
     wins = total = 0
     for c in curves:
         ra, rb = by[(c, a)], by[(c, b)]
         for m in COMPARED:
             total += 1
             if ra["completed"] and (not rb["completed"]
-                                    or ra[f"{definition}.{m}"] < rb[f"{definition}.{m}"]):
+                                    or ra[f"{prefix}.{m}"] < rb[f"{prefix}.{m}"]):
                 wins += 1
     return wins, total
 
 
-def best_of(rows, curve, definition, metric):
-    """The controller with the lowest ``metric`` on ``curve`` among those that completed."""
-    done = [r for r in rows if r["trajectory"] == curve and r["completed"]]
+def best_of(rows, curve, definition, metric, among=None):
+    """The controller with the lowest ``metric`` on ``curve`` among those that completed
+    (and are in ``among``, if given)."""
+    done = [r for r in rows if r["trajectory"] == curve and r["completed"]
+            and (among is None or r["controller"] in among)]
     return min(done, key=lambda r: r[f"{definition}.{metric}"])["controller"] if done else None
 
 
+def _name(key):
+    return NAMES.get(key, f"{key} (yours)")
+
+
+def _gains_text(r):
+    return ", ".join(f"{k} {v:.4g}" + (" †" if k in r["at_bound"] else "") for k, v in r["gains"].items())
+
+
 def markdown(rows, curves, gains, fmus, wall, versions):
-    """TRACKERS.md: the four-controller Table 3 and its computed verdicts."""
-    L = ["# Table 3 with four controllers", "",
-         "Generated by `python -m orchestrator trackers`: the paper's LPC and PID beside two "
-         "standard geometric path trackers, pure pursuit (R. C. Coulter, CMU-RI-TR-92-01, "
-         "1992) and Stanley (S. Thrun et al., J. Field Robotics 23(9), 2006, with the "
-         "softening speed of G. M. Hoffmann et al., ACC 2007), as written in "
-         "`sources/agv_laws/geometric.py`. Default reading (start C, guidance error), 40 s, "
-         f"Gauss-Seidel, 1 ms, gains file `{gains}` (the PID's, pure pursuit's and Stanley's "
-         "gains found per curve by the same GA on fitness (44); the LPC's K = 1.5 is the "
-         f"paper's), the {fmus} FMU set (bitwise the other set's runs). Numbers in cm, YAR in "
-         "rad/s. Every verdict is computed from the numbers in the tables. "
-         "Companion of [../paper/REPORT.md](../paper/REPORT.md) and "
-         "[../paper/table3.md](../paper/table3.md).", ""]
+    """TRACKERS.md: Table 3 with every controller and its computed verdicts."""
+    keys = list(dict.fromkeys(r["controller"] for r in rows))
+    L = ["# Table 3 with every controller", "",
+         "Generated by `python -m orchestrator trackers`: the paper's LPC (with the paper's "
+         "K = 1.5 and with K tuned) and PID beside two standard geometric path trackers, pure "
+         "pursuit (R. C. Coulter, CMU-RI-TR-92-01, 1992) and Stanley (S. Thrun et al., J. Field "
+         "Robotics 23(9), 2006, with the softening speed of G. M. Hoffmann et al., ACC 2007), as "
+         "written in `sources/agv_laws/geometric.py`, and any tracker added with `--add`. "
+         "Default reading (start C), 40 s, Gauss-Seidel, 1 ms, gains file "
+         f"`{gains}`: every tuned row's gains were found per curve by the same GA with the same "
+         "budget (population 50, 10 generations, seed 1) on fitness (44); † marks a gain within "
+         f"{100 * BOUND_SHARE:g} % of its bounds' width from a bound. The {fmus} FMU set (bitwise "
+         "the other set's runs). Numbers in cm, YAR in rad/s; \"late\" is after the start-up "
+         "(t > 5 s). Every verdict is computed from the numbers in the tables. Companion of "
+         "[../paper/REPORT.md](../paper/REPORT.md) and [../paper/table3.md](../paper/table3.md).", ""]
     by = {(r["trajectory"], r["controller"]): r for r in rows}
-    for definition, what in (("guidance", "guidance error (distance from the path)"),
-                             ("tracking", "tracking error (distance to hd(t))")):
-        L += [f"## {what.capitalize()}", "",
-              "| curve | controller | " + " | ".join(METRICS) + " | YAR | outcome | gains |",
-              "|---|---|" + "---:|" * (len(METRICS) + 1) + "---|---|"]
+    for definition in DEFINITIONS:
+        L += [f"## {WHAT[definition][0].upper() + WHAT[definition][1:]}", ""]
+        if definition == "guidance-steered":
+            L += ["Pure pursuit steers its drive-unit axle (towards the look-ahead point), so "
+                  "its error is taken there; every other controller steers the point a ahead "
+                  "of the axle, as in the table above.", ""]
+        L += ["| curve | controller | point | " + " | ".join(METRICS) + " | late MAE | late MAX "
+              "| YAR | outcome | gains |",
+              "|---|---|---|" + "---:|" * (len(METRICS) + 3) + "---|---|"]
         for c in curves:
-            for ctl in CONTROLLERS:
-                r = by[(c, ctl)]
+            for key in keys:
+                r = by[(c, key)]
                 cells = [f"{r[f'{definition}.{m}'] * 100:.4g}" for m in METRICS]
+                cells += [f"{r[f'{definition}.late.{m}'] * 100:.4g}" for m in ("MAE", "MAX")]
                 cells.append(f"{r[f'{definition}.YAR']:.4g}")
+                point = r["steered"] if definition == "guidance-steered" else "point a"
                 outcome = "finished" if r["completed"] else f"{r['reason']} at {r['t_end']:g} s"
-                g = ", ".join(f"{k} {v:.4g}" for k, v in r["gains"].items())
-                L.append(f"| {c} | {NAMES[ctl]} | " + " | ".join(cells) + f" | {outcome} | {g} |")
+                L.append(f"| {c} | {_name(key)} | {point} | " + " | ".join(cells)
+                         + f" | {outcome} | {_gains_text(r)} |")
         L.append("")
     L += ["## Verdicts", ""]
-    for definition in ("guidance", "tracking"):
-        for other in ("pid", "pure-pursuit", "stanley"):
-            wins, total = better_pairs(rows, "lpc", other, definition, curves)
-            verdict = "yes" if wins == total else "no"
-            L.append(f"- LPC better than {NAMES[other]} on every curve in MAE, RMSE and MAX of "
-                     f"the {definition} error: **{verdict}** ({wins} of {total} pairs)")
-    for definition in ("guidance", "tracking"):
+    lpc = "lpc-tuned" if "lpc-tuned" in keys else "lpc"
+    others = [k for k in keys if k not in ("lpc", "lpc-tuned")]
+    for definition in ("guidance", "guidance-steered"):
+        for late in (False, True):
+            for other in others:
+                wins, total = better_pairs(rows, lpc, other, definition, curves, late)
+                verdict = "yes" if wins == total else "no"
+                L.append(f"- {_name(lpc)} better than {_name(other)} on every curve in MAE, "
+                         f"RMSE and MAX of the {WHAT[definition]}" + (" after the start-up" if late else "")
+                         + f": **{verdict}** ({wins} of {total} pairs)")
+    with_feedback = [k for k in keys if ALONG_FEEDBACK.get(k, True)]
+    without = [k for k in keys if not ALONG_FEEDBACK.get(k, True)]
+    for other in (k for k in with_feedback if k != lpc):
+        wins, total = better_pairs(rows, lpc, other, "tracking", curves)
+        L.append(f"- {_name(lpc)} better than {_name(other)} on every curve in MAE, RMSE and "
+                 f"MAX of the tracking error: **{'yes' if wins == total else 'no'}** ({wins} of {total} pairs)")
+    if without:
+        L.append("- tracking error: no verdict for " + ", ".join(_name(k) for k in without)
+                 + ": they set the speed u = v_refd without along-track feedback, so their "
+                 "tracking error is the along-track drift of the along-track table, not a "
+                 "tracking result")
+    for definition in ("guidance", "guidance-steered"):
         best = {c: best_of(rows, c, definition, "MAE") for c in curves}
-        L.append(f"- lowest {definition} MAE: " + ", ".join(
-            f"{c} {NAMES[b] if b else 'none completed'}" for c, b in best.items()))
+        L.append(f"- lowest MAE of the {WHAT[definition]}: " + ", ".join(
+            f"{c} {_name(b) if b else 'none completed'}" for c, b in best.items()))
+    marked = [f"{_name(r['controller'])} {g} on the {r['trajectory']}" for r in rows for g in r["at_bound"]]
+    L.append("- tuned gains at a bound: " + ("; ".join(marked) + " (their GA may have done better "
+             "with wider bounds: the verdicts against them are provisional)" if marked
+             else "none (every tuned gain ends inside its bounds)"))
     done = sum(r["completed"] for r in rows)
     L.append(f"- every controller finishes every curve: **{'yes' if done == len(rows) else 'no'}** "
              f"({done} of {len(rows)} runs)")
@@ -140,7 +247,7 @@ def markdown(rows, curves, gains, fmus, wall, versions):
     return "\n".join(L)
 
 
-def _plot(paths, curves, path):
+def _plot(paths, curves, path, keys):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -148,9 +255,9 @@ def _plot(paths, curves, path):
     for ax, c in zip(axes[0], curves):
         x, y = paths[(c, "ref")]
         ax.plot(x, y, color="0.6", lw=3, label="reference hd(t)")
-        for ctl in CONTROLLERS:
-            x, y = paths[(c, ctl)]
-            ax.plot(x, y, lw=1, label=NAMES[ctl])
+        for key in keys:
+            x, y = paths[(c, key)]
+            ax.plot(x, y, lw=1, label=_name(key))
         ax.set_title(f"{c}: drive-unit path")
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")

@@ -39,12 +39,15 @@ from orchestrator.files import atomic_write
 # (docs/choices.md, "Coupling and the PI gains"); Kp <= 150 keeps it at >= -0.02 for h = 1 ms in
 # Gauss-Seidel coupling, while a free GA drifts to Kp ~ 290 (pole -0.95, on the edge).
 DEFAULT_BOUNDS = {
-    "pid": {"Kp": (0.0, 200.0), "Ki": (0.0, 500.0), "Kd": (0.0, 10.0)},
+    # widened (issue #29) from Kp 0:200, Ki 0:500, Kd 0:10, on whose upper edges the tuned
+    # gains ended: on the noise-free model (44) improves with the gains up to about 4-8 x those
+    "pid": {"Kp": (0.0, 3000.0), "Ki": (0.0, 10000.0), "Kd": (0.0, 100.0)},
     "pi": {"Kp": (1.0, 150.0), "Ki": (0.0, 5000.0)},
     # the geometric trackers (not in the paper): look-ahead 5 cm to 1 m; Stanley's gain up to
-    # 20 1/s (atan saturates beyond), softening 1 cm/s to 1 m/s
+    # 200 1/s and its softening speed from 0.1 mm/s (widened, issue #29, from k 0:20 and
+    # k_soft 0.01:1, on whose edges the tuned gains ended)
     "pure-pursuit": {"L_ahead": (0.05, 1.0)},
-    "stanley": {"k": (0.0, 20.0), "k_soft": (0.01, 1.0)},
+    "stanley": {"k": (0.0, 200.0), "k_soft": (0.0001, 1.0)},
     # the Lyapunov trackers (issue #29: tuned with the PID's budget): the paper's K = 0.5-1.5
     # and the realism study's best nominal 12 lie well inside; the tricycle form's steering
     # loop K_gamma (not in the paper) 3-1000 as in results/paper/tricycle.md
