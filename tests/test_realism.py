@@ -123,15 +123,20 @@ def test_the_rate_check_is_computed():
 def test_a_small_study_runs_end_to_end(fmu_dir, tmp_path):
     from orchestrator.reports.realism import run_realism
     out = tmp_path / "realism"
-    meta = run_realism(curves=("lemniscate",), seeds=2, workers=0, out=out, progress=False)
+    meta = run_realism(curves=("lemniscate",), seeds=2, workers=0, out=out, progress=False,
+                       tune_ga={"population": 4, "generations": 1, "seed": 1})
     md = (out / "REALISM.md").read_text()
     assert "## lemniscate" in md and "Claim 9 (realistic): " in md and "within the limit" in md
     saved = json.loads((out / "realism.json").read_text())
-    assert saved["seeds"] == [101, 102] and set(saved["pid_retuned"]["lemniscate"]) >= {"Kp", "Ki", "Kd"}
+    assert saved["seeds"] == [101, 102] and set(saved["retuned"]["lemniscate"]["pid"]) >= {"Kp", "Ki", "Kd"}
+    assert set(saved["retuned"]["lemniscate"]) == {"lpc", "lpc-tricycle", "pid", "pure-pursuit", "stanley"}
+    assert saved["tune_ga"] == {"population": 4, "generations": 1, "seed": 1}
     lines = (out / "realism.csv").read_text().splitlines()
-    # one row a run: 5 controllers x (2 seeds + 1 nominal), 6 K x (2 + 1), 3 PID scales x 2,
+    # one row a run: 6 controllers x (2 seeds + 1 nominal), 6 K x (2 + 1), 3 PID scales x 2,
     # 4 K_gamma x 2, 2 LPC forms x 6 ablation parts x 2 (K: 6 values)
-    assert len(lines) - 1 == 5 * 3 + 6 * 3 + 3 * 2 + 4 * 2 + 2 * 6 * 2
+    assert len(lines) - 1 == 6 * 3 + 6 * 3 + 3 * 2 + 4 * 2 + 2 * 6 * 2
+    assert "| curve | controller | peak wheel speed | peak yaw rate |" in md
+    assert "| lemniscate | lpc-tuned |" in md
     assert "| part of the scenario | lpc | lpc-tricycle |" in md
     assert math.isfinite(meta["wall_s"])
 

@@ -5,10 +5,11 @@ steering-rate and steering-angle limits; docs/model.md, "A realistic configurati
 Over several noise seeds, on the three curves (every run from the scenario, with
 ``sensor.seed`` set per run; the metrics are the true guidance error, ``planner.e_gui``):
 
-- ``compare``: the LPC (differential and tricycle), the PID re-tuned by the GA under the
-  same noise and limits (fitness (44), on a tuning seed none of the study's seeds uses),
-  pure pursuit and Stanley; the same controllers without noise or limits (``nominal``)
-  for the ranking flips;
+- ``compare``: the LPC with the paper's K, and every controller with its gains re-tuned by
+  the GA under the same noise and limits with the nominal tuning's budget (fitness (44),
+  on a tuning seed none of the study's seeds uses; ``RETUNED``): the LPC (``lpc-tuned``),
+  its tricycle form, the PID, pure pursuit and Stanley; the same controllers without noise
+  or limits (``nominal``, with the gains of gains/tuned.toml) for the ranking flips;
 - ``K``: the LPC's K in :data:`K_VALUES`, realistic and nominal (does the best K move?);
 - ``pid_scale``: the re-tuned PID at 1, 2, 4 x its gains (does claim 9 survive?);
 - ``K_gamma``: the tricycle form's steering-loop gain under the rate limit;
@@ -32,10 +33,14 @@ from orchestrator.cosim.system import TRAJECTORIES, check_trajectories
 from orchestrator.errors import ConfigError
 from orchestrator.paths import RESULTS_DIR, ROOT
 from orchestrator.reports.realism_report import STUDY_PARTS, write_outputs
+from orchestrator.tuning.ga import DEFAULTS as GA_DEFAULTS
 
 REALISM_DIR = RESULTS_DIR / "realism"
 SCENARIO = ROOT / "scenarios" / "realistic.toml"
-CONTROLLERS = ("lpc", "lpc-tricycle", "pid", "pure-pursuit", "stanley")
+CONTROLLERS = ("lpc", "lpc-tuned", "lpc-tricycle", "pid", "pure-pursuit", "stanley")  # compare
+KIND_OF = {"lpc-tuned": "lpc"}  # the controller (and tuning kind) of a compare row
+# the tuning kinds re-tuned under the scenario (the compare rows other than the paper's LPC)
+RETUNED = ("lpc", "lpc-tricycle", "pid", "pure-pursuit", "stanley")
 K_VALUES = (0.5, 1.0, 1.5, 3.0, 6.0, 12.0)  # [1/s] the LPC gain K (the paper gives none)
 PID_SCALES = (1.0, 2.0, 4.0)  # claim 9: a PID with larger gains beats the LPC
 K_GAMMA_VALUES = (3.0, 10.0, 30.0, 100.0)  # [1/s] the tricycle form's steering-loop gain
@@ -55,8 +60,9 @@ ABLATION = {"none": {k: v for off in _OFF.values() for k, v in off.items()},
 ABLATION_CONTROLLERS = ("lpc", "lpc-tricycle")
 DEFAULT_SEEDS = 20  # enough for the spreads and paired tests quoted (issue #29)
 FIRST_SEED = 101  # the study's seeds are FIRST_SEED, FIRST_SEED + 1, ...
-TUNE_SEED = 1  # the noise seed the PID is re-tuned on (not one of the study's)
-TUNE_GA = {"population": 16, "generations": 8, "seed": 7}  # small: minutes on the native set
+TUNE_SEED = 1  # the noise seed the gains are re-tuned on (not one of the study's)
+# the nominal tuning's budget (gains/tuned.toml: the GA's defaults, the paper's population)
+TUNE_GA = {k: GA_DEFAULTS[k] for k in ("population", "generations", "seed")}
 
 
 def task(system, overrides):
@@ -77,7 +83,37 @@ def task(system, overrides):
         if len(t) else 0.0
     return {"metrics": result_metrics(r, "guidance"), "late": late_metrics(r, "guidance"),
             "reason": r.reason, "t_end": r.t_end, "gamma_rate_max": rate, "torque_max": torque,
-            "tight_share": tight_share(r.column("planner.kappa_d"), r.parameters["plant"])}
+            "tight_share": tight_share(r.column("planner.kappa_d"), r.parameters["plant"]),
+            **actuator_figures(r)}
+
+
+BIND_TOL = 1e-6  # relative: a quantity this close to its limit is at the limit
+
+
+def actuator_figures(r):
+    """Peak wheel speed [m/s] and yaw rate [rad/s] of a run, and the share of its steps on
+    which each limit binds: the wheel torque (|M| at M_max), the steering rate (|dgamma/dt|
+    at gamma_rate_max, by the step's finite difference), the steering stop (gamma at a stop)
+    and the wheel speed (at v_wheel_max); None for a limit the run does not have."""
+    if not len(r.column("time")):
+        return {"wheel_speed_max": 0.0, "yaw_rate_max": 0.0, "bind": {}}
+    plant = r.parameters["plant"]
+    wheels = np.maximum(np.abs(r.column("plant.v_L")), np.abs(r.column("plant.v_R")))
+    t, gamma = r.column("time"), r.column("plant.gamma")
+    free = sys.float_info.max
+
+    def share(x, limit):
+        return None if not limit < free else float(np.mean(x >= limit * (1.0 - BIND_TOL)))
+
+    torque = np.maximum(np.abs(r.column("pi_left.M")), np.abs(r.column("pi_right.M")))
+    rate = np.abs(np.diff(gamma, prepend=0.0) / np.diff(t, prepend=0.0))
+    stop = min(abs(plant["gamma_min"]), abs(plant["gamma_max"]))
+    return {"wheel_speed_max": float(np.max(wheels)),
+            "yaw_rate_max": float(np.max(np.abs(r.column("plant.phi_h_dot")))),
+            "bind": {"torque": share(torque, r.parameters["pi_left"]["M_max"]),
+                     "steering rate": share(rate, plant["gamma_rate_max"]),
+                     "steering stop": share(np.abs(gamma), stop),
+                     "wheel speed": share(wheels, plant.get("v_wheel_max", free))}}
 
 
 def tight_share(kappa, plant):
@@ -123,19 +159,38 @@ def _runs(curve, controller, realistic, points, ctx, tag=None):
                      "MAE_cm": 100 * m.get("MAE", np.nan), "MAX_cm": 100 * m.get("MAX", np.nan),
                      "late_MAE_cm": 100 * late.get("MAE", np.nan), "YAR": m.get("YAR", np.nan),
                      "gamma_rate_max": out["gamma_rate_max"], "torque_max": out["torque_max"],
-                     "tight_share": out["tight_share"], **(tag or {})})
+                     "tight_share": out["tight_share"], "wheel_speed_max": out["wheel_speed_max"],
+                     "yaw_rate_max": out["yaw_rate_max"],
+                     **{f"bind.{k}": v for k, v in out["bind"].items()}, **(tag or {})})
     return rows
 
 
-def retune_pid(curve, ctx, out_dir):
-    """The PID's gains re-tuned by the GA (fitness (44)) under the realistic scenario with
-    the tuning seed; ``{"Kp": ..., "Ki": ..., "Kd": ..., "fitness": ...}``."""
+def retune(kind, curve, ctx, out_dir):
+    """A controller's gains re-tuned by the GA (fitness (44), the nominal budget
+    ``TUNE_GA``) under the realistic scenario with the tuning seed; ``{gain: value, ...,
+    "fitness": ...}``."""
     from orchestrator.tuning.tune import tune
-    r = tune("pid", curve, out=out_dir / f"tune-pid-{curve}", gains_out=None, force=True,
+    r = tune(kind, curve, out=out_dir / f"tune-{kind}-{curve}", gains_out=None, force=True,
              workers=ctx["workers"], scheduler=ctx["scheduler"], security=ctx["security"],
              progress=False, log=lambda m: None, scenario=SCENARIO, fmus=ctx["fmus"],
-             parameters={"sensor.seed": TUNE_SEED}, **TUNE_GA)
-    return {**{k: float(r["best"][k]) for k in PID_GAINS}, "fitness": float(r["fitness"])}
+             parameters={"sensor.seed": TUNE_SEED}, **ctx["tune_ga"])
+    return {**{k: float(v) for k, v in r["best"].items()}, "fitness": float(r["fitness"])}
+
+
+def _gains(values):
+    return {f"tracker.{k}": v for k, v in values.items() if k != "fitness"}
+
+
+def nominal_gains(controller, curve):
+    """The nominal row's tracker gains: gains/tuned.toml's table of the Lyapunov trackers,
+    which a run does not take by itself (the paper's LPC keeps K = 1.5); {} for the others
+    (the run takes theirs from the gains file)."""
+    from orchestrator.reports.trackers import tuned_gains
+    from orchestrator.tuning.gains import PAPER_GAINS_FIRST
+    kind = KIND_OF.get(controller, controller)
+    if controller == "lpc" or kind not in PAPER_GAINS_FIRST:
+        return {}
+    return {f"tracker.{g}": v for g, (v, _) in tuned_gains("tuned", kind, curve).items()}
 
 
 def realism_study(curves, seeds, ctx, scratch, rows=None, retuned=None):
@@ -148,19 +203,21 @@ def realism_study(curves, seeds, ctx, scratch, rows=None, retuned=None):
         rows.setdefault(part, [])
     retuned = {} if retuned is None else retuned
     for c in curves:
-        retuned[c] = retune_pid(c, ctx, scratch)
-        ctx["progress"](TUNE_GA["population"] * (TUNE_GA["generations"] + 1))
-        pid = {f"tracker.{k}": retuned[c][k] for k in PID_GAINS}
+        retuned[c] = {}
+        for kind in RETUNED:
+            retuned[c][kind] = retune(kind, c, ctx, scratch)
+            ctx["progress"](ctx["tune_ga"]["population"] * (ctx["tune_ga"]["generations"] + 1))
         for ctrl in CONTROLLERS:
-            extra = pid if ctrl == "pid" else {}
-            rows["compare"] += _runs(c, ctrl, True, [{**extra, **p} for p in seed_points], ctx)
-            rows["compare"] += _runs(c, ctrl, False, [{}], ctx)  # deterministic: one run
+            kind, tag = KIND_OF.get(ctrl, ctrl), {"controller": ctrl}
+            extra = _gains(retuned[c][kind]) if ctrl != "lpc" else {}
+            rows["compare"] += _runs(c, kind, True, [{**extra, **p} for p in seed_points], ctx, tag)
+            rows["compare"] += _runs(c, kind, False, [nominal_gains(ctrl, c)], ctx, tag)  # one run
         for realistic in (True, False):
             points = [{"tracker.K": k, **p} for k in K_VALUES
                       for p in (seed_points if realistic else [{}])]
             rows["K"] += _runs(c, "lpc", realistic, points, ctx)
         for s in PID_SCALES:
-            scaled = {f"tracker.{k}": s * retuned[c][k] for k in PID_GAINS}
+            scaled = {f"tracker.{k}": s * retuned[c]["pid"][k] for k in PID_GAINS}
             rows["pid_scale"] += _runs(c, "pid", True, [{**scaled, **p} for p in seed_points],
                                        ctx, {"scale": s})
         points = [{"tracker.K_gamma": k, **p} for k in K_GAMMA_VALUES for p in seed_points]
@@ -172,17 +229,18 @@ def realism_study(curves, seeds, ctx, scratch, rows=None, retuned=None):
     return rows, retuned
 
 
-def total_runs(curves, seeds):
+def total_runs(curves, seeds, tune_ga=TUNE_GA):
     """The progress bar's total: runs plus the GA's evaluations."""
     n, s = len(curves), len(seeds)
     per_curve = (len(CONTROLLERS) * (s + 1) + len(K_VALUES) * (s + 1) + len(PID_SCALES) * s
-                 + len(K_GAMMA_VALUES) * s + TUNE_GA["population"] * (TUNE_GA["generations"] + 1)
+                 + len(K_GAMMA_VALUES) * s
+                 + len(RETUNED) * tune_ga["population"] * (tune_ga["generations"] + 1)
                  + len(ABLATION_CONTROLLERS) * len(ABLATION) * s)
     return n * per_curve
 
 
 def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, scheduler=None,
-                security=None, out=None, progress=True, fmus="native"):
+                security=None, out=None, progress=True, fmus="native", tune_ga=None):
     """Run the realism study and write ``out`` (default ``results/realism``); return the
     meta dict.
 
@@ -204,6 +262,10 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
         Show a progress bar on stderr.
     fmus : str
         The FMU set (default ``native``: minutes; ``python`` gives the same numbers, slower).
+    tune_ga : dict, optional
+        ``population``, ``generations`` and ``seed`` of the re-tuning (default ``TUNE_GA``,
+        the nominal tuning's budget; a smaller one only for a quick look: REALISM.md says
+        which was used).
 
     Returns
     -------
@@ -229,14 +291,15 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
     fmu_build.ensure_built()
     seed_list = list(range(FIRST_SEED, FIRST_SEED + seeds))
     t0 = time.perf_counter()
-    total = total_runs(curves, seed_list)
+    tune_ga = dict(TUNE_GA if tune_ga is None else tune_ga)
+    total = total_runs(curves, seed_list, tune_ga)
     bar = tqdm(total=total, desc="realism", unit="run", file=sys.stderr, disable=not progress)
     ctx = {"fmus": fmus, "workers": workers, "scheduler": scheduler, "security": security,
-           "progress": bar.update, "client": None}
+           "progress": bar.update, "client": None, "tune_ga": tune_ga}
     rows, retuned = {}, {}  # filled in place: an interruption keeps what finished
     with keeping_finished(out, partial, rows, total) as keeper:
         _run(curves, seed_list, ctx, rows, retuned, bar, private_temporary)
-        meta = _meta(curves, seed_list, fmus, retuned, t0)
+        meta = _meta(curves, seed_list, fmus, retuned, t0, tune_ga)
         keeper.write(write_outputs, out, rows, meta)
     return meta
 
@@ -259,7 +322,7 @@ def _run(curves, seeds, ctx, rows, retuned, bar, private_temporary):
             cluster.close()
 
 
-def _meta(curves, seed_list, fmus, retuned, t0):
+def _meta(curves, seed_list, fmus, retuned, t0, tune_ga):
     """What realism.json records."""
     from orchestrator.outputs.results import versions
     from orchestrator.scenario import load_scenario
@@ -268,8 +331,8 @@ def _meta(curves, seed_list, fmus, retuned, t0):
               "gamma_max": table["plant"]["gamma_max"], **{k: table["sensor"][k] for k in
                                                            ("sigma_xy", "sigma_phi", "T_s")}}
     meta = {"curves": list(curves), "seeds": seed_list, "limits": limits, "tune_seed": TUNE_SEED,
-            "tune_ga": TUNE_GA, "fmus": fmus, "scenario": "scenarios/realistic.toml",
-            "pid_retuned": retuned, "K_values": list(K_VALUES), "pid_scales": list(PID_SCALES),
+            "tune_ga": tune_ga, "fmus": fmus, "scenario": "scenarios/realistic.toml",
+            "retuned": retuned, "K_values": list(K_VALUES), "pid_scales": list(PID_SCALES),
             "K_gamma_values": list(K_GAMMA_VALUES), "wall_s": time.perf_counter() - t0,
             "versions": versions()}
     return meta
