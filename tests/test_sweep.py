@@ -54,6 +54,36 @@ def test_reused_pythonfmu_instances_start_afresh(fmu_dir):
     check_rows(table, points)
 
 
+@pytest.fixture(scope="module")
+def stateless_pi(fmu_dir, tmp_path_factory):
+    """StatelessPi.fmu built from tests/stateless_fmu with stock pythonfmu (no state support
+    declared, a private integral)."""
+    out = tmp_path_factory.mktemp("stateless_fmu")
+    src = Path(__file__).resolve().parent / "stateless_fmu" / "stateless_pi.py"
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(out),
+                    "--no-external-tool"], check=True, capture_output=True, cwd=out)
+    return out / "StatelessPi.fmu"
+
+
+def test_an_fmu_without_state_support_is_never_restored(stateless_pi):
+    """Issue 30, item 2: the warm pool restored the FMU state of a component whose FMU says
+    it cannot (canGetAndSetFMUstate="false"); its private integral carried over from point to
+    point. Now such a component runs cold: two identical points give the same row, and each
+    row is the ``run`` of its point."""
+    from orchestrator.cosim import warm
+    from orchestrator.cosim.fmi import FmuFile
+    assert not warm.poolable(FmuFile(stateless_pi))
+    options = {"fmus": "native", "replace": {"pi_left": str(stateless_pi)}}
+    points = [{"plant.m": 250.0}, {"plant.m": 300.0}, {"plant.m": 300.0}]
+    table = sweep("lemniscate", points, workers=0, stop=STOP, progress=False, **options)
+    rows = table.to_dict("records")
+    metrics = [c for c in table.columns if c.startswith(("guidance.", "tracking."))]
+    assert [rows[1][c] for c in metrics] == [rows[2][c] for c in metrics]  # bitwise
+    check_rows(table, points, **options)
+    assert "pi_left" not in warm.pool()._entries and "pi_right" in warm.pool()._entries
+    warm.pool().close()
+
+
 def test_a_failing_point_is_a_row(fmu_dir):
     points = [{"plant.m": -1.0}, {"tracker.K": 1.5}, {"tracker.K": 0.2}]
     table = sweep("lemniscate", points, workers=0, fmus="native", stop=STOP, e_max=0.01,

@@ -17,6 +17,14 @@ project supports FMU state (canGetAndSetFMUstate, its whole state: issue #19), s
   another FMU file frees the entry and instantiates as always;
 - an instance whose run failed is dropped (freed unless fmi2Fatal, see ``Slave.free``).
 
+Only an FMU whose model description allows it is pooled (:func:`poolable`, the one check
+made before any FMU-state call): it declares ``canGetAndSetFMUstate="true"`` (so its saved
+state is its whole state) and not ``canBeInstantiatedOnlyOncePerProcess`` (the pool keeps
+an instance alive beside cold runs). Any other FMU, another tool's or a stock pythonfmu FMU
+(which declares no state support, and whose ``fmi2GetFMUstate`` saves only its registered
+variables, not its private attributes), runs cold within a warm run: instantiated,
+initialised and freed each time, as without ``warm``.
+
 The restored state is the whole state, so a warm run gives bitwise the results of a cold
 one (tests/test_warm.py); ``python -m orchestrator bench-warm`` prints the speed-up. The
 pool lives in this process (each Dask worker has its own) and is freed at its exit.
@@ -25,6 +33,15 @@ pool lives in this process (each Dask worker has its own) and is freed at its ex
 import atexit
 import os
 from dataclasses import dataclass
+
+
+def poolable(fmu_file):
+    """True if the pool may keep an instance of ``fmu_file`` and save and restore its state:
+    its model description declares ``canGetAndSetFMUstate`` and not
+    ``canBeInstantiatedOnlyOncePerProcess`` (the module docstring). Every FMU-state call of
+    the pool is behind this check (:meth:`WarmPool.key` gives None otherwise)."""
+    cs = fmu_file.md.coSimulation
+    return bool(cs.canGetAndSetFMUstate) and not cs.canBeInstantiatedOnlyOncePerProcess
 
 
 @dataclass
@@ -43,7 +60,11 @@ class WarmPool:
 
     @staticmethod
     def key(fmu_file, values, stop):
-        """What an initialised state depends on (see the module docstring)."""
+        """What an initialised state depends on (see the module docstring); None if
+        ``fmu_file`` cannot be pooled (:func:`poolable`): :meth:`take` and :meth:`keep` then
+        make no FMU-state call and the instance runs cold."""
+        if not poolable(fmu_file):
+            return None
         st = os.stat(fmu_file.path)
         params = tuple(sorted((k, type(v).__name__, repr(v)) for k, v in values.items()))
         return (os.path.realpath(fmu_file.path), st.st_size, st.st_mtime_ns, fmu_file.md.guid,
@@ -53,9 +74,12 @@ class WarmPool:
         """The pooled instance of ``name``: restored to its initialised state when ``key``
         matches; reset (``fmi2Reset``) for a new initialisation when only the parameters or
         the stop time differ (``keep`` then saves its new state); else None (an entry of
-        another FMU file is freed)."""
+        another FMU file, or of a ``key`` of None, is freed)."""
         e = self._entries.get(name)
         if e is None or e.in_use:
+            return None
+        if key is None:  # an FMU that cannot be pooled now has this name
+            self._drop(name)
             return None
         s = e.slave
         if e.key != key:
@@ -90,7 +114,10 @@ class WarmPool:
 
     def keep(self, name, key, slave):
         """Save the state of ``slave`` (just initialised) under ``name``; False if it is not
-        pooled (another run holds that name's entry, or the state cannot be saved)."""
+        pooled (``key`` is None: the FMU cannot be; another run holds that name's entry; or
+        the state cannot be saved)."""
+        if key is None:
+            return False
         e = self._entries.get(name)
         if e is not None and e.slave is not slave:
             if e.in_use:
