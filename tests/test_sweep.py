@@ -95,12 +95,41 @@ def test_a_failing_point_is_a_row(fmu_dir):
     assert rows[2]["reason"] == "track_lost" and rows[2]["t_end"] < STOP  # K = 0.2 does not
 
 
+class Unreadable:
+    """``n`` grid values that must not be read (their count is enough to refuse them)."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def __len__(self):
+        return self.n
+
+    def __iter__(self):
+        raise AssertionError("the values of a grid beyond the bound were read")
+
+
+def bounded_values(n):
+    """An iterator of ``n`` values that fails once more than the bound have been read."""
+    from orchestrator.tuning.sweep import MAX_POINTS
+    for i in range(n):
+        if i > MAX_POINTS:
+            raise AssertionError("an iterator was read past the bound")
+        yield float(i)
+
+
 @pytest.mark.parametrize("grid, match", [
     ({"tracker.k": [1.0]}, "has no parameter 'k'"),
     ({"plant.m": [1.0, "x"]}, "is not a number"),
     ({"plant.m": []}, "at least one value"),
     ({"nobody.m": [1.0]}, "unknown component 'nobody'"),
     ([], "non-empty list"),
+    # issue 30, item 11: refused before a point, or a value of an iterator, is made (the
+    # values below cannot be read: made, they fail the test at once instead of filling memory)
+    ({"tracker.K": Unreadable(10**9)}, r"the grid has 1000000000 points \(tracker.K 1000000000\), "
+                                       "more than the bound of 100000"),
+    ({"tracker.K": Unreadable(1000), "plant.m": Unreadable(1000)}, "the grid has 1000000 points"),
+    ({"tracker.K": bounded_values(10**6)}, r"grid\['tracker.K'\] has more than 100000 values"),
+    ([{"nobody.K": 1.0}] * 100_001, "the grid has 100001 points, more than the bound"),
 ])
 def test_bad_settings_are_refused_before_anything_runs(fmu_dir, grid, match):
     with pytest.raises(ConfigError, match=match):

@@ -2,6 +2,7 @@
 :mod:`orchestrator.cli` holds the rest of the command line and registers these with
 :func:`register`)."""
 
+import math
 import sys
 from pathlib import Path
 
@@ -10,23 +11,35 @@ from orchestrator.errors import ConfigError
 
 
 def _grid(items):
-    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``)."""
-    grid = {}
+    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``).
+    Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
+    before a range's values are made)."""
+    from orchestrator.tuning.sweep import check_point_count
+    specs = {}  # name -> [values] or (LOW, HIGH, N)
     for item in items or ():
         name, eq, values = item.partition("=")
-        if not eq or not name.strip() or not values.strip():
+        name = name.strip()
+        if not eq or not name or not values.strip():
             raise ConfigError(f"--grid expects COMP.VAR=V1,V2,... or COMP.VAR=LOW:HIGH:N, got {item!r}")
+        if name in specs:
+            raise ConfigError(f"--grid {name} is given twice; give each setting once, with all "
+                              "its values (V1,V2,... or LOW:HIGH:N)")
         if values.count(":") == 2:
-            lo, hi, n = values.split(":")
-            lo, hi, n = parse_value(lo), parse_value(hi), parse_value(n)
+            lo, hi, n = (parse_value(v) for v in values.split(":"))
             if not isinstance(n, int) or n < 1:
                 raise ConfigError(f"--grid {name}: N of LOW:HIGH:N must be an integer >= 1, got {n!r}")
-            grid[name.strip()] = [lo + (hi - lo) * i / max(1, n - 1) for i in range(n)]
+            for what, bound in (("LOW", lo), ("HIGH", hi)):
+                if not math.isfinite(bound):
+                    raise ConfigError(f"--grid {name}: {what} of LOW:HIGH:N must be a finite "
+                                      f"number, got {bound!r}")
+            specs[name] = (lo, hi, n)
         else:
-            grid[name.strip()] = [parse_value(v) for v in values.split(",")]
-    if not grid:
+            specs[name] = [parse_value(v) for v in values.split(",")]
+    if not specs:
         raise ConfigError("sweep needs at least one --grid COMP.VAR=V1,V2,...")
-    return grid
+    check_point_count({k: v[2] if isinstance(v, tuple) else len(v) for k, v in specs.items()})
+    return {k: [v[0] + (v[1] - v[0]) * i / max(1, v[2] - 1) for i in range(v[2])]
+            if isinstance(v, tuple) else v for k, v in specs.items()}
 
 
 def cmd_sweep(args):

@@ -19,7 +19,8 @@ the last key fastest, or the list as given): the settings, ``completed``, ``reas
 ``message``, ``t_end`` and every metric (45)-(49) of both error definitions as
 ``<definition>.<metric>`` (``guidance.MAE``, ``tracking.RMSE``, ...). A point an FMU rejects
 or that fails is a row (``completed`` False, ``reason`` ``rejected``, ``fault``, ...), not an
-exception; bad names or values are a ConfigError before anything runs.
+exception; bad names or values, and a grid of more than :data:`MAX_POINTS` points, are a
+ConfigError before anything runs (or is allocated: :func:`check_point_count`).
 """
 
 import itertools
@@ -30,6 +31,21 @@ from orchestrator.errors import ConfigError
 
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
 POINTS_PER_CHUNK = 10  # points of one Dask task (amortises the task overhead, ~ms each)
+# the most points of one sweep (the API's and the CLI's): 10^5 rows of the table are about
+# 100 MB and, at 20 points/s, more than an hour; a bigger grid is several sweeps
+MAX_POINTS = 100_000
+
+
+def check_point_count(counts):
+    """ConfigError unless the grid of ``counts`` (``{setting: number of values}``, the
+    Cartesian product, or the number of listed points) has at most :data:`MAX_POINTS`
+    points; called before the points, or the values of a ``LOW:HIGH:N`` range, are made."""
+    listed = isinstance(counts, int)
+    total = counts if listed else math.prod(counts.values())
+    if total > MAX_POINTS:
+        sizes = "" if listed else " (" + " x ".join(f"{k} {n}" for k, n in counts.items()) + ")"
+        raise ConfigError(f"the grid has {total} points{sizes}, more than the bound of "
+                          f"{MAX_POINTS} points of one sweep; split it into smaller sweeps")
 
 
 def points_of(grid):
@@ -43,11 +59,19 @@ def points_of(grid):
             values = grid[k]
             if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
                 raise ConfigError(f"grid[{k!r}] must be a list of values, got {values!r}")
-        lists = [list(grid[k]) for k in keys]
+        check_point_count({k: len(grid[k]) for k in keys if hasattr(grid[k], "__len__")})
+        lists = []
+        for k in keys:  # an iterator is read up to one value past the bound
+            lists.append(list(itertools.islice(grid[k], MAX_POINTS + 1)))
+            if len(lists[-1]) > MAX_POINTS:
+                raise ConfigError(f"grid[{k!r}] has more than {MAX_POINTS} values, the bound of "
+                                  "points of one sweep; split it into smaller sweeps")
+        check_point_count({k: len(v) for k, v in zip(keys, lists)})
         if any(not v for v in lists):
             raise ConfigError("every grid setting needs at least one value")
         return [dict(zip(keys, combo)) for combo in itertools.product(*lists)]
     if isinstance(grid, (list, tuple)) and grid and all(isinstance(p, dict) for p in grid):
+        check_point_count(len(grid))
         return [dict(p) for p in grid]
     raise ConfigError("grid must be {setting: [values]} or a non-empty list of {setting: value}")
 
