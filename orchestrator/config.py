@@ -153,6 +153,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     for layer in (_scenario_parameters(data), parameters or {}):  # lowest first
         for name, value in layer.items():
             comp, var = system_model.split_name(name, "parameter name")
+            system_model.check_fixed(sysm, name, value)
             system_model.component(sysm, comp).parameters[var] = value
     if system is None:  # the gains file fills what is still unset
         gains_files.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])

@@ -96,6 +96,13 @@ BAD = [
      "the grid has 1000000000 points (tracker.K 1000000000), more than the bound of 100000"),
     (["sweep", "circle", "--grid", "tracker.K=0.5:3:100000", "--grid", "plant.m=1:2:100000"],
      "the grid has 10000000000 points (tracker.K 100000 x plant.m 100000), more than the bound"),
+    (["run", "lemniscate", "--set", "planner.curve=1"],
+     "parameter planner.curve = 1 contradicts the trajectory lemniscate (planner.curve 3): the "
+     "curve is chosen by the trajectory argument (circle 1, ellipse 2, lemniscate 3)"),
+    (["run", "circle", "--fmus", "native", "--set", "sensor.sigma_xy=0", "--set",
+      "guidance.curve=3"], "parameter guidance.curve = 3 contradicts the trajectory circle"),
+    (["sweep", "lemniscate", "--grid", "planner.curve=1,2,3", "--fmus", "native", "--workers",
+      "0"], "sweep setting planner.curve = 1 contradicts the trajectory lemniscate"),
     (["sweep", "circle", "--grid", "tracker.K=1:inf:3"],
      "--grid tracker.K: HIGH of LOW:HIGH:N must be a finite number, got inf"),
     (["sweep", "circle", "--grid", "tracker.K=nan:1:3"],

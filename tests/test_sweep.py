@@ -123,6 +123,9 @@ def bounded_values(n):
     ({"plant.m": []}, "at least one value"),
     ({"nobody.m": [1.0]}, "unknown component 'nobody'"),
     ([], "non-empty list"),
+    # issue 30, item 8: the curve is the sweep's own (its trajectory), not a setting
+    ({"tracker.K": [1.0], "planner.curve": [3, 1]},
+     r"sweep setting planner.curve = 1 contradicts the trajectory lemniscate \(planner.curve 3\)"),
     # issue 30, item 11: refused before a point, or a value of an iterator, is made (the
     # values below cannot be read: made, they fail the test at once instead of filling memory)
     ({"tracker.K": Unreadable(10**9)}, r"the grid has 1000000000 points \(tracker.K 1000000000\), "

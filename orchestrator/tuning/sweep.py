@@ -79,12 +79,13 @@ def points_of(grid):
 def _check_points(system, points):
     """ConfigError unless every setting names a parameter or input of the system's FMUs and
     every value suits its type (checked once, before any simulation)."""
-    from orchestrator.cosim.system import split_name, validate
+    from orchestrator.cosim.system import check_fixed, split_name, validate
     from orchestrator.cosim.values import check_value
     files = validate(system.copy())
     for point in points:
         for name, value in point.items():
             comp, var = split_name(name, "sweep setting")
+            check_fixed(system, name, value, "sweep setting")
             if comp not in files:
                 raise ConfigError(f"sweep setting {name}: unknown component {comp!r}; "
                                   f"components: {', '.join(files)}")
