@@ -5,8 +5,10 @@ order, on local processes and Dask alike; a failing point is a row."""
 
 import json
 import math
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -164,3 +166,129 @@ def test_sweep_bench_prints_the_rate_and_its_verdict(fmu_dir):
     assert row["met"] == (row["points_per_s"] >= GOAL)  # the verdict follows from the number
     assert f"{row['points_per_s']:.1f} points/s" in lines[0]
     assert ("met" if row["met"] else "missed") in lines[0]
+
+
+def test_an_interrupted_sweep_raises_with_the_finished_rows(fmu_dir, monkeypatch):
+    """Issue 30, item 3 (the library): SIGINT in the third point's run (which then ends
+    ``interrupted``) stops the sweep with SweepInterrupted holding the two finished rows."""
+    from orchestrator.cosim import master
+    from orchestrator.tuning.sweep import SweepInterrupted
+    real, calls = master.simulate, []
+
+    def signalled_third(system, **kw):
+        calls.append(system)
+        if len(calls) == 3:  # Ctrl-C once every FMU is initialised, before the first step
+            kw["progress"] = lambda done, total: signal.raise_signal(signal.SIGINT)
+        return real(system, **kw)
+    monkeypatch.setattr(master, "simulate", signalled_third)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever the caller's
+    try:
+        points = [{"tracker.K": k} for k in (1.0, 1.5, 2.0, 2.5)]
+        with pytest.raises(SweepInterrupted) as info:
+            sweep("lemniscate", points, workers=0, fmus="native", stop=STOP, progress=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    monkeypatch.undo()
+    assert info.value.total == 4 and len(calls) == 3
+    table = info.value.table
+    assert list(table["tracker.K"]) == [1.0, 1.5] and table["completed"].all()
+    check_rows(table, points[:2], fmus="native")
+
+
+def _signal_after_progress(proc, total, at_least, sig):
+    """Send ``sig`` once the progress bar on the process's stderr shows ``at_least`` of the
+    ``total`` points finished; the number it showed."""
+    import re
+    seen, shown = "", 0
+    while shown < at_least:
+        c = proc.stderr.read(1)
+        assert c, seen
+        seen += c
+        counts = re.findall(rf"\| *(\d+)/{total} ", seen)
+        shown = int(counts[-1]) if counts else 0
+    time.sleep(0.5)  # into the next point's run (in this process: about 1 s)
+    proc.send_signal(sig)
+    return shown
+
+
+@pytest.mark.parametrize("workers, sig, stop, total, at_least", [
+    # in this process: each point (native, 200 s: about 1 s) is kept as it finishes, and
+    # the signal lands inside a point's run
+    ("0", signal.SIGINT, "200", 30, 2),
+    ("0", signal.SIGTERM, "200", 30, 2),
+    # two Dask workers: batches of up to 4 chunks of 10 points (20 s: about 0.15 s each); the
+    # signal lands in the second batch or a later one
+    ("2", signal.SIGINT, "20", 120, 10),
+])
+def test_an_interrupted_sweep_command_keeps_every_finished_point(fmu_dir, tmp_path, workers,
+                                                                 sig, stop, total, at_least):
+    """Issue 30, items 3 and 4: ``sweep --workers 0`` ran every point through Ctrl-C and
+    SIGTERM (exit 0, the interrupted point a row); ``--workers 2`` lost every finished point
+    with "Task exception was never retrieved" tracebacks. Now the finished points' rows are
+    kept in ``<out>.partial/``, ``<out>`` (an earlier sweep) is unchanged, one line says so,
+    exit 130."""
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / "sweep.csv").write_text("earlier\n")
+    (out / ".agv-cosim").write_text('{"written_by": "agv-cosim", "entries": ["sweep.csv"]}')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "sweep", "lemniscate", "--fmus", "native",
+         "--stop", stop, "--e-max", "inf", "--workers", workers,
+         "--grid", f"tracker.K=1:2:{total}",
+         "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    shown = _signal_after_progress(proc, total, at_least, sig)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "never retrieved" not in stderr, stderr
+    lines = [ln for ln in stderr.splitlines() if "sweep points finished" in ln]
+    assert len(lines) == 1 and "sw.partial/ (sw/ is unchanged)" in lines[0], stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    partial = tmp_path / "sw.partial"
+    kept = json.loads((partial / "sweep.json").read_text())
+    rows = (partial / "sweep.csv").read_text().splitlines()[1:]
+    assert kept["interrupted"] is True and kept["of"] == total
+    assert kept["points"] == len(rows) and shown <= len(rows) < total
+    assert f"interrupted: {len(rows)} of {total} sweep points finished" in lines[0]
+    grid = [f"{k:.10g}" for k in kept["grid"]["tracker.K"]]
+    ks = [r.split(",")[0] for r in rows]
+    assert all(r.split(",")[1:3] == ["True", "finished"] for r in rows)  # no interrupted row
+    if workers == "0":
+        assert ks == grid[:len(ks)]  # every point before the signal, in order
+    else:
+        assert ks == [k for k in grid if k in ks]  # whole chunks, in the grid's order
+
+
+def test_an_interrupted_dask_batch_keeps_what_finished(fmu_dir, capfd):
+    """Issue 30, item 4, in the evaluator: Ctrl-C while a batch runs on Dask cancels the rest
+    and raises Interrupted with the items that finished (client.gather lost them, and left
+    its cancelled waits to print "Task exception was never retrieved")."""
+    import gc
+    import threading
+
+    from orchestrator.config import make_system
+    from orchestrator.tuning.evaluators import Interrupted, evaluator
+    from orchestrator.tuning.sweep import run_chunk
+    system = make_system("lemniscate", fmus="native", stop=2000.0, e_max=math.inf)
+    quick, slow = {"plant.m": -1.0}, {"tracker.K": 1.5}  # rejected at once; about 15 s
+    items = [("auto", [(i, p)]) for i, p in enumerate((quick, quick, slow, slow))]
+    ev = evaluator(system, run_chunk, workers=2)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(6.0, signal.raise_signal, (signal.SIGINT,))
+    caught = None
+    try:
+        timer.start()
+        ev(items)
+    except KeyboardInterrupt as exc:  # (a plain one would stop pytest)
+        caught = exc
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+        ev.close()
+    gc.collect()
+    assert isinstance(caught, Interrupted), repr(caught)
+    assert sorted(caught.done) == [0, 1]
+    assert [r[0][1]["reason"] for r in caught.done.values()] == ["rejected"] * 2
+    err = capfd.readouterr().err
+    assert "never retrieved" not in err and "Traceback" not in err, err

@@ -47,8 +47,10 @@ def cmd_sweep(args):
     from orchestrator.files import check_output_dir
     from orchestrator.outputs.results import command_line, versions
     from orchestrator.paths import RESULTS_DIR, relative
-    from orchestrator.tuning.sweep import sweep
-    from orchestrator.tuning.sweep_output import check_metric, write_sweep
+    from orchestrator.signals import deferred_signals
+    from orchestrator.tuning.sweep import SweepInterrupted, sweep
+    from orchestrator.tuning.sweep_output import (check_metric, partial_dir, write_partial,
+                                                  write_sweep)
     grid = _grid(args.grid)
     axes = args.plot or list(grid)[:2]
     if len(axes) > 2:
@@ -57,21 +59,34 @@ def cmd_sweep(args):
     label = f"sweep-{args.trajectory or 'scenario'}-" + "-".join(n.replace(".", "_") for n in grid)
     out = Path(args.out) if args.out else RESULTS_DIR / label
     check_output_dir(out)
+    partial = partial_dir(out)  # where an interruption keeps the finished points
     check_metric(list(grid) + [f"{d}.{m}" for d in ("guidance", "tracking")
                                 for m in ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")],
                  args.metric, axes)
-    table = sweep(args.trajectory, grid, workers=args.workers, scheduler=args.scheduler,
-                  connect_timeout=args.connect_timeout, security=_security(args),
-                  progress=not args.no_progress, **options)
-    record = {"grid": grid, "metric": args.metric, "plot": axes, "where": table.attrs["where"],
-              "points": len(table), "completed": int(table["completed"].sum()),
-              "wall_s": table.attrs["wall"], "options": options, "versions": versions(),
-              "command": command_line()}
-    write_sweep(table, out, args.metric, axes, record)
+    record = lambda table: {  # noqa: E731
+        "grid": grid, "metric": args.metric, "plot": axes, "where": table.attrs["where"],
+        "points": len(table), "completed": int(table["completed"].sum()),
+        "wall_s": table.attrs["wall"], "options": options, "versions": versions(),
+        "command": command_line()}
+    try:
+        table = sweep(args.trajectory, grid, workers=args.workers, scheduler=args.scheduler,
+                      connect_timeout=args.connect_timeout, security=_security(args),
+                      progress=not args.no_progress, **options)
+    except SweepInterrupted as exc:  # the finished points go beside out, out is unchanged
+        with deferred_signals():  # written whole
+            write_partial(exc.table, partial, exc.total, record(exc.table))
+        print(f"interrupted: {len(exc.table)} of {exc.total} sweep points finished; their rows "
+              f"are in {partial.name}/ ({out.name}/ is unchanged)", file=sys.stderr)
+        raise KeyboardInterrupt from None
+    with deferred_signals() as stop:  # a signal while the result is written waits for it
+        write_sweep(table, out, args.metric, axes, record(table))
+    if stop[0]:
+        print(f"interrupted while writing; {out.name}/ was completed first", file=sys.stderr)
+        raise KeyboardInterrupt
     rate = len(table) / table.attrs["wall"] if table.attrs["wall"] > 0 else float("inf")
     best = table.loc[table[args.metric].idxmin()] if table[args.metric].notna().any() else None
     print(f"{len(table)} points on {table.attrs['where']} in {table.attrs['wall']:.2f} s "
-          f"({rate:.1f} points/s); {record['completed']} completed", file=sys.stderr)
+          f"({rate:.1f} points/s); {int(table['completed'].sum())} completed", file=sys.stderr)
     if best is not None:
         print(f"lowest {args.metric}: {best[args.metric]:.5g} at "
               + ", ".join(f"{k} = {best[k]:g}" for k in grid))

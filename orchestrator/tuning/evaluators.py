@@ -42,6 +42,15 @@ class ClusterError(AgvCosimError):
     """The Dask cluster could not be reached or lost the work of a batch."""
 
 
+class Interrupted(KeyboardInterrupt):
+    """A signal stopped a batch (an evaluator's call): ``done`` maps the position of each item
+    that had finished to its result, so a caller can keep them (``sweep``)."""
+
+    def __init__(self, done):
+        super().__init__()
+        self.done = done
+
+
 def pack_fmus(system):
     """Read the system's FMU files: returns ``(system_with_keys, blobs)``.
 
@@ -113,7 +122,13 @@ class LocalEvaluator:
         self.shipped, self.blobs = pack_fmus(system)
 
     def __call__(self, items):
-        return [run_task(self.task, self.shipped, self.blobs, item) for item in items]
+        results = []
+        try:
+            for item in items:
+                results.append(run_task(self.task, self.shipped, self.blobs, item))
+        except KeyboardInterrupt:
+            raise Interrupted(dict(enumerate(results))) from None
+        return results
 
     def close(self):
         pass
@@ -189,20 +204,30 @@ class DaskEvaluator:
         [self.blobs] = self.client.scatter([raw], broadcast=True, hash=False)
 
     def __call__(self, items):
-        """Results of ``items`` in order; unfinished ones are resubmitted after a worker dies."""
+        """Results of ``items`` in order; unfinished ones are resubmitted after a worker dies.
+        A signal cancels what is left and raises :class:`Interrupted` with what finished.
+
+        The results are collected as each finishes (``as_completed``, waited for in this
+        thread), not by ``client.gather``: a KeyboardInterrupt inside gather abandons its
+        coroutine on the client's event loop, whose waits then fail when the futures are
+        cancelled ("Task exception was never retrieved"), and loses the finished results."""
+        from distributed import as_completed
         results = [None] * len(items)
+        finished = set()
         todo = list(range(len(items)))
         for attempt in range(self.RETRIES + 1):
             futures = self.client.map(run_task, [self.task] * len(todo),
                                       [self.shipped] * len(todo), [self.blobs] * len(todo),
                                       [items[i] for i in todo], pure=False)
+            where = {f.key: i for i, f in zip(todo, futures)}
             try:
-                for i, r in zip(todo, self.client.gather(futures)):
-                    results[i] = r
+                for f in as_completed(futures, loop=self.client.loop):
+                    results[where[f.key]] = f.result()
+                    finished.add(where[f.key])
                 return results
             except KeyboardInterrupt:
                 self.client.cancel(futures)
-                raise
+                raise Interrupted({i: results[i] for i in sorted(finished)}) from None
             except Exception as exc:
                 left = []
                 for i, f in zip(todo, futures):

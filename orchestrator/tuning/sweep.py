@@ -111,6 +111,8 @@ def run_point(system, point, loop="auto"):
     except InitError as exc:  # an FMU refused the point's parameters: a row, not an error
         row.update(completed=False, reason="rejected", message=str(exc)[:300], t_end=0.0)
         return row
+    if result.reason == "interrupted":  # a signal: the sweep stops (an unfinished point is
+        raise KeyboardInterrupt          # no row)
     row.update(completed=result.completed, reason=result.reason, message=result.message[:300],
                t_end=result.t_end)
     errors = all_metrics(result)
@@ -125,6 +127,23 @@ def run_chunk(system, chunk):
     """What a worker runs: ``[(index, row)]`` for ``chunk`` = ``(loop, [(index, point)])``."""
     loop, items = chunk
     return [(i, run_point(system, p, loop)) for i, p in items]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A signal stopped the sweep: ``table`` holds the rows of the points that finished
+    (in the order of the points; its ``attrs`` as :func:`sweep`'s), ``total`` the number of
+    points of the grid."""
+
+    def __init__(self, table, total):
+        super().__init__()
+        self.table, self.total = table, total
+
+
+def columns(points):
+    """The columns of a sweep's table of ``points``."""
+    settings = list(dict.fromkeys(k for p in points for k in p))
+    return settings + ["completed", "reason", "message", "t_end"] + [
+        f"{d}.{m}" for d in ("guidance", "tracking") for m in METRICS]
 
 
 def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_timeout=None,
@@ -147,7 +166,7 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
     progress : bool
         Print a progress bar (tqdm, on stderr).
     chunk : int
-        Points per task (default 10).
+        Points per Dask task (default 10; in this process each point is its own).
     loop : str
         ``auto``, ``c`` or ``python`` (as :func:`orchestrator.simulate`).
     build : bool
@@ -164,12 +183,18 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         ``<definition>.<metric>`` for both error definitions; ``attrs["wall"]`` the wall time
         [s] of the points, ``attrs["startup"]`` that of starting the workers (or reaching
         the scheduler) and ``attrs["where"]`` where the points ran.
-    """
-    import pandas as pd
 
+    Raises
+    ------
+    SweepInterrupted
+        (a KeyboardInterrupt) on SIGINT, SIGTERM or SIGHUP: the unfinished points are
+        cancelled, and its ``table`` holds the rows of the points that finished. In this
+        process every point is its own batch, so each finished point is kept.
+    """
     from orchestrator.config import make_system
     from orchestrator.cosim import fmu_store
-    from orchestrator.tuning.evaluators import CONNECT_TIMEOUT, check_scheduler, evaluator
+    from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, Interrupted, check_scheduler,
+                                                evaluator)
     points = points_of(grid)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"chunk must be an integer >= 1, got {chunk!r}")
@@ -181,26 +206,41 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         B.ensure_built()
     with fmu_store.fmu_lock(shared=True):
         _check_points(system, points)
-    items = list(enumerate(points))
-    chunks = [(loop, items[k:k + chunk]) for k in range(0, len(items), chunk)]
     t_start = time.perf_counter()
     ev = evaluator(system, run_chunk, workers, scheduler, timeout, security)
     t0 = time.perf_counter()
+    if ev.n_workers == 0:  # in this process a chunk saves nothing: one point per batch
+        chunk = 1
+    items = list(enumerate(points))
+    chunks = [(loop, items[k:k + chunk]) for k in range(0, len(items), chunk)]
     rows = [None] * len(points)
     bar = _bar(len(points), progress)
+
+    def keep(done):
+        for i, row in done:
+            rows[i] = row
+        if bar is not None:
+            bar.update(len(done))
     try:
-        wave = max(1, ev.n_workers) * 2  # chunks per batch: the bar moves between batches
+        wave = max(1, ev.n_workers * 2)  # chunks per batch: the bar moves between batches
         for k in range(0, len(chunks), wave):
             for done in ev(chunks[k:k + wave]):
-                for i, row in done:
-                    rows[i] = row
-                if bar is not None:
-                    bar.update(len(done))
+                keep(done)
+    except KeyboardInterrupt as exc:  # keep every finished point
+        for done in (exc.done.values() if isinstance(exc, Interrupted) else ()):
+            keep(done)
+        raise SweepInterrupted(_table([r for r in rows if r is not None], points, ev, t0,
+                                      t_start), len(points)) from None
     finally:
         ev.close()
         if bar is not None:
             bar.close()
-    table = pd.DataFrame(rows)
+    return _table(rows, points, ev, t0, t_start)
+
+
+def _table(rows, points, ev, t0, t_start):
+    import pandas as pd
+    table = pd.DataFrame(rows, columns=columns(points) if not rows else None)
     table.attrs["wall"] = time.perf_counter() - t0
     table.attrs["startup"] = t0 - t_start
     table.attrs["where"] = ev.where

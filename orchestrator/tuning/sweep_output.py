@@ -1,6 +1,10 @@
 """What the ``sweep`` command leaves: ``sweep.csv`` (the table), ``sweep.png`` (a metric
 against one or two settings) and ``sweep.json`` (the settings, where it ran, versions),
-written atomically into a result directory (:func:`orchestrator.files.atomic_dir`)."""
+written atomically into a result directory (:func:`orchestrator.files.atomic_dir`).
+
+An interrupted sweep keeps the rows of its finished points in ``<out>.partial/``
+(:func:`write_partial`: ``sweep.csv`` and ``sweep.json``, kind ``sweep-partial``); ``<out>``,
+an earlier complete sweep, is left as it was."""
 
 import json
 import math
@@ -29,6 +33,31 @@ def write_sweep(table, out, metric, axes, record):
         (tmp / "sweep.json").write_text(json.dumps(jsonable(record), indent=2, sort_keys=True)
                                         + "\n")
     return out
+
+
+PARTIAL_KIND = "sweep-partial"
+
+
+def partial_dir(out):
+    """``<out>.partial`` beside ``out``, checked as an output directory (before anything runs)."""
+    from pathlib import Path
+
+    from orchestrator.files import check_output_dir
+    out = Path(out)
+    return check_output_dir(out.parent / f"{out.name}.partial", kind=PARTIAL_KIND)
+
+
+def write_partial(table, partial, total, record):
+    """Write the rows of the finished points (``table``) of a sweep of ``total`` points and
+    ``record`` (with ``interrupted``, ``points`` and ``of``) into ``partial``, atomically."""
+    from orchestrator.files import atomic_dir
+    from orchestrator.outputs.results import jsonable
+    record = dict(record, interrupted=True, points=len(table), of=total)
+    with atomic_dir(partial, PARTIAL_KIND) as tmp:
+        table.to_csv(tmp / "sweep.csv", index=False, float_format="%.10g", lineterminator="\n")
+        (tmp / "sweep.json").write_text(json.dumps(jsonable(record), indent=2, sort_keys=True)
+                                        + "\n")
+    return partial
 
 
 def plot_sweep(table, metric, axes, path):
