@@ -94,6 +94,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     from orchestrator.keywords import check_keywords
     check_keywords(**locals())  # every keyword's type, before anything is read (the API's too)
     from orchestrator.cosim import system as system_model
+    from orchestrator.cosim.values import check_fixed
     from orchestrator.scenario import load_scenario
     from orchestrator.tuning import gains as gains_files
     given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
@@ -153,7 +154,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     for layer in (_scenario_parameters(data), parameters or {}):  # lowest first
         for name, value in layer.items():
             comp, var = system_model.split_name(name, "parameter name")
-            system_model.check_fixed(sysm, name, value)
+            check_fixed(sysm, name, value)
             system_model.component(sysm, comp).parameters[var] = value
     if system is None:  # the gains file fills what is still unset
         gains_files.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])

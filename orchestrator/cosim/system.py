@@ -195,9 +195,7 @@ class System:
     settings: dict = field(default_factory=dict)  # what the configuration layer resolved
     feeders: tuple = ()  # components whose outputs feed unconnected inputs of the same name
     optional: list = field(default_factory=list)  # connections applied if the target has the input
-    # parameters the system's own choice fixes: "comp.var" -> (value, what chose it), e.g.
-    # planner.curve of the Figure 2 system, chosen by its trajectory (check_fixed)
-    fixed: dict = field(default_factory=dict)
+    fixed: dict = field(default_factory=dict)  # curve parameter -> its trajectory (check_fixed)
 
     def copy(self):
         return copy.deepcopy(self)
@@ -277,24 +275,8 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         label=f"{trajectory}-{controller}" + ("-sensor" if sensor else "")
         + ("" if fmus == "python" else f"-{fmus}"),
         feeders=feeders,
-        fixed={f"{c.name}.curve": (TRAJECTORIES[trajectory], f"the trajectory {trajectory}")
-               for c in comps if "curve" in c.parameters},
+        fixed={f"{c.name}.curve": trajectory for c in comps if "curve" in c.parameters},
     )
-
-
-def check_fixed(system, name, value, what="parameter"):
-    """ConfigError if setting ``name`` (``comp.var``) to ``value`` contradicts what the
-    system's own choice fixed (``System.fixed``: the Figure 2 system's curve is its
-    trajectory, and a run or a sweep labelled ``lemniscate`` must run the lemniscate).
-    Every setting of a run (``make_system``) and of a sweep's points passes here."""
-    if name not in system.fixed:
-        return
-    fixed, chooser = system.fixed[name]
-    if isinstance(value, bool) or value != fixed:
-        choices = ", ".join(f"{t} {n}" for t, n in TRAJECTORIES.items())
-        raise ConfigError(f"{what} {name} = {value!r} contradicts {chooser} ({name} {fixed}): "
-                          f"the curve is chosen by the trajectory argument ({choices}), not by "
-                          "a setting (a sweep runs one curve: sweep each curve on its own)")
 
 
 def component(system, name):

@@ -53,3 +53,21 @@ def check_value(comp, var, variable, value):
     if abs(x) > 1e15:
         raise ConfigError(f"{where} = {value!r} is out of range (|value| <= 1e15)")
     return x
+
+
+def check_fixed(system, name, value, what="parameter"):
+    """ConfigError if setting ``name`` (``comp.var``) to ``value`` contradicts what the
+    system's own choice fixed (``System.fixed``: a curve parameter of the Figure 2 system is
+    its trajectory's, and a run or a sweep labelled ``lemniscate`` must run the lemniscate).
+    Every setting of a run (``make_system``) and of a sweep's points passes here."""
+    from orchestrator.cosim.system import TRAJECTORIES
+    if name not in system.fixed:
+        return
+    trajectory = system.fixed[name]
+    fixed = TRAJECTORIES[trajectory]
+    if isinstance(value, bool) or value != fixed:
+        choices = ", ".join(f"{t} {n}" for t, n in TRAJECTORIES.items())
+        raise ConfigError(f"{what} {name} = {value!r} contradicts the trajectory {trajectory} "
+                          f"({name} {fixed}): the curve is chosen by the trajectory argument "
+                          f"({choices}), not by a setting (a sweep runs one curve: sweep each "
+                          "curve on its own)")

@@ -79,8 +79,8 @@ def points_of(grid):
 def _check_points(system, points):
     """ConfigError unless every setting names a parameter or input of the system's FMUs and
     every value suits its type (checked once, before any simulation)."""
-    from orchestrator.cosim.system import check_fixed, split_name, validate
-    from orchestrator.cosim.values import check_value
+    from orchestrator.cosim.system import split_name, validate
+    from orchestrator.cosim.values import check_fixed, check_value
     files = validate(system.copy())
     for point in points:
         for name, value in point.items():
