@@ -201,6 +201,7 @@ class System:
     settings: dict = field(default_factory=dict)  # what the configuration layer resolved
     feeders: tuple = ()  # components whose outputs feed unconnected inputs of the same name
     optional: list = field(default_factory=list)  # connections applied if the target has the input
+    fixed: dict = field(default_factory=dict)  # curve parameter -> its trajectory (check_fixed)
 
     def copy(self):
         return copy.deepcopy(self)
@@ -285,6 +286,7 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         label=f"{trajectory}-{controller}" + ("-sensor" if sensor else "")
         + ("" if fmus == "python" else f"-{fmus}"),
         feeders=feeders,
+        fixed={f"{c.name}.curve": trajectory for c in comps if "curve" in c.parameters},
     )
 
 

@@ -19,7 +19,8 @@ the last key fastest, or the list as given): the settings, ``completed``, ``reas
 ``message``, ``t_end`` and every metric (45)-(49) of both error definitions as
 ``<definition>.<metric>`` (``guidance.MAE``, ``tracking.RMSE``, ...). A point an FMU rejects
 or that fails is a row (``completed`` False, ``reason`` ``rejected``, ``fault``, ...), not an
-exception; bad names or values are a ConfigError before anything runs.
+exception; bad names or values, and a grid of more than :data:`MAX_POINTS` points, are a
+ConfigError before anything runs (or is allocated: :func:`check_point_count`).
 """
 
 import itertools
@@ -30,6 +31,21 @@ from orchestrator.errors import ConfigError
 
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
 POINTS_PER_CHUNK = 10  # points of one Dask task (amortises the task overhead, ~ms each)
+# the most points of one sweep (the API's and the CLI's): 10^5 rows of the table are about
+# 100 MB and, at 20 points/s, more than an hour; a bigger grid is several sweeps
+MAX_POINTS = 100_000
+
+
+def check_point_count(counts):
+    """ConfigError unless the grid of ``counts`` (``{setting: number of values}``, the
+    Cartesian product, or the number of listed points) has at most :data:`MAX_POINTS`
+    points; called before the points, or the values of a ``LOW:HIGH:N`` range, are made."""
+    listed = isinstance(counts, int)
+    total = counts if listed else math.prod(counts.values())
+    if total > MAX_POINTS:
+        sizes = "" if listed else " (" + " x ".join(f"{k} {n}" for k, n in counts.items()) + ")"
+        raise ConfigError(f"the grid has {total} points{sizes}, more than the bound of "
+                          f"{MAX_POINTS} points of one sweep; split it into smaller sweeps")
 
 
 def points_of(grid):
@@ -43,11 +59,19 @@ def points_of(grid):
             values = grid[k]
             if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
                 raise ConfigError(f"grid[{k!r}] must be a list of values, got {values!r}")
-        lists = [list(grid[k]) for k in keys]
+        check_point_count({k: len(grid[k]) for k in keys if hasattr(grid[k], "__len__")})
+        lists = []
+        for k in keys:  # an iterator is read up to one value past the bound
+            lists.append(list(itertools.islice(grid[k], MAX_POINTS + 1)))
+            if len(lists[-1]) > MAX_POINTS:
+                raise ConfigError(f"grid[{k!r}] has more than {MAX_POINTS} values, the bound of "
+                                  "points of one sweep; split it into smaller sweeps")
+        check_point_count({k: len(v) for k, v in zip(keys, lists)})
         if any(not v for v in lists):
             raise ConfigError("every grid setting needs at least one value")
         return [dict(zip(keys, combo)) for combo in itertools.product(*lists)]
     if isinstance(grid, (list, tuple)) and grid and all(isinstance(p, dict) for p in grid):
+        check_point_count(len(grid))
         return [dict(p) for p in grid]
     raise ConfigError("grid must be {setting: [values]} or a non-empty list of {setting: value}")
 
@@ -56,11 +80,12 @@ def _check_points(system, points):
     """ConfigError unless every setting names a parameter or input of the system's FMUs and
     every value suits its type (checked once, before any simulation)."""
     from orchestrator.cosim.system import split_name, validate
-    from orchestrator.cosim.values import check_value
+    from orchestrator.cosim.values import check_fixed, check_value
     files = validate(system.copy())
     for point in points:
         for name, value in point.items():
             comp, var = split_name(name, "sweep setting")
+            check_fixed(system, name, value, "sweep setting")
             if comp not in files:
                 raise ConfigError(f"sweep setting {name}: unknown component {comp!r}; "
                                   f"components: {', '.join(files)}")
@@ -86,6 +111,8 @@ def run_point(system, point, loop="auto"):
     except InitError as exc:  # an FMU refused the point's parameters: a row, not an error
         row.update(completed=False, reason="rejected", message=str(exc)[:300], t_end=0.0)
         return row
+    if result.reason == "interrupted":  # a signal: the sweep stops (an unfinished point is
+        raise KeyboardInterrupt          # no row)
     row.update(completed=result.completed, reason=result.reason, message=result.message[:300],
                t_end=result.t_end)
     errors = all_metrics(result)
@@ -100,6 +127,23 @@ def run_chunk(system, chunk):
     """What a worker runs: ``[(index, row)]`` for ``chunk`` = ``(loop, [(index, point)])``."""
     loop, items = chunk
     return [(i, run_point(system, p, loop)) for i, p in items]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A signal stopped the sweep: ``table`` holds the rows of the points that finished
+    (in the order of the points; its ``attrs`` as :func:`sweep`'s), ``total`` the number of
+    points of the grid."""
+
+    def __init__(self, table, total):
+        super().__init__()
+        self.table, self.total = table, total
+
+
+def columns(points):
+    """The columns of a sweep's table of ``points``."""
+    settings = list(dict.fromkeys(k for p in points for k in p))
+    return settings + ["completed", "reason", "message", "t_end"] + [
+        f"{d}.{m}" for d in ("guidance", "tracking") for m in METRICS]
 
 
 def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_timeout=None,
@@ -122,7 +166,7 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
     progress : bool
         Print a progress bar (tqdm, on stderr).
     chunk : int
-        Points per task (default 10).
+        Points per Dask task (default 10; in this process each point is its own).
     loop : str
         ``auto``, ``c`` or ``python`` (as :func:`orchestrator.simulate`).
     build : bool
@@ -139,12 +183,18 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         ``<definition>.<metric>`` for both error definitions; ``attrs["wall"]`` the wall time
         [s] of the points, ``attrs["startup"]`` that of starting the workers (or reaching
         the scheduler) and ``attrs["where"]`` where the points ran.
-    """
-    import pandas as pd
 
+    Raises
+    ------
+    SweepInterrupted
+        (a KeyboardInterrupt) on SIGINT, SIGTERM or SIGHUP: the unfinished points are
+        cancelled, and its ``table`` holds the rows of the points that finished. In this
+        process every point is its own batch, so each finished point is kept.
+    """
     from orchestrator.config import make_system
     from orchestrator.cosim import fmu_store
-    from orchestrator.tuning.evaluators import CONNECT_TIMEOUT, check_scheduler, evaluator
+    from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, Interrupted, check_scheduler,
+                                                evaluator)
     points = points_of(grid)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"chunk must be an integer >= 1, got {chunk!r}")
@@ -156,26 +206,41 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         B.ensure_built()
     with fmu_store.fmu_lock(shared=True):
         _check_points(system, points)
-    items = list(enumerate(points))
-    chunks = [(loop, items[k:k + chunk]) for k in range(0, len(items), chunk)]
     t_start = time.perf_counter()
     ev = evaluator(system, run_chunk, workers, scheduler, timeout, security)
     t0 = time.perf_counter()
+    if ev.n_workers == 0:  # in this process a chunk saves nothing: one point per batch
+        chunk = 1
+    items = list(enumerate(points))
+    chunks = [(loop, items[k:k + chunk]) for k in range(0, len(items), chunk)]
     rows = [None] * len(points)
     bar = _bar(len(points), progress)
+
+    def keep(done):
+        for i, row in done:
+            rows[i] = row
+        if bar is not None:
+            bar.update(len(done))
     try:
-        wave = max(1, ev.n_workers) * 2  # chunks per batch: the bar moves between batches
+        wave = max(1, ev.n_workers * 2)  # chunks per batch: the bar moves between batches
         for k in range(0, len(chunks), wave):
             for done in ev(chunks[k:k + wave]):
-                for i, row in done:
-                    rows[i] = row
-                if bar is not None:
-                    bar.update(len(done))
+                keep(done)
+    except KeyboardInterrupt as exc:  # keep every finished point
+        for done in (exc.done.values() if isinstance(exc, Interrupted) else ()):
+            keep(done)
+        raise SweepInterrupted(_table([r for r in rows if r is not None], points, ev, t0,
+                                      t_start), len(points)) from None
     finally:
         ev.close()
         if bar is not None:
             bar.close()
-    table = pd.DataFrame(rows)
+    return _table(rows, points, ev, t0, t_start)
+
+
+def _table(rows, points, ev, t0, t_start):
+    import pandas as pd
+    table = pd.DataFrame(rows, columns=columns(points) if not rows else None)
     table.attrs["wall"] = time.perf_counter() - t0
     table.attrs["startup"] = t0 - t_start
     table.attrs["where"] = ev.where
