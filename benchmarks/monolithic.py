@@ -36,7 +36,7 @@ def monolithic_run(stop=40.0, h=1e-3, start_pose=None):
     error e [m] of every step as a list). ``start_pose``: an ``orchestrator.cosim.system.StartPose``
     (default: that of ``figure2_system``)."""
     if start_pose is None:
-        from orchestrator.cosim.system import figure2_system
+        from orchestrator.cosim.figure2 import figure2_system
         start_pose = figure2_system("lemniscate").start_pose
     path = ArcLengthCurve(*lemniscate(params.A_LEM))
     V_amp, omega_v = params.V_AMP, params.OMEGA_V

@@ -44,7 +44,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         ``circle``, ``ellipse`` or ``lemniscate`` (or given by the scenario file).
     controller : str, optional
         The trajectory tracker: ``lpc`` (default), ``pid``, ``lpc-tricycle``,
-        ``pure-pursuit`` or ``stanley`` (``orchestrator.cosim.system.CONTROLLERS``).
+        ``pure-pursuit`` or ``stanley`` (``orchestrator.cosim.figure2.CONTROLLERS``).
     scenario : str or path, optional
         A TOML scenario file (docs/running.md); its paths are relative to the file.
     system : str or path, optional
@@ -94,6 +94,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     """
     from orchestrator.keywords import check_keywords
     check_keywords(**locals())  # every keyword's type, before anything is read (the API's too)
+    from orchestrator.cosim import figure2
     from orchestrator.cosim import system as system_model
     from orchestrator.cosim.values import check_fixed
     from orchestrator.scenario import load_scenario
@@ -125,7 +126,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         file_settings = {k: data[k] for k in OPTION if k in data}
         if _names_sensor(data, parameters, replace, every):  # a sensor.* setting implies it
             given["sensor"] = True
-        sysm = system_model.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
+        sysm = figure2.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
                                 _pick("start", given, file_settings),
                                 _pick("error", given, file_settings),
                                 _pick("fmus", given, file_settings),

@@ -78,5 +78,5 @@ assert set(ERRORS) == set(OPTION["error"].choices)
 # s - s_gui), which separates a path follower's drift from its distance to the path; no
 # track-loss test watches it (a path follower without along-track feedback drifts for ever)
 # and, for a tracker that steers its axle (pure pursuit), the guidance error there (the
-# second guidance sensor "steered" with a = 0; orchestrator.cosim.system.Tracker.steers_axle)
+# second guidance sensor "steered" with a = 0; orchestrator.cosim.figure2.Tracker.steers_axle)
 RECORDED_ERRORS = {**ERRORS, "along": "planner.e_along", "guidance-steered": "steered.e_gui"}

@@ -93,7 +93,8 @@ def write_plan(system, out_dir):
 
 def main(argv=None):
     from orchestrator.config import make_system
-    from orchestrator.cosim.system import CONTROLLERS, COUPLINGS, NATIVE_TWINS, TRAJECTORIES
+    from orchestrator.cosim.system import COUPLINGS, NATIVE_TWINS, TRAJECTORIES
+    from orchestrator.cosim.figure2 import CONTROLLERS
     from orchestrator.defaults import OPTION
     p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
                                 description="Write a Figure 2 system as a plan for "

@@ -16,7 +16,7 @@ import pytest
 
 from orchestrator.benchmarking.bench import OUTER
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.outputs.metrics import result_metrics
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -22,7 +22,7 @@ from orchestrator.building import build_c
 from orchestrator.cli import main
 from orchestrator.cosim.fmi import FmuFile, extraction_for
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 
 C_FMU = "PiSpeedControllerC.fmu"
 PY_FMU = "PiSpeedController.fmu"

@@ -286,7 +286,8 @@ def test_every_fmu_and_controller_is_listed_where_the_docs_list_them():
     that imports it."""
     from orchestrator.config import make_system
     from orchestrator.cosim.fmu_store import PYTHON_FMUS
-    from orchestrator.cosim.system import CONTROLLERS, NATIVE_TWINS
+    from orchestrator.cosim.system import NATIVE_TWINS
+    from orchestrator.cosim.figure2 import CONTROLLERS
     interop = (DOCS / "interop.md").read_text()
     missing = [n for n in [*PYTHON_FMUS, *NATIVE_TWINS.values()] if f"`{n}`" not in interop]
     assert not missing, f"docs/interop.md does not list {missing}"

@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.tuning.evaluators import pack_fmus, run_task
 from orchestrator.tuning.fitness import evaluate_genes, fitness_19, fitness_44, lost_penalty
 

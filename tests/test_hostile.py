@@ -381,7 +381,7 @@ def test_a_recording_that_cannot_spill_ends_the_run_as_a_fault(fmu_dir, monkeypa
 
     from orchestrator.cosim import recording
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")

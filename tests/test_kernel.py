@@ -14,7 +14,7 @@ import pytest
 
 from orchestrator.cosim import kernel
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.errors import BuildError, ConfigError
 
 

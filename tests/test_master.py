@@ -16,7 +16,8 @@ import pytest
 
 from orchestrator.cosim import stepping
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import Component, Connection, System, figure2_system
+from orchestrator.cosim.system import Component, Connection, System
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.outputs.results import run_record, write_csv
 
 # every test here runs with the C kernel and with the Python loop

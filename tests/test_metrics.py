@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.outputs.metrics import block_metrics, result_metrics, tracking_metrics
 
 

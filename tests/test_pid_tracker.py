@@ -19,7 +19,7 @@ from conftest import open_fmu
 from fmpy import read_model_description
 
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.errors import ConfigError
 
 TOL = 1e-12

@@ -219,7 +219,7 @@ def test_guidance_error_of_a_vehicle_beside_the_desired_point(fmu_dir, curve):
 
 def test_bad_sensed_point_offset_is_rejected_at_initialisation(fmu_dir):
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.errors import ConfigError
     system = figure2_system("circle", "lpc", fmu_dir)
     system.components["planner"].parameters["a"] = -0.1

@@ -136,7 +136,7 @@ def test_internal_rk4_converges_at_fourth_order(fmu_dir):
 ])
 def test_plant_rejects_impossible_parameters(fmu_dir, name, value, message):
     from orchestrator.cosim.master import InitError, simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     s = figure2_system("circle")
     s.components["plant"].parameters[name] = value
     with pytest.raises(InitError, match=message):

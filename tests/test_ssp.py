@@ -13,7 +13,7 @@ from lxml import etree
 
 from orchestrator.cli import main
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.errors import ConfigError
 from orchestrator.ssp.export import export_ssp
 from orchestrator.ssp.read import read_system

@@ -9,7 +9,7 @@ from orchestrator.reports.studies import FRICTION, SPREAD, friction_samples, nom
 
 
 def test_friction_samples_are_reproducible_and_within_50_percent(fmu_dir):
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     nominal = nominal_friction(figure2_system("circle", fmu_dir=fmu_dir))
     # Table 1, read from the plant FMU's start values (not copied into the orchestrator)
     assert nominal == {"F_sw": 2.94e-2, "F_vw": 5e-4, "C_roll": 0.01, "F_sh": 0.1, "F_vh": 0.01}

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from orchestrator.cli import make_parser, system_options
 from orchestrator.config import make_system
-from orchestrator.cosim.system import figure2_system, topological_order, validate
+from orchestrator.cosim.system import topological_order, validate
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.errors import ConfigError
 
 
@@ -55,13 +56,18 @@ def test_valid_overrides_reach_the_system(fmu_dir):
     ("plant.L_b", "--set expects NAME=VALUE"),
     ("L_b=1", "parameter name must be written component.variable"),
     ("plant.x_h=1", "has no parameter 'x_h'"),  # an output is not a parameter
-    ("planner.curve=1.5", "planner.curve is an Integer, got 1.5"),
+    ("planner.curve=1.5", "contradicts the trajectory circle"),  # the trajectory chooses it
     ("plant.m=1e400", "plant.m must be finite"),
     ("plant.m=1e20", "out of range"),
 ])
 def test_bad_assignments(fmu_dir, assignment, message):
     out = check("--set", assignment)
     assert isinstance(out, ConfigError) and message in str(out), out
+
+
+def test_an_integer_parameter_takes_no_fraction(fmu_dir):
+    out = check("--controller", "pid", "--set", "tracker.error_signal=1.5")
+    assert isinstance(out, ConfigError) and "tracker.error_signal is an Integer, got 1.5" in str(out), out
 
 
 values = st.one_of(

@@ -266,7 +266,7 @@ def test_fmu_saturates_gamma_ref_to_its_limits(fmu_dir):
 def test_bad_parameters_are_rejected_at_initialisation(fmu_dir, name, value, words):
     # through the master (FMI only), so the FMU's own one-line message is what the user sees
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.errors import ConfigError
     system = figure2_system("circle", "lpc", fmu_dir)
     system.components["tracker"].fmu = str(fmu_dir / FMU)

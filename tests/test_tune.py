@@ -210,7 +210,7 @@ def test_tuning_through_an_existing_dask_cluster(capsys, tmp_path, fmu_dir, dask
 
 
 def test_shipped_system_names_no_local_path(fmu_dir):
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.tuning.evaluators import pack_fmus
     shipped, blobs = pack_fmus(figure2_system("circle", "pid", fmu_dir))
     for comp in shipped.components.values():

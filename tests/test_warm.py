@@ -4,7 +4,7 @@ import pytest
 
 from orchestrator.cosim import warm
 from orchestrator.cosim.master import simulate
-from orchestrator.cosim.system import figure2_system
+from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.tuning.fitness import run_fitness, set_genes
 
 

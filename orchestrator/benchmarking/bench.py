@@ -149,7 +149,7 @@ def build_null_fmus(stock=False, fmu_dir=FMU_DIR, log=None):
 
 
 def _null_system(paths):
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     system = figure2_system("lemniscate")
     for comp in system.components.values():
         comp.fmu = str(paths[Path(comp.fmu).stem])
@@ -160,7 +160,7 @@ def _null_system(paths):
 
 def _work_real(args):
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.outputs.metrics import result_metrics
     out = {"loop": [], "python_loop": [], "multirate_loop": []}
     for _ in range(args["repeat"]):
@@ -211,7 +211,7 @@ def _work_rss(args):
     import resource
 
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.outputs.metrics import result_metrics
     from orchestrator.outputs.results import write_run
     s = figure2_system("lemniscate")

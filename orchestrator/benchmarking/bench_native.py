@@ -31,7 +31,7 @@ MONOLITHIC = ROOT / "benchmarks" / "monolithic.py"
 
 def native_system(trajectory="lemniscate", controller="lpc"):
     """The Figure 2 system with the native twin of every FMU (``--fmus native``)."""
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     return figure2_system(trajectory, controller, fmus="native")
 
 

@@ -29,7 +29,7 @@ def _worker(fmus, n, stop):
     from fmpy import read_model_description
 
     from orchestrator.cosim.master import simulate
-    from orchestrator.cosim.system import figure2_system
+    from orchestrator.cosim.figure2 import figure2_system
     from orchestrator.tuning.fitness import set_genes
 
     system = figure2_system("lemniscate", "pid", fmus=fmus)

@@ -24,7 +24,8 @@ from urllib.request import url2pathname
 from lxml import etree
 
 from orchestrator.cosim.fmi import FmuFile
-from orchestrator.cosim.system import FEEDERS, Component, Connection, System, split_name
+from orchestrator.cosim.system import Component, Connection, System, split_name
+from orchestrator.cosim.figure2 import FEEDERS
 from orchestrator.errors import ConfigError, FmuFileError
 from orchestrator.files import private_tmpdir
 from orchestrator.ssp.vocabulary import AGV_TYPE, FMU_MIME, KINDS, NS, OSP_TYPE, SSD_NAME, TYPES, q
