@@ -138,12 +138,28 @@ def cmd_run(args):
         if built:
             from orchestrator.paths import FMU_DIR, relative
             print(f"built {len(built)} FMU(s) into {relative(FMU_DIR)}", file=sys.stderr)
+    _check_recording(system, out, args.max_output)  # before the first step
     with deferred_signals() as stop:  # from the first step to the last file written
         code = _run_and_save(system, args, out, stop)
     if stop[0] is True and code != EXIT_INTERRUPTED:  # a signal (not a step timeout)
         print("interrupted while saving; the results were completed first", file=sys.stderr)
         return EXIT_INTERRUPTED
     return code
+
+
+def _check_recording(system, out, max_output):
+    """ConfigError unless the rows the run records fit its cap and the free disk space
+    (:func:`orchestrator.bounds.check_recording`); the columns are the FMUs' Real outputs."""
+    from orchestrator.bounds import GB, check_recording
+    from orchestrator.cosim import fmu_store
+    from orchestrator.cosim.system import validate
+    if not (max_output > 0 and max_output < float("inf")):
+        raise ConfigError(f"--max-output must be a finite number of GB > 0, got {max_output:g}")
+    with fmu_store.fmu_lock(shared=True):
+        files = validate(system)
+    columns = 1 + sum(1 for f in files.values() for v in f.md.modelVariables
+                      if v.causality == "output" and v.type == "Real")
+    check_recording(system.stop, system.step, columns, out, cap=max_output * GB)
 
 
 def _print_wiring(system):
@@ -375,6 +391,11 @@ def make_parser():
                    help="results directory: new, empty or an earlier result (default results/<label>: "
                         "<trajectory>-<controller>, the scenario's or the system's name, +replacements)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    from orchestrator.bounds import GB, MAX_OUTPUT
+    r.add_argument("--max-output", dest="max_output", type=_number, default=MAX_OUTPUT / GB,
+                   metavar="GB", help="refuse a run whose timeseries.csv would exceed this many "
+                                      f"GB (default {MAX_OUTPUT / GB:g}; the free disk space "
+                                      "is checked too)")
     r.add_argument("--dry-run", action="store_true",
                    help="check the system against its FMUs and print its wiring (every "
                         "connection, held input and linked parameter); simulate nothing")

@@ -24,21 +24,18 @@ def quote(value):
 
 
 def read_toml(path, what, hint=""):
-    """Parse the TOML file ``path``; ConfigError naming ``what`` it is if that fails."""
+    """Parse the TOML file ``path`` (a regular file of at most ``READ_LIMITS[what]`` bytes,
+    read by :func:`orchestrator.files.read_bounded`); ConfigError naming ``what`` it is if that
+    fails."""
+    from orchestrator.files import read_bounded
+    data = read_bounded(path, what, hint=hint)
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} not found: {path}{hint}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{what} {path} is a directory, not a TOML file") from None
+        return tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError(f"{what} {path} is not valid TOML: {first[:MAX_TEXT]}") from None
     except RecursionError:
         raise ConfigError(f"{what} {path} is nested too deeply to be a scenario") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
 
 
 def _number(path, key, value, integer=False):

@@ -279,6 +279,26 @@ def check_state(state, config, checkpoint):
     if not isinstance(hist, list) or len(hist) != gen + 1 or \
             not all(isinstance(r, dict) for r in hist):
         bad(f"the history must hold one row per generation 0..{gen}")
+    columns = HISTORY_COLUMNS + tuple(f"best_{n}" for n in names)
+    for i, row in enumerate(hist):  # history.csv is written from these rows: numbers only
+        if tuple(row) != columns:
+            bad(f"history row {i} must have the columns {', '.join(columns)}")
+        for c in columns:
+            v = row[c]
+            if c in HISTORY_COUNTS:
+                ok = _count(v) and (c != "generation" or v == i)
+            else:
+                ok = isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
+            if not ok:
+                want = (f"the generation {i}" if c == "generation" else
+                        "an integer >= 0" if c in HISTORY_COUNTS else "a number")
+                bad(f"history row {i}: {c} must be {want}, got {str(v)[:40]!r}")
+
+
+# the columns of a history row (record in run_ga), then best_<gene> per gene
+HISTORY_COLUMNS = ("generation", "evaluations", "total_evaluations", "best", "mean", "std",
+                   "worst", "completed")
+HISTORY_COUNTS = ("generation", "evaluations", "total_evaluations", "completed")
 
 
 def best_of(state):
@@ -302,17 +322,26 @@ def save_checkpoint(path, state):
 
 def load_checkpoint(path):
     """The state :func:`save_checkpoint` wrote (ConfigError if missing or not one)."""
+    from orchestrator.files import read_bounded
+    if not Path(path).exists() and not Path(path).is_symlink():
+        raise ConfigError(f"--resume: no checkpoint at {path} (run once without --resume)")
+    raw = read_bounded(path, "checkpoint")  # a regular file, at most READ_LIMITS["checkpoint"]
     try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"--resume: no checkpoint at {path} (run once without --resume)") from None
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        data = json.loads(raw.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise ConfigError(f"--resume: checkpoint {path} is unreadable: "
                           f"{str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__}") from None
     try:
         if data.get("format") != CHECKPOINT_FORMAT:
             raise ValueError("format")
         version, internal, gauss = data["random_state"]
+        # Mersenne Twister: 624 32-bit words and a position (an int beyond 2**32 made
+        # random.setstate raise OverflowError); gauss: None or a finite float
+        if (not isinstance(internal, list) or len(internal) != 625
+                or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 1 << 32
+                           for x in internal) or internal[-1] > 624
+                or not (gauss is None or _real(gauss))):
+            raise ValueError("random_state")
         if not all(isinstance(k, list) and all(map(_real, k)) for k, _ in data["cache"]):
             raise TypeError("cache genes")
         state = dict(data, cache={_key(k): tuple(v) for k, v in data["cache"]},
