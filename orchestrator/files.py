@@ -366,9 +366,12 @@ def check_output_dir(path, option="--out", kind=None):
                           f"({marker_kind(p)}, not {kind}); choose a new directory name")
     if p.is_dir() and not written_by_project(p):
         try:
-            sample = sorted(set(os.listdir(p)) - {MARKER})[:1]
+            entries = set(os.listdir(p)) - {MARKER}
         except OSError:  # an unreadable directory: nothing of it can be shown
-            sample = []
+            entries = set()
+        listed = set((_marker_of(p) or {}).get("entries", ()))
+        # name an entry the marker does not list (the user's file), not one it does
+        sample = sorted(entries - listed)[:1] or sorted(entries)[:1]
         what = f"e.g. {sample[0]!r}; " if sample else ""
         raise ConfigError(f"{option} {path}: the directory holds files this project did not "
                           f"write ({what}a result directory carries the marker {MARKER} "
@@ -462,6 +465,137 @@ def swap_into_place(tmp, target, kind=None):
                 os.replace(aside, target)
             if not aside.exists():
                 shutil.rmtree(old, ignore_errors=True)
+
+
+# ------------------------------------------------------------------ files in directories
+# The one rule for every file the project writes or replaces: it is the project's only if
+# the marker (MARKER) of its directory lists its name and, where the marker records one, the
+# SHA-256 of the bytes the project wrote there (the token: a user's file cannot carry it
+# by containing some text, and a file the user wrote over one of ours no longer has it).
+# A result directory's marker lists everything in it (atomic_dir); a directory the project
+# writes single files into (the FMU directory, the directory of an animation) gets the names
+# of those files, and of loose files their digests (record_file).
+
+
+def _marker_of(directory):
+    """The marker of ``directory`` as a dict, or None if it has none that this project wrote
+    (bounded read: a marker is small)."""
+    p = Path(directory) / MARKER
+    if p.is_symlink() or not p.is_file():
+        return None
+    try:
+        m = json.loads(read_bounded(p, "marker", 4 * MiB).decode("utf-8"))
+    except (ConfigError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(m, dict) or m.get("written_by") != "agv-cosim" or \
+            not isinstance(m.get("entries"), list) or \
+            not all(isinstance(e, str) for e in m["entries"]):
+        return None
+    digests = m.get("sha256")
+    m["sha256"] = {k: v for k, v in digests.items() if isinstance(v, str)} \
+        if isinstance(digests, dict) else {}
+    return m
+
+
+def owns_file(path):
+    """True if the file at ``path`` is one this project wrote (the rule above): a regular
+    file (not a link) that its directory's marker lists, with the digest the marker records
+    for it, if any."""
+    p = Path(path)
+    if p.is_symlink() or not p.is_file():
+        return False
+    m = _marker_of(p.parent)
+    if m is None or p.name not in m["entries"]:
+        return False
+    want = m["sha256"].get(p.name)
+    return want is None or sha256(p) == want
+
+
+@contextmanager
+def _directory_lock(directory):
+    fd = os.open(directory, os.O_RDONLY)  # the directory itself: no lock file
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def record_file(path, digest=True, kind="animate"):
+    """Add the file ``path`` to its directory's marker: its name and, with ``digest``, the
+    SHA-256 of what it holds once written (a loose file: an animation); without, the name
+    only, listed before the file is written (a file in a directory the project made: the FMU
+    directory, whose manifest holds the checksums). A directory without a marker gets one of
+    ``kind`` (a result directory keeps its own). Under a lock on the directory."""
+    p = Path(os.path.abspath(path))
+    with _directory_lock(p.parent):
+        m = _marker_of(p.parent) or {"written_by": "agv-cosim", "kind": kind, "entries": [],
+                                     "sha256": {}}
+        if p.name in m["entries"] and not digest:
+            return  # listed already
+        m["entries"] = sorted(set(m["entries"]) | {p.name})
+        if digest:
+            m["sha256"][p.name] = sha256(p)
+        if not m["sha256"]:
+            m.pop("sha256", None)
+        atomic_write(p.parent / MARKER, (json.dumps(m, indent=1, sort_keys=True) + "\n").encode())
+
+
+def _staging_entry(path):
+    """True for a staging or temporary directory of this project (its owner marker's token
+    in its name), live or stale."""
+    try:
+        m = json.loads(_read(Path(path) / OWNER))
+        return (isinstance(m, dict) and m.get("written_by") == "agv-cosim"
+                and isinstance(m.get("token"), str) and m["token"][:12] in Path(path).name)
+    except ValueError:
+        return False
+
+
+def claim_dir(path, kind, what, adoptable=lambda p: False):
+    """The directory ``path`` as one this project may write files of ``kind`` into: made and
+    marked if absent; else it must carry a marker of ``kind``, or be empty, or hold only
+    entries ``adoptable(path)`` says are the project's (an unmarked directory of an older
+    version), and is marked then. Anything else is a one-line ConfigError naming ``what`` and
+    one entry that is not the project's; nothing is written into it."""
+    p = Path(path)
+    if p.is_symlink() or (p.exists() and not p.is_dir()):
+        raise ConfigError(f"{what} {path}: exists and is not a directory")
+    try:
+        if not p.exists():
+            p.mkdir(parents=True, exist_ok=True)
+        m = _marker_of(p)
+        if m is not None:
+            if m.get("kind") != kind:
+                raise ConfigError(f"{what} {path}: holds the result of another command "
+                                  f"({m.get('kind')}, not {kind}); name another directory")
+            return p
+        foreign = sorted(e.name for e in os.scandir(p)
+                         if not _staging_entry(e.path) and not adoptable(Path(e.path)))
+        if foreign:
+            raise ConfigError(f"{what} {path}: the directory holds files this project did not "
+                              f"write (e.g. {foreign[0]!r}); name a new or empty directory, or "
+                              "one this project made")
+        with _directory_lock(p):
+            if _marker_of(p) is None:
+                entries = [e for e in os.listdir(p) if not _staging_entry(p / e)]
+                atomic_write(p / MARKER, (json.dumps(
+                    {"written_by": "agv-cosim", "kind": kind, "entries": sorted(entries)},
+                    indent=1, sort_keys=True) + "\n").encode())
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot write into it "
+                          f"({exc.strerror or exc})") from None
+    return p
+
+
+def check_replaceable(directory, names, what):
+    """ConfigError unless each of ``names`` in ``directory`` is absent or the project's
+    (:func:`owns_file`): a user's file of the same name is never replaced."""
+    for name in names:
+        target = Path(directory) / name
+        if (target.exists() or target.is_symlink()) and not owns_file(target):
+            raise ConfigError(f"{what} {directory}: {name} there was not written by this "
+                              "project; move it away or name another directory")
 
 
 def sha256(path):

@@ -83,8 +83,8 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     require_checkout("building the FMUs")
     full = names is None  # a full build also compiles the C FMUs (orchestrator.building.build_c)
     names = [n for n in (names or PYTHON_FMUS) if (SOURCES / PYTHON_FMUS[n]).exists()]
-    fmu_dir = Path(fmu_dir)
-    fmu_dir.mkdir(parents=True, exist_ok=True)
+    from orchestrator.cosim import fmu_store
+    fmu_dir = fmu_store.claim(fmu_dir, names)  # the project's directory, no user's file replaced
     cc = guard.cc_or_none()  # None: the FMUs keep pythonfmu's binary unguarded (fmi2Fatal)
     if log and cc is None:
         log("no C compiler: the pythonfmu FMUs get no fixed-parameter guard (a write to a "

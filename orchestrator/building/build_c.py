@@ -219,8 +219,8 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     if log and not win:
         log(f"native FMUs get linux64 binaries only: {MINGW_CC} not found ({MINGW_HINT} "
             "for win64 binaries)")
-    fmu_dir = Path(fmu_dir)
-    fmu_dir.mkdir(parents=True, exist_ok=True)
+    from orchestrator.cosim import fmu_store
+    fmu_dir = fmu_store.claim(fmu_dir, names)  # the project's directory, no user's file replaced
     from orchestrator.files import private_temporary
     with private_temporary("buildc") as tmp:  # in this process's private, marked directory
         built = {}

@@ -36,11 +36,59 @@ PYTHON_FMUS = {
 CHECKSUMS = "sha256"  # the manifest's table of installed files' checksums
 
 
+KIND = "fmus"  # the kind of the FMU directory's marker (orchestrator.files.claim_dir)
+LOCK = ".lock"
+
+
+def _where(fmu_dir):
+    """How a message names ``fmu_dir``: by the variable that chose it, if it did."""
+    chosen = os.environ.get("AGV_COSIM_FMU_DIR")
+    if chosen and Path(chosen).resolve() == Path(fmu_dir).resolve():
+        return "AGV_COSIM_FMU_DIR"
+    return "the FMU directory"
+
+
+def _adoptable(path):
+    """An entry of an unmarked FMU directory (of a version before the marker) that is the
+    project's: an empty file (``.lock``, ``.gitkeep``), the build's manifest (a JSON object
+    with its table of checksums), or a file that manifest records."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    if path.stat().st_size == 0:
+        return True
+    if path.name == "manifest.json":
+        return CHECKSUMS in manifest(path.parent) and _manifest_json(path.parent)
+    return path.name in manifest(path.parent).get(CHECKSUMS, {})
+
+
+def _manifest_json(fmu_dir):
+    try:
+        data = json.loads((Path(fmu_dir) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get(CHECKSUMS), dict)
+
+
+def claim(fmu_dir=FMU_DIR, names=()):
+    """``fmu_dir`` as the project's FMU directory (made and marked if absent:
+    :func:`orchestrator.files.claim_dir`), refused in one line if it holds what the project did
+    not write, or if one of ``names`` (the FMUs about to be installed) there is a user's file."""
+    from orchestrator.files import check_replaceable, claim_dir
+    claim_dir(fmu_dir, KIND, _where(fmu_dir), _adoptable)
+    check_replaceable(fmu_dir, list(names), _where(fmu_dir))
+    return Path(fmu_dir)
+
+
 @contextmanager
 def fmu_lock(fmu_dir=FMU_DIR, shared=False):
-    """Inter-process lock on ``fmu_dir``: exclusive for builds, shared for readers."""
-    Path(fmu_dir).mkdir(parents=True, exist_ok=True)
-    with open(Path(fmu_dir) / ".lock", "a+") as f:
+    """Inter-process lock on ``fmu_dir`` (the project's: :func:`claim`): exclusive for builds,
+    shared for readers."""
+    claim(fmu_dir)
+    lock = Path(fmu_dir) / LOCK
+    if not lock.exists():
+        from orchestrator.files import record_file
+        record_file(lock, digest=False, kind=KIND)  # listed before it exists: never unlisted
+    with open(lock, "a+") as f:
         fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         try:
             yield
@@ -75,9 +123,13 @@ def intact(name, fmu_dir=FMU_DIR, recorded=None):
 def install(built, tmp, fmu_dir=FMU_DIR):
     """Move the FMUs ``built`` (name -> source hash) from ``tmp`` into ``fmu_dir`` and record
     their source hashes and checksums in the manifest, under the exclusive lock."""
+    from orchestrator.files import record_file
     fmu_dir = Path(fmu_dir)
     with fmu_lock(fmu_dir):
+        claim(fmu_dir, list(built) + ["manifest.json"])  # again, under the lock
         sums = {name: sha256(Path(tmp) / name) for name in built}
+        for name in list(built) + ["manifest.json"]:  # listed before they are written: a
+            record_file(fmu_dir / name, digest=False, kind=KIND)  # killed build leaves none unlisted
         for name in built:
             os.replace(Path(tmp) / name, fmu_dir / name)
         data = manifest(fmu_dir)

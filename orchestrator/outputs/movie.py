@@ -6,8 +6,11 @@ of them after encoding (GIF frames are reduced to the first frame's 256-colour p
 only the rectangle that changed is stored), so a 1000-frame animation needs the memory of
 one frame. The file is written under a temporary name beside the target and renamed into
 place when complete: a failed or interrupted render leaves nothing. Each file carries
-:data:`MARKER` (a GIF comment, an MP4 ``comment`` tag, an HTML comment): an existing file is
-replaced only if it carries it (:func:`check_target`), so a user's file is never overwritten.
+:data:`MARKER` (a GIF comment, an MP4 ``comment`` tag, an HTML comment) for whoever reads it,
+but that text proves nothing: an existing file is replaced only if the marker of its
+directory records it with the SHA-256 of the bytes this project wrote
+(:func:`orchestrator.files.owns_file`, :func:`check_target`), so a user's file is never
+overwritten, whatever it contains.
 The same frames give the same bytes.
 """
 
@@ -49,24 +52,14 @@ def check_target(out, fps=None, option="--out"):
         raise ConfigError(f"{option} {out}: is a directory or a link; name a {suffix} file")
     if not p.parent.is_dir():
         raise ConfigError(f"{option} {out}: the directory {p.parent} does not exist")
-    if p.exists() and not written_here(p):
-        raise ConfigError(f"{option} {out}: the file exists and was not written by this project; "
+    from orchestrator.files import owns_file
+    if p.exists() and not owns_file(p):
+        raise ConfigError(f"{option} {out}: the file exists and was not written by this project "
+                          "(the marker of its directory records no such file with these bytes); "
                           "choose a new name")
     if not os.access(p.parent, os.W_OK):
         raise ConfigError(f"{option} {out}: cannot write into {p.parent}")
     return p
-
-
-def written_here(path, window=1 << 20):
-    """True if the file at ``path`` carries :data:`MARKER` in its first or last MiB."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(window)
-            f.seek(max(0, os.fstat(f.fileno()).st_size - window))
-            tail = f.read(window)
-    except OSError:
-        return False
-    return MARKER in head or MARKER in tail
 
 
 def write_movie(out, frames, fps, title="agv-cosim"):
@@ -74,7 +67,7 @@ def write_movie(out, frames, fps, title="agv-cosim"):
     return the number of frames written."""
     out = Path(out)
     writer = {".gif": _GifWriter, ".mp4": _Mp4Writer, ".html": _HtmlWriter}[out.suffix.lower()]
-    from orchestrator.files import staged_file
+    from orchestrator.files import record_file, staged_file
     try:
         with staged_file(out) as tmp:  # a marked staging directory beside ``out``
             w = writer(str(tmp), fps, title)
@@ -85,6 +78,7 @@ def write_movie(out, frames, fps, title="agv-cosim"):
                     n += 1
             finally:
                 w.close(ok=n > 0)
+        record_file(out)  # its name and digest in the directory's marker, once it is in place
     except OSError as exc:
         raise OutputError(f"cannot write {out}: {exc.strerror or exc}") from None
     return n
