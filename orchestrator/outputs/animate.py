@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.bounds import (FPS_RANGE, MAX_FRAMES, MAX_SPEED, MAX_TRACKS, check_count,
+                                 check_label)
 from orchestrator.errors import ConfigError
 
 COLUMNS = ("time", "plant.x_h", "plant.y_h", "plant.phi_h", "plant.x_b", "plant.y_b",
@@ -94,7 +96,12 @@ def _number(params, comp, name, where, positive=True):
 def geometry_of(parameters, settings=None, where="run"):
     """The :class:`Geometry` of a run from its recorded ``parameters`` ({component:
     {name: value}}) and ``settings``."""
-    p = parameters or {}
+    p = {} if parameters is None else parameters
+    if not isinstance(p, dict) or not all(isinstance(v, dict) for v in p.values()):
+        raise ConfigError(f"{where}: metrics.json's parameters must be an object of "
+                          "{component: {name: number}}")
+    if settings is not None and not isinstance(settings, dict):
+        raise ConfigError(f"{where}: metrics.json's settings must be an object")
     a_comp = "tracker" if "a" in p.get("tracker", {}) else "planner"
     on_body = ((settings or {}).get("controller") == "lpc-tricycle"
                or "L_b" in p.get("tracker", {}))
@@ -102,6 +109,23 @@ def geometry_of(parameters, settings=None, where="run"):
     return Geometry(L_h=_number(p, "plant", "L_h", where), L_b=_number(p, "plant", "L_b", where),
                     R_h=r_h, R_b=_number(p, "plant", "R_b", where) if "R_b" in p.get("plant", {})
                     else r_h, a=_number(p, a_comp, "a", where, positive=False), on_body=on_body)
+
+
+def check_columns(cols, where):
+    """ConfigError unless every column drawn is finite (a truncated or edited file leaves
+    holes: NaN) and within :data:`orchestrator.cosim.stepping.BOUND` (what a run records
+    before it stops as diverged), and time is increasing from >= 0."""
+    from orchestrator.cosim.stepping import BOUND
+    for name, v in cols.items():
+        bad = ~np.isfinite(v) | (np.abs(v) > BOUND) if v.size else np.zeros(0, bool)
+        if bad.any():
+            i = int(np.argmax(bad))
+            hole = " (an empty field: the file is truncated or edited)" if np.isnan(v[i]) else ""
+            raise ConfigError(f"{where}: {name} = {float(v[i]):g} in row {i + 1} cannot be "
+                              f"drawn{hole}; a finite value within +-{BOUND:g} expected")
+    t = cols["time"]
+    if t[0] < 0 or not np.all(np.diff(t) > 0):
+        raise ConfigError(f"{where}: time is not increasing from >= 0")
 
 
 def track_from_columns(label, columns, parameters, settings=None, reason="finished"):
@@ -114,7 +138,10 @@ def track_from_columns(label, columns, parameters, settings=None, reason="finish
     cols = {c: np.asarray(columns[c], dtype=float) for c in COLUMNS + LOOK_AHEAD if c in columns}
     if len(cols["time"]) == 0:
         raise ConfigError(f"{label}: the timeseries has no rows")
-    return Track(label, cols, geometry_of(parameters, settings, label), reason)
+    check_label(label, "label")
+    check_columns(cols, label)
+    return Track(label, cols, geometry_of(parameters, settings, label),
+                 check_label(reason, f"{label}: reason"))
 
 
 def look_ahead_source(header, wiring):
@@ -147,33 +174,54 @@ def load_track(result_dir, label=None):
     if absent:
         raise ConfigError(f"{where}: not a result directory of this project (no "
                           f"{' and no '.join(absent)}; `run` writes both)")
+    from orchestrator.files import open_bounded, read_bounded
     try:
-        record = json.loads(mj.read_text())
-        header = ts.open().readline().strip().split(",")
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{where}: unreadable metrics.json or timeseries.csv ({exc})") from None
+        record = json.loads(read_bounded(mj, "metrics.json").decode("utf-8"))
+        with open_bounded(ts, "timeseries.csv") as f:
+            header = f.readline(1 << 16).decode("utf-8").strip().split(",")
+            size = f.seek(0, 2)
+            ends = size > 0 and f.seek(size - 1) >= 0 and f.read(1) == b"\n"
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise ConfigError(f"{where}: unreadable metrics.json or timeseries.csv "
+                          f"({' '.join(str(exc).split())[:120]})") from None
     if not isinstance(record, dict):
         raise ConfigError(f"{where}/metrics.json: not a result record (a JSON object expected)")
     missing = [c for c in COLUMNS if c not in header]
     if missing:
         raise ConfigError(f"{where}/timeseries.csv lacks {', '.join(missing)} (an animation "
                           f"needs {', '.join(COLUMNS)})")
-    source = look_ahead_source(header, record.get("wiring"))
+    if not ends:
+        raise ConfigError(f"{where}/timeseries.csv does not end with a complete row "
+                          "(truncated?)")
+    wiring = record.get("wiring", {})
+    if not isinstance(wiring, dict) or not isinstance(wiring.get("connections", []), list) or \
+            not all(isinstance(c, str) for c in wiring.get("connections", [])):
+        raise ConfigError(f"{where}/metrics.json: wiring must be an object whose connections "
+                          "are a list of strings")
+    source = look_ahead_source(header, wiring)
     use = [c for c in COLUMNS + (source or ()) if c in header]
     try:
-        frame = pd.read_csv(ts, usecols=use, dtype=float, engine="c")
-    except (ValueError, OSError) as exc:
+        with open_bounded(ts, "timeseries.csv") as f:
+            frame = pd.read_csv(f, usecols=use, dtype=float, engine="c")
+    except (ValueError, OSError, pd.errors.ParserError) as exc:
         raise ConfigError(f"{where}/timeseries.csv: not numeric ({' '.join(str(exc).split())[:120]})") from None
     cols = {c: frame[c].to_numpy() for c in use if c not in (source or ())}
     if source:  # the point the tracker aims at, whichever component recorded it
         cols.update(zip(LOOK_AHEAD, (frame[c].to_numpy() for c in source)))
     if len(cols["time"]) == 0:
         raise ConfigError(f"{where}/timeseries.csv has no rows (nothing to animate)")
-    if not np.all(np.diff(cols["time"]) > 0):
-        raise ConfigError(f"{where}/timeseries.csv: time is not increasing")
+    check_columns(cols, f"{where}/timeseries.csv")
+    t_end, step = record.get("t_end"), record.get("step")
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+           for v in (t_end, step)) and step > 0 and abs(cols["time"][-1] - t_end) > step / 2:
+        raise ConfigError(f"{where}/timeseries.csv ends at t = {cols['time'][-1]:g} s but "
+                          f"metrics.json records t_end = {t_end:g} s (a truncated file, or "
+                          "not this run's)")
     label = label or record.get("label") or d.name
-    return Track(label, cols, geometry_of(record.get("parameters"), record.get("settings"), where),
-                 str(record.get("reason", "finished")))
+    reason = record.get("reason", "finished")
+    return Track(check_label(label, f"{where}: label"), cols,
+                 geometry_of(record.get("parameters"), record.get("settings"), where),
+                 check_label(reason, f"{where}: reason"))
 
 
 @dataclass(frozen=True)
@@ -196,10 +244,21 @@ class FramePlan:
         return self.count / self.fps
 
 
-def _positive(value, option):
+def _positive(value, option, high=math.inf, low=0.0):
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ConfigError(f"{option} must be a finite number > 0, got {value!r}")
+    if not low <= value <= high:
+        raise ConfigError(f"{option} {value:g} is outside {low:g} to {high:g}" if low else
+                          f"{option} {value:g} is more than {high:g}")
     return float(value)
+
+
+def _fps(value):
+    return _positive(value, "--fps", FPS_RANGE[1], FPS_RANGE[0])
+
+
+def _speed(value):
+    return _positive(value, "--speed", MAX_SPEED)
 
 
 def nearest_rows(t, times):
@@ -216,7 +275,7 @@ def frame_plan(tracks, fps=FPS, speed=SPEED, start=None, stop=None):
     """The :class:`FramePlan` of ``tracks`` on one clock: from the earliest first row (or
     ``start``) to the latest last row (or ``stop``), ``speed / fps`` simulated seconds
     apart."""
-    fps, speed = _positive(fps, "--fps"), _positive(speed, "--speed")
+    fps, speed = _fps(fps), _speed(speed)
     first = min(float(tr["time"][0]) for tr in tracks)
     last = max(float(tr["time"][-1]) for tr in tracks)
     for value, option in ((start, "--start"), (stop, "--stop")):
@@ -229,8 +288,11 @@ def frame_plan(tracks, fps=FPS, speed=SPEED, start=None, stop=None):
     if t1 < t0:
         raise ConfigError(f"--stop {t1:g} is before --start {t0:g}")
     dt = speed / fps
-    n = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
-    times = t0 + dt * np.arange(n)
+    spans = (t1 - t0) / dt  # a float: huge or inf for a crafted time column, never allocated
+    check_count(spans + 1, MAX_FRAMES, "frames of the animation",
+                "raise --speed, lower --fps or show less with --start/--stop")
+    n = int(math.floor(spans + 1e-9)) + 1
+    times = t0 + dt * np.arange(n)  # allocated only once n is bounded
     return FramePlan(times, [nearest_rows(tr["time"], times) for tr in tracks], fps, speed)
 
 
@@ -262,6 +324,7 @@ def render(tracks, out, fps=FPS, speed=SPEED, start=None, stop=None, follow=None
     from orchestrator.outputs.scene import Scene
     if not tracks:
         raise ConfigError("nothing to animate: give at least one result directory")
+    check_count(len(tracks), MAX_TRACKS, "runs in one animation", "animate fewer at once")
     out = check_target(out, fps)
     plan = frame_plan(tracks, fps, speed, start, stop)
     t0 = time.perf_counter()
@@ -276,8 +339,8 @@ def check_options(out, fps=FPS, speed=SPEED, start=None, stop=None, follow=None,
     """ConfigError unless the options of :func:`animate` can be honoured (before anything is
     read, simulated or written; ``start``/``stop`` against the recorded time come later)."""
     from orchestrator.outputs.movie import check_target
-    _positive(fps, "--fps")
-    _positive(speed, "--speed")
+    _fps(fps)
+    _speed(speed)
     check_target(out, fps, option)
     if layout not in ("overlay", "side"):
         raise ConfigError(f"--layout {layout!r}: one of overlay, side")
@@ -335,9 +398,13 @@ def animate(results, out, *, fps=FPS, speed=SPEED, start=None, stop=None, follow
     results = [results] if isinstance(results, (str, Path)) else list(results)
     check_options(out, fps=fps, speed=speed, start=start, stop=stop, follow=follow,
                   layout=layout)
+    check_count(len(results), MAX_TRACKS, "runs in one animation", "animate fewer at once")
     labels = list(labels) if labels else [None] * len(results)
     if len(labels) != len(results):
         raise ConfigError(f"{len(labels)} labels for {len(results)} result directories")
+    for lab in labels:
+        if lab is not None:
+            check_label(lab)
     tracks = [load_track(r, lab) for r, lab in zip(results, labels)]
     return render(tracks, out, fps=fps, speed=speed, start=start, stop=stop, follow=follow,
                   layout=layout, dpi=dpi)
