@@ -44,7 +44,7 @@ MARKER = ".agv-cosim"  # in every result directory: what the project wrote there
 MiB = 1 << 20
 # the most bytes each kind of input file may hold (read_bounded); a larger file is refused
 READ_LIMITS = {"scenario file": MiB, "gains file": MiB, "checkpoint": 256 * MiB,
-               "metrics.json": 64 * MiB, "timeseries.csv": 1024 * MiB}
+               "metrics.json": 64 * MiB, "rows.json": 64 * MiB, "timeseries.csv": 1024 * MiB}
 _KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
 

@@ -119,3 +119,52 @@ def test_an_interrupted_study_keeps_its_finished_runs(fmu_dir, tmp_path, monkeyp
     assert not out.exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "3 of" in err[0] and "realism/ is unchanged" in err[0]
+
+
+def test_an_interrupted_rerun_never_replaces_a_fuller_partial(fmu_dir, tmp_path, monkeypatch,
+                                                              capsys):
+    """Issue 30, item 7: a rerun interrupted earlier than the first keeps the first's
+    ``.partial/`` (more finished runs), says so, and PARTIAL.md advises the command that runs
+    this same study (``studies --study realism`` with its options), not the other studies. A
+    rerun that gets further replaces it. (The PID is not re-tuned here: fixed gains.)"""
+    import pytest
+
+    from orchestrator.reports import realism
+    monkeypatch.setattr(realism, "retune_pid",
+                        lambda c, ctx, scratch: {"Kp": 1.0, "Ki": 0.1, "Kd": 0.05, "fitness": 0.0})
+    real = realism._runs
+    out, partial = tmp_path / "realism", tmp_path / "realism.partial"
+
+    def interrupted_at(n):
+        calls = []
+
+        def runs(*a, **k):
+            calls.append(1)
+            if len(calls) == n:
+                raise KeyboardInterrupt
+            return real(*a, **k)
+        monkeypatch.setattr(realism, "_runs", runs)
+        with pytest.raises(KeyboardInterrupt):
+            realism.run_realism(curves=("lemniscate",), seeds=2, workers=0, out=out,
+                                progress=False)
+        capsys.readouterr()
+        return json.loads((partial / "rows.json").read_text())["finished_runs"]
+
+    assert interrupted_at(3) == 3  # lpc: 2 seeds + 1 nominal
+    first = {p.name: p.read_bytes() for p in partial.iterdir()}
+    md = (partial / "PARTIAL.md").read_text()
+    assert f"`python -m orchestrator studies --study realism --only lemniscate --seeds 2 --out {out}`" in md
+    calls = []
+
+    def runs(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+    monkeypatch.setattr(realism, "_runs", runs)
+    with pytest.raises(KeyboardInterrupt):
+        realism.run_realism(curves=("lemniscate",), seeds=2, workers=0, out=out, progress=False)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "2 of" in err[0] and "keeps the 3 an earlier run finished" in err[0]
+    assert {p.name: p.read_bytes() for p in partial.iterdir()} == first  # the fuller one kept
+    assert interrupted_at(4) == 5  # a rerun that gets further replaces it

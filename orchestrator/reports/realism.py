@@ -218,11 +218,25 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
     ctx = {"fmus": fmus, "workers": workers, "scheduler": scheduler, "security": security,
            "progress": bar.update, "client": None}
     rows, retuned = {}, {}  # filled in place: an interruption keeps what finished
-    with keeping_finished(out, partial, rows, total) as keeper:
+    with keeping_finished(out, partial, rows, total,
+                          realism_command(curves, seeds, fmus, out)) as keeper:
         _run(curves, seed_list, ctx, rows, retuned, bar, private_temporary)
         meta = _meta(curves, seed_list, fmus, retuned, t0)
         keeper.write(write_outputs, out, rows, meta)
     return meta
+
+
+def realism_command(curves, seeds, fmus, out):
+    """The command line that runs this realism study again (what PARTIAL.md advises)."""
+    from orchestrator.reports.studies_partial import rerun_command
+    args = ["--study", "realism"]
+    if list(curves) != list(TRAJECTORIES):
+        args += [w for c in curves for w in ("--only", c)]
+    if seeds != DEFAULT_SEEDS:
+        args += ["--seeds", str(seeds)]
+    if fmus != "native":
+        args += ["--fmus", fmus]
+    return rerun_command(args, out, REALISM_DIR)
 
 
 def _run(curves, seeds, ctx, rows, retuned, bar, private_temporary):

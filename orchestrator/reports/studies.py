@@ -115,6 +115,22 @@ def friction_study(curves, options, samples, seed, workers, scheduler, progress,
     return rows
 
 
+def studies_command(curves, studies, samples, seed, options, out):
+    """The command line that runs these studies again (what PARTIAL.md advises)."""
+    from orchestrator.reports.studies_partial import rerun_command
+    args = []
+    if set(studies) != set(STUDIES):
+        args += [w for s in STUDIES if s in studies for w in ("--study", s)]
+    if list(curves) != list(TRAJECTORIES):
+        args += [w for c in curves for w in ("--only", c)]
+    if samples != DEFAULT_SAMPLES:
+        args += ["--samples", str(samples)]
+    if seed != DEFAULT_SEED:
+        args += ["--seed", str(seed)]
+    args += [w for k in ("gains", "fmus") if options.get(k) for w in (f"--{k}", options[k])]
+    return rerun_command(args, out, STUDIES_DIR)
+
+
 def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAMPLES,
                 seed=DEFAULT_SEED, workers=None, scheduler=None, security=None, out=None,
                 progress=True, **options):
@@ -176,7 +192,8 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
     bar = tqdm(total=total, desc="studies", unit="run", file=sys.stderr, disable=not progress)
     pieces = {s: [] for s in STUDIES if s in studies}
     coupling_rows, friction_rows = pieces.get("coupling", []), pieces.get("friction", [])
-    with keeping_finished(out, partial, pieces, total) as keeper:
+    with keeping_finished(out, partial, pieces, total,
+                          studies_command(curves, studies, samples, seed, options, out)) as keeper:
         try:
             if "coupling" in studies:
                 coupling_study(curves, options, bar.update, rows=coupling_rows)
