@@ -98,19 +98,123 @@ BAD = [
      "plant rejected its parameters: gamma_rate_max must be >= 0 rad/s"),
     (["studies", "--study", "realism", "--study", "coupling"], "--study realism writes its own"),
     (["studies", "--study", "realism", "--seeds", "1"], "seeds must be an integer >= 2"),
+    # issue 30, item 10: one bounded reader, regular files only (no read until the kernel
+    # kills the process, no hang on a FIFO)
+    (["run", "circle", "--scenario", "/dev/zero"],
+     "scenario file /dev/zero is a character device: a scenario file is read from a regular file"),
+    (["run", "circle", "--gains", "/dev/zero"], "gains file /dev/zero is a character device"),
+    (["run", "circle", "--scenario", "{fifo}"], "is a FIFO: a scenario file is read from a regular"),
+    (["run", "circle", "--scenario", "{big}"], "more than the 1 MiB a scenario file may hold"),
+    (["tune", "pid", "--trajectory", "circle", "--resume", "--out", "{tune-fifo}"],
+     "checkpoint.json is a FIFO: a checkpoint is read from a regular file"),
+    # item 17: the recorded output is estimated before the run
+    (["run", "lemniscate", "--fmus", "native", "--stop", "1e6", "--e-max", "inf"],
+     "the run would record 1e+09 rows x 41 columns: about 533 GB of timeseries.csv, more than "
+     "the cap of 20 GB"),
+    (["run", "circle", "--fmus", "native", "--stop", "100", "--max-output", "0.01"],
+     "about 0.0533 GB of timeseries.csv, more than the cap of 0.01 GB"),
+    # items 12 and 18: the frames and the labels are bounded before anything is allocated
+    (["animate", "{run}", "--out", "{out}.gif", "--speed", "1e-9"],
+     "frames of the animation: 2.5e+10, more than the 20000 allowed"),
+    (["animate", "{run}", "--out", "{out}.gif", "--fps", "50", "--speed", "1e-5"],
+     "frames of the animation: 5e+06, more than the 20000 allowed"),
+    (["animate", "{run}", "--out", "{out}.gif", "--fps", "1e-300"], "--fps 1e-300 is outside 0.1 to 1000"),
+    (["animate", "{time=1e300}", "--out", "{out}.gif"], "time = 1e+300 in row 1000 cannot be drawn"),
+    (["animate", "{time=1e11}", "--out", "{out}.gif"], "frames of the animation: 2.5e+12, more than"),
+    (["animate", "{label=" + "x" * 2_000 + "}", "--out", "{out}.gif"],
+     "has 2000 characters, more than the 80 an animation shows"),
+    # item 13: crafted result files
+    (["animate", "{parameters=x}", "--out", "{out}.gif"], "metrics.json's parameters must be an object"),
+    (["animate", "{wiring=connections5}", "--out", "{out}.gif"],
+     "wiring must be an object whose connections are a list of strings"),
+    (["animate", "{x_h=1e308}", "--out", "{out}.gif"], "plant.x_h = 1e+308 in row 10 cannot be drawn"),
+    (["animate", "{x_h=-inf}", "--out", "{out}.gif"], "plant.x_h = -inf in row 10 cannot be drawn"),
+    (["animate", "{x_h=}", "--out", "{out}.gif"], "plant.x_h = nan in row 10 cannot be drawn (an empty"),
+    (["animate", "{cut=half}", "--out", "{out}.gif"], "does not end with a complete row"),
+    (["animate", "{cut=rows}", "--out", "{out}.gif"],
+     "ends at t = 0.5 s but metrics.json records t_end = 1 s"),
+    (["animate", "{metrics=fifo}", "--out", "{out}.gif"], "metrics.json is a FIFO"),
 ]
 
 
-@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a) for a, _ in BAD])
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(fmu_dir, tmp_path, args, message):
+@pytest.fixture(scope="module")
+def short_run(fmu_dir, tmp_path_factory):
+    """A 1 s native run of the circle (1000 rows) for the animate rows."""
+    out = tmp_path_factory.mktemp("short") / "circle"
+    proc = cli("run", "circle", "--fmus", "native", "--stop", "1", "--no-plot", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _craft(src, dst, edit):
+    """A copy of result directory ``src`` in ``dst`` with ``edit`` (``key=value`` of a
+    placeholder) applied to its metrics.json or timeseries.csv."""
+    dst.mkdir()
+    record = json.loads((src / "metrics.json").read_text())
+    text = (src / "timeseries.csv").read_text()
+    lines = text.splitlines()
+    key, _, value = edit.partition("=")
+    if key in ("label", "parameters"):
+        record[key] = value
+    elif key == "wiring":
+        record["wiring"] = {"connections": 5}
+    elif key in ("time", "x_h"):
+        j, i = (0, -1) if key == "time" else (lines[0].split(",").index("plant.x_h"), 10)
+        row = lines[i].split(",")
+        row[j] = value
+        lines[i] = ",".join(row)
+        text = "\n".join(lines) + "\n"
+        if key == "time":  # a consistent record: t_end is that time too
+            record["t_end"] = float(value)
+    elif key == "cut":
+        text = text[: len(text) // 2] if value == "half" else "\n".join(lines[:501]) + "\n"
+    (dst / "timeseries.csv").write_text(text)
+    if key == "metrics":
+        os.mkfifo(dst / "metrics.json")
+    else:
+        (dst / "metrics.json").write_text(json.dumps(record))
+    return dst
+
+
+def _placeholders(args, tmp_path, request):
+    """``args`` with ``{...}`` placeholders made: a FIFO, a 2 MiB scenario, a tuning
+    directory whose checkpoint is a FIFO, the short run or a crafted copy of it."""
+    out = []
+    for a in args:
+        if a == "{fifo}":
+            a = tmp_path / "fifo.toml"
+            os.mkfifo(a)
+        elif a == "{big}":
+            a = tmp_path / "big.toml"
+            a.write_text("# " + "x" * (2 << 20) + "\n")
+        elif a == "{tune-fifo}":
+            a = tmp_path / "tune"
+            a.mkdir()
+            os.mkfifo(a / "checkpoint.json")
+            (a / ".agv-cosim").write_text('{"written_by": "agv-cosim", "kind": "tune", '
+                                          '"entries": ["checkpoint.json"]}')
+        elif a == "{out}.gif":
+            a = tmp_path / "out.gif"
+        elif a == "{run}":
+            a = request.getfixturevalue("short_run")
+        elif a.startswith("{") and a.endswith("}"):
+            a = _craft(request.getfixturevalue("short_run"), tmp_path / "crafted", a[1:-1])
+        out.append(str(a))
+    return out
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a)[:80] for a, _ in BAD])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(fmu_dir, tmp_path, args, message,
+                                                         request):
     out = tmp_path / "out"
-    proc = cli(*args, "--out", str(out))
+    args = _placeholders(args, tmp_path, request)
+    proc = cli(*args, *([] if "--out" in args else ["--out", str(out)]), timeout=60)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
     assert message in lines[0]
     assert "Traceback" not in proc.stderr
-    assert not out.exists()
+    assert not out.exists() and not (tmp_path / "out.gif").exists()
     assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())  # no temp dir left
 
 

@@ -170,7 +170,7 @@ def load_track(result_dir, label=None):
     if not d.is_dir():
         raise ConfigError(f"{where}: not a directory (a result directory of `run` expected)")
     ts, mj = d / "timeseries.csv", d / "metrics.json"
-    absent = [p.name for p in (ts, mj) if not p.is_file()]
+    absent = [p.name for p in (ts, mj) if not p.exists()]  # a FIFO...: open_bounded says
     if absent:
         raise ConfigError(f"{where}: not a result directory of this project (no "
                           f"{' and no '.join(absent)}; `run` writes both)")
