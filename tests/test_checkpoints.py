@@ -57,6 +57,16 @@ EDITS = {  # name: (edit of the checkpoint's JSON, words of the error)
     "cache gene string": (_set(["cache", 0, 0, 0], "x"), "not a tuning checkpoint"),
     "cache not a list": (_set(["cache"], 5), "not a tuning checkpoint"),
     "history short": (_set(["history"], []), "one row per generation"),
+    # issue 30, item 18: the random state and the history rows (copied into history.csv)
+    "random_state word 2**80": (_set(["random_state", 1, 0], 2**80), "not a tuning checkpoint"),
+    "random_state short": (lambda d: d["random_state"][1].pop(), "not a tuning checkpoint"),
+    "random_state gauss string": (_set(["random_state", 2], "x"), "not a tuning checkpoint"),
+    "history value string": (_set(["history", 0, "best"], '=cmd|"/c calc"!A0\n1'),
+                             "history row 0: best must be a number"),
+    "history generation": (_set(["history", 1, "generation"], 7),
+                           "history row 1: generation must be the generation 1"),
+    "history extra column": (lambda d: d["history"][0].update(note="x"),
+                             "history row 0 must have the columns generation, evaluations"),
 }
 
 

@@ -331,3 +331,100 @@ def test_an_older_marker_without_a_command_is_known_by_its_files(fmu_dir, tmp_pa
     err = one_line(cli(*argv, "--out", str(out)))
     assert f"not {command})" in err
     assert tree(out) == before
+
+
+# ------------------------------------------------------------------ issue 30: one rule for files
+
+def test_animate_replaces_only_a_file_its_directory_marker_records(run_result, tmp_path):
+    """Issue 30, item 6: the marker text inside a file proves nothing. A user's file that
+    carries "written by agv-cosim animate" (head and tail) is refused and kept; the movie this
+    project wrote there is recorded in the directory's marker with its SHA-256 and replaced by
+    the next render; once the user writes over it (other bytes), it is theirs and refused."""
+    from orchestrator.outputs import movie
+    theirs, ours = tmp_path / "theirs.gif", tmp_path / "ours.gif"
+    theirs.write_bytes(movie.MARKER + b" my own picture " + movie.MARKER)
+    args = ["animate", str(run_result), "--fps", "5"]
+    err = one_line(cli(*args, "--out", str(theirs)))
+    assert "the file exists and was not written by this project" in err
+    assert theirs.read_bytes() == movie.MARKER + b" my own picture " + movie.MARKER
+    assert cli(*args, "--out", str(ours)).returncode == 0
+    marker = json.loads((tmp_path / files.MARKER).read_text())
+    assert marker["entries"] == ["ours.gif"] and marker["sha256"]["ours.gif"] == files.sha256(ours)
+    assert files.owns_file(ours) and not files.owns_file(theirs)
+    assert cli(*args, "--fps", "4", "--out", str(ours)).returncode == 0  # ours: replaced
+    ours.write_bytes(ours.read_bytes() + b"the user's edit")
+    before = ours.read_bytes()
+    assert "was not written by this project" in one_line(cli(*args, "--out", str(ours)))
+    assert ours.read_bytes() == before
+
+
+def _no_marker_copy(src, dst):
+    import shutil
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(files.MARKER, ".lock"))
+    return dst
+
+
+def test_the_fmu_directory_is_the_projects_or_refused(fmu_dir, tmp_path):
+    """Issue 30, item 5: the build (and every command, which locks it) writes into
+    AGV_COSIM_FMU_DIR only if it is the project's: made and marked by it, empty, or an older
+    unmarked one holding only the build's files (adopted and marked then). A directory holding
+    a user's file is refused in one line and left as it was, as is a user's file named like an
+    FMU inside the project's own directory; nothing is built or replaced."""
+    foreign = tmp_path / "etc"
+    foreign.mkdir()
+    (foreign / "passwd").write_text("root:x:0:0\n")
+    before = tree(foreign)
+    err = one_line(cli("build", env={"AGV_COSIM_FMU_DIR": str(foreign)}))
+    assert f"AGV_COSIM_FMU_DIR {foreign}: the directory holds files this project did not " \
+           "write (e.g. 'passwd')" in err
+    assert tree(foreign) == before
+    err = one_line(cli("run", "circle", *QUICK, "--out", str(tmp_path / "r"),
+                       env={"AGV_COSIM_FMU_DIR": str(foreign)}))
+    assert "e.g. 'passwd'" in err and tree(foreign) == before
+    # the project's own (marked) directory with a user's file of an FMU's name
+    ours = tmp_path / "ours"
+    from orchestrator.cosim import fmu_store
+    fmu_store.claim(ours)
+    assert json.loads((ours / files.MARKER).read_text())["kind"] == "fmus"
+    (ours / "AgvPlant.fmu").write_text("the user's")
+    err = one_line(cli("build", env={"AGV_COSIM_FMU_DIR": str(ours)}))
+    assert f"AGV_COSIM_FMU_DIR {ours}: AgvPlant.fmu there was not written by this project" in err
+    assert (ours / "AgvPlant.fmu").read_text() == "the user's"
+    # an older, unmarked FMU directory of the build's files only: adopted, nothing rebuilt
+    old = _no_marker_copy(fmu_dir, tmp_path / "old")
+    (old / ".gitkeep").write_text("")
+    proc = cli("run", "circle", *QUICK, "--out", str(tmp_path / "r2"),
+               env={"AGV_COSIM_FMU_DIR": str(old)})
+    assert proc.returncode == 0 and "built" not in proc.stderr, proc.stderr
+    marker = json.loads((old / files.MARKER).read_text())
+    assert marker["kind"] == "fmus" and "AgvPlant.fmu" in marker["entries"]
+    # the same with one file of the user's beside them: refused, as it was
+    mixed = _no_marker_copy(fmu_dir, tmp_path / "mixed")
+    (mixed / "notes.txt").write_text("mine")
+    before = tree(mixed)
+    assert "e.g. 'notes.txt'" in one_line(cli("run", "circle", *QUICK, "--out",
+                                              str(tmp_path / "r3"),
+                                              env={"AGV_COSIM_FMU_DIR": str(mixed)}))
+    assert tree(mixed) == before
+
+
+def test_claim_dir_makes_and_marks_an_absent_directory(tmp_path):
+    d = tmp_path / "a" / "b"
+    files.claim_dir(d, "fmus", "the FMU directory")
+    assert json.loads((d / files.MARKER).read_text()) == {"written_by": "agv-cosim",
+                                                          "kind": "fmus", "entries": []}
+    with pytest.raises(files.ConfigError, match="holds the result of another command"):
+        files.claim_dir(d, "animate", "somewhere")
+
+
+def test_a_refused_partial_names_the_users_file_not_the_projects(fmu_dir, tmp_path):
+    """Issue 30, item 18: a ``.partial/`` of the project to which the user added a file is
+    refused naming the user's file (it named PARTIAL.md, the project's, first in order)."""
+    partial = tmp_path / "studies.partial"
+    partial.mkdir()
+    for name in ("PARTIAL.md", "rows.json", "notes.txt"):
+        (partial / name).write_text("x")
+    files.mark(partial, ["PARTIAL.md", "rows.json"], "studies-partial")
+    err = one_line(cli("studies", "--only", "circle", "--samples", "1", "--workers", "0",
+                       "--out", str(tmp_path / "studies")))
+    assert "e.g. 'notes.txt'" in err and "PARTIAL.md" not in err
