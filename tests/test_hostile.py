@@ -477,7 +477,9 @@ HOSTILE_SCENARIOS = [
     ("step = true\n", "step must be a number, got True"),
     ("e_max = \"far\"\n", "e_max must be a number"),
     ("x = " + "[" * 2000 + "]" * 2000 + "\n", "scenario file"),
-    ("[parameters.plant]\nm = [" + ", ".join(["1"] * 1_000_000) + "]\n", "plant.m must be a number"),
+    # 100000 items (300 kB: a million is 3 MB, beyond the scenario file's 1 MiB cap, which
+    # tests/test_cli.py's BAD rows show)
+    ("[parameters.plant]\nm = [" + ", ".join(["1"] * 100_000) + "]\n", "plant.m must be a number"),
 ]
 
 
