@@ -1,6 +1,10 @@
-"""The bounds on what a command allocates or writes, checked before it allocates or writes.
+"""The bounds on what a command reads, allocates or writes, checked before it does.
 
 One place for the numbers that keep a command's memory and disk finite whatever its input:
+
+- every file the project is given (scenario, gains, checkpoint, result files) is read by
+  :func:`open_bounded` / :func:`read_bounded`: regular files only, at most
+  :data:`READ_LIMITS` bytes of each kind (a FIFO is opened without blocking: never a hang);
 
 - an animation's frames (:data:`MAX_FRAMES`), runs (:data:`MAX_TRACKS`), frame rate and speed
   (:data:`FPS_RANGE`, :data:`MAX_SPEED`) and the length of its labels (:data:`MAX_LABEL`),
@@ -16,6 +20,7 @@ how to get under the bound.
 import math
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -26,6 +31,65 @@ MAX_TRACKS = 12  # runs in one animation
 MAX_LABEL = 80  # characters of a run's label (and of its recorded outcome) in an animation
 FPS_RANGE = (0.1, 1000.0)  # frames per second of a movie
 MAX_SPEED = 1e6  # simulated seconds per second of movie
+
+# ------------------------------------------------------------------ bounded reads
+
+MiB = 1 << 20
+# the most bytes each kind of input file may hold (read_bounded); a larger file is refused
+READ_LIMITS = {"scenario file": MiB, "gains file": MiB, "checkpoint": 256 * MiB,
+               "metrics.json": 64 * MiB, "rows.json": 64 * MiB, "timeseries.csv": 1024 * MiB}
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
+
+
+def open_bounded(path, what, limit=None, hint=""):
+    """The regular file ``path`` opened for reading (binary), if it holds at most ``limit``
+    bytes (default ``READ_LIMITS[what]``): the one way the project opens a file it is given
+    (scenario, gains, checkpoint, result files). Anything else is a one-line ConfigError
+    before a byte is read: a missing file, a directory, a device (``/dev/zero``), a FIFO (opened
+    without blocking, so it never hangs), a socket, a file over the size cap. ``what`` names
+    the file in the message."""
+    limit = READ_LIMITS[what] if limit is None else limit
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}{hint}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)  # of what was opened, not of what the name points to later
+        if stat.S_ISDIR(st.st_mode):
+            raise ConfigError(f"{what} {path} is a directory, not a regular file")
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
+            raise ConfigError(f"{what} {path} is {kind}: a {what} is read from a regular file "
+                              f"(at most {limit // MiB} MiB)")
+        if st.st_size > limit:
+            raise ConfigError(f"{what} {path} holds {st.st_size} bytes, more than the "
+                              f"{limit // MiB} MiB a {what} may hold")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_bounded(path, what, limit=None, hint=""):
+    """The bytes of the regular file ``path`` (:func:`open_bounded`), never more than its
+    cap even if the file grows while it is read."""
+    limit = READ_LIMITS[what] if limit is None else limit
+    with open_bounded(path, what, limit, hint) as f:
+        try:
+            data = f.read(limit + 1)
+        except OSError as exc:
+            raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise ConfigError(f"{what} {path} grew beyond {limit // MiB} MiB while it was read")
+    return data
+
+
+
+# ------------------------------------------------------------------ frames and recordings
 
 GB = 1e9
 MAX_OUTPUT = 20 * GB  # default cap on a run's recorded output (timeseries.csv) [bytes]

@@ -30,70 +30,14 @@ import re
 import secrets
 import shutil
 import socket
-import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from orchestrator.bounds import MiB, read_bounded
 from orchestrator.errors import ConfigError, OutputError
 
 MARKER = ".agv-cosim"  # in every result directory: what the project wrote there
-
-# ------------------------------------------------------------------ bounded reads
-
-MiB = 1 << 20
-# the most bytes each kind of input file may hold (read_bounded); a larger file is refused
-READ_LIMITS = {"scenario file": MiB, "gains file": MiB, "checkpoint": 256 * MiB,
-               "metrics.json": 64 * MiB, "rows.json": 64 * MiB, "timeseries.csv": 1024 * MiB}
-_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-          (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
-
-
-def open_bounded(path, what, limit=None, hint=""):
-    """The regular file ``path`` opened for reading (binary), if it holds at most ``limit``
-    bytes (default ``READ_LIMITS[what]``): the one way the project opens a file it is given
-    (scenario, gains, checkpoint, result files). Anything else is a one-line ConfigError
-    before a byte is read: a missing file, a directory, a device (``/dev/zero``), a FIFO (opened
-    without blocking, so it never hangs), a socket, a file over the size cap. ``what`` names
-    the file in the message."""
-    limit = READ_LIMITS[what] if limit is None else limit
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} not found: {path}{hint}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    try:
-        st = os.fstat(fd)  # of what was opened, not of what the name points to later
-        if stat.S_ISDIR(st.st_mode):
-            raise ConfigError(f"{what} {path} is a directory, not a regular file")
-        if not stat.S_ISREG(st.st_mode):
-            kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
-            raise ConfigError(f"{what} {path} is {kind}: a {what} is read from a regular file "
-                              f"(at most {limit // MiB} MiB)")
-        if st.st_size > limit:
-            raise ConfigError(f"{what} {path} holds {st.st_size} bytes, more than the "
-                              f"{limit // MiB} MiB a {what} may hold")
-        os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
-
-
-def read_bounded(path, what, limit=None, hint=""):
-    """The bytes of the regular file ``path`` (:func:`open_bounded`), never more than its
-    cap even if the file grows while it is read."""
-    limit = READ_LIMITS[what] if limit is None else limit
-    with open_bounded(path, what, limit, hint) as f:
-        try:
-            data = f.read(limit + 1)
-        except OSError as exc:
-            raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    if len(data) > limit:
-        raise ConfigError(f"{what} {path} grew beyond {limit // MiB} MiB while it was read")
-    return data
-
 
 def atomic_write(path, data):
     """Write bytes to ``path`` through a temporary file and ``os.replace``. The temporary file
@@ -469,12 +413,10 @@ def swap_into_place(tmp, target, kind=None):
 
 # ------------------------------------------------------------------ files in directories
 # The one rule for every file the project writes or replaces: it is the project's only if
-# the marker (MARKER) of its directory lists its name and, where the marker records one, the
-# SHA-256 of the bytes the project wrote there (the token: a user's file cannot carry it
-# by containing some text, and a file the user wrote over one of ours no longer has it).
-# A result directory's marker lists everything in it (atomic_dir); a directory the project
-# writes single files into (the FMU directory, the directory of an animation) gets the names
-# of those files, and of loose files their digests (record_file).
+# the marker of its directory lists its name and, where it records one, the SHA-256 of the
+# bytes the project wrote (a token no text inside a user's file can carry; a file the user
+# wrote over ours no longer has it): result directories (atomic_dir), the FMU directory and
+# loose files (record_file) alike.
 
 
 def _marker_of(directory):
@@ -539,63 +481,6 @@ def record_file(path, digest=True, kind="animate"):
         if not m["sha256"]:
             m.pop("sha256", None)
         atomic_write(p.parent / MARKER, (json.dumps(m, indent=1, sort_keys=True) + "\n").encode())
-
-
-def _staging_entry(path):
-    """True for a staging or temporary directory of this project (its owner marker's token
-    in its name), live or stale."""
-    try:
-        m = json.loads(_read(Path(path) / OWNER))
-        return (isinstance(m, dict) and m.get("written_by") == "agv-cosim"
-                and isinstance(m.get("token"), str) and m["token"][:12] in Path(path).name)
-    except ValueError:
-        return False
-
-
-def claim_dir(path, kind, what, adoptable=lambda p: False):
-    """The directory ``path`` as one this project may write files of ``kind`` into: made and
-    marked if absent; else it must carry a marker of ``kind``, or be empty, or hold only
-    entries ``adoptable(path)`` says are the project's (an unmarked directory of an older
-    version), and is marked then. Anything else is a one-line ConfigError naming ``what`` and
-    one entry that is not the project's; nothing is written into it."""
-    p = Path(path)
-    if p.is_symlink() or (p.exists() and not p.is_dir()):
-        raise ConfigError(f"{what} {path}: exists and is not a directory")
-    try:
-        if not p.exists():
-            p.mkdir(parents=True, exist_ok=True)
-        m = _marker_of(p)
-        if m is not None:
-            if m.get("kind") != kind:
-                raise ConfigError(f"{what} {path}: holds the result of another command "
-                                  f"({m.get('kind')}, not {kind}); name another directory")
-            return p
-        foreign = sorted(e.name for e in os.scandir(p)
-                         if not _staging_entry(e.path) and not adoptable(Path(e.path)))
-        if foreign:
-            raise ConfigError(f"{what} {path}: the directory holds files this project did not "
-                              f"write (e.g. {foreign[0]!r}); name a new or empty directory, or "
-                              "one this project made")
-        with _directory_lock(p):
-            if _marker_of(p) is None:
-                entries = [e for e in os.listdir(p) if not _staging_entry(p / e)]
-                atomic_write(p / MARKER, (json.dumps(
-                    {"written_by": "agv-cosim", "kind": kind, "entries": sorted(entries)},
-                    indent=1, sort_keys=True) + "\n").encode())
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: cannot write into it "
-                          f"({exc.strerror or exc})") from None
-    return p
-
-
-def check_replaceable(directory, names, what):
-    """ConfigError unless each of ``names`` in ``directory`` is absent or the project's
-    (:func:`owns_file`): a user's file of the same name is never replaced."""
-    for name in names:
-        target = Path(directory) / name
-        if (target.exists() or target.is_symlink()) and not owns_file(target):
-            raise ConfigError(f"{what} {directory}: {name} there was not written by this "
-                              "project; move it away or name another directory")
 
 
 def sha256(path):

@@ -25,9 +25,9 @@ def quote(value):
 
 def read_toml(path, what, hint=""):
     """Parse the TOML file ``path`` (a regular file of at most ``READ_LIMITS[what]`` bytes,
-    read by :func:`orchestrator.files.read_bounded`); ConfigError naming ``what`` it is if that
+    read by :func:`orchestrator.bounds.read_bounded`); ConfigError naming ``what`` it is if that
     fails."""
-    from orchestrator.files import read_bounded
+    from orchestrator.bounds import read_bounded
     data = read_bounded(path, what, hint=hint)
     try:
         return tomllib.loads(data.decode("utf-8"))

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "orchestrator"
-BASE = {"errors", "paths", "files", "defaults", "signals", "toolchain"}
+BASE = {"errors", "paths", "files", "defaults", "signals", "toolchain", "bounds"}
 # folder -> the folders it may import (besides the base layer); "top" is the API/config/CLI row
 MAY_IMPORT = {
     "base": set(),

@@ -409,12 +409,13 @@ def test_the_fmu_directory_is_the_projects_or_refused(fmu_dir, tmp_path):
 
 
 def test_claim_dir_makes_and_marks_an_absent_directory(tmp_path):
+    from orchestrator.cosim.fmu_store import claim_dir
     d = tmp_path / "a" / "b"
-    files.claim_dir(d, "fmus", "the FMU directory")
+    claim_dir(d, "fmus", "the FMU directory")
     assert json.loads((d / files.MARKER).read_text()) == {"written_by": "agv-cosim",
                                                           "kind": "fmus", "entries": []}
     with pytest.raises(files.ConfigError, match="holds the result of another command"):
-        files.claim_dir(d, "animate", "somewhere")
+        claim_dir(d, "animate", "somewhere")
 
 
 def test_a_refused_partial_names_the_users_file_not_the_projects(fmu_dir, tmp_path):

@@ -15,7 +15,8 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
-from orchestrator.errors import FmuFileError
+from orchestrator import files
+from orchestrator.errors import ConfigError, FmuFileError
 from orchestrator.files import atomic_write, sha256
 from orchestrator.paths import FMU_DIR, SOURCES_DIR, relative
 
@@ -36,7 +37,7 @@ PYTHON_FMUS = {
 CHECKSUMS = "sha256"  # the manifest's table of installed files' checksums
 
 
-KIND = "fmus"  # the kind of the FMU directory's marker (orchestrator.files.claim_dir)
+KIND = "fmus"  # the kind of the FMU directory's marker (claim_dir)
 LOCK = ".lock"
 
 
@@ -69,11 +70,67 @@ def _manifest_json(fmu_dir):
     return isinstance(data, dict) and isinstance(data.get(CHECKSUMS), dict)
 
 
+def _staging_entry(path):
+    """True for a staging or temporary directory of this project (its owner marker's token
+    in its name), live or stale."""
+    try:
+        m = json.loads(files._read(Path(path) / files.OWNER))
+        return (isinstance(m, dict) and m.get("written_by") == "agv-cosim"
+                and isinstance(m.get("token"), str) and m["token"][:12] in Path(path).name)
+    except ValueError:
+        return False
+
+
+def claim_dir(path, kind, what, adoptable=lambda p: False):
+    """The directory ``path`` as one this project may write files of ``kind`` into: made and
+    marked if absent; else it must carry a marker of ``kind``, or be empty, or hold only
+    entries ``adoptable(path)`` says are the project's (an unmarked directory of an older
+    version), and is marked then. Anything else is a one-line ConfigError naming ``what`` and
+    one entry that is not the project's; nothing is written into it."""
+    p = Path(path)
+    if p.is_symlink() or (p.exists() and not p.is_dir()):
+        raise ConfigError(f"{what} {path}: exists and is not a directory")
+    try:
+        if not p.exists():
+            p.mkdir(parents=True, exist_ok=True)
+        m = files._marker_of(p)
+        if m is not None:
+            if m.get("kind") != kind:
+                raise ConfigError(f"{what} {path}: holds the result of another command "
+                                  f"({m.get('kind')}, not {kind}); name another directory")
+            return p
+        foreign = sorted(e.name for e in os.scandir(p)
+                         if not _staging_entry(e.path) and not adoptable(Path(e.path)))
+        if foreign:
+            raise ConfigError(f"{what} {path}: the directory holds files this project did not "
+                              f"write (e.g. {foreign[0]!r}); name a new or empty directory, or "
+                              "one this project made")
+        with files._directory_lock(p):
+            if files._marker_of(p) is None:
+                entries = [e for e in os.listdir(p) if not _staging_entry(p / e)]
+                files.atomic_write(p / files.MARKER, (json.dumps(
+                    {"written_by": "agv-cosim", "kind": kind, "entries": sorted(entries)},
+                    indent=1, sort_keys=True) + "\n").encode())
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot write into it "
+                          f"({exc.strerror or exc})") from None
+    return p
+
+
+def check_replaceable(directory, names, what):
+    """ConfigError unless each of ``names`` in ``directory`` is absent or the project's
+    (:func:`owns_file`): a user's file of the same name is never replaced."""
+    for name in names:
+        target = Path(directory) / name
+        if (target.exists() or target.is_symlink()) and not files.owns_file(target):
+            raise ConfigError(f"{what} {directory}: {name} there was not written by this "
+                              "project; move it away or name another directory")
+
+
 def claim(fmu_dir=FMU_DIR, names=()):
     """``fmu_dir`` as the project's FMU directory (made and marked if absent:
-    :func:`orchestrator.files.claim_dir`), refused in one line if it holds what the project did
+    :func:`claim_dir`), refused in one line if it holds what the project did
     not write, or if one of ``names`` (the FMUs about to be installed) there is a user's file."""
-    from orchestrator.files import check_replaceable, claim_dir
     claim_dir(fmu_dir, KIND, _where(fmu_dir), _adoptable)
     check_replaceable(fmu_dir, list(names), _where(fmu_dir))
     return Path(fmu_dir)

@@ -174,7 +174,7 @@ def load_track(result_dir, label=None):
     if absent:
         raise ConfigError(f"{where}: not a result directory of this project (no "
                           f"{' and no '.join(absent)}; `run` writes both)")
-    from orchestrator.files import open_bounded, read_bounded
+    from orchestrator.bounds import open_bounded, read_bounded
     try:
         record = json.loads(read_bounded(mj, "metrics.json").decode("utf-8"))
         with open_bounded(ts, "timeseries.csv") as f:

@@ -44,7 +44,8 @@ def finished_in(partial):
     """The finished runs an earlier ``<out>.partial/`` of this project holds (0 if none or
     not readable as one: bounded read)."""
     from orchestrator.errors import ConfigError
-    from orchestrator.files import owns_file, read_bounded
+    from orchestrator.bounds import read_bounded
+    from orchestrator.files import owns_file
     rows = Path(partial) / "rows.json"
     if not owns_file(rows):
         return 0

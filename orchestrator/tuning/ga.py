@@ -322,7 +322,7 @@ def save_checkpoint(path, state):
 
 def load_checkpoint(path):
     """The state :func:`save_checkpoint` wrote (ConfigError if missing or not one)."""
-    from orchestrator.files import read_bounded
+    from orchestrator.bounds import read_bounded
     if not Path(path).exists() and not Path(path).is_symlink():
         raise ConfigError(f"--resume: no checkpoint at {path} (run once without --resume)")
     raw = read_bounded(path, "checkpoint")  # a regular file, at most READ_LIMITS["checkpoint"]
