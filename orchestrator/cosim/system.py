@@ -9,7 +9,7 @@ Besides the connections that carry signals every step, a system declares what ha
 once, before the first step:
 
 - ``start_pose`` (:class:`StartPose`): how the plant's initial pose follows from the
-  planner's first point, one of the readings in ``START_POSES`` (README, "Model choices");
+  planner's first point, one of the readings in ``START_POSES`` (docs/choices.md);
 - ``links``: parameters that take another component's parameter value unless set
   explicitly (the planner's sensor offset ``a`` is the tracker's ``a``), applied only when
   both components have the parameter.
@@ -83,13 +83,16 @@ class Tracker:
     the tracker takes from the plant unless set (when both have them); ``offset_terms``:
     the controlled point's offset ahead of the drive-unit axle for the start pose
     (:class:`StartPose`), ``axle_terms`` that of the axle of the pose the tracker controls
-    (none: the drive unit's own)."""
+    (none: the drive unit's own); ``steers_axle``: the tracker steers its pose's axle, not
+    the controlled point, so a second guidance sensor (component ``steered``, ``a = 0``)
+    takes the guidance error there too (the error definition ``guidance-steered``)."""
 
     fmu: str
     pose: tuple = ("x_h", "y_h", "phi_h")
     links: tuple = ()
     offset_terms: tuple = (("tracker.a", 1.0),)
     axle_terms: tuple = ()
+    steers_axle: bool = False
 
 
 TRICYCLE_LINKS = (("plant.L_b", "tracker.L_b"), ("plant.gamma_min", "tracker.gamma_min"),
@@ -106,7 +109,7 @@ CONTROLLERS = {
     # the standard geometric trackers (sources/agv_laws/geometric.py): pure pursuit steers
     # the drive unit towards the planner's look-ahead point x_la, y_la; Stanley steers the
     # controlled point with e_gui and phi_gui (both wired by name)
-    "pure-pursuit": Tracker("PurePursuitTracker.fmu"),
+    "pure-pursuit": Tracker("PurePursuitTracker.fmu", steers_axle=True),
     "stanley": Tracker("StanleyTracker.fmu"),
 }
 # parameters every Figure 2 system links (when both ends have them, orchestrator.cosim.wiring):
@@ -117,9 +120,12 @@ FIGURE2_LINKS = (("tracker.a", "planner.a"), ("tracker.L_ahead", "planner.L_ahea
 # point: fed by name before the planner's); the planner keeps reading the true pose, so its
 # e_gui, the headline guidance error, stays the true one. "guidance" takes every path
 # parameter of the planner and the tracker's offsets.
-GUIDANCE_LINKS = tuple((f"planner.{p}", f"guidance.{p}") for p in
-                       ("curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v")) + (
+PATH_PARAMETERS = ("curve", "a_cir", "a_eli", "b_eli", "a_lem", "V_amp", "omega_v")
+GUIDANCE_LINKS = tuple((f"planner.{p}", f"guidance.{p}") for p in PATH_PARAMETERS) + (
     ("tracker.a", "guidance.a"), ("tracker.L_ahead", "guidance.L_ahead"))
+# A tracker that steers its axle (Tracker.steers_axle) has a second guidance sensor,
+# "steered", on the true pose with a = 0: its e_gui is the guidance error at the axle
+STEERED_LINKS = tuple((f"planner.{p}", f"steered.{p}") for p in PATH_PARAMETERS)
 ERROR_COLUMNS = {name: tuple(col.split(".")) for name, col in ERRORS.items()}  # (comp, var)
 ERROR_SIGNAL = {"tracking": 1, "guidance": 2}  # the PID's error_signal for each error
 assert set(ERROR_COLUMNS) == set(OPTION["error"].choices)
@@ -158,7 +164,7 @@ class StartPose:
         return x_d - offset * math.cos(phi0), y_d - offset * math.sin(phi0), phi0
 
 
-# The readings of the initial pose (README, "Model choices"; the evidence in results/paper).
+# The readings of the initial pose (docs/choices.md; the evidence in results/paper).
 START_POSES = {
     "axle-zero": StartPose("zero", "axle"),  # (A) drive-unit axle on the first point, heading 0
     "point-zero": StartPose("zero", "controlled"),  # (B) controlled point on it, heading 0
@@ -195,6 +201,7 @@ class System:
     settings: dict = field(default_factory=dict)  # what the configuration layer resolved
     feeders: tuple = ()  # components whose outputs feed unconnected inputs of the same name
     optional: list = field(default_factory=list)  # connections applied if the target has the input
+    fixed: dict = field(default_factory=dict)  # curve parameter -> its trajectory (check_fixed)
 
     def copy(self):
         return copy.deepcopy(self)
@@ -262,6 +269,11 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         optional = [_conn((f"sensor.{m}", f"tracker.{v}")) for m, v in zip(measured, tr.pose)]
         links += GUIDANCE_LINKS
         feeders = ("guidance",) + FEEDERS
+    if tr.steers_axle:  # a measurement only: nothing reads it
+        comps.append(Component("steered", os.path.join(d, name("TrajectoryPlanner.fmu")),
+                               {"curve": TRAJECTORIES[trajectory], "a": 0.0}))
+        pairs += [(f"plant.{v}", f"steered.{s}") for v, s in zip(tr.pose, SENSOR_INPUTS)]
+        links += STEERED_LINKS
     sp = START_POSES[start]
     return System(
         optional=optional,
@@ -274,6 +286,7 @@ def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_
         label=f"{trajectory}-{controller}" + ("-sensor" if sensor else "")
         + ("" if fmus == "python" else f"-{fmus}"),
         feeders=feeders,
+        fixed={f"{c.name}.curve": trajectory for c in comps if "curve" in c.parameters},
     )
 
 
@@ -293,13 +306,15 @@ def check_trajectories(names):
 
 
 def topological_order(system):
-    """Component order for Gauss-Seidel: each block after the blocks it reads from,
-    except that the outputs of loop breakers count as values of the previous step."""
+    """Component order for Gauss-Seidel: each block after the blocks it reads from, except
+    that the outputs of loop breakers count as values of the previous step."""
     names = list(system.components)
     deps = {n: set() for n in names}
     for c in system.connections:
-        if c.src not in system.loop_breakers and c.src != c.dst:
+        if c.src not in system.loop_breakers:
             deps[c.dst].add(c.src)
+    for n in (n for n in names if n in deps[n]):  # a block that feeds itself: a loop of one
+        raise ConfigError(f"algebraic loop: {n} feeds its own input; declare {n} a loop breaker")
     order = []
     while len(order) < len(names):
         ready = [n for n in names if n not in order and deps[n] <= set(order)]

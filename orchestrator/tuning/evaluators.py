@@ -14,13 +14,14 @@ writes them into a private temporary directory once and removes it when it exits
 Dask by default starts a LocalCluster with one single-threaded worker process per core
 (dashboard off), and stops it afterwards. ``scheduler="tcp://HOST:PORT"`` (or ``tls://``
 with ``security=`` Dask's own TLS options) uses an existing cluster. A scheduler runs
-whatever its clients send: connect only to one you trust (README, "Trust").
+whatever its clients send: connect only to one you trust (docs/failures.md, "Trust").
 A worker that dies takes its running tasks with it: they are resubmitted (``RETRIES``
 times) on the workers left; a lost cluster is a :class:`ClusterError` (exit code 1).
 """
 
 import atexit
 import hashlib
+import logging
 import os
 import shutil
 import sys
@@ -40,6 +41,15 @@ SCHEMES = ("tcp://", "tls://")
 
 class ClusterError(AgvCosimError):
     """The Dask cluster could not be reached or lost the work of a batch."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A signal stopped a batch (an evaluator's call): ``done`` maps the position of each item
+    that had finished to its result, so a caller can keep them (``sweep``)."""
+
+    def __init__(self, done):
+        super().__init__()
+        self.done = done
 
 
 def pack_fmus(system):
@@ -113,7 +123,13 @@ class LocalEvaluator:
         self.shipped, self.blobs = pack_fmus(system)
 
     def __call__(self, items):
-        return [run_task(self.task, self.shipped, self.blobs, item) for item in items]
+        results = []
+        try:
+            for item in items:
+                results.append(run_task(self.task, self.shipped, self.blobs, item))
+        except KeyboardInterrupt:
+            raise Interrupted(dict(enumerate(results))) from None
+        return results
 
     def close(self):
         pass
@@ -138,11 +154,10 @@ def dask_client(workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT, s
     """``(client, cluster)``: a client of ``scheduler``, or of a new LocalCluster with
     ``workers`` single-threaded worker processes (default one per core) and no dashboard
     (``cluster`` is None for an existing scheduler)."""
-    import logging
-
     import dask
     from distributed import Client, LocalCluster
     check_scheduler(scheduler, connect_timeout, security)
+    _drop_interrupted_sync_noise()
     if scheduler:
         try:
             return Client(scheduler, timeout=connect_timeout, set_as_default=False,
@@ -189,20 +204,30 @@ class DaskEvaluator:
         [self.blobs] = self.client.scatter([raw], broadcast=True, hash=False)
 
     def __call__(self, items):
-        """Results of ``items`` in order; unfinished ones are resubmitted after a worker dies."""
+        """Results of ``items`` in order; unfinished ones are resubmitted after a worker dies.
+        A signal cancels what is left and raises :class:`Interrupted` with what finished.
+
+        The results are collected as each finishes (``as_completed``, waited for in this
+        thread), not by ``client.gather``: a KeyboardInterrupt inside gather abandons its
+        coroutine on the client's event loop, whose waits then fail when the futures are
+        cancelled ("Task exception was never retrieved"), and loses the finished results."""
+        from distributed import as_completed
         results = [None] * len(items)
+        finished = set()
         todo = list(range(len(items)))
         for attempt in range(self.RETRIES + 1):
             futures = self.client.map(run_task, [self.task] * len(todo),
                                       [self.shipped] * len(todo), [self.blobs] * len(todo),
                                       [items[i] for i in todo], pure=False)
+            where = {f.key: i for i, f in zip(todo, futures)}
             try:
-                for i, r in zip(todo, self.client.gather(futures)):
-                    results[i] = r
+                for f in as_completed(futures, loop=self.client.loop):
+                    results[where[f.key]] = f.result()
+                    finished.add(where[f.key])
                 return results
             except KeyboardInterrupt:
                 self.client.cancel(futures)
-                raise
+                raise Interrupted({i: results[i] for i in sorted(finished)}) from None
             except Exception as exc:
                 left = []
                 for i, f in zip(todo, futures):
@@ -281,7 +306,31 @@ def map_tasks(func, items, workers=None, on_result=None):
             cluster.close()
 
 
+class _InterruptedSyncNoise(logging.Filter):
+    """Drops the one record distributed's own defect makes when a blocking call is broken
+    into (Ctrl-C, SIGTERM): the cancel callback of ``distributed.utils.sync`` reads its
+    ``future`` before it is bound and tornado logs that NameError, with a traceback, from
+    the loop thread, while the interruption itself is handled and reported."""
+
+    def filter(self, record):
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, NameError) and exc.__traceback__ is not None:
+            tb = exc.__traceback__
+            while tb.tb_next is not None:
+                tb = tb.tb_next
+            code = tb.tb_frame.f_code
+            if code.co_name == "cancel" and code.co_filename.endswith(
+                    os.path.join("distributed", "utils.py")):
+                return False
+        return True
+
+
+def _drop_interrupted_sync_noise():
+    log = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _InterruptedSyncNoise) for f in log.filters):
+        log.addFilter(_InterruptedSyncNoise())
+
+
 def _quiet():
-    import logging
     for name in ("distributed", "tornado", "asyncio"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
