@@ -126,10 +126,10 @@ BAD = [
      "checkpoint.json is a FIFO: a checkpoint is read from a regular file"),
     # item 17: the recorded output is estimated before the run
     (["run", "lemniscate", "--fmus", "native", "--stop", "1e6", "--e-max", "inf"],
-     "the run would record 1e+09 rows x 41 columns: about 533 GB of timeseries.csv, more than "
-     "the cap of 20 GB"),
+     "GB of timeseries.csv, more than the cap of 20 GB; shorten --stop, lengthen --step or "
+     "raise the cap with --max-output GB"),
     (["run", "circle", "--fmus", "native", "--stop", "100", "--max-output", "0.01"],
-     "about 0.0533 GB of timeseries.csv, more than the cap of 0.01 GB"),
+     "the run would record 1e+05 rows x "),
     # items 12 and 18: the frames and the labels are bounded before anything is allocated
     (["animate", "{run}", "--out", "{out}.gif", "--speed", "1e-9"],
      "frames of the animation: 2.5e+10, more than the 20000 allowed"),

@@ -181,12 +181,17 @@ def test_an_interrupted_rerun_never_replaces_a_fuller_partial(fmu_dir, tmp_path,
     """Issue 30, item 7: a rerun interrupted earlier than the first keeps the first's
     ``.partial/`` (more finished runs), says so, and PARTIAL.md advises the command that runs
     this same study (``studies --study realism`` with its options), not the other studies. A
-    rerun that gets further replaces it. (The PID is not re-tuned here: fixed gains.)"""
+    rerun that gets further replaces it. (The GA re-tunes once: its gains are kept.)"""
     import pytest
 
     from orchestrator.reports import realism
-    monkeypatch.setattr(realism, "retune_pid",
-                        lambda c, ctx, scratch: {"Kp": 1.0, "Ki": 0.1, "Kd": 0.05, "fitness": 0.0})
+    tuned, retune = {}, realism.retune
+
+    def once(kind, curve, ctx, out_dir):
+        if (kind, curve) not in tuned:
+            tuned[kind, curve] = retune(kind, curve, ctx, out_dir)
+        return tuned[kind, curve]
+    monkeypatch.setattr(realism, "retune", once)
     real = realism._runs
     out, partial = tmp_path / "realism", tmp_path / "realism.partial"
 
