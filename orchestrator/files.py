@@ -34,10 +34,10 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from orchestrator.bounds import MiB, read_bounded
 from orchestrator.errors import ConfigError, OutputError
 
 MARKER = ".agv-cosim"  # in every result directory: what the project wrote there
-
 
 def atomic_write(path, data):
     """Write bytes to ``path`` through a temporary file and ``os.replace``. The temporary file
@@ -310,9 +310,12 @@ def check_output_dir(path, option="--out", kind=None):
                           f"({marker_kind(p)}, not {kind}); choose a new directory name")
     if p.is_dir() and not written_by_project(p):
         try:
-            sample = sorted(set(os.listdir(p)) - {MARKER})[:1]
+            entries = set(os.listdir(p)) - {MARKER}
         except OSError:  # an unreadable directory: nothing of it can be shown
-            sample = []
+            entries = set()
+        listed = set((_marker_of(p) or {}).get("entries", ()))
+        # name an entry the marker does not list (the user's file), not one it does
+        sample = sorted(entries - listed)[:1] or sorted(entries)[:1]
         what = f"e.g. {sample[0]!r}; " if sample else ""
         raise ConfigError(f"{option} {path}: the directory holds files this project did not "
                           f"write ({what}a result directory carries the marker {MARKER} "
@@ -406,6 +409,78 @@ def swap_into_place(tmp, target, kind=None):
                 os.replace(aside, target)
             if not aside.exists():
                 shutil.rmtree(old, ignore_errors=True)
+
+
+# ------------------------------------------------------------------ files in directories
+# The one rule for every file the project writes or replaces: it is the project's only if
+# the marker of its directory lists its name and, where it records one, the SHA-256 of the
+# bytes the project wrote (a token no text inside a user's file can carry; a file the user
+# wrote over ours no longer has it): result directories (atomic_dir), the FMU directory and
+# loose files (record_file) alike.
+
+
+def _marker_of(directory):
+    """The marker of ``directory`` as a dict, or None if it has none that this project wrote
+    (bounded read: a marker is small)."""
+    p = Path(directory) / MARKER
+    if p.is_symlink() or not p.is_file():
+        return None
+    try:
+        m = json.loads(read_bounded(p, "marker", 4 * MiB).decode("utf-8"))
+    except (ConfigError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(m, dict) or m.get("written_by") != "agv-cosim" or \
+            not isinstance(m.get("entries"), list) or \
+            not all(isinstance(e, str) for e in m["entries"]):
+        return None
+    digests = m.get("sha256")
+    m["sha256"] = {k: v for k, v in digests.items() if isinstance(v, str)} \
+        if isinstance(digests, dict) else {}
+    return m
+
+
+def owns_file(path):
+    """True if the file at ``path`` is one this project wrote (the rule above): a regular
+    file (not a link) that its directory's marker lists, with the digest the marker records
+    for it, if any."""
+    p = Path(path)
+    if p.is_symlink() or not p.is_file():
+        return False
+    m = _marker_of(p.parent)
+    if m is None or p.name not in m["entries"]:
+        return False
+    want = m["sha256"].get(p.name)
+    return want is None or sha256(p) == want
+
+
+@contextmanager
+def _directory_lock(directory):
+    fd = os.open(directory, os.O_RDONLY)  # the directory itself: no lock file
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def record_file(path, digest=True, kind="animate"):
+    """Add the file ``path`` to its directory's marker: its name and, with ``digest``, the
+    SHA-256 of what it holds once written (a loose file: an animation); without, the name
+    only, listed before the file is written (a file in a directory the project made: the FMU
+    directory, whose manifest holds the checksums). A directory without a marker gets one of
+    ``kind`` (a result directory keeps its own). Under a lock on the directory."""
+    p = Path(os.path.abspath(path))
+    with _directory_lock(p.parent):
+        m = _marker_of(p.parent) or {"written_by": "agv-cosim", "kind": kind, "entries": [],
+                                     "sha256": {}}
+        if p.name in m["entries"] and not digest:
+            return  # listed already
+        m["entries"] = sorted(set(m["entries"]) | {p.name})
+        if digest:
+            m["sha256"][p.name] = sha256(p)
+        if not m["sha256"]:
+            m.pop("sha256", None)
+        atomic_write(p.parent / MARKER, (json.dumps(m, indent=1, sort_keys=True) + "\n").encode())
 
 
 def sha256(path):
