@@ -133,8 +133,8 @@ def test_a_small_study_runs_end_to_end(fmu_dir, tmp_path):
     assert saved["tune_ga"] == {"population": 4, "generations": 1, "seed": 1}
     lines = (out / "realism.csv").read_text().splitlines()
     # one row a run: 6 controllers x (2 seeds + 1 nominal), 6 K x (2 + 1), 3 PID scales x 2,
-    # 4 K_gamma x 2, 2 LPC forms x 6 ablation parts x 2 (K: 6 values)
-    assert len(lines) - 1 == 6 * 3 + 6 * 3 + 3 * 2 + 4 * 2 + 2 * 6 * 2
+    # 4 K_gamma x 2, 2 LPC forms x 7 ablation parts x 2 (K: 6 values)
+    assert len(lines) - 1 == 6 * 3 + 6 * 3 + 3 * 2 + 4 * 2 + 2 * 7 * 2
     assert "| curve | controller | peak wheel speed | peak yaw rate |" in md
     assert "| lemniscate | lpc-tuned |" in md
     assert "| part of the scenario | lpc | lpc-tricycle |" in md

@@ -14,7 +14,7 @@ Over several noise seeds, on the three curves (every run from the scenario, with
 - ``pid_scale``: the re-tuned PID at 1, 2, 4 x its gains (does claim 9 survive?);
 - ``K_gamma``: the tricycle form's steering-loop gain under the rate limit;
 - ``ablation``: both LPC forms with each part of the scenario alone (pose sensor, torque
-  limit, steering rate, steering stop), none and all: which part costs what.
+  limit, steering rate, steering stop, wheel speed), none and all: which part costs what.
 
 Each run is one evaluator task (:mod:`orchestrator.tuning.evaluators`: in this process or
 on Dask, as ``tune``). :func:`run_realism` computes the rows;
@@ -51,6 +51,7 @@ _OFF = {  # what turns each part of the scenario off
     "torque limit": {"pi_left.M_max": _FREE, "pi_right.M_max": _FREE},
     "steering rate": {"plant.gamma_rate_max": _FREE},
     "steering stop": {"plant.gamma_min": -_FREE, "plant.gamma_max": _FREE},
+    "wheel speed": {"plant.v_wheel_max": _FREE},
 }
 # the ablation: each part of the scenario alone, none and all (the overrides of each)
 ABLATION = {"none": {k: v for off in _OFF.values() for k, v in off.items()},
