@@ -1,4 +1,4 @@
-"""``animate`` and ``run --animate``: frames from the options, poses from the rows, geometry
+"""``animate``: frames from the options, poses from the rows, geometry
 from the run's recorded parameters, bad input refused with nothing written.
 
 The runs are short (1-2 s) on the native FMUs (bitwise the pythonfmu runs, 30 x faster).
@@ -198,13 +198,14 @@ def test_geometry_follows_the_run_s_parameters(runs):
         assert math.hypot(wx[1] - wx[0], wy[1] - wy[0]) == pytest.approx(2 * 0.06, abs=1e-12)
 
 
-def test_run_animate_renders_the_run_it_wrote(fmu_dir, tmp_path):
+def test_animate_renders_the_run_it_reads(fmu_dir, tmp_path):
     out, gif = tmp_path / "run", tmp_path / "run.gif"
     proc = cli("run", "lemniscate", "--fmus", "native", "--stop", "1", "--out", str(out),
-               "--no-plot", "--animate", str(gif), "--fps", "10")
+               "--no-plot")
     assert proc.returncode == 0, proc.stderr
+    assert cli("animate", str(out), "--out", str(gif), "--fps", "10").returncode == 0
     assert gif_frames(gif) == (10, 1000)  # floor(0.999 * 10) + 1 frames of 100 ms
-    again = tmp_path / "again.gif"  # the same as `animate` of the directory, byte for byte
+    again = tmp_path / "again.gif"  # the same command, the same bytes
     assert cli("animate", str(out), "--out", str(again), "--fps", "10").returncode == 0
     assert again.read_bytes() == gif.read_bytes()
     # a second render replaces the file it wrote (it carries the project's marker)
@@ -267,7 +268,7 @@ def _drop_parameter(src, dst, comp, name):
     ("user-file", "the file exists and was not written by this project"),
     ("fps", "--fps must be a finite number > 0"),
     ("start", "--start 99 is outside the recorded time"),
-    ("run-suffix", "unknown suffix '.avi'"),
+    ("run-animate", "unrecognized arguments: --animate"),  # removed in 0.2.0: `animate`
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(runs, tmp_path, case, message):
     src, bad = runs["lpc"], tmp_path / "bad"
@@ -299,8 +300,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(runs, tmp_path, case, 
     elif case == "start":
         args += ["--start", "99"]
     before = sorted(p.name for p in tmp_path.iterdir())
-    if case == "run-suffix":
-        out = tmp_path / "out.avi"
+    if case == "run-animate":
         proc = cli("run", "lemniscate", "--fmus", "native", "--stop", "1", "--out",
                    str(tmp_path / "never"), "--animate", str(out))
     else:

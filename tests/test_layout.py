@@ -76,24 +76,53 @@ def test_imports_point_down(module):
     assert not bad, f"{module} ({mine}) imports {bad}; {mine} may import {sorted(allowed)}"
 
 
-def test_no_import_cycle_at_module_level():
-    """Module-level imports form no cycle (a cycle breaks as soon as one of them is imported
-    first); function-level imports are lazy on purpose and left out."""
-    graph = {m: {n for n, top in imports(p) if top and n in MODULES and n != m}
-             for m, p in MODULES.items()}
+def import_cycle(graph):
+    """The first import cycle of ``graph`` (``{module: {modules it imports}}``) as a list
+    ``[a, b, ..., a]``, or None."""
     state = {}
 
     def visit(m, trail):
         if state.get(m) == "done":
-            return
-        assert state.get(m) != "open", f"import cycle: {' -> '.join(trail + [m])}"
+            return None
+        if state.get(m) == "open":
+            return trail[trail.index(m):] + [m]
         state[m] = "open"
         for n in sorted(graph[m]):
-            visit(n, trail + [m])
+            found = visit(n, trail + [m])
+            if found:
+                return found
         state[m] = "done"
+        return None
 
     for m in sorted(graph):
-        visit(m, [])
+        found = visit(m, [])
+        if found:
+            return found
+    return None
+
+
+def import_graph(modules=None):
+    """Every orchestrator import of every module, at module level and inside functions."""
+    modules = MODULES if modules is None else modules
+    return {m: {n for n, _ in imports(p) if n in modules and n != m} for m, p in modules.items()}
+
+
+def test_no_import_cycle():
+    """No import cycle, counting imports inside functions (a lazy import that climbs back to
+    a module importing this one is a cycle all the same: the two cannot be read apart)."""
+    cycle = import_cycle(import_graph())
+    assert cycle is None, f"import cycle: {' -> '.join(cycle)}"
+
+
+def test_a_cycle_through_a_function_level_import_is_seen(tmp_path):
+    """The check itself: a cycle closed only by an import inside a function is found."""
+    pkg = tmp_path / "orchestrator"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("import orchestrator.b\n")
+    (pkg / "b.py").write_text("def f():\n    from orchestrator.a import x\n")
+    modules = {"orchestrator.a": pkg / "a.py", "orchestrator.b": pkg / "b.py"}
+    assert import_cycle(import_graph(modules)) == ["orchestrator.a", "orchestrator.b",
+                                                   "orchestrator.a"]
 
 
 def test_sizes():

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.cli import make_parser, system_options
+from orchestrator.cli import make_parser
+from orchestrator.commands.options import system_options
 from orchestrator.config import make_system
 from orchestrator.cosim.system import topological_order, validate
 from orchestrator.cosim.figure2 import figure2_system

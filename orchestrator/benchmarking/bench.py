@@ -1,4 +1,4 @@
-"""``python -m orchestrator bench``: speed and memory of the master against the FMI floor.
+"""``python -m orchestrator dev bench``: speed and memory of the master against the FMI floor.
 
 Prints, in one run on this machine:
 
@@ -17,6 +17,9 @@ Prints, in one run on this machine:
 - the render time of a 1000-frame animation (:mod:`orchestrator.benchmarking.bench_animate`);
 - the native FMUs beside these (:mod:`orchestrator.benchmarking.bench_native`): the same run, its
   process, the monolithic plain-Python reference, libcosim and Ecos on the same FMUs.
+
+The worker functions import what they measure inside themselves, on purpose: each runs in
+a fresh subprocess whose memory and time it measures.
 
 (Over 400 lines: the workers and the one report that prints every figure in order; the
 native-FMU measurements live in :mod:`orchestrator.benchmarking.bench_native`.)
@@ -37,7 +40,11 @@ import sys
 import time
 from pathlib import Path
 
+from orchestrator.benchmarking import bench_animate, bench_native
 from orchestrator.benchmarking.floor import floor_loop, mark, process_time
+from orchestrator.building import build as fmu_build
+from orchestrator.files import atomic_write
+from orchestrator.outputs.results import command_line, git_commit, versions
 from orchestrator.errors import BuildError, ConfigError
 from orchestrator.paths import BUILD_DIR, FMU_DIR, ROOT
 
@@ -48,33 +55,6 @@ REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedCon
              "AgvPlant")
 OUTER = ("planner", "tracker", "ik")  # the blocks that may step slower (multi-rate)
 TARGETS = {"loop_s": 1.0, "process_s": 2.5, "master_ratio": 1.3, "rss_mb": 300.0}
-
-
-def register(subparsers):
-    p = subparsers.add_parser(
-        "bench", help="time the 40 s lemniscate run against the FMI floor; peak memory",
-        description="Speed and memory benchmark (see orchestrator/benchmarking/bench.py). Each part runs "
-                    "in its own subprocess; timings are the best of --repeat runs.")
-    p.add_argument("--quick", action="store_true",
-                   help="smoke run: 1 repeat, instrumented pass, floor and memory over 5 s "
-                        "simulated, no stock-floor line, no process timing, no one-hour run")
-    p.add_argument("--repeat", type=int, default=None, help="repeats per timing (default 3)")
-    p.add_argument("--hour", type=float, default=3600.0, metavar="SECONDS",
-                   help="simulated time of the long memory run (default 3600)")
-    p.add_argument("--no-hour", action="store_true", help="skip the long memory run")
-    p.add_argument("--no-stock", action="store_true",
-                   help="skip the floor with pythonfmu's own get/set (reference line)")
-    p.add_argument("--every", type=int, default=10, metavar="N",
-                   help="outer-loop multiple for the multi-rate comparison (default 10)")
-    p.add_argument("--fmus", choices=("both", "python", "native"), default="both",
-                   help="the FMU sets to measure: both side by side (default), only the "
-                        "pythonfmu set, or only the native set (orchestrator/benchmarking/bench_native.py)")
-    p.add_argument("--no-native", action="store_true", help="the same as --fmus python")
-    p.add_argument("--animation", action="store_true",
-                   help="only the render time of a 1000-frame animation (bench_animate.py)")
-    p.add_argument("--json", metavar="FILE",
-                   help="also write every figure, the targets, versions and git commit to FILE")
-    p.set_defaults(func=cmd_bench)
 
 
 # ---------------------------------------------------------------- null FMUs
@@ -261,36 +241,42 @@ def _run_worker(task, payload):
 
 # ---------------------------------------------------------------- report
 
-def cmd_bench(args):
-    from orchestrator.building import build as fmu_build
-    repeat = args.repeat or (1 if args.quick else 3)
+def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=False, every=10,
+              fmus="both", animation=False, json_path=None):
+    """Measure and print every figure (``python -m orchestrator dev bench``); returns 0.
+
+    ``quick``: a smoke run (1 repeat, 5 s simulated, no stock floor, no process timing, no
+    one-hour run); ``repeat``: repeats per timing (default 3, 1 with ``quick``); ``hour``:
+    simulated seconds of the long memory run, skipped with ``no_hour``; ``no_stock``: skip
+    the floor with pythonfmu's own get/set; ``every``: the outer loop's multiple in the
+    multi-rate comparison; ``fmus``: ``both``, ``python`` or ``native``; ``animation``: only
+    the render time of an animation; ``json_path``: also write the figures there.
+    """
+    repeat = repeat or (1 if quick else 3)
     if repeat < 1:
         raise ConfigError(f"--repeat must be >= 1, got {repeat}")
-    if args.every < 1:
-        raise ConfigError(f"--every must be >= 1, got {args.every}")
-    if not (math.isfinite(args.hour) and args.hour > 0):
-        raise ConfigError(f"--hour must be finite and > 0, got {args.hour}")
-    if args.json and not Path(args.json).resolve().parent.is_dir():
-        raise ConfigError(f"--json: directory of {args.json} does not exist")
-    floor_stop = 5.0 if args.quick else 40.0  # [s] simulated, floor and instrumented pass
+    if every < 1:
+        raise ConfigError(f"--every must be >= 1, got {every}")
+    if not (math.isfinite(hour) and hour > 0):
+        raise ConfigError(f"--hour must be finite and > 0, got {hour}")
+    if json_path and not Path(json_path).resolve().parent.is_dir():
+        raise ConfigError(f"--json: directory of {json_path} does not exist")
+    floor_stop = 5.0 if quick else 40.0  # [s] simulated, floor and instrumented pass
     fmu_build.ensure_built(log=lambda m: print(m, file=sys.stderr))
-    fig = {"repeat": repeat, "quick": args.quick, "cpus": os.cpu_count()}  # for --json
+    fig = {"repeat": repeat, "quick": quick, "cpus": os.cpu_count()}  # for --json
     print(f"bench: {os.cpu_count()} CPU(s), Python {sys.version.split()[0]}, best of {repeat}")
-    fmus = "python" if args.no_native else args.fmus
-    from orchestrator.benchmarking import bench_animate
-    if args.animation:
-        bench_animate.report(_run_worker, repeat, args.quick, fig)
-        if args.json:
-            _write_json(args.json, fig)
+    if animation:
+        bench_animate.report(_run_worker, repeat, quick, fig)
+        if json_path:
+            _write_json(json_path, fig)
         return 0
     if fmus == "native":
-        from orchestrator.benchmarking import bench_native
-        bench_native.report(repeat, args.quick, fig)
-        if args.json:
-            _write_json(args.json, fig)
+        bench_native.report(repeat, quick, fig)
+        if json_path:
+            _write_json(json_path, fig)
         return 0
 
-    real = _run_worker("real", {"repeat": repeat, "every": args.every,
+    real = _run_worker("real", {"repeat": repeat, "every": every,
                                 "instrument_stop": floor_stop})
     loop, n = min(real["loop"]), real["n_steps"]
     us = loop / n * 1e6
@@ -310,18 +296,17 @@ def cmd_bench(args):
     fig.update(loop_s=loop, us_per_step=us, mae_m=real["mae"], python_loop_s=py,
                components_us={k: v / ni * 1e6 for k, v in comps.items()})
     mr = min(real["multirate_loop"])
-    fig.update(multirate_every=args.every, multirate_loop_s=mr, multirate_mae_m=real["multirate_mae"])
-    print(f"  outer loop every {args.every} ms ({', '.join(OUTER)}): loop {mr:.3f} s, "
+    fig.update(multirate_every=every, multirate_loop_s=mr, multirate_mae_m=real["multirate_mae"])
+    print(f"  outer loop every {every} ms ({', '.join(OUTER)}): loop {mr:.3f} s, "
           f"real-time factor {real['t_end'] / mr:.1f}, MAE {real['multirate_mae'] * 1e3:.4f} mm "
           f"({real['multirate_reason']})")
 
-    if not args.quick:
+    if not quick:
         pt = fig["process_s"] = process_time(repeat)
         print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
               f"[{mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
     if fmus == "both":
-        from orchestrator.benchmarking import bench_native
-        bench_native.report(repeat, args.quick, fig, real["mae"], us)
+        bench_native.report(repeat, quick, fig, real["mae"], us)
 
     paths = build_null_fmus(log=lambda m: print(m, file=sys.stderr))
     fl = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
@@ -340,7 +325,7 @@ def cmd_bench(args):
           f"(model, control law, outputs) is the {us - m_us:.1f} us/step above the master")
     print(f"  Python: raw ctypes calls from a Python loop {pf_us:.1f} us/step; our Python "
           f"loop {pm_us:.1f} us/step = {pm_us / pf_us:.2f} x that")
-    if not (args.quick or args.no_stock):
+    if not (quick or no_stock):
         sp = build_null_fmus(stock=True, log=lambda m: print(m, file=sys.stderr))
         st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop, "python": False,
                                    "paths": {m: str(p) for m, p in sp.items()}})
@@ -348,40 +333,36 @@ def cmd_bench(args):
         print(f"  reference: floor from C with pythonfmu's own get_real/set_real "
               f"{fig['stock_floor_us']:.1f} us/step")
 
-    short = floor_stop if args.quick else 40.0
+    short = floor_stop if quick else 40.0
     rss40 = _run_worker("rss", {"stop": short})
     fig.update(rss_short_stop_s=short, rss_short_mb=rss40["rss_peak_mb"])
     print(f"peak RSS, {short:g} s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
           f"(after imports {rss40['rss_before_mb']:.0f} MB)")
-    if not (args.quick or args.no_hour):
-        hr = _run_worker("rss", {"stop": args.hour})
-        fig.update(rss_long_stop_s=args.hour, rss_long_mb=hr["rss_peak_mb"])
-        print(f"peak RSS, {args.hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
+    if not (quick or no_hour):
+        hr = _run_worker("rss", {"stop": hour})
+        fig.update(rss_long_stop_s=hour, rss_long_mb=hr["rss_peak_mb"])
+        print(f"peak RSS, {hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
               f"loop {hr['loop']:.0f} s, write {hr['write_s']:.0f} s): {hr['rss_peak_mb']:.0f} MB "
               f"[{mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
-    bench_animate.report(_run_worker, repeat, args.quick, fig)
-    if args.json:
-        _write_json(args.json, fig)
+    bench_animate.report(_run_worker, repeat, quick, fig)
+    if json_path:
+        _write_json(json_path, fig)
     return 0
 
 
 def _write_json(path, fig):
     """The figures with the targets, whether each is met, versions and commit (atomic)."""
-    from orchestrator.outputs.results import command_line, git_commit, versions
     met = {key: fig[key] <= TARGETS[key]
            for key in ("loop_s", "master_ratio", "process_s") if key in fig}
     if "rss_long_mb" in fig:
         met["rss_mb"] = fig["rss_long_mb"] <= TARGETS["rss_mb"]
     if "animation_render_s" in fig:
-        from orchestrator.benchmarking.bench_animate import TARGET_S
-        met["animation_s"] = fig["animation_render_s"] / fig["animation_frames"] * 1000 <= TARGET_S
-    from orchestrator.benchmarking.bench_native import TARGETS as NATIVE
-    for key in NATIVE:
+        met["animation_s"] = fig["animation_render_s"] / fig["animation_frames"] * 1000 <= bench_animate.TARGET_S
+    for key in bench_native.TARGETS:
         if key in fig:
-            met[key] = fig[key] <= NATIVE[key]
-    record = {"figures": fig, "targets": {**TARGETS, **NATIVE}, "met": met, "versions": versions(),
+            met[key] = fig[key] <= bench_native.TARGETS[key]
+    record = {"figures": fig, "targets": {**TARGETS, **bench_native.TARGETS}, "met": met, "versions": versions(),
               "git_commit": git_commit(), "command": command_line()}
-    from orchestrator.files import atomic_write
     atomic_write(path, json.dumps(record, indent=1, sort_keys=True).encode())
     print(f"figures written to {path}")
 
@@ -390,4 +371,4 @@ if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
         from orchestrator.cosim.fmi import exit_process
         exit_process(_worker_main(sys.argv[2:]))
-    sys.exit("usage: python -m orchestrator bench (this module's --worker is internal)")
+    sys.exit("usage: python -m orchestrator dev bench (this module's --worker is internal)")

@@ -1,4 +1,4 @@
-"""The render time of an animation (``python -m orchestrator bench``; alone with
+"""The render time of an animation (``python -m orchestrator dev bench``; alone with
 ``bench --animation``): the 40 s lemniscate, simulated on the native FMUs and written as a
 result directory, rendered by :func:`orchestrator.outputs.animate.animate` into a GIF at
 the defaults (real time, 25 frames per second: 1000 frames), in a fresh subprocess. The

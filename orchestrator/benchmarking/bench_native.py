@@ -1,4 +1,4 @@
-"""The native-FMU part of ``python -m orchestrator bench`` (called by :mod:`orchestrator.benchmarking.bench`).
+"""The native-FMU part of ``python -m orchestrator dev bench`` (called by :mod:`orchestrator.benchmarking.bench`).
 
 Prints, beside the pythonfmu system's figures:
 
@@ -209,4 +209,4 @@ if __name__ == "__main__":
         task, payload = sys.argv[2], json.loads(sys.argv[3])
         print(json.dumps(WORKERS[task](payload)))
         exit_process(0)
-    sys.exit("usage: python -m orchestrator bench (this module's --worker is internal)")
+    sys.exit("usage: python -m orchestrator dev bench (this module's --worker is internal)")

@@ -1,4 +1,4 @@
-"""``bench-warm``: what warm starts from saved FMU states gain for ``tune`` and ``studies``.
+"""``dev bench-warm``: what warm starts from saved FMU states gain for ``tune`` and ``studies``.
 
 Each evaluation twice, cold (every run instantiates and initialises every FMU) and warm
 (``simulate(..., warm=True)``: every component whose FMU, parameters and stop time are those
@@ -87,28 +87,18 @@ def report(fmus, n, stop, f):
     return "\n".join(lines), f["same"]
 
 
-def cmd_bench_warm(args):
+def bench_warm(fmus="native", evaluations=10, stop=10.0):
+    """Print cold against warm evaluations (``python -m orchestrator dev bench-warm``);
+    returns 0 if every warm run was bitwise its cold twin, else 1."""
     from orchestrator.building import build
     from orchestrator.errors import ConfigError
-    if args.evaluations < 1 or not (0.0 < args.stop < 1e6):
+    if evaluations < 1 or not (0.0 < stop < 1e6):
         raise ConfigError("bench-warm: --evaluations must be >= 1 and --stop in (0, 1e6) s, "
-                          f"got {args.evaluations} and {args.stop}")
+                          f"got {evaluations} and {stop}")
     build.ensure_built()
-    text, same = report(args.fmus, args.evaluations, args.stop,
-                        measure(args.fmus, args.evaluations, args.stop))
+    text, same = report(fmus, evaluations, stop, measure(fmus, evaluations, stop))
     print(text)
     return 0 if same else 1
-
-
-def register(subparsers):
-    p = subparsers.add_parser(
-        "bench-warm", help="speed-up of tune/studies evaluations started from saved FMU states",
-        description="Cold versus warm evaluations (orchestrator/benchmarking/bench_warm.py).")
-    p.add_argument("--fmus", choices=("native", "python"), default="native")
-    p.add_argument("--evaluations", type=int, default=10, metavar="N")
-    p.add_argument("--stop", type=float, default=10.0, metavar="SECONDS",
-                   help="simulated time of each evaluation (default 10)")
-    p.set_defaults(func=cmd_bench_warm)
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--worker"]:

@@ -1,9 +1,12 @@
-"""Commands of the command line that live beside :mod:`orchestrator.cli` (argparse only).
+"""The commands of the command line, one module each (argparse only).
 
-Owns :mod:`.animate` (``animate``, ``run --animate``), :mod:`.sweep` (``sweep``,
-``sweep-bench``, ``trackers``), :mod:`.studies` (``studies``) and :mod:`.fmi_check`
-(``fmi-check``); :mod:`orchestrator.cli` registers them. Each turns its
-arguments into a keyword call of a library function, like the rest of the CLI.
+Owns one module per command (:mod:`.run`, :mod:`.wiring`, :mod:`.animate`, :mod:`.sweep`,
+:mod:`.build`, :mod:`.export_ssp`, :mod:`.tune`, :mod:`.paper`, :mod:`.studies`,
+:mod:`.trackers`, and :mod:`.dev` with the developer's tools and :mod:`.fmi_check`), each
+with a ``register(sub)`` that adds its parser and a ``cmd_*`` that turns the arguments into a
+keyword call of a library function; :mod:`.options` holds the option groups they share.
+:mod:`orchestrator.cli` registers them.
 
-May import: what the CLI may (the top row and every folder); nothing but the CLI imports it.
+May import: what the CLI may (the top row and every folder), never :mod:`orchestrator.cli`;
+nothing but the CLI imports it.
 """

@@ -1,4 +1,5 @@
-"""``fmi-check``: the built FMUs in the FMU Compliance Checker and fmusim (both external)."""
+"""``dev fmi-check``: the built FMUs in the FMU Compliance Checker and fmusim (both
+external); :mod:`.dev` registers it."""
 
 import os
 
@@ -15,16 +16,16 @@ def cmd_fmi_check(args):
     return 0 if ok else 1
 
 
-def register(sub):
-    """Add ``fmi-check`` to the subparsers ``sub``."""
-    p = sub.add_parser("fmi-check", help="run the FMU Compliance Checker and fmusim on every FMU",
-                       description="Run the FMU Compliance Checker (fmuCheck) and/or fmusim, "
-                                   "built outside this project (docs/fmi-notes.md), on every "
-                                   "FMU of the FMU directory over its DefaultExperiment, and "
-                                   "compare each native twin's output with its pythonfmu "
-                                   "FMU's and each CSV (columns, finite values) with the "
-                                   "project's own run of the FMU; print the table with "
-                                   "computed verdicts; exit 1 unless all passed.")
+HELP = "run the FMU Compliance Checker and fmusim on every FMU"
+DESCRIPTION = ("Run the FMU Compliance Checker (fmuCheck) and/or fmusim, built outside this "
+               "project (docs/fmi-notes.md), on every FMU of the FMU directory over its "
+               "DefaultExperiment, and compare each native twin's output with its pythonfmu "
+               "FMU's and each CSV (columns, finite values) with the project's own run of the "
+               "FMU; print the table with computed verdicts; exit 1 unless all passed.")
+
+
+def add_arguments(p):
+    """Add ``fmi-check``'s options to its parser ``p``."""
     p.add_argument("--checker", default=os.environ.get("AGV_FMUCHECK") or None, metavar="PATH",
                    help="the checker's executable (default $AGV_FMUCHECK)")
     p.add_argument("--fmusim", default=os.environ.get("AGV_FMUSIM") or None, metavar="PATH",

@@ -1,20 +1,26 @@
-"""The ``sweep``, ``sweep-bench`` and ``trackers`` commands (argparse only;
-:mod:`orchestrator.cli` holds the rest of the command line and registers these with
-:func:`register`)."""
+"""The ``sweep`` command: a grid of settings, one run per point (``sweep-bench`` is a
+developer command, :mod:`.dev`)."""
 
 import math
 import sys
 from pathlib import Path
 
+from orchestrator.commands.options import (EXIT_OK, add_cluster_options, add_system_options,
+                                           security, system_options)
 from orchestrator.config import parse_value
 from orchestrator.errors import ConfigError
+from orchestrator.files import check_output_dir
+from orchestrator.outputs.results import command_line, versions
+from orchestrator.paths import RESULTS_DIR, relative
+from orchestrator.signals import deferred_signals
+from orchestrator.tuning.sweep import SweepInterrupted, check_point_count, sweep
+from orchestrator.tuning.sweep_output import check_metric, partial_dir, write_partial, write_sweep
 
 
 def _grid(items):
     """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``).
     Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
     before a range's values are made)."""
-    from orchestrator.tuning.sweep import check_point_count
     specs = {}  # name -> [values] or (LOW, HIGH, N)
     for item in items or ():
         name, eq, values = item.partition("=")
@@ -43,14 +49,6 @@ def _grid(items):
 
 
 def cmd_sweep(args):
-    from orchestrator.cli import _security, system_options
-    from orchestrator.files import check_output_dir
-    from orchestrator.outputs.results import command_line, versions
-    from orchestrator.paths import RESULTS_DIR, relative
-    from orchestrator.signals import deferred_signals
-    from orchestrator.tuning.sweep import SweepInterrupted, sweep
-    from orchestrator.tuning.sweep_output import (check_metric, partial_dir, write_partial,
-                                                  write_sweep)
     grid = _grid(args.grid)
     axes = args.plot or list(grid)[:2]
     if len(axes) > 2:
@@ -70,7 +68,7 @@ def cmd_sweep(args):
         "command": command_line()}
     try:
         table = sweep(args.trajectory, grid, workers=args.workers, scheduler=args.scheduler,
-                      connect_timeout=args.connect_timeout, security=_security(args),
+                      connect_timeout=args.connect_timeout, security=security(args),
                       progress=not args.no_progress, **options)
     except SweepInterrupted as exc:  # the finished points go beside out, out is unchanged
         with deferred_signals():  # written whole
@@ -91,39 +89,11 @@ def cmd_sweep(args):
         print(f"lowest {args.metric}: {best[args.metric]:.5g} at "
               + ", ".join(f"{k} = {best[k]:g}" for k in grid))
     print(f"wrote {relative(out)} (sweep.csv, sweep.png, sweep.json)")
-    return 0
+    return EXIT_OK
 
 
-def cmd_sweep_bench(args):
-    from orchestrator.benchmarking.sweep_bench import sweep_bench
-    sweep_bench(points=args.points, workers=args.workers, fmus=args.fmus)
-    return 0
-
-
-def cmd_trackers(args):
-    from orchestrator.paths import relative
-    from orchestrator.reports.trackers import TRACKERS_DIR, run_trackers
-    out = Path(args.out) if args.out else TRACKERS_DIR
-    rows = run_trackers(out=out, fmus=args.fmus, gains=args.gains or "tuned",
-                        log=lambda m: print(m, file=sys.stderr))
-    print(f"wrote {relative(out)} ({len(rows)} runs: TRACKERS.md, trackers.csv, "
-          "trackers_paths.png)")
-    return 0 if all(r["completed"] for r in rows) else 1
-
-
-def register(sub, add_system_options, add_cluster_options, integer):
-    """Add ``sweep``, ``sweep-bench`` and ``trackers`` to the subparsers ``sub``."""
-    t = sub.add_parser("trackers", help="Table 3 with four controllers: LPC, PID, pure pursuit, "
-                                        "Stanley -> results/trackers/",
-                       description="Run the LPC, the PID, pure pursuit and Stanley on all three "
-                                   "curves (default reading, tuned gains) and write TRACKERS.md "
-                                   "(both error definitions, computed verdicts), trackers.csv and "
-                                   "trackers_paths.png.")
-    t.add_argument("--fmus", choices=("python", "native"), default="native",
-                   help="FMU set (default native: bitwise the python set's runs)")
-    t.add_argument("--gains", metavar="paper|tuned|FILE", help="gains file (default tuned)")
-    t.add_argument("--out", metavar="DIR", help="results directory (default results/trackers)")
-    t.set_defaults(func=cmd_trackers)
+def register(sub):
+    """Add ``sweep`` to the subparsers ``sub``."""
     p = sub.add_parser("sweep", help="run a grid of parameter settings; CSV table and plot",
                        description="Simulate every point of a grid of parameters (the Cartesian "
                                    "product of the --grid settings) on Dask workers or in this "
@@ -144,13 +114,3 @@ def register(sub, add_system_options, add_cluster_options, integer):
     p.add_argument("--out", metavar="DIR", help="results directory (default results/sweep-...)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
-    b = sub.add_parser("sweep-bench", help="points per second of a 100-point native sweep",
-                       description="Time a sweep of lemniscate points (tracker.K) and print "
-                                   "points per second against the goal of 20 (2 workers, "
-                                   "native FMUs, 100 points).")
-    b.add_argument("--points", type=integer, default=100, help="points (default 100)")
-    b.add_argument("--workers", type=integer, default=2, help="Dask workers (default 2; 0 = "
-                                                              "in this process)")
-    b.add_argument("--fmus", choices=("python", "native"), default="native",
-                   help="FMU set (default native)")
-    b.set_defaults(func=cmd_sweep_bench)

@@ -32,12 +32,12 @@ from dataclasses import dataclass, field
 from orchestrator.cosim.binaries import check_module_clashes
 from orchestrator.cosim.fmi import FmuFile
 from orchestrator.cosim.fmu_store import check_installed
-from orchestrator.cosim.values import INT_RANGE, check_value, positive_finite  # noqa: F401  (API)
+from orchestrator.cosim.values import (INT_RANGE, TRAJECTORIES, check_value,  # noqa: F401  (API)
+                                       positive_finite)
 from orchestrator.cosim.wiring import Connection, applied_links, wire  # noqa: F401  (Connection: API)
 from orchestrator.defaults import OPTION
 from orchestrator.errors import ConfigError, FmuFileError
 
-TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve
 # Each Python FMU's native (C) twin: same interface, same numbers (orchestrator.building.build_c)
 NATIVE_TWINS = {
     "TrajectoryPlanner.fmu": "TrajectoryPlannerC.fmu",

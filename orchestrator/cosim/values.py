@@ -6,6 +6,9 @@ import sys
 
 from orchestrator.errors import ConfigError
 
+TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve (cosim.system
+# re-exports it; declared here so that check_fixed needs no import of system.py: no cycle)
+
 INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
 
 
@@ -60,7 +63,6 @@ def check_fixed(system, name, value, what="parameter"):
     system's own choice fixed (``System.fixed``: a curve parameter of the Figure 2 system is
     its trajectory's, and a run or a sweep labelled ``lemniscate`` must run the lemniscate).
     Every setting of a run (``make_system``) and of a sweep's points passes here."""
-    from orchestrator.cosim.system import TRAJECTORIES
     if name not in system.fixed:
         return
     trajectory = system.fixed[name]
