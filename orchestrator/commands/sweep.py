@@ -13,24 +13,29 @@ from orchestrator.files import check_output_dir
 from orchestrator.outputs.results import command_line, versions
 from orchestrator.paths import RESULTS_DIR, relative
 from orchestrator.signals import deferred_signals
-from orchestrator.tuning.sweep import SweepInterrupted, check_point_count, sweep
-from orchestrator.tuning.sweep_output import check_metric, partial_dir, write_partial, write_sweep
+from orchestrator.tuning.sweep import AXES, SweepInterrupted, check_point_count, sweep
+from orchestrator.tuning.sweep_output import (check_metric, partial_dir, shown_value,
+                                              write_partial, write_sweep)
 
 
 def _grid(items):
-    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``).
-    Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
+    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``);
+    ``controller=lpc,pid`` and ``tracker=A.fmu,B.fmu`` keep their values as text (names and
+    paths, checked by the sweep). Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
     before a range's values are made)."""
     specs = {}  # name -> [values] or (LOW, HIGH, N)
     for item in items or ():
         name, eq, values = item.partition("=")
         name = name.strip()
         if not eq or not name or not values.strip():
-            raise ConfigError(f"--grid expects COMP.VAR=V1,V2,... or COMP.VAR=LOW:HIGH:N, got {item!r}")
+            raise ConfigError(f"--grid expects COMP.VAR=V1,V2,... or COMP.VAR=LOW:HIGH:N (or "
+                              f"controller=NAME,... or tracker=PATH.fmu,...), got {item!r}")
         if name in specs:
             raise ConfigError(f"--grid {name} is given twice; give each setting once, with all "
                               "its values (V1,V2,... or LOW:HIGH:N)")
-        if values.count(":") == 2:
+        if name in AXES:
+            specs[name] = [v.strip() for v in values.split(",")]
+        elif values.count(":") == 2:
             lo, hi, n = (parse_value(v) for v in values.split(":"))
             if not isinstance(n, int) or n < 1:
                 raise ConfigError(f"--grid {name}: N of LOW:HIGH:N must be an integer >= 1, got {n!r}")
@@ -87,7 +92,7 @@ def cmd_sweep(args):
           f"({rate:.1f} points/s); {int(table['completed'].sum())} completed", file=sys.stderr)
     if best is not None:
         print(f"lowest {args.metric}: {best[args.metric]:.5g} at "
-              + ", ".join(f"{k} = {best[k]:g}" for k in grid))
+              + ", ".join(f"{k} = {shown_value(best[k])}" for k in grid))
     print(f"wrote {relative(out)} (sweep.csv, sweep.png, sweep.json)")
     return EXIT_OK
 
@@ -103,8 +108,9 @@ def register(sub):
     add_system_options(p)
     add_cluster_options(p)
     p.add_argument("--grid", action="append", default=[], metavar="COMP.VAR=V1,V2,...",
-                   help="a swept parameter (or held input) and its values, or LOW:HIGH:N "
-                        "(repeatable; the last varies fastest)")
+                   help="a swept parameter (or held input) and its values, or LOW:HIGH:N; "
+                        "or controller=NAME,NAME,... or tracker=PATH.fmu,... (repeatable; "
+                        "the last varies fastest)")
     p.add_argument("--metric", default="guidance.MAE",
                    help="the plotted metric, <guidance|tracking>.<MAE|RMSE|ME|STD|MAX|YAR> "
                         "(default guidance.MAE)")

@@ -11,14 +11,31 @@ computed from them), ``trackers.csv`` and ``trackers_paths.png``. The comparison
 construction: the same GA budget for every tuned gain, gains on a bound marked, the guidance
 error also taken at the point each controller steers (``STEERED``), and no tracking-error
 verdict for a controller without along-track feedback (``ALONG_FEEDBACK``).
+
+A tracker of the user's own joins with ``add={label: FMU path}`` (``--add LABEL=PATH.fmu``):
+it replaces the tracker of the LPC's Figure 2 system (wired by name) and gets a row on every
+curve; ``tune={label: {parameter: (low, high)}}`` first tunes its parameters per curve by
+:func:`orchestrator.tuning.tune.tune` with the same fitness (44) and GA budget
+(:data:`orchestrator.tuning.ga.DEFAULTS`) as the built-in rows. ``scenario`` (a TOML file)
+applies to every run; with ``seeds``, every row is run once per seed (``sensor.seed``) and
+its metrics are the means over the seeds (``completed`` only if every seed's run completed).
 """
 
 import csv
 import io
+import math
+import tempfile
 import time
+from pathlib import Path
 
-from orchestrator.cosim.system import TRAJECTORIES
+from orchestrator.api import simulate
+from orchestrator.cosim.system import TRAJECTORIES, check_trajectories
+from orchestrator.errors import ConfigError
+from orchestrator.files import atomic_dir, check_output_dir
+from orchestrator.outputs.results import versions
 from orchestrator.paths import RESULTS_DIR
+from orchestrator.tuning.gains import TRACKER_GAINS, load_gains
+from orchestrator.tuning.tune import TRACKER, tune as ga_tune
 
 CONTROLLERS = ("lpc", "lpc-tuned", "pid", "pure-pursuit", "stanley")  # the built-in rows
 NAMES = {"lpc": "LPC (26), paper K", "lpc-tuned": "LPC (26), tuned", "pid": "PID (43)",
@@ -48,7 +65,6 @@ WHAT = {"guidance": "guidance error at the controlled point a (distance from the
 def tuned_gains(gains, controller, curve):
     """``{gain: (value, (low, high))}`` of the gains file's ``[controller.curve]`` table
     (its bounds as recorded there), or {} without one."""
-    from orchestrator.tuning.gains import TRACKER_GAINS, load_gains
     table = load_gains(gains).get(controller, {}).get(curve)
     if not table:
         return {}
@@ -67,8 +83,9 @@ def at_bound(value, bounds):
     return width == width and (value - lo <= BOUND_SHARE * width or hi - value <= BOUND_SHARE * width)
 
 
-def _entries(curve, gains, add):
-    """``(row key, simulate keywords, tuned gains)`` of every row on ``curve``."""
+def _entries(curve, gains, add, tuned_yours=None):
+    """``(row key, simulate keywords, tuned gains)`` of every row on ``curve``
+    (``tuned_yours``: ``{label: {gain: (value, bounds)}}`` of the user's tuned trackers)."""
     out = []
     for key in CONTROLLERS:
         ctl = CONTROLLER_OF.get(key, key)
@@ -80,34 +97,102 @@ def _entries(curve, gains, add):
             kw["parameters"] = {f"tracker.{g}": v for g, (v, _) in tuned.items()}
         out.append((key, kw, tuned))
     for label, path in (add or {}).items():
-        out.append((label, {"controller": "lpc", "replace": {"tracker": str(path)}, "gains": gains}, {}))
+        kw = {"controller": "lpc", "replace": {"tracker": str(path)}, "gains": gains}
+        tuned = (tuned_yours or {}).get(label, {})
+        if tuned:
+            kw["parameters"] = {f"tracker.{g}": v for g, (v, _) in tuned.items()}
+        out.append((label, kw, tuned))
     return out
 
 
+def _check(add, tune, seeds):
+    """ConfigError on a bad ``add``, ``tune`` or ``seeds`` (before anything runs)."""
+    for label, path in (add or {}).items():
+        if not label or label in CONTROLLERS or label == "ref":
+            raise ConfigError(f"--add {label}={path}: the label must be new (not one of "
+                              f"{', '.join(CONTROLLERS)})")
+        if Path(path).suffix != ".fmu" or not Path(path).is_file():
+            raise ConfigError(f"--add {label}={path}: no such FMU file (expected PATH.fmu)")
+    for label, bounds in (tune or {}).items():
+        if label not in (add or {}):
+            raise ConfigError(f"--tune {label}: no tracker added under that label (--add "
+                              f"{label}=PATH.fmu); added: {', '.join(add or {}) or 'none'}")
+        if not bounds:
+            raise ConfigError(f"--tune {label}: give LABEL.param=LOW:HIGH for each parameter")
+    if seeds is not None:
+        seeds = list(seeds)
+        if not seeds or any(isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in seeds):
+            raise ConfigError(f"seeds must be a non-empty list of integers >= 0, got {seeds!r}")
+    return seeds
+
+
+def _tune_yours(curves, add, tune, fmus, gains, scenario, workers, log):
+    """``{curve: {label: {gain: (value, bounds)}}}``: the user's trackers tuned per curve by
+    fitness (44) with the GA's default budget (the built-in rows' budget)."""
+    out = {c: {} for c in curves}
+    for label, bounds in (tune or {}).items():
+        for curve in curves:
+            with tempfile.TemporaryDirectory(prefix="agv-tune-") as tmp:
+                r = ga_tune(TRACKER, curve, out=f"{tmp}/tune", bounds=bounds, workers=workers,
+                            progress=False, log=log, fmus=fmus, gains=gains,
+                            scenario=scenario, replace={"tracker": str(add[label])})
+            out[curve][label] = {g: (v, tuple(bounds[g])) for g, v in r["best"].items()}
+            log(f"{curve:>10} {label:>14}: tuned " + ", ".join(f"{g} {v:.4g}" for g, v in r["best"].items()))
+    return out
+
+
+def _run(curve, kw, fmus, scenario, seeds):
+    """The runs of one row: one, or one per seed (``sensor.seed``)."""
+    if scenario is not None:
+        kw = dict(kw, scenario=scenario)
+    if seeds is None:
+        return [simulate(curve, fmus=fmus, **kw)]
+    return [simulate(curve, fmus=fmus, **dict(kw, parameters={**kw.get("parameters", {}),
+                                                               "sensor.seed": seed}))
+            for seed in seeds]
+
+
+def _mean(dicts):
+    """The mean over runs of ``{definition: {metric: value}}``."""
+    return {d: {k: math.fsum(x[d][k] for x in dicts) / len(dicts) for k in dicts[0][d]}
+            for d in dicts[0]}
+
+
 def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tuned",
-                 log=print, add=None):
+                 log=print, add=None, tune=None, scenario=None, seeds=None, workers=None):
     """Run every controller on every curve, write ``out`` (default ``results/trackers``);
-    return the rows (one per curve and controller). ``add``: ``{label: FMU path}``, trackers
-    of the user's own that replace the tracker of the LPC's Figure 2 system (wired by name)."""
-    from orchestrator.api import simulate
-    from orchestrator.files import atomic_dir, check_output_dir
-    from orchestrator.outputs.results import versions
+    return the rows (one per curve and controller).
+
+    ``add``: ``{label: FMU path}``, trackers of the user's own that replace the tracker of
+    the LPC's Figure 2 system (wired by name); ``tune``: ``{label: {parameter: (low,
+    high)}}``, the added trackers' parameters to tune per curve first (fitness (44), the GA
+    budget of the built-in rows, on ``workers`` as :func:`orchestrator.tuning.tune.tune`);
+    ``scenario``: a scenario file for every run; ``seeds``: run each row once per
+    ``sensor.seed`` and report the means of its metrics over the seeds."""
+    curves = tuple(curves)
+    check_trajectories(curves)
+    seeds = _check(add, tune, seeds)
     out = TRACKERS_DIR if out is None else out
     check_output_dir(out)
     t0 = time.perf_counter()
+    tuned_yours = _tune_yours(curves, add, tune, fmus, gains, scenario, workers, log)
     rows, paths = [], {}
     for curve in curves:
-        for key, kw, tuned in _entries(curve, gains, add):
-            run = simulate(curve, fmus=fmus, **kw)
-            names = GAINS.get(key, ())
-            row = {"trajectory": curve, "controller": key, "completed": run.completed,
-                   "reason": run.reason, "t_end": run.t_end,
+        for key, kw, tuned in _entries(curve, gains, add, tuned_yours[curve]):
+            runs = _run(curve, kw, fmus, scenario, seeds)
+            run = runs[0]
+            names = GAINS.get(key, tuple(tuned))
+            failed = [r for r in runs if not r.completed]
+            row = {"trajectory": curve, "controller": key, "completed": not failed,
+                   "reason": (failed or runs)[0].reason, "t_end": min(r.t_end for r in runs),
                    "gains": {k: run.parameters["tracker"][k] for k in names},
                    "at_bound": sorted(g for g, (v, b) in tuned.items() if at_bound(v, b)),
                    "steered": STEERED.get(key, "point a"),
                    "along_feedback": ALONG_FEEDBACK.get(key)}
-            errors = dict(run.errors)
-            late = dict(run.errors_late)
+            if seeds is not None:
+                row["seeds"] = len(runs)
+            errors = _mean([r.errors for r in runs])
+            late = _mean([r.errors_late for r in runs])
             steered = "guidance-steered" if "guidance-steered" in errors else "guidance"
             errors["guidance-steered"], late["guidance-steered"] = errors[steered], late[steered]
             for definition in DEFINITIONS:
@@ -121,8 +206,9 @@ def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tun
     wall = time.perf_counter() - t0
     with atomic_dir(out) as tmp:
         (tmp / "trackers.csv").write_text(_csv(rows))
-        (tmp / "TRACKERS.md").write_text(markdown(rows, curves, gains, fmus, wall, versions()))
-        _plot(paths, curves, tmp / "trackers_paths.png", [k for k, _, _ in _entries(curves[0], gains, add)])
+        (tmp / "TRACKERS.md").write_text(markdown(rows, curves, gains, fmus, wall, versions(),
+                                                  scenario, seeds))
+        _plot(paths, curves, tmp / "trackers_paths.png", list(dict.fromkeys(r["controller"] for r in rows)))
     return rows
 
 
@@ -172,7 +258,7 @@ def _gains_text(r):
     return ", ".join(f"{k} {v:.4g}" + (" †" if k in r["at_bound"] else "") for k, v in r["gains"].items())
 
 
-def markdown(rows, curves, gains, fmus, wall, versions):
+def markdown(rows, curves, gains, fmus, wall, versions, scenario=None, seeds=None):
     """TRACKERS.md: Table 3 with every controller and its computed verdicts."""
     keys = list(dict.fromkeys(r["controller"] for r in rows))
     L = ["# Table 3 with every controller", "",
@@ -187,7 +273,10 @@ def markdown(rows, curves, gains, fmus, wall, versions):
          f"{100 * BOUND_SHARE:g} % of its bounds' width from a bound. The {fmus} FMU set (bitwise "
          "the other set's runs). Numbers in cm, YAR in rad/s; \"late\" is after the start-up "
          "(t > 5 s). Every verdict is computed from the numbers in the tables. Companion of "
-         "[../paper/REPORT.md](../paper/REPORT.md) and [../paper/table3.md](../paper/table3.md).", ""]
+         "[../paper/REPORT.md](../paper/REPORT.md) and [../paper/table3.md](../paper/table3.md)."
+         + (f" Every run under the scenario `{scenario}`." if scenario else "")
+         + (f" Each row is the mean over {len(seeds)} runs, sensor.seed "
+            f"{', '.join(str(k) for k in seeds)}." if seeds else ""), ""]
     by = {(r["trajectory"], r["controller"]): r for r in rows}
     for definition in DEFINITIONS:
         L += [f"## {WHAT[definition][0].upper() + WHAT[definition][1:]}", ""]
@@ -256,6 +345,8 @@ def _plot(paths, curves, path, keys):
         x, y = paths[(c, "ref")]
         ax.plot(x, y, color="0.6", lw=3, label="reference hd(t)")
         for key in keys:
+            if (c, key) not in paths:
+                continue
             x, y = paths[(c, key)]
             ax.plot(x, y, lw=1, label=_name(key))
         ax.set_title(f"{c}: drive-unit path")

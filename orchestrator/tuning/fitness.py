@@ -26,20 +26,22 @@ reason the run ended.
 
 import numpy as np
 
+from orchestrator.cosim.master import InitError, simulate
 from orchestrator.cosim.system import E_MAX
+from orchestrator.tuning.ga import DEFAULT_BOUNDS
 
 # genes of each kind -> the component parameters they set
 PI_COMPONENTS = ("pi_left", "pi_right")  # the PI gains are the same in both wheels' PIs
 
 
-def genes_of(kind):
+def genes_of(kind, names=None):
     """``((gain, components), ...)`` of a tuning ``kind`` in the order of its bounds
-    (:data:`orchestrator.tuning.ga.DEFAULT_BOUNDS`, where each kind's genes are declared):
-    the PI's gains go to both wheels' PIs, a tracker's to the tracker (pure pursuit's
-    L_ahead is linked to planner.L_ahead)."""
-    from orchestrator.tuning.ga import DEFAULT_BOUNDS
+    (:data:`orchestrator.tuning.ga.DEFAULT_BOUNDS`, where each kind's genes are declared, or
+    ``names`` for a kind without defaults: a tracker of the user's own): the PI's gains go to
+    both wheels' PIs, a tracker's to the tracker (pure pursuit's L_ahead is linked to
+    planner.L_ahead)."""
     comps = PI_COMPONENTS if kind == "pi" else ("tracker",)
-    return tuple((name, comps) for name in DEFAULT_BOUNDS[kind])
+    return tuple((name, comps) for name in (DEFAULT_BOUNDS[kind] if names is None else names))
 
 
 def lost_penalty(t_end, t_sim):
@@ -68,16 +70,15 @@ def fitness_19(u, v_h, h, t_sim, completed, t_end=None):
     return float(np.sum(np.abs(u - v_h)) * h / t_sim)
 
 
-def set_genes(system, kind, genes):
+def set_genes(system, kind, genes, names=None):
     """Write the gene values into the component parameters of ``system`` (in place)."""
-    for (name, comps), value in zip(genes_of(kind), genes):
+    for (name, comps), value in zip(genes_of(kind, names), genes):
         for comp in comps:
             system.components[comp].parameters[name] = float(value)
 
 
 def run_fitness(system, kind):
     """Simulate ``system`` once; return ``(fitness, reason, t_end)``."""
-    from orchestrator.cosim.master import InitError, simulate
     try:
         result = simulate(system, record=True, warm=True)  # orchestrator.cosim.warm
     except InitError:  # an FMU refused the gains: as bad as losing the track at t = 0
@@ -96,7 +97,8 @@ def run_fitness(system, kind):
 
 def evaluate_genes(system, item):
     """The task of a tuning evaluation (:mod:`orchestrator.tuning.evaluators`): ``item = (kind,
-    genes)``; returns ``(fitness, reason, t_end)``."""
-    kind, genes = item
-    set_genes(system, kind, genes)
+    genes)`` (or ``(kind, genes, names)`` for a kind without default bounds); returns
+    ``(fitness, reason, t_end)``."""
+    kind, genes, *names = item
+    set_genes(system, kind, genes, names[0] if names else None)
     return run_fitness(system, kind)

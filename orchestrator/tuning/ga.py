@@ -63,10 +63,16 @@ CHECKPOINT_FORMAT = "agv-cosim GA checkpoint 1"
 
 
 def parse_bounds(kind, items):
-    """Default bounds of ``kind`` updated by ``{name: (low, high)}``; ConfigError on bad input."""
-    bounds = dict(DEFAULT_BOUNDS[kind])
+    """Default bounds of ``kind`` updated by ``{name: (low, high)}``; ConfigError on bad input.
+    A kind without defaults (``tracker``: the parameters of a tracker of the user's own)
+    takes the names and bounds of ``items`` as they are, and needs at least one."""
+    known = kind in DEFAULT_BOUNDS
+    bounds = dict(DEFAULT_BOUNDS.get(kind, {}))
+    if not known and not items:
+        raise ConfigError(f"tune {kind} needs the bounds of every parameter it tunes, e.g. "
+                          "bounds={'K': (0.1, 10)} (--bounds K=0.1:10)")
     for name, rng in (items or {}).items():
-        if name not in bounds:
+        if known and name not in bounds:
             raise ConfigError(f"bounds: unknown gain {name!r} for {kind}; expected one of "
                               f"{', '.join(bounds)}")
         try:

@@ -21,19 +21,37 @@ the last key fastest, or the list as given): the settings, ``completed``, ``reas
 or that fails is a row (``completed`` False, ``reason`` ``rejected``, ``fault``, ...), not an
 exception; bad names or values, and a grid of more than :data:`MAX_POINTS` points, are a
 ConfigError before anything runs (or is allocated: :func:`check_point_count`).
+
+Two settings choose the system rather than a parameter (:data:`AXES`): ``controller`` (a
+controller's name, as ``make_system``'s) and ``tracker`` (the path of an FMU that replaces
+the tracker, as ``replace={"tracker": path}``). The points of each combination of the two run
+as one sweep of their own system (one evaluator each, in the order of first appearance);
+their rows come back in the order of the points, with the name or the path as given.
 """
 
 import itertools
 import math
 import time
+from pathlib import Path
 
+from orchestrator.building import build as fmu_build
+from orchestrator.config import make_system
+from orchestrator.cosim import fmu_store
+from orchestrator.cosim.master import InitError, simulate
+from orchestrator.cosim.system import split_name, validate
+from orchestrator.cosim.values import check_fixed, check_value
+from orchestrator.defaults import OPTION
 from orchestrator.errors import ConfigError
+from orchestrator.outputs.metrics import all_metrics
+from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, Interrupted, check_scheduler,
+                                            evaluator)
 
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
 POINTS_PER_CHUNK = 10  # points of one Dask task (amortises the task overhead, ~ms each)
 # the most points of one sweep (the API's and the CLI's): 10^5 rows of the table are about
 # 100 MB and, at 20 points/s, more than an hour; a bigger grid is several sweeps
 MAX_POINTS = 100_000
+AXES = ("controller", "tracker")  # settings that choose the system: a name, an FMU path
 
 
 def check_point_count(counts):
@@ -79,11 +97,11 @@ def points_of(grid):
 def _check_points(system, points):
     """ConfigError unless every setting names a parameter or input of the system's FMUs and
     every value suits its type (checked once, before any simulation)."""
-    from orchestrator.cosim.system import split_name, validate
-    from orchestrator.cosim.values import check_fixed, check_value
     files = validate(system.copy())
     for point in points:
         for name, value in point.items():
+            if name in AXES:
+                continue  # checked by _check_axis
             comp, var = split_name(name, "sweep setting")
             check_fixed(system, name, value, "sweep setting")
             if comp not in files:
@@ -97,10 +115,44 @@ def _check_points(system, points):
             check_value(comp, var, v, value)
 
 
+def _check_axis(name, value):
+    """ConfigError unless ``value`` suits the system-choosing setting ``name``."""
+    if name == "controller":
+        choices = OPTION["controller"].choices
+        if not isinstance(value, str) or value not in choices:
+            raise ConfigError(f"sweep setting controller = {value!r}: expected a controller "
+                              f"name, one of {', '.join(choices)}")
+    else:
+        if not isinstance(value, (str, Path)) or Path(value).suffix != ".fmu":
+            raise ConfigError(f"sweep setting tracker = {value!r}: expected the path of a "
+                              "tracker FMU (PATH.fmu)")
+        if not Path(value).is_file():
+            raise ConfigError(f"sweep setting tracker = {str(value)!r}: no such FMU file")
+
+
+def _groups(points, options):
+    """``[(make_system keywords, [(index, point without the AXES)])]``: the points grouped
+    by their ``controller`` and ``tracker`` (each value checked), in order of appearance."""
+    groups = {}
+    for i, point in enumerate(points):
+        for name in AXES:
+            if name in point:
+                _check_axis(name, point[name])
+        key = tuple(str(point[n]) if n in point else None for n in AXES)
+        groups.setdefault(key, []).append((i, {k: v for k, v in point.items() if k not in AXES}))
+    out = []
+    for (controller, tracker), items in groups.items():
+        kw = dict(options)
+        if controller is not None:
+            kw["controller"] = controller
+        if tracker is not None:
+            kw["replace"] = {**(options.get("replace") or {}), "tracker": tracker}
+        out.append((kw, items))
+    return out
+
+
 def run_point(system, point, loop="auto"):
     """One point on a copy of ``system``: its row (settings, outcome, metrics)."""
-    from orchestrator.cosim.master import InitError, simulate
-    from orchestrator.outputs.metrics import all_metrics
     sysm = system.copy()
     for name, value in point.items():
         comp, _, var = name.partition(".")
@@ -157,7 +209,9 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         ``circle``, ``ellipse`` or ``lemniscate`` (or given by ``scenario``).
     grid : mapping or list
         ``{"comp.var": [values], ...}`` (Cartesian product, the last key fastest) or a list of
-        ``{"comp.var": value}`` points; any parameter, or an input to hold constant.
+        ``{"comp.var": value}`` points; any parameter, or an input to hold constant; also
+        ``controller`` (names, e.g. ``["lpc", "pid"]``) and ``tracker`` (paths of tracker
+        FMUs that replace the tracker), each combination on a system of its own.
     workers : int, optional
         Local Dask worker processes (default one per core); ``0`` runs in this process.
     scheduler : str, optional
@@ -191,64 +245,66 @@ def sweep(trajectory=None, grid=None, *, workers=None, scheduler=None, connect_t
         cancelled, and its ``table`` holds the rows of the points that finished. In this
         process every point is its own batch, so each finished point is kept.
     """
-    from orchestrator.config import make_system
-    from orchestrator.cosim import fmu_store
-    from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, Interrupted, check_scheduler,
-                                                evaluator)
     points = points_of(grid)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ConfigError(f"chunk must be an integer >= 1, got {chunk!r}")
     timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
     check_scheduler(scheduler, timeout, security)
-    system = make_system(trajectory, **options)
-    if build and fmu_store.uses_project_fmus(system):
-        from orchestrator.building import build as B
-        B.ensure_built()
+    groups = [(make_system(trajectory, **kw), items) for kw, items in _groups(points, options)]
+    if build and any(fmu_store.uses_project_fmus(system) for system, _ in groups):
+        fmu_build.ensure_built()
     with fmu_store.fmu_lock(shared=True):
-        _check_points(system, points)
-    t_start = time.perf_counter()
-    ev = evaluator(system, run_chunk, workers, scheduler, timeout, security)
-    t0 = time.perf_counter()
-    if ev.n_workers == 0:  # in this process a chunk saves nothing: one point per batch
-        chunk = 1
-    items = list(enumerate(points))
-    chunks = [(loop, items[k:k + chunk]) for k in range(0, len(items), chunk)]
+        for system, items in groups:  # every point of every system, before anything runs
+            _check_points(system, [p for _, p in items])
     rows = [None] * len(points)
     bar = _bar(len(points), progress)
+    t0 = time.perf_counter()
+    startup, where = 0.0, []
 
     def keep(done):
         for i, row in done:
-            rows[i] = row
+            rows[i] = {**points[i], **row}  # the point's settings as given, axes first
         if bar is not None:
             bar.update(len(done))
+    ev = None
     try:
-        wave = max(1, ev.n_workers * 2)  # chunks per batch: the bar moves between batches
-        for k in range(0, len(chunks), wave):
-            for done in ev(chunks[k:k + wave]):
-                keep(done)
+        for system, items in groups:
+            t1 = time.perf_counter()
+            ev = evaluator(system, run_chunk, workers, scheduler, timeout, security)
+            startup += time.perf_counter() - t1
+            where.append(ev.where)
+            size = 1 if ev.n_workers == 0 else chunk  # in this process: a point per batch
+            chunks = [(loop, items[k:k + size]) for k in range(0, len(items), size)]
+            wave = max(1, ev.n_workers * 2)  # chunks per batch: the bar moves between batches
+            for k in range(0, len(chunks), wave):
+                for done in ev(chunks[k:k + wave]):
+                    keep(done)
+            ev.close()
+            ev = None
     except KeyboardInterrupt as exc:  # keep every finished point
         for done in (exc.done.values() if isinstance(exc, Interrupted) else ()):
             keep(done)
-        raise SweepInterrupted(_table([r for r in rows if r is not None], points, ev, t0,
-                                      t_start), len(points)) from None
+        raise SweepInterrupted(_table([r for r in rows if r is not None], points, where, t0,
+                                      startup), len(points)) from None
     finally:
-        ev.close()
+        if ev is not None:
+            ev.close()
         if bar is not None:
             bar.close()
-    return _table(rows, points, ev, t0, t_start)
+    return _table(rows, points, where, t0, startup)
 
 
-def _table(rows, points, ev, t0, t_start):
-    import pandas as pd
+def _table(rows, points, where, t0, startup):
+    import pandas as pd  # start-up time: pandas only when a table is made
     table = pd.DataFrame(rows, columns=columns(points) if not rows else None)
-    table.attrs["wall"] = time.perf_counter() - t0
-    table.attrs["startup"] = t0 - t_start
-    table.attrs["where"] = ev.where
+    table.attrs["wall"] = time.perf_counter() - t0 - startup
+    table.attrs["startup"] = startup
+    table.attrs["where"] = ", ".join(dict.fromkeys(where)) or "nowhere"
     return table
 
 
 def _bar(total, progress):
     if not progress:
         return None
-    from tqdm import tqdm
+    from tqdm import tqdm  # only with a progress bar
     return tqdm(total=total, unit="point", desc="sweep", leave=False)

@@ -60,6 +60,11 @@ def write_partial(table, partial, total, record):
     return partial
 
 
+def shown_value(value):
+    """A setting's value as printed: a number by ``:g``, a name or a path as it is."""
+    return f"{value:g}" if isinstance(value, (int, float)) else str(value)
+
+
 def plot_sweep(table, metric, axes, path):
     """``metric`` over the first axis; one line per value of the second axis if given.
     Points that did not complete are drawn as crosses at their metric (or not at all)."""
@@ -71,7 +76,7 @@ def plot_sweep(table, metric, axes, path):
     groups = [(None, table)] if len(axes) == 1 else list(table.groupby(axes[1], sort=True))
     for value, part in groups:
         part = part.sort_values(x)
-        label = None if value is None else f"{axes[1]} = {value:g}"
+        label = None if value is None else f"{axes[1]} = {shown_value(value)}"
         line, = ax.plot(part[x], part[metric], marker="o", ms=3, label=label)
         bad = part[~part["completed"].astype(bool)]
         if len(bad):

@@ -17,18 +17,30 @@ evaluation.
 import json
 import math
 import os
+import random
 import sys
 import time
 from pathlib import Path
 
-from orchestrator.cosim.system import TRAJECTORIES
+from orchestrator.building import build as fmu_build
+from orchestrator.config import make_system
+from orchestrator.cosim import fmu_store
+from orchestrator.cosim.system import TRAJECTORIES, validate
 from orchestrator.errors import ConfigError
-from orchestrator.files import atomic_write, check_output_dir, mark
+from orchestrator.files import atomic_write, check_output_dir, mark, sha256
+from orchestrator.outputs.results import command_line, jsonable, versions
 from orchestrator.paths import RESULTS_DIR, relative
+from orchestrator.signals import deferred_signals
 from orchestrator.tuning import ga
+from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, ClusterError, DaskEvaluator,
+                                            check_scheduler, evaluator)
+from orchestrator.tuning.fitness import evaluate_genes
+from orchestrator.tuning.gains import (format_gains, gains_path, load_gains, merge_gains, numbers,
+                                       section)
 
 KINDS = ("pid", "pi", "pure-pursuit", "stanley", "lpc", "lpc-tricycle")  # pi: the PI gains;
 # else a tracker's, by (44)
+TRACKER = "tracker"  # the system's tracker as it is (a replaced one): the parameters bounds names
 TRACKER_NAMES = {"pid": "PID", "pure-pursuit": "pure pursuit", "stanley": "Stanley",
                  "lpc": "Lyapunov (differential)", "lpc-tricycle": "Lyapunov (tricycle)"}
 OUTPUTS = ("checkpoint.json", "history.csv", "convergence.png", "best.toml", "tune.json")
@@ -37,7 +49,6 @@ OUTPUTS = ("checkpoint.json", "history.csv", "convergence.png", "best.toml", "tu
 def _problem(system, kind, trajectory):
     """What is simulated, as plain data (stored in the checkpoint, checked on resume): the
     settings, every parameter, and each FMU file by name and SHA-256."""
-    from orchestrator.files import sha256
     return {"kind": kind, "trajectory": trajectory, "settings": _jsonable(system.settings),
             "stop": system.stop, "step": system.step, "coupling": system.coupling,
             "monitor": list(_jsonable(system.monitor)),
@@ -48,7 +59,6 @@ def _problem(system, kind, trajectory):
 
 
 def _jsonable(x):
-    from orchestrator.outputs.results import jsonable
     return json.loads(json.dumps(jsonable(x)))
 
 
@@ -62,7 +72,6 @@ def _check_gains_out(path):
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise ConfigError(f"--gains-out {path}: not writable")
     if p.exists():
-        from orchestrator.tuning.gains import load_gains
         load_gains(str(p))  # a file that is not a gains file is refused before any work
 
 
@@ -91,7 +100,9 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     Parameters
     ----------
     kind : str
-        ``pid`` or ``pi``.
+        ``pi`` or a tracker of :data:`KINDS`; or ``tracker``: the parameters ``bounds`` names
+        of the system's tracker as configured (e.g. ``replace={"tracker": "my.fmu"}``), by
+        fitness (44) with the same GA budget.
     trajectory : str
         ``circle``, ``ellipse`` or ``lemniscate``.
     out : path, optional
@@ -130,12 +141,10 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
         ``best`` (gain values), ``fitness``, ``reason``, ``t_end``, ``out``,
         ``gains_written`` and the GA ``config``.
     """
-    from orchestrator.config import make_system
-    from orchestrator.tuning.evaluators import CONNECT_TIMEOUT, ClusterError, check_scheduler, evaluator
     log = log or (lambda m: print(m, file=sys.stderr))
     provenance = _versions()  # the code and tree as the tuning starts
-    if kind not in KINDS:
-        raise ConfigError(f"unknown tuning kind {kind!r}; allowed: {', '.join(KINDS)}")
+    if kind not in KINDS and kind != TRACKER:
+        raise ConfigError(f"unknown tuning kind {kind!r}; allowed: {', '.join(KINDS)}, {TRACKER}")
     if trajectory not in TRAJECTORIES:
         raise ConfigError(f"unknown trajectory {trajectory!r}; allowed: {', '.join(TRAJECTORIES)}")
     s = dict(ga.DEFAULTS)
@@ -149,10 +158,11 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
                                 or workers < 0):
         raise ConfigError(f"workers must be an integer >= 0 (0 = in this process), got {workers!r}")
     if kind != "pi":
-        if system_options.get("controller") not in (None, kind):
+        if kind != TRACKER and system_options.get("controller") not in (None, kind):
             raise ConfigError(f"tune {kind} tunes the {TRACKER_NAMES[kind]} tracker; got controller "
                               f"{system_options['controller']!r}")
-        system_options["controller"] = kind
+        if kind != TRACKER:
+            system_options["controller"] = kind
         # every evaluation sets the genes; until then they hold the middle of their bounds
         # (so a gains file without a [pid.<trajectory>] table is no error here)
         start = {f"tracker.{n}": 0.5 * (lo + hi) for n, (lo, hi) in zip(config["names"], config["bounds"])}
@@ -164,7 +174,6 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     label = f"tune-{kind}-{trajectory}" + ("" if kind != "pi" else f"-{system.settings['controller']}")
     out = _check_out(Path(out) if out else RESULTS_DIR / label)
     if gains_out is not None:
-        from orchestrator.tuning.gains import gains_path
         gains_out = gains_path(gains_out)  # "tuned", "paper": the committed files, as --gains
         _check_gains_out(gains_out)
     checkpoint = out / "checkpoint.json"
@@ -174,7 +183,7 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     elif checkpoint.exists() and not force:
         raise ConfigError(f"{relative(checkpoint)} exists: continue it with --resume or start "
                           "over with --force")
-    task = _Task(kind)
+    task = _Task(kind, None if kind in ga.DEFAULT_BOUNDS else config["names"])
     t0 = time.perf_counter()
     ev = evaluator(system, task, workers, scheduler, connect_timeout, security)
     log(f"{label}: {', '.join(f'{n} in [{lo:g}, {hi:g}]' for n, (lo, hi) in zip(config['names'], config['bounds']))}; "
@@ -201,7 +210,6 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     finally:
         bar.close()
         ev.close()
-    from orchestrator.signals import deferred_signals
     with deferred_signals() as stop:  # a signal while the outputs are written waits until
         # they are complete (a second one interrupts them: the checkpoint holds everything)
         wall = time.perf_counter() - t0
@@ -209,8 +217,6 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
         atomic_write(out / "history.csv", ga.history_csv(state).encode())
         atomic_write(out / "convergence.png", ga.convergence_png(
             state, f"GA {kind}, fitness {'(19)' if kind == 'pi' else '(44)'}, {trajectory}"))
-        from orchestrator.outputs.results import command_line
-        from orchestrator.tuning.gains import format_gains
         atomic_write(out / "best.toml", format_gains(
             {"pi": values} if kind == "pi" else {kind: {trajectory: values}},
             (f"best gains of {label}",)).encode())
@@ -218,7 +224,6 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
                    "wall_time_s": wall, "workers": ev.where, "config": config,
                    "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
                    "gains_written": written, "command": command_line(), "versions": provenance}
-        from orchestrator.outputs.results import jsonable
         atomic_write(out / "tune.json", (json.dumps(jsonable(summary), indent=2, sort_keys=True,
                                                     allow_nan=False) + "\n").encode())
     if stop[0]:
@@ -228,21 +233,19 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
 
 
 class _Task:
-    """The evaluation task of one tuning: ``kind`` fixed, the genes per item (picklable)."""
+    """The evaluation task of one tuning: ``kind`` (and the genes' ``names`` of a kind
+    without default bounds) fixed, the genes per item (picklable)."""
 
-    def __init__(self, kind):
-        self.kind = kind
+    def __init__(self, kind, names=None):
+        self.kind, self.names = kind, names
 
     def __call__(self, system, genes):
-        from orchestrator.tuning.fitness import evaluate_genes
-        return evaluate_genes(system, (self.kind, genes))
+        item = (self.kind, genes) if self.names is None else (self.kind, genes, self.names)
+        return evaluate_genes(system, item)
 
 
 def _prepare(system, log):
     """Build the project's FMUs if the system uses them, and validate it."""
-    from orchestrator.building import build as fmu_build
-    from orchestrator.cosim import fmu_store
-    from orchestrator.cosim.system import validate
     if fmu_store.uses_project_fmus(system):
         fmu_build.ensure_built(log=log)
     with fmu_store.fmu_lock(shared=True):
@@ -267,7 +270,6 @@ def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, sy
                  accept_worse, log):
     """Write the best gains into ``path`` unless the gains there are better on this problem
     (evaluated with the same evaluator); return what happened, for tune.json."""
-    from orchestrator.tuning.gains import gains_path, load_gains, merge_gains, numbers, section
     old = None
     if gains_path(path).exists():
         table = section(load_gains(str(path)), kind, trajectory)
@@ -287,7 +289,6 @@ def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, sy
 
 
 def _versions():
-    from orchestrator.outputs.results import versions
     return versions()
 
 
@@ -306,7 +307,7 @@ class _NoBar:
 def _progress(config, label, show):
     if not show:
         return _NoBar()
-    from tqdm import tqdm
+    from tqdm import tqdm  # only with a progress bar
     return tqdm(total=config["generations"] + 1, desc=label, unit="gen", file=sys.stderr,
                 dynamic_ncols=True, leave=True)
 
@@ -324,10 +325,6 @@ def tune_bench(trajectory="lemniscate", evaluations=8, workers=(1, 2), log=print
                **system_options):
     """Fitness evaluations per minute of the PID tuning with each number of Dask workers;
     returns ``{workers: evaluations per minute}``."""
-    import random
-
-    from orchestrator.tuning.evaluators import DaskEvaluator
-    from orchestrator.tuning.gains import load_gains
     if isinstance(evaluations, bool) or not isinstance(evaluations, int) or evaluations < 1 \
             or not workers or any(isinstance(n, bool) or not isinstance(n, int) or n < 1
                                   for n in workers):
@@ -363,5 +360,4 @@ def tune_bench(trajectory="lemniscate", evaluations=8, workers=(1, 2), log=print
 
 
 def _make(trajectory, system_options):
-    from orchestrator.config import make_system
     return make_system(trajectory, **system_options)
