@@ -181,7 +181,8 @@ def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tun
         for key, kw, tuned in _entries(curve, gains, add, tuned_yours[curve]):
             runs = _run(curve, kw, fmus, scenario, seeds)
             run = runs[0]
-            names = GAINS.get(key, tuple(tuned))
+            # a user's row: its tuned gains, else every parameter its tracker reports
+            names = GAINS.get(key, tuple(tuned) or tuple(run.parameters["tracker"]))
             failed = [r for r in runs if not r.completed]
             row = {"trajectory": curve, "controller": key, "completed": not failed,
                    "reason": (failed or runs)[0].reason, "t_end": min(r.t_end for r in runs),
