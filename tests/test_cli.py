@@ -241,3 +241,41 @@ def test_paper_with_gains_lacking_a_curve_is_refused_before_any_run(fmu_dir, tmp
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "has no [pid.circle] table" in lines[0], proc.stderr
     assert not out.exists() and not (tmp_path / "p.partial").exists()
+
+
+DEV_TOOLS = ("bench", "tune-bench", "bench-warm", "sweep-bench", "fmi-check")
+
+
+def test_developer_tools_are_dev_subcommands_and_their_old_names_hidden_aliases():
+    """`dev TOOL` and the old top-level `TOOL` parse to the same call with the same
+    defaults; the help lists `dev` (and its tools under it), not the old names or `wiring`."""
+    from orchestrator.cli import make_parser
+    parser = make_parser()
+    for tool in DEV_TOOLS:
+        extra = ["--checker", "x"] if tool == "fmi-check" else []
+        new = vars(parser.parse_args(["dev", tool, *extra]))
+        old = vars(parser.parse_args([tool, *extra]))
+        assert new.pop("tool") == tool and new.pop("command") == "dev"
+        assert old.pop("command") == tool
+        assert new == old, tool
+    top = parser.format_help()
+    listed = {line.split()[0] for line in top.split("COMMAND\n", 1)[1].split("\n\n")[0].splitlines()
+              if line.startswith("    ") and not line.startswith("      ")}
+    assert "dev" in listed and not listed & {*DEV_TOOLS, "wiring"}, listed
+    dev = cli("dev", "--help").stdout
+    assert all(tool in dev for tool in DEV_TOOLS)
+
+
+def test_wiring_is_run_dry_run_and_run_help_shows_no_repeated_option():
+    from orchestrator.cli import make_parser
+    parser = make_parser()
+    wiring = parser.parse_args(["wiring", "circle", "--controller", "pid"])
+    dry = parser.parse_args(["run", "circle", "--controller", "pid", "--dry-run"])
+    assert wiring.func.__module__ == "orchestrator.commands.wiring"
+    assert {k: v for k, v in vars(wiring).items() if k not in ("func", "command")} == \
+        {k: v for k, v in vars(dry).items()
+         if k not in ("func", "command", "dry_run", "out", "no_plot", "loop")}
+    run_help = [p for p in parser._subparsers._group_actions[0].choices["run"]._actions]
+    shown = {o for a in run_help if a.help != "==SUPPRESS==" for o in a.option_strings}
+    assert "--dry-run" in shown and not shown & {"--loop", "--animate", "--fps", "--animate-start"}
+    assert parser.parse_args(["run", "circle", "--loop", "python"]).loop == "python"  # hidden, kept

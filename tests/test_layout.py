@@ -140,3 +140,23 @@ def test_every_folder_says_what_it_owns_and_may_import():
         if (d / "__init__.py").exists():
             doc = ast.get_docstring(ast.parse((d / "__init__.py").read_text())) or ""
             assert "Owns" in doc and "May import" in doc, f"{d.name}/__init__.py"
+
+
+def test_commands_live_in_commands_and_cli_only_registers_them():
+    """cli.py defines only the parser, the entry point and the error mapping; every module of
+    commands/ but options.py is one command with ``register(sub)``; no library module
+    defines a ``cmd_*`` function (they take an argparse namespace)."""
+    cli = ast.parse((PACKAGE / "cli.py").read_text())
+    defined = {n.name for n in cli.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert defined <= {"_Parser", "make_parser", "main", "_on_sigterm", "_one_line"}, defined
+    for path in (PACKAGE / "commands").glob("*.py"):
+        if path.name in ("__init__.py", "options.py", "fmi_check.py"):  # fmi_check: under dev
+            continue
+        names = {n.name for n in ast.parse(path.read_text()).body if isinstance(n, ast.FunctionDef)}
+        assert "register" in names, path.name
+    for module, path in MODULES.items():
+        if group(module) == "commands" or module == "orchestrator.cli":
+            continue
+        cmds = [n.name for n in ast.walk(ast.parse(path.read_text()))
+                if isinstance(n, ast.FunctionDef) and n.name.startswith("cmd_")]
+        assert not cmds, f"{module} defines {cmds}: commands live in orchestrator/commands/"

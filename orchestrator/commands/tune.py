@@ -5,7 +5,7 @@ from orchestrator.commands.options import (EXIT_OK, add_cluster_options, add_sys
 from orchestrator.cosim.system import TRAJECTORIES
 from orchestrator.paths import relative
 from orchestrator.tuning import ga
-from orchestrator.tuning.tune import KINDS, tune
+from orchestrator.tuning.tune import KINDS, TRACKER, tune
 
 
 def cmd_tune(args):
@@ -36,8 +36,10 @@ def register(sub):
         description="Tune the PID tracker gains Kp, Ki, Kd on one trajectory with fitness (44), "
                     "or the PI wheel-speed gains Kp, Ki with fitness (19), by a genetic algorithm "
                     "(DEAP) whose fitness evaluations run on Dask workers.")
-    p.add_argument("kind", choices=KINDS,
-                   help="pi: wheel-speed gains, (19); any other: that tracker's gains, (44)")
+    p.add_argument("kind", choices=KINDS + (TRACKER,),
+                   help="pi: wheel-speed gains, (19); tracker: the parameters --bounds names of "
+                        "the system's tracker as given (e.g. --replace tracker=mine.fmu), (44); "
+                        "any other: that tracker's gains, (44)")
     p.add_argument("--trajectory", help=f"one of {', '.join(TRAJECTORIES)} (default lemniscate)")
     p.add_argument("--generations", type=integer, default=None,
                    help=f"generations after the initial population (default {d['generations']}; "

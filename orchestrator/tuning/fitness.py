@@ -26,7 +26,7 @@ reason the run ended.
 
 import numpy as np
 
-from orchestrator.cosim.master import InitError, simulate
+from orchestrator.cosim import master  # master.simulate: looked up at each call
 from orchestrator.cosim.system import E_MAX
 from orchestrator.tuning.ga import DEFAULT_BOUNDS
 
@@ -80,8 +80,8 @@ def set_genes(system, kind, genes, names=None):
 def run_fitness(system, kind):
     """Simulate ``system`` once; return ``(fitness, reason, t_end)``."""
     try:
-        result = simulate(system, record=True, warm=True)  # orchestrator.cosim.warm
-    except InitError:  # an FMU refused the gains: as bad as losing the track at t = 0
+        result = master.simulate(system, record=True, warm=True)  # orchestrator.cosim.warm
+    except master.InitError:  # an FMU refused the gains: as bad as losing the track at t = 0
         return lost_penalty(0.0, system.stop), "init_error", 0.0
     if result.reason == "interrupted":
         raise KeyboardInterrupt

@@ -37,7 +37,7 @@ from pathlib import Path
 from orchestrator.building import build as fmu_build
 from orchestrator.config import make_system
 from orchestrator.cosim import fmu_store
-from orchestrator.cosim.master import InitError, simulate
+from orchestrator.cosim import master  # master.simulate: looked up at each call
 from orchestrator.cosim.system import split_name, validate
 from orchestrator.cosim.values import check_fixed, check_value
 from orchestrator.defaults import OPTION
@@ -159,8 +159,8 @@ def run_point(system, point, loop="auto"):
         sysm.components[comp].parameters[var] = value
     row = dict(point)
     try:
-        result = simulate(sysm, record=True, warm=True, loop=loop)
-    except InitError as exc:  # an FMU refused the point's parameters: a row, not an error
+        result = master.simulate(sysm, record=True, warm=True, loop=loop)
+    except master.InitError as exc:  # an FMU refused the point's parameters: a row, not an error
         row.update(completed=False, reason="rejected", message=str(exc)[:300], t_end=0.0)
         return row
     if result.reason == "interrupted":  # a signal: the sweep stops (an unfinished point is

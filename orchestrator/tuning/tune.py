@@ -34,7 +34,7 @@ from orchestrator.signals import deferred_signals
 from orchestrator.tuning import ga
 from orchestrator.tuning.evaluators import (CONNECT_TIMEOUT, ClusterError, DaskEvaluator,
                                             check_scheduler, evaluator)
-from orchestrator.tuning.fitness import evaluate_genes
+from orchestrator.tuning import fitness  # fitness.evaluate_genes: looked up at each call
 from orchestrator.tuning.gains import (format_gains, gains_path, load_gains, merge_gains, numbers,
                                        section)
 
@@ -241,7 +241,7 @@ class _Task:
 
     def __call__(self, system, genes):
         item = (self.kind, genes) if self.names is None else (self.kind, genes, self.names)
-        return evaluate_genes(system, item)
+        return fitness.evaluate_genes(system, item)
 
 
 def _prepare(system, log):
