@@ -6,6 +6,8 @@ points per second) and ``fmi-check`` (the FMUs in external FMI tools). Their old
 names (``python -m orchestrator bench``, ...) stay as aliases, hidden from the help.
 """
 
+import argparse
+
 from orchestrator.benchmarking.bench import run_bench
 from orchestrator.benchmarking.bench_warm import bench_warm
 from orchestrator.benchmarking.sweep_bench import sweep_bench
@@ -36,7 +38,8 @@ def _bench(p):
     p.add_argument("--fmus", choices=("both", "python", "native"), default="both",
                    help="the FMU sets to measure: both side by side (default), only the "
                         "pythonfmu set, or only the native set (orchestrator/benchmarking/bench_native.py)")
-    p.add_argument("--no-native", action="store_true", help="the same as --fmus python")
+    p.add_argument("--no-native", action="store_true",  # an alias of --fmus python, hidden
+                   help=argparse.SUPPRESS)
     p.add_argument("--animation", action="store_true",
                    help="only the render time of a 1000-frame animation (bench_animate.py)")
     p.add_argument("--json", metavar="FILE",
