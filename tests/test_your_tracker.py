@@ -76,9 +76,11 @@ def test_trackers_tune_uses_the_built_in_rows_budget_and_fitness(fmu_dir, mine, 
     small here to stay quick), and the row runs with it."""
     monkeypatch.setitem(ga.DEFAULTS, "population", 4)
     monkeypatch.setitem(ga.DEFAULTS, "generations", 1)
+    said = []
     rows = run_trackers(curves=("circle",), out=tmp_path / "cmp", add={"mine": mine},
                         tune={"mine": {"K": (0.5, 6.0)}}, scenario=scenario, workers=0,
-                        log=lambda m: None)
+                        log=said.append)
+    assert any("K in [0.5, 6]; population 4, 1 generations, seed 1;" in m for m in said), said
     alone = tune(TRACKER, "circle", out=tmp_path / "alone", bounds={"K": (0.5, 6.0)}, workers=0,
                  progress=False, log=lambda m: None, scenario=scenario,
                  replace={"tracker": str(mine)})
