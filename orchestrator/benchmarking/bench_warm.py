@@ -16,6 +16,8 @@ import subprocess
 import sys
 import time
 
+from orchestrator.building import build
+from orchestrator.errors import ConfigError
 from orchestrator.paths import ROOT
 
 
@@ -23,6 +25,7 @@ def _worker(fmus, n, stop):
     """Cold and warm evaluations alternating in this process (the same load on both: a
     shared machine drifts between two sequential measurements); median times per
     evaluation, and whether every warm run's data is bitwise its cold twin's."""
+    # imported here: this runs in the fresh subprocess that is measured, the report does not
     import statistics
 
     import numpy as np
@@ -90,8 +93,6 @@ def report(fmus, n, stop, f):
 def bench_warm(fmus="native", evaluations=10, stop=10.0):
     """Print cold against warm evaluations (``python -m orchestrator dev bench-warm``);
     returns 0 if every warm run was bitwise its cold twin, else 1."""
-    from orchestrator.building import build
-    from orchestrator.errors import ConfigError
     if evaluations < 1 or not (0.0 < stop < 1e6):
         raise ConfigError("bench-warm: --evaluations must be >= 1 and --stop in (0, 1e6) s, "
                           f"got {evaluations} and {stop}")

@@ -1,10 +1,10 @@
 """``build``: every FMU from sources/ into fmus/."""
 
+from orchestrator.building import build as fmu_build
 from orchestrator.commands.options import EXIT_OK
 
 
 def cmd_build(args):
-    from orchestrator.building import build as fmu_build  # start-up time of the other commands
     names = fmu_build.build(log=lambda m: print(m))
     print(f"{len(names)} FMU(s) in fmus/")
     return EXIT_OK

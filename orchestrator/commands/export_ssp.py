@@ -2,16 +2,15 @@
 
 from pathlib import Path
 
+from orchestrator.building import build as fmu_build
 from orchestrator.commands.options import EXIT_OK, add_system_options, system_options
 from orchestrator.config import make_system
+from orchestrator.cosim import fmu_store
 from orchestrator.paths import RESULTS_DIR, relative
+from orchestrator.ssp.export import export_ssp
 
 
 def cmd_export(args):
-    # imported here, not at the top: the FMI machinery (start-up time of the other commands)
-    from orchestrator.building import build as fmu_build
-    from orchestrator.cosim import fmu_store
-    from orchestrator.ssp.export import export_ssp
     system = make_system(args.trajectory, **system_options(args))
     out = Path(args.out) if args.out else RESULTS_DIR / "ssp" / system.label
     if fmu_store.uses_project_fmus(system):

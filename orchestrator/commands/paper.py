@@ -3,10 +3,10 @@
 from orchestrator.commands.options import EXIT_OK, integer
 from orchestrator.config import DEFAULTS, OPTION, help_text
 from orchestrator.paths import relative
+from orchestrator.reports.paper import run_paper
 
 
 def cmd_paper(args):
-    from orchestrator.reports.paper import run_paper  # start-up time of the other commands
     rows, results, wall, out = run_paper(curves=args.only or None, gains=args.gains, out=args.out,
                                          progress=not args.no_progress, workers=args.workers,
                                          fmus=args.fmus)

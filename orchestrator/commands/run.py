@@ -5,11 +5,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from orchestrator.api import Run
+from orchestrator.building import build as fmu_build
 from orchestrator.commands.options import (EXIT_INCOMPLETE, EXIT_INTERRUPTED, EXIT_OK,
                                            add_system_options, system_options)
 from orchestrator.commands.wiring import print_wiring
 from orchestrator.config import make_system
+from orchestrator.cosim import fmu_store
+from orchestrator.cosim.kernel import unavailable
+from orchestrator.cosim.master import simulate
+from orchestrator.files import check_output_dir
+from orchestrator.outputs.results import command_line, git_state
 from orchestrator.paths import FMU_DIR, RESULTS_DIR, relative, shown
+from orchestrator.signals import deferred_signals, shielded
 
 
 def register(sub):
@@ -35,13 +43,6 @@ def register(sub):
 
 
 def cmd_run(args):
-    # imported here, not at the top: every command's module is imported by the CLI, and
-    # these pull in the FMI machinery (start-up time of the other commands)
-    from orchestrator.building import build as fmu_build
-    from orchestrator.cosim import fmu_store
-    from orchestrator.files import check_output_dir
-    from orchestrator.outputs.results import git_state
-    from orchestrator.signals import deferred_signals
     git_state()  # the commit and the tree's state as the run starts
     system = make_system(args.trajectory, **system_options(args))
     if args.dry_run:
@@ -61,11 +62,6 @@ def cmd_run(args):
 
 
 def _run_and_save(system, args, out, stop):
-    from orchestrator.api import Run  # start-up time, as in cmd_run
-    from orchestrator.cosim import fmu_store
-    from orchestrator.cosim.master import simulate
-    from orchestrator.outputs.results import command_line
-    from orchestrator.signals import shielded
     announced = []
 
     def progress(done, total):  # first call (done = 0): every FMU initialised, no step yet
@@ -77,7 +73,6 @@ def _run_and_save(system, args, out, stop):
     result = simulate(system, lock=lambda: fmu_store.fmu_lock(shared=True), progress=progress,
                       loop=args.loop, stop=stop)
     if result.loop == "python" and args.loop == "auto":
-        from orchestrator.cosim.kernel import unavailable
         print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
               file=sys.stderr)
     result.label = system.label

@@ -3,17 +3,16 @@ hidden ``wiring`` command is its old spelling (an alias of ``run --dry-run``).""
 
 import sys
 
+from orchestrator.building import build as fmu_build
 from orchestrator.commands.options import EXIT_OK, add_system_options, system_options
 from orchestrator.config import make_system
+from orchestrator.cosim import fmu_store
+from orchestrator.cosim.system import topological_order, validate
+from orchestrator.cosim.wiring import wiring, wiring_text
 
 
 def print_wiring(system):
     """Validate ``system`` against its FMUs and print every connection (nothing runs)."""
-    # imported here, not at the top: the FMI machinery (start-up time of the other commands)
-    from orchestrator.building import build as fmu_build
-    from orchestrator.cosim import fmu_store
-    from orchestrator.cosim.system import topological_order, validate
-    from orchestrator.cosim.wiring import wiring, wiring_text
     if fmu_store.uses_project_fmus(system):
         fmu_build.ensure_built(log=lambda m: print(m, file=sys.stderr))
     with fmu_store.fmu_lock(shared=True):

@@ -338,7 +338,7 @@ def markdown(rows, curves, gains, fmus, wall, versions, scenario=None, seeds=Non
 
 
 def _plot(paths, curves, path, keys):
-    import matplotlib
+    import matplotlib  # matplotlib only for the plot (start-up time of every command)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(curves), figsize=(5.0 * len(curves), 4.2), squeeze=False)

@@ -112,7 +112,7 @@ def _deap_random(rng):
     the cluster. Pointing DEAP's module references at a private ``random.Random`` (same
     API) keeps every GA draw in one seeded stream.
     """
-    from deap import algorithms
+    from deap import algorithms  # DEAP only when a GA runs (start-up time of every command)
     from deap.tools import crossover, mutation, selection
     modules = (algorithms, crossover, mutation, selection)
     saved = [m.random for m in modules]
@@ -126,7 +126,7 @@ def _deap_random(rng):
 
 
 def _deap():
-    from deap import algorithms, base, tools
+    from deap import algorithms, base, tools  # as in _deap_random
 
     class Fitness(base.Fitness):
         weights = (-1.0,)
@@ -354,7 +354,7 @@ def history_csv(state):
 
 def convergence_png(state, title):
     """PNG bytes: best and mean fitness per generation (log scale)."""
-    import matplotlib.figure
+    import matplotlib.figure  # matplotlib only for the plot (start-up time)
     rows = state["history"]
     g = [r["generation"] for r in rows]
     fig = matplotlib.figure.Figure(figsize=(6, 4))
