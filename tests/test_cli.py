@@ -378,7 +378,7 @@ def test_wiring_is_run_dry_run_and_run_help_shows_no_repeated_option():
     assert wiring.func.__module__ == "orchestrator.commands.wiring"
     assert {k: v for k, v in vars(wiring).items() if k not in ("func", "command")} == \
         {k: v for k, v in vars(dry).items()
-         if k not in ("func", "command", "dry_run", "out", "no_plot", "loop")}
+         if k not in ("func", "command", "dry_run", "out", "no_plot", "loop", "max_output")}
     run_help = [p for p in parser._subparsers._group_actions[0].choices["run"]._actions]
     shown = {o for a in run_help if a.help != "==SUPPRESS==" for o in a.option_strings}
     assert "--dry-run" in shown and not shown & {"--loop", "--animate", "--fps", "--animate-start"}
