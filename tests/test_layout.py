@@ -76,24 +76,53 @@ def test_imports_point_down(module):
     assert not bad, f"{module} ({mine}) imports {bad}; {mine} may import {sorted(allowed)}"
 
 
-def test_no_import_cycle_at_module_level():
-    """Module-level imports form no cycle (a cycle breaks as soon as one of them is imported
-    first); function-level imports are lazy on purpose and left out."""
-    graph = {m: {n for n, top in imports(p) if top and n in MODULES and n != m}
-             for m, p in MODULES.items()}
+def import_cycle(graph):
+    """The first import cycle of ``graph`` (``{module: {modules it imports}}``) as a list
+    ``[a, b, ..., a]``, or None."""
     state = {}
 
     def visit(m, trail):
         if state.get(m) == "done":
-            return
-        assert state.get(m) != "open", f"import cycle: {' -> '.join(trail + [m])}"
+            return None
+        if state.get(m) == "open":
+            return trail[trail.index(m):] + [m]
         state[m] = "open"
         for n in sorted(graph[m]):
-            visit(n, trail + [m])
+            found = visit(n, trail + [m])
+            if found:
+                return found
         state[m] = "done"
+        return None
 
     for m in sorted(graph):
-        visit(m, [])
+        found = visit(m, [])
+        if found:
+            return found
+    return None
+
+
+def import_graph(modules=None):
+    """Every orchestrator import of every module, at module level and inside functions."""
+    modules = MODULES if modules is None else modules
+    return {m: {n for n, _ in imports(p) if n in modules and n != m} for m, p in modules.items()}
+
+
+def test_no_import_cycle():
+    """No import cycle, counting imports inside functions (a lazy import that climbs back to
+    a module importing this one is a cycle all the same: the two cannot be read apart)."""
+    cycle = import_cycle(import_graph())
+    assert cycle is None, f"import cycle: {' -> '.join(cycle)}"
+
+
+def test_a_cycle_through_a_function_level_import_is_seen(tmp_path):
+    """The check itself: a cycle closed only by an import inside a function is found."""
+    pkg = tmp_path / "orchestrator"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("import orchestrator.b\n")
+    (pkg / "b.py").write_text("def f():\n    from orchestrator.a import x\n")
+    modules = {"orchestrator.a": pkg / "a.py", "orchestrator.b": pkg / "b.py"}
+    assert import_cycle(import_graph(modules)) == ["orchestrator.a", "orchestrator.b",
+                                                   "orchestrator.a"]
 
 
 def test_sizes():
@@ -111,3 +140,23 @@ def test_every_folder_says_what_it_owns_and_may_import():
         if (d / "__init__.py").exists():
             doc = ast.get_docstring(ast.parse((d / "__init__.py").read_text())) or ""
             assert "Owns" in doc and "May import" in doc, f"{d.name}/__init__.py"
+
+
+def test_commands_live_in_commands_and_cli_only_registers_them():
+    """cli.py defines only the parser, the entry point and the error mapping; every module of
+    commands/ but options.py is one command with ``register(sub)``; no library module
+    defines a ``cmd_*`` function (they take an argparse namespace)."""
+    cli = ast.parse((PACKAGE / "cli.py").read_text())
+    defined = {n.name for n in cli.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert defined <= {"_Parser", "make_parser", "main", "_on_sigterm", "_one_line"}, defined
+    for path in (PACKAGE / "commands").glob("*.py"):
+        if path.name in ("__init__.py", "options.py", "fmi_check.py"):  # fmi_check: under dev
+            continue
+        names = {n.name for n in ast.parse(path.read_text()).body if isinstance(n, ast.FunctionDef)}
+        assert "register" in names, path.name
+    for module, path in MODULES.items():
+        if group(module) == "commands" or module == "orchestrator.cli":
+            continue
+        cmds = [n.name for n in ast.walk(ast.parse(path.read_text()))
+                if isinstance(n, ast.FunctionDef) and n.name.startswith("cmd_")]
+        assert not cmds, f"{module} defines {cmds}: commands live in orchestrator/commands/"

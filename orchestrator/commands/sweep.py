@@ -1,30 +1,41 @@
-"""The ``sweep``, ``sweep-bench`` and ``trackers`` commands (argparse only;
-:mod:`orchestrator.cli` holds the rest of the command line and registers these with
-:func:`register`)."""
+"""The ``sweep`` command: a grid of settings, one run per point (``sweep-bench`` is a
+developer command, :mod:`.dev`)."""
 
 import math
 import sys
 from pathlib import Path
 
+from orchestrator.commands.options import (EXIT_OK, add_cluster_options, add_system_options,
+                                           security, system_options)
 from orchestrator.config import parse_value
 from orchestrator.errors import ConfigError
+from orchestrator.files import check_output_dir
+from orchestrator.outputs.results import command_line, versions
+from orchestrator.paths import RESULTS_DIR, relative
+from orchestrator.signals import deferred_signals
+from orchestrator.tuning.sweep import AXES, SweepInterrupted, check_point_count, sweep
+from orchestrator.tuning.sweep_output import (check_metric, partial_dir, shown_value,
+                                              write_partial, write_sweep)
 
 
 def _grid(items):
-    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``).
-    Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
+    """``["comp.var=v1,v2,...", ...]`` as ``{comp.var: [v1, v2, ...]}`` (or ``LOW:HIGH:N``);
+    ``controller=lpc,pid`` and ``tracker=A.fmu,B.fmu`` keep their values as text (names and
+    paths, checked by the sweep). Each setting once, finite bounds, and at most ``MAX_POINTS`` points in all (checked
     before a range's values are made)."""
-    from orchestrator.tuning.sweep import check_point_count
     specs = {}  # name -> [values] or (LOW, HIGH, N)
     for item in items or ():
         name, eq, values = item.partition("=")
         name = name.strip()
         if not eq or not name or not values.strip():
-            raise ConfigError(f"--grid expects COMP.VAR=V1,V2,... or COMP.VAR=LOW:HIGH:N, got {item!r}")
+            raise ConfigError(f"--grid expects COMP.VAR=V1,V2,... or COMP.VAR=LOW:HIGH:N (or "
+                              f"controller=NAME,... or tracker=PATH.fmu,...), got {item!r}")
         if name in specs:
             raise ConfigError(f"--grid {name} is given twice; give each setting once, with all "
                               "its values (V1,V2,... or LOW:HIGH:N)")
-        if values.count(":") == 2:
+        if name in AXES:
+            specs[name] = [v.strip() for v in values.split(",")]
+        elif values.count(":") == 2:
             lo, hi, n = (parse_value(v) for v in values.split(":"))
             if not isinstance(n, int) or n < 1:
                 raise ConfigError(f"--grid {name}: N of LOW:HIGH:N must be an integer >= 1, got {n!r}")
@@ -43,14 +54,6 @@ def _grid(items):
 
 
 def cmd_sweep(args):
-    from orchestrator.cli import _security, system_options
-    from orchestrator.files import check_output_dir
-    from orchestrator.outputs.results import command_line, versions
-    from orchestrator.paths import RESULTS_DIR, relative
-    from orchestrator.signals import deferred_signals
-    from orchestrator.tuning.sweep import SweepInterrupted, sweep
-    from orchestrator.tuning.sweep_output import (check_metric, partial_dir, write_partial,
-                                                  write_sweep)
     grid = _grid(args.grid)
     axes = args.plot or list(grid)[:2]
     if len(axes) > 2:
@@ -70,7 +73,7 @@ def cmd_sweep(args):
         "command": command_line()}
     try:
         table = sweep(args.trajectory, grid, workers=args.workers, scheduler=args.scheduler,
-                      connect_timeout=args.connect_timeout, security=_security(args),
+                      connect_timeout=args.connect_timeout, security=security(args),
                       progress=not args.no_progress, **options)
     except SweepInterrupted as exc:  # the finished points go beside out, out is unchanged
         with deferred_signals():  # written whole
@@ -89,41 +92,13 @@ def cmd_sweep(args):
           f"({rate:.1f} points/s); {int(table['completed'].sum())} completed", file=sys.stderr)
     if best is not None:
         print(f"lowest {args.metric}: {best[args.metric]:.5g} at "
-              + ", ".join(f"{k} = {best[k]:g}" for k in grid))
+              + ", ".join(f"{k} = {shown_value(best[k])}" for k in grid))
     print(f"wrote {relative(out)} (sweep.csv, sweep.png, sweep.json)")
-    return 0
+    return EXIT_OK
 
 
-def cmd_sweep_bench(args):
-    from orchestrator.benchmarking.sweep_bench import sweep_bench
-    sweep_bench(points=args.points, workers=args.workers, fmus=args.fmus)
-    return 0
-
-
-def cmd_trackers(args):
-    from orchestrator.paths import relative
-    from orchestrator.reports.trackers import TRACKERS_DIR, run_trackers
-    out = Path(args.out) if args.out else TRACKERS_DIR
-    rows = run_trackers(out=out, fmus=args.fmus, gains=args.gains or "tuned",
-                        log=lambda m: print(m, file=sys.stderr))
-    print(f"wrote {relative(out)} ({len(rows)} runs: TRACKERS.md, trackers.csv, "
-          "trackers_paths.png)")
-    return 0 if all(r["completed"] for r in rows) else 1
-
-
-def register(sub, add_system_options, add_cluster_options, integer):
-    """Add ``sweep``, ``sweep-bench`` and ``trackers`` to the subparsers ``sub``."""
-    t = sub.add_parser("trackers", help="Table 3 with four controllers: LPC, PID, pure pursuit, "
-                                        "Stanley -> results/trackers/",
-                       description="Run the LPC, the PID, pure pursuit and Stanley on all three "
-                                   "curves (default reading, tuned gains) and write TRACKERS.md "
-                                   "(both error definitions, computed verdicts), trackers.csv and "
-                                   "trackers_paths.png.")
-    t.add_argument("--fmus", choices=("python", "native"), default="native",
-                   help="FMU set (default native: bitwise the python set's runs)")
-    t.add_argument("--gains", metavar="paper|tuned|FILE", help="gains file (default tuned)")
-    t.add_argument("--out", metavar="DIR", help="results directory (default results/trackers)")
-    t.set_defaults(func=cmd_trackers)
+def register(sub):
+    """Add ``sweep`` to the subparsers ``sub``."""
     p = sub.add_parser("sweep", help="run a grid of parameter settings; CSV table and plot",
                        description="Simulate every point of a grid of parameters (the Cartesian "
                                    "product of the --grid settings) on Dask workers or in this "
@@ -133,8 +108,9 @@ def register(sub, add_system_options, add_cluster_options, integer):
     add_system_options(p)
     add_cluster_options(p)
     p.add_argument("--grid", action="append", default=[], metavar="COMP.VAR=V1,V2,...",
-                   help="a swept parameter (or held input) and its values, or LOW:HIGH:N "
-                        "(repeatable; the last varies fastest)")
+                   help="a swept parameter (or held input) and its values, or LOW:HIGH:N; "
+                        "or controller=NAME,NAME,... or tracker=PATH.fmu,... (repeatable; "
+                        "the last varies fastest)")
     p.add_argument("--metric", default="guidance.MAE",
                    help="the plotted metric, <guidance|tracking>.<MAE|RMSE|ME|STD|MAX|YAR> "
                         "(default guidance.MAE)")
@@ -144,13 +120,3 @@ def register(sub, add_system_options, add_cluster_options, integer):
     p.add_argument("--out", metavar="DIR", help="results directory (default results/sweep-...)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
-    b = sub.add_parser("sweep-bench", help="points per second of a 100-point native sweep",
-                       description="Time a sweep of lemniscate points (tracker.K) and print "
-                                   "points per second against the goal of 20 (2 workers, "
-                                   "native FMUs, 100 points).")
-    b.add_argument("--points", type=integer, default=100, help="points (default 100)")
-    b.add_argument("--workers", type=integer, default=2, help="Dask workers (default 2; 0 = "
-                                                              "in this process)")
-    b.add_argument("--fmus", choices=("python", "native"), default="native",
-                   help="FMU set (default native)")
-    b.set_defaults(func=cmd_sweep_bench)

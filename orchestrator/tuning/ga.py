@@ -63,10 +63,16 @@ CHECKPOINT_FORMAT = "agv-cosim GA checkpoint 1"
 
 
 def parse_bounds(kind, items):
-    """Default bounds of ``kind`` updated by ``{name: (low, high)}``; ConfigError on bad input."""
-    bounds = dict(DEFAULT_BOUNDS[kind])
+    """Default bounds of ``kind`` updated by ``{name: (low, high)}``; ConfigError on bad input.
+    A kind without defaults (``tracker``: the parameters of a tracker of the user's own)
+    takes the names and bounds of ``items`` as they are, and needs at least one."""
+    known = kind in DEFAULT_BOUNDS
+    bounds = dict(DEFAULT_BOUNDS.get(kind, {}))
+    if not known and not items:
+        raise ConfigError(f"tune {kind} needs the bounds of every parameter it tunes, e.g. "
+                          "bounds={'K': (0.1, 10)} (--bounds K=0.1:10)")
     for name, rng in (items or {}).items():
-        if name not in bounds:
+        if known and name not in bounds:
             raise ConfigError(f"bounds: unknown gain {name!r} for {kind}; expected one of "
                               f"{', '.join(bounds)}")
         try:
@@ -106,7 +112,7 @@ def _deap_random(rng):
     the cluster. Pointing DEAP's module references at a private ``random.Random`` (same
     API) keeps every GA draw in one seeded stream.
     """
-    from deap import algorithms
+    from deap import algorithms  # DEAP only when a GA runs (start-up time of every command)
     from deap.tools import crossover, mutation, selection
     modules = (algorithms, crossover, mutation, selection)
     saved = [m.random for m in modules]
@@ -120,7 +126,7 @@ def _deap_random(rng):
 
 
 def _deap():
-    from deap import algorithms, base, tools
+    from deap import algorithms, base, tools  # as in _deap_random
 
     class Fitness(base.Fitness):
         weights = (-1.0,)
@@ -377,7 +383,7 @@ def history_csv(state):
 
 def convergence_png(state, title):
     """PNG bytes: best and mean fitness per generation (log scale)."""
-    import matplotlib.figure
+    import matplotlib.figure  # matplotlib only for the plot (start-up time)
     rows = state["history"]
     g = [r["generation"] for r in rows]
     fig = matplotlib.figure.Figure(figsize=(6, 4))
