@@ -205,7 +205,8 @@ def test_tuning_through_an_existing_dask_cluster(capsys, tmp_path, fmu_dir, dask
         assert (remote / name).stat().st_size > 0, name
     import tomllib
     g = tomllib.loads(gains_file(remote).read_text())["pid"]["circle"]
-    assert 0 <= g["Kp"] <= 200 and 0 <= g["Ki"] <= 500 and 0 <= g["Kd"] <= 10  # inside the bounds
+    from orchestrator.tuning.ga import DEFAULT_BOUNDS
+    assert all(lo <= g[k] <= hi for k, (lo, hi) in DEFAULT_BOUNDS["pid"].items())  # inside the bounds
     assert g["fitness"] < 1.0  # the best of the population completed its 0.5 s
 
 
