@@ -68,6 +68,9 @@ def test_help_explains_every_option():
 
 BAD = [
     (["run", "squircle"], "unknown trajectory 'squircle'; allowed: circle, ellipse, lemniscate"),
+    (["build", "--script", "README.md"], "README.md: not a Python script (.py) to build an FMU from"),
+    (["build", "--script", "sources/agv_plant.py", "--out", "no/such/dir"],
+     "no/such/dir: not a directory to build the FMU into"),
     (["run", "circle", "--set", "plant.mass=1"], "has no parameter 'mass'; its parameters are: L_h"),
     (["run", "circle", "--set", "robot.m=1"], "unknown component 'robot'; components: planner"),
     (["run", "circle", "--set", "plant.m=heavy"], "value must be a number, got 'heavy'"),

@@ -36,10 +36,12 @@ def my_tracker(fmu_dir, tmp_path_factory):
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     script = tmp_path / "my_tracker.py"
     script.write_text(code)
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "sources"))
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script),
-                    str(ROOT / "sources" / "agv_laws"), "-d", str(tmp_path), "--no-external-tool"],
-                   check=True, capture_output=True, env=env, cwd=tmp_path)
+    # the doc's own build line, run in the script's directory
+    line = next(ln for b in blocks(ROOT / "docs" / "extending.md", "bash") for ln in b.splitlines()
+                if ln.startswith("python -m orchestrator build --script"))
+    proc = subprocess.run([sys.executable, *line.split()[1:]], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
     return tmp_path / "MyTracker.fmu"
 
 
