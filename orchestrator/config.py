@@ -233,7 +233,7 @@ def _model_name(path):
     try:
         from orchestrator.cosim.fmi import FmuFile
         return FmuFile(os.fspath(path)).md.modelName or Path(path).stem
-    except Exception:  # noqa: BLE001  (a label only; validate reports a bad file)
+    except Exception:
         return Path(path).stem
 
 

@@ -5,7 +5,8 @@ and the guidance error of the vehicle: the distance of its sensed point from the
 The guidance error (agv_laws.guidance.GuidanceSensor) is that of the pose given as
 input: the drive unit for the LPC and PID trackers, the body's rear axle for the tricycle
 form; the sign is that of the trackers' e_lat, and ``s - s_gui`` is the along-track lag of
-the vehicle behind the desired point (output e_along, the along-track error). The outputs of a step use the pose inputs read at
+the vehicle behind the desired point (output e_along, the along-track error). The outputs of a
+step use the pose inputs read at
 that step. Before the first step (t = 0) e_gui and s_gui are 0: no pose has been read yet.
 """
 

@@ -13,7 +13,6 @@ version in pyproject.toml, the package and CHANGELOG.md; every FMU and controlle
 where the docs and docstrings list them."""
 
 import json
-import os
 import re
 import shlex
 import shutil

@@ -380,8 +380,8 @@ def test_a_recording_that_cannot_spill_ends_the_run_as_a_fault(fmu_dir, monkeypa
     import errno
 
     from orchestrator.cosim import recording
-    from orchestrator.cosim.master import simulate
     from orchestrator.cosim.figure2 import figure2_system
+    from orchestrator.cosim.master import simulate
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -426,7 +426,8 @@ MALFORMED = {
     "baseStepSize missing": (('baseStepSize="0.001"', ''), "attribute baseStepSize is missing"),
     'monitorMax="abc"': (('monitorMax="0.4"', 'monitorMax="abc"'), "monitorMax='abc' is not a number"),
     'monitor="nosuch"': (('monitor="planner.e_gui"', 'monitor="nosuch.e"'), "no component 'nosuch'"),
-    "monitor without a variable": (('monitor="planner.e_gui"', 'monitor="tracker"'), "must be written component.variable"),
+    "monitor without a variable": (('monitor="planner.e_gui"', 'monitor="tracker"'),
+                                   "must be written component.variable"),
 }
 
 
@@ -465,7 +466,8 @@ def test_a_huge_ssp_archive_is_refused_while_extracting(exported, monkeypatch):
     (["run", "circle", "--set", "planner.curve=4294967299"], "out of the Integer range"),
     (["tune", "pid", "--scheduler", "ucx://127.0.0.1:8786", "--workers", "0"], "must start with tcp:// or tls://"),
     (["tune", "pid", "--scheduler", "tls://127.0.0.1:8786"], "a tls:// scheduler needs --tls-ca-file"),
-    (["tune", "pid", "--scheduler", "tcp://127.0.0.1:8786", "--connect-timeout", "nan"], "connect timeout must be a finite"),
+    (["tune", "pid", "--scheduler", "tcp://127.0.0.1:8786", "--connect-timeout", "nan"],
+     "connect timeout must be a finite"),
     (["studies", "--scheduler", "ucx://x:1", "--samples", "1"], "must start with tcp:// or tls://"),
 ])
 def test_bad_values_are_one_line_errors(fmu_dir, tmp_path, argv, words):

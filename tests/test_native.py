@@ -120,10 +120,12 @@ def test_the_build_hash_follows_the_twins_interface(native_dir, tmp_path):
 # paper's numbers): the model descriptions publish them as start values, and the native
 # binaries start from them (their start values are compiled from the generated header).
 DEFAULTS = {
-    "TrajectoryPlannerC.fmu": {"curve": 3, "a_cir": agv_params.A_CIR, "a_eli": agv_params.A_ELI, "b_eli": agv_params.B_ELI,
+    "TrajectoryPlannerC.fmu": {"curve": 3, "a_cir": agv_params.A_CIR, "a_eli": agv_params.A_ELI,
+                               "b_eli": agv_params.B_ELI,
                                "a_lem": agv_params.A_LEM, "V_amp": agv_params.V_AMP, "omega_v": agv_params.OMEGA_V},
     "LpcTrackerC.fmu": {"K": agv_params.LPC_K, "a": agv_params.LPC_A},
-    "PidTrackerC.fmu": {"Kp": agv_params.PID_KP, "Ki": agv_params.PID_KI, "Kd": agv_params.PID_KD, "a": agv_params.LPC_A},
+    "PidTrackerC.fmu": {"Kp": agv_params.PID_KP, "Ki": agv_params.PID_KI, "Kd": agv_params.PID_KD,
+                        "a": agv_params.LPC_A},
     "InverseKinematicsC.fmu": {"L_h": agv_params.L_H},
     "PiSpeedControllerC.fmu": {"Kp": agv_params.PI_KP, "Ki": agv_params.PI_KI, "M_max": agv_params.PI_M_MAX},
     "AgvPlantC.fmu": {**{n: getattr(PlantParams(), n) for n in PlantParams.__dataclass_fields__},

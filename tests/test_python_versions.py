@@ -75,4 +75,4 @@ def test_the_api_refuses_an_unsupported_version(monkeypatch):
     import orchestrator
     monkeypatch.setattr(sys, "version_info", (3, 14, 0))
     with pytest.raises(ImportError, match=r"supports CPython 3\.11 to 3\.13, this is CPython 3\.14\.0"):
-        orchestrator.simulate  # noqa: B018 (the lazy attribute checks first)
+        orchestrator.simulate

@@ -6,7 +6,8 @@ of the previous warm run is restored from its saved initialised state,
 :mod:`orchestrator.cosim.warm`), alternating in one fresh subprocess. The evaluations are a
 tune's: the PID fitness (44) of ``n`` gain sets drawn around the default gains (the
 tracker re-initialised each time, the rest restored), a study's: ``n`` runs of the same
-system (everything restored), and runs of ten steps (the setup a restore replaces). Prints the wall time per evaluation of each, the
+system (everything restored), and runs of ten steps (the setup a restore replaces). Prints the
+wall time per evaluation of each, the
 speed-up, and whether every warm run's data is bitwise its cold twin's (it must be: the
 verdict and the exit code are computed from the compared bytes).
 """

@@ -7,8 +7,7 @@ from orchestrator.cosim.system import TRAJECTORIES
 from orchestrator.defaults import OPTION
 from orchestrator.errors import ConfigError
 from orchestrator.paths import relative
-from orchestrator.reports.studies import (DEFAULT_SAMPLES, DEFAULT_SEED, STUDIES, STUDIES_DIR,
-                                          run_studies)
+from orchestrator.reports.studies import DEFAULT_SAMPLES, DEFAULT_SEED, STUDIES, STUDIES_DIR, run_studies
 
 
 def cmd_studies(args):
@@ -35,7 +34,8 @@ def _realism(args):
         raise ConfigError("--study realism re-tunes the PID itself and uses the tuned PI "
                           "gains; --gains applies to coupling and friction only")
     out = args.out or REALISM_DIR
-    meta = run_realism(curves=args.only or tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS if args.seeds is None else args.seeds,
+    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    meta = run_realism(curves=args.only or tuple(TRAJECTORIES), seeds=seeds,
                        workers=args.workers, scheduler=args.scheduler, security=security(args),
                        out=out, progress=not args.no_progress, fmus=args.fmus or "native")
     print(f"wrote {relative(out)}; wall time {meta['wall_s']:.1f} s")

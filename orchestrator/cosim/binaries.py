@@ -133,7 +133,8 @@ def register_modules(f):
 # pythonfmu 0.7.0's binary runs the FMU's Python code in the host process's own CPython: it
 # has no libpython of its own (its Py* symbols must already be in the process: a Python host,
 # or a host that preloads libpython3.X.so), imports the pythonfmu package bundled in the
-# FMU's resources/ there, and needs the glibc and libstdc++ versions its build machine had. Without one of them a host says
+# FMU's resources/ there, and needs the glibc and libstdc++ versions its build machine had.
+# Without one of them a host says
 # "undefined symbol: _Py_NoneStruct" or "[ctor] findClass"; this master says what is missing
 # before it loads the FMU. The build records the CPython version in the model description
 # (<VendorAnnotations><Tool name="agv-cosim"><PythonHost .../>: build.model_description).

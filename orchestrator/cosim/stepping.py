@@ -364,7 +364,8 @@ def _watchdog(limit, where, stop, h):
     """With a per-step wall-time ``limit`` [s], a thread watches which FMU call the loop is
     in (``where()``: (slave or None, step)); one that lasts longer than ``limit`` sets
     ``stop[0]`` to a StepTimeout naming the component and raises :class:`CallTimeout` in the
-    thread that steps (the caller's, a worker thread included). A Python FMU is interrupted inside its own code (pythonfmu reports the
+    thread that steps (the caller's, a worker thread included). A Python FMU is interrupted
+    inside its own code (pythonfmu reports the
     exception as fmi2Fatal, the FMU is not called again); code that never returns to Python
     (a hung C FMU) ends its call first. The run stops with reason "fault" and the
     timeout's message. A second Ctrl-C interrupts at once."""

@@ -34,7 +34,7 @@ from orchestrator.cosim.fmi import FmuFile
 from orchestrator.cosim.fmu_store import check_installed
 from orchestrator.cosim.values import (INT_RANGE, TRAJECTORIES, check_value,  # noqa: F401  (API)
                                        positive_finite)
-from orchestrator.cosim.wiring import Connection, applied_links, wire  # noqa: F401  (Connection: API)
+from orchestrator.cosim.wiring import Connection, applied_links, wire
 from orchestrator.defaults import OPTION
 from orchestrator.errors import ConfigError, FmuFileError
 

@@ -10,7 +10,8 @@ track ``plant.L_h`` with two wheels of diameter ``2 plant.R_h``, the body from i
 ``tracker.a`` ahead of the drive unit (of the rear axle for the tricycle form, whose tracker
 has the parameter ``L_b``), the desired point hd(t), and a look-ahead point when the tracker
 records one (outputs ``x_la, y_la``) or reads the planner's (pure pursuit:
-:func:`look_ahead_source`). A panel shows the guidance error against time with a cursor. The drawing is in :mod:`orchestrator.outputs.scene`, the files in
+:func:`look_ahead_source`). A panel shows the guidance error against time with a cursor. The
+drawing is in :mod:`orchestrator.outputs.scene`, the files in
 :mod:`orchestrator.outputs.movie`.
 """
 

@@ -141,7 +141,8 @@ def _c_formatter(ncols):
 def run_record(result, metrics, command=None, errors=None, settings=None, *, late=None):
     """The metrics.json content of a RunResult: ``metrics`` (the run's own error
     definition) at the top, ``errors`` (every definition) and ``late`` (every definition
-    after the start-up, :data:`orchestrator.outputs.metrics.STARTUP`) as ``errors_late``, the outcome, every parameter as
+    after the start-up, :data:`orchestrator.outputs.metrics.STARTUP`) as ``errors_late``, the
+    outcome, every parameter as
     the FMUs report it, the FMU files (relative to the project root), versions, the
     commit and the command."""
     from orchestrator.outputs.metrics import error_of

@@ -26,9 +26,9 @@ def k_dependence(results, gains, curves):
             for error in ERRORS:
                 for a in A_READINGS:
                     if k == DEFAULT_K:
-                        key = lambda c, ctrl: ("reading", start, error, a, c, ctrl, gains)  # noqa: E731,B023
+                        key = lambda c, ctrl: ("reading", start, error, a, c, ctrl, gains)  # noqa: E731
                     else:
-                        key = lambda c, ctrl: ("readingK", start, error, a, c, k)  # noqa: E731,B023
+                        key = lambda c, ctrl: ("readingK", start, error, a, c, k)  # noqa: E731
                     table = _table_of(results, key, error, curves, ("lpc",))
                     out[k][(start, error, a)] = closeness(table, curves, ("lpc",))
     return out

@@ -42,7 +42,8 @@ GAMMA_LIMIT = math.pi / 2  # [rad] the steering limit tried (9)
 STEER_START = "point-tangent"
 FIGURE_COLUMNS = ("planner.x_d", "planner.y_d", "planner.kappa_d", "plant.x_h", "plant.y_h",
                   "plant.phi_h", "plant.x_b", "plant.y_b", "plant.phi_b", "tracker.e",
-                  "tracker.e_x", "tracker.e_y", "planner.e_gui", "tracker.V", "plant.phi_h_dot", "plant.a_lat", "plant.V_h",
+                  "tracker.e_x", "tracker.e_y", "planner.e_gui", "tracker.V", "plant.phi_h_dot",
+                  "plant.a_lat", "plant.V_h",
                   "planner.v_refd", "tracker.u", "tracker.w", "plant.gamma")
 START_UP = 1.0  # [s] the start-up window of the yaw-rate cue
 

@@ -74,7 +74,7 @@ def readings_rows(results, gains, curves):
     for start in STARTS:
         for error in ERRORS:
             for a in A_READINGS:
-                key = lambda c, ctrl: ("reading", start, error, a, c, ctrl, gains)  # noqa: E731,B023
+                key = lambda c, ctrl: ("reading", start, error, a, c, ctrl, gains)  # noqa: E731
                 table = _table_of(results, key, error, curves)
                 cues = reading_cues(results, start, error, a, gains, curves)
                 row = {"start": start, "letter": START_LETTERS[start], "error": error, "a_m": a,

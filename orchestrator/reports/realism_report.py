@@ -338,7 +338,8 @@ def write_outputs(out, rows, meta):
                f"(tree {'dirty' if meta['versions']['git_dirty'] else 'clean'}).", ""]
         (tmp / "REALISM.md").write_text("\n".join(md))
         flat = [{"study": k, **r} for k in STUDY_PARTS for r in rows.get(k, ())]
-        fields = sorted({f for r in flat for f in r}, key=lambda f: (f not in ("study", "trajectory", "controller", "realistic"), f))
+        first = ("study", "trajectory", "controller", "realistic")
+        fields = sorted({f for r in flat for f in r}, key=lambda f: (f not in first, f))
         with open(tmp / "realism.csv", "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields)
             w.writeheader()

@@ -362,7 +362,7 @@ def load_checkpoint(path):
                      random_state=(int(version), tuple(int(x) for x in internal), gauss))
         state.pop("format")
         for key in ("config", "problem", "population", "history", "generation", "evaluations"):
-            state[key]  # noqa: B018  every key must be there
+            state[key]
         random.Random().setstate(state["random_state"])
     except (AttributeError, KeyError, TypeError, ValueError):
         raise ConfigError(f"--resume: {path} is not a tuning checkpoint of this version") from None

@@ -3,7 +3,8 @@
 A gains file holds ``[pi] Kp, Ki`` (fitness (19)) and, per tracker with tuned gains
 (:data:`TRACKER_GAINS`), ``[pid.<trajectory>] Kp, Ki, Kd``, ``[pure-pursuit.<trajectory>]
 L_ahead``, ``[stanley.<trajectory>] k, k_soft``, ``[lpc.<trajectory>] K`` and
-``[lpc-tricycle.<trajectory>] K, K_gamma`` (fitness (44)); other keys of a table record how the values were obtained. ``tuned``
+``[lpc-tricycle.<trajectory>] K, K_gamma`` (fitness (44)); other keys of a table record how the
+values were obtained. ``tuned``
 names ``gains/tuned.toml`` (found by ``tune``, the default of every run), ``paper`` names
 ``gains/paper.toml`` (Table 2; the paper gives no PI gains). In the configuration layer a
 gains file fills only what the scenario and the explicit parameters leave unset

@@ -10,4 +10,4 @@ orchestrator never imports them. Equation numbers refer to the seed paper,
 # the same name: the first FMU loaded provides ``agv_laws`` to all the others.
 # Loading every submodule at once keeps later imports from looking into the
 # first FMU's extraction directory, which the host may already have deleted.
-from . import arith, control, curves, fmi_adapter, params, plant, tracker_interface, tricycle  # noqa: E402,F401
+from . import arith, control, curves, fmi_adapter, params, plant, tracker_interface, tricycle  # noqa: F401

@@ -297,7 +297,8 @@ def closest_global(frame, hx, hy, prefer=0.0, samples=GLOBAL_SAMPLES):
     refined to the zero of f between its neighbours (``_foot_bracketed``), and the
     nearest refined point wins. Ties (distances within ``TIE``) go to the candidate
     closest in parameter to ``prefer`` (modulo 2 pi, within ``TIE_TAU``), then to the
-    smallest parameter in [0, 2 pi): deterministic (``_before``). Returned as the value equal modulo 2 pi nearest ``prefer``
+    smallest parameter in [0, 2 pi): deterministic (``_before``). Returned as the value equal
+    modulo 2 pi nearest ``prefer``
     (so a caller tracking an unwrapped parameter stays continuous over laps).
     """
     step = TWO_PI / samples

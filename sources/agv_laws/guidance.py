@@ -7,7 +7,8 @@ distance from the curve at the closest point tau* (n the left unit normal of the
 of travel: positive when the path lies to the left of h), and ``s_gui`` the arc length of
 tau*, continuous over laps; ``phi_gui`` the path's tangent angle there (atan2, in
 (-pi, pi]) and ``(x_la, y_la)`` the look-ahead point, the path point ``ahead`` [m] of arc
-length beyond tau* (the goal point of pure pursuit; Coulter 1992). The closest point is found globally at the first reading and
+length beyond tau* (the goal point of pure pursuit; Coulter 1992). The closest point is found
+globally at the first reading and
 then followed locally (:class:`agv_laws.curves.PathProjection`), so at the lemniscate's
 self-crossing it stays on the branch being followed.
 """

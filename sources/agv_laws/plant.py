@@ -208,7 +208,8 @@ def substeps(h, dt_max):
 def advance(p, x, M_L, M_R, h, dt_max):
     """Integrate over a communication step ``h`` [s] in ceil(h/dt_max) equal RK4 sub-steps,
     each followed by the steering limit and the projection of the speeds: the readable
-    reference (``rk4_step`` over ``derivatives``, ``clamp_steering``, ``constrain``) that :func:`advance_fast` must equal bit for bit
+    reference (``rk4_step`` over ``derivatives``, ``clamp_steering``, ``constrain``) that
+    :func:`advance_fast` must equal bit for bit
     (tests/test_plant_laws.py)."""
     n = substeps(h, dt_max)
     dt = h / n
