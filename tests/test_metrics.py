@@ -151,7 +151,7 @@ def test_the_along_track_error_closes_the_triangle_on_the_circle(fmu_dir):
     closed = np.sqrt(R * R + (R + e_gui) ** 2 - 2 * R * (R + e_gui) * np.cos(e_along / R))
     assert np.max(np.abs(closed - e)) < 1e-9
     assert np.min(np.abs(e_along)) > 0.07  # ahead by about a: a real lag, not zero
-    assert set(run.errors) == {"tracking", "guidance", "along"}
+    assert set(run.errors) == {"tracking", "guidance", "along", "guidance-steered"}  # it steers its axle
 
 
 def test_every_run_records_the_late_metrics_of_every_error(fmu_dir):
