@@ -314,7 +314,7 @@ def actuator_table(rows, curves):
             cells = []
             for b in BINDS:
                 v = [r.get(f"bind.{b}") for r in runs if r.get(f"bind.{b}") is not None]
-                cells.append(f"{100 * float(np.mean(v)):.2g} %" if v else "-")
+                cells.append(f"{100 * float(np.mean(v)):.3g} %" if v else "-")  # 100 %, 0.013 %
             md.append(f"| {curve} | {ctrl} | {max(r['wheel_speed_max'] for r in runs):.3g} | "
                       f"{max(r['yaw_rate_max'] for r in runs):.3g} | " + " | ".join(cells) + " |")
     return md + [""]
