@@ -34,6 +34,8 @@ def pymath(tmp_path_factory):
     for name in ("agv_hypot", "agv_remainder", "agv_pow"):
         getattr(lib, name).restype = D
         getattr(lib, name).argtypes = [D, D]
+    lib.agv_exp.restype = D
+    lib.agv_exp.argtypes = [D]
     lib.agv_repr.restype = ctypes.c_char_p
     lib.agv_repr.argtypes = [D, ctypes.c_char_p]
     return lib
@@ -175,6 +177,16 @@ def test_pow_is_pythons_power_on_positive_bases(pymath):
     bad = [x for x in xs if _bits(pymath.agv_pow(x, 2.0)) != _bits(x ** 2)]
     bad += [x for x in xs[:50_000] if _bits(pymath.agv_pow(x, 0.37)) != _bits(x ** 0.37)]
     assert bad == []
+
+
+def test_exp_is_pythons_on_what_the_sensor_passes(pymath):
+    """exp(-h_s/tau) of the Gauss-Markov error (agv_laws.sensor): negative arguments, down to
+    the underflow to 0; the C twin's exp (oldest symbol version) is CPython's bitwise."""
+    rng = random.Random(29)
+    xs = [-rng.uniform(0, 1) for _ in range(100_000)] + [-10 ** rng.uniform(-12, 3) for _ in range(50_000)]
+    xs += [-745.2, -746.0, -1e300, -0.0]
+    bad = [x for x in xs if _bits(pymath.agv_exp(x)) != _bits(math.exp(x))]
+    assert bad == [], f"{len(bad)} differ, e.g. exp({bad[0]!r})"
 
 
 def test_repr_is_pythons(pymath):

@@ -129,7 +129,7 @@ static int correlated(agv_instance *c, long long k, double h_s) {
             st->gm[0] = r[VR_sigma_gm_xy] * z[0];
             st->gm[1] = r[VR_sigma_gm_xy] * z[1];
         } else {
-            const double a = exp(-h_s / r[VR_tau_xy]);
+            const double a = agv_exp(-h_s / r[VR_tau_xy]);
             const double b = r[VR_sigma_gm_xy] * sqrt(1.0 - a * a);
             st->gm[0] = a * st->gm[0] + b * z[0];
             st->gm[1] = a * st->gm[1] + b * z[1];
@@ -139,7 +139,7 @@ static int correlated(agv_instance *c, long long k, double h_s) {
         if (k == 0) {
             st->gm[2] = r[VR_sigma_gm_phi] * z[2];
         } else {
-            const double a = exp(-h_s / r[VR_tau_phi]);
+            const double a = agv_exp(-h_s / r[VR_tau_phi]);
             st->gm[2] = a * st->gm[2] + r[VR_sigma_gm_phi] * sqrt(1.0 - a * a) * z[2];
         }
     }

@@ -105,10 +105,18 @@ double agv_remainder(double x, double y) {
  * pow. tests/test_binaries.py checks the versions of every binary and compares this pow with
  * CPython's float ** bitwise. */
 __asm__(".symver pow,pow@GLIBC_2.2.5");
+/* exp got a new symbol version in the same release, for the same reason: exp@GLIBC_2.2.5 is
+ * the same computation behind the old error-handling wrapper, and the Gauss-Markov error's
+ * exp(-h_s/tau) (h_s, tau > 0 and finite) takes no error path but underflow to 0, which both
+ * versions return alike. tests/test_native_math.py compares it with CPython's math.exp. */
+__asm__(".symver exp,exp@GLIBC_2.2.5");
 #endif
 static double (*volatile libm_pow)(double, double) = pow;
+static double (*volatile libm_exp)(double) = exp;
 
 double agv_pow(double x, double y) { return libm_pow(x, y); }
+
+double agv_exp(double x) { return libm_exp(x); }
 
 /* The decimal digits (without trailing zeros) and exponent of the shortest string that
  * reads back as x (finite): the correctly rounded string with the fewest digits that

@@ -7,6 +7,7 @@
  *                        remainder() gives the same double; the special cases are Python's)
  *   agv_pow(x, y)        x ** y: libm's pow(), called so that the compiler cannot replace
  *                        pow(x, 2.0) by x*x (the same double only if pow is correctly rounded)
+ *   agv_exp(x)           math.exp(x): libm's exp() under its oldest symbol version
  *   agv_repr(x, buf)     repr(x) of a float, for error messages identical to the Python FMUs'
  *   agv_limit(x)         params.as_limit(x): a limit of +-DBL_MAX (the "no limit" start value,
  *                        params.NO_LIMIT) or beyond as +-inf, any other as it is
@@ -22,6 +23,7 @@
 double agv_hypot(double x, double y);
 double agv_remainder(double x, double y);
 double agv_pow(double x, double y);
+double agv_exp(double x);
 const char *agv_repr(double x, char buf[AGV_REPR_SIZE]);
 double agv_limit(double x);
 
