@@ -103,7 +103,8 @@ def test_studies_interrupted_while_writing(tmp_path, signals, capsys):
             (tmp / "b.txt").write_text("b")
 
     with pytest.raises(KeyboardInterrupt):
-        with studies_partial.keeping_finished(out, partial, _pieces(), 10) as keeper:
+        with studies_partial.keeping_finished(out, partial, _pieces(), 10,
+                                              "python -m orchestrator studies") as keeper:
             keeper.write(writer)
     err = capsys.readouterr().err
     if signals == 1:
