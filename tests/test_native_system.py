@@ -21,13 +21,14 @@ def _system(trajectory, controller="lpc", coupling="gs", native=(), stop=40.0):
     start its body point lies 0.92 m behind and the track is lost at the first step."""
     start = "point-tangent" if controller == "lpc-tricycle" else None
     py = make_system(trajectory, controller=controller, coupling=coupling, stop=stop, start=start)
+    names = list(py.components) if native == ALL else native  # ALL: every component it has
     replace = {n: str(Path(py.components[n].fmu).with_name(
-        build_c.NATIVE_TWINS[Path(py.components[n].fmu).name])) for n in native}
+        build_c.NATIVE_TWINS[Path(py.components[n].fmu).name])) for n in names}
     return make_system(trajectory, controller=controller, coupling=coupling, stop=stop,
                        start=start, replace=replace or None)
 
 
-ALL = ("planner", "tracker", "ik", "pi_left", "pi_right", "plant")
+ALL = "all"  # every component of the system (pure pursuit's has a second planner, "steered")
 
 
 @pytest.mark.slow
