@@ -24,14 +24,13 @@ its metrics are the means over the seeds (``completed`` only if every seed's run
 import csv
 import io
 import math
-import tempfile
 import time
 from pathlib import Path
 
 from orchestrator.api import simulate
 from orchestrator.cosim.system import TRAJECTORIES, check_trajectories
 from orchestrator.errors import ConfigError
-from orchestrator.files import atomic_dir, check_output_dir
+from orchestrator.files import atomic_dir, check_output_dir, private_temporary
 from orchestrator.outputs.results import versions
 from orchestrator.paths import RESULTS_DIR
 from orchestrator.tuning.gains import TRACKER_GAINS, load_gains
@@ -132,7 +131,7 @@ def _tune_yours(curves, add, tune, fmus, gains, scenario, workers, log):
     out = {c: {} for c in curves}
     for label, bounds in (tune or {}).items():
         for curve in curves:
-            with tempfile.TemporaryDirectory(prefix="agv-tune-") as tmp:
+            with private_temporary("trackers-tune") as tmp:
                 r = ga_tune(TRACKER, curve, out=f"{tmp}/tune", bounds=bounds, workers=workers,
                             progress=False, log=log, fmus=fmus, gains=gains,
                             scenario=scenario, replace={"tracker": str(add[label])})
