@@ -463,7 +463,8 @@ def test_a_huge_ssp_archive_is_refused_while_extracting(exported, monkeypatch):
 
 
 @pytest.mark.parametrize("argv,words", [
-    (["run", "circle", "--set", "planner.curve=4294967299"], "out of the Integer range"),
+    (["run", "circle", "--controller", "pid", "--set", "tracker.error_signal=4294967299"],
+     "out of the Integer range"),  # planner.curve is the trajectory's (refused first)
     (["tune", "pid", "--scheduler", "ucx://127.0.0.1:8786", "--workers", "0"], "must start with tcp:// or tls://"),
     (["tune", "pid", "--scheduler", "tls://127.0.0.1:8786"], "a tls:// scheduler needs --tls-ca-file"),
     (["tune", "pid", "--scheduler", "tcp://127.0.0.1:8786", "--connect-timeout", "nan"],

@@ -152,8 +152,10 @@ def test_without_mingw_the_native_fmus_are_linux64_only_with_a_note(fmu_dir, tmp
     linux64 FMU, which validates; its hash differs, so installing MinGW later rebuilds it."""
     monkeypatch.setenv("AGV_MINGW_CC", str(tmp_path / "no-such-compiler"))
     assert build_c.mingw() is None
-    for twin in build_c.built_twins():
-        shutil.copy(fmu_dir / twin, tmp_path / twin)
+    # the Python twin it is generated from, with the build's manifest that records it (so the
+    # directory is the project's: orchestrator.cosim.fmu_store.claim_dir)
+    for name in ("InverseKinematics.fmu", "manifest.json"):
+        shutil.copy(fmu_dir / name, tmp_path / name)
     notes = []
     built = build_c.build(["InverseKinematicsC.fmu"], fmu_dir=tmp_path, log=notes.append)
     assert built == ["InverseKinematicsC.fmu"]
