@@ -23,6 +23,8 @@ from orchestrator.building import build
 from orchestrator.cosim.fmi import FmuFile, extraction_for
 from orchestrator.paths import FMU_DIR, ROOT
 
+pytest_plugins = ["tiers"]  # the fast tier by default, --tier, --tier-times (tests/tiers.py)
+
 
 @pytest.fixture(scope="session")
 def fmu_dir():

@@ -55,6 +55,7 @@ def gif_frames(path):
     return len(durations), sum(durations)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("options, frames, duration_ms", [
     # 2 s run, rows at 0.001 ... 2.000 s: n = floor((2.000 - 0.001) * fps / speed) + 1
     ((), 50, 2000),                                    # 25 fps, real time: 0.04 s apart
@@ -72,6 +73,7 @@ def test_frame_count_and_duration_follow_from_the_options(runs, tmp_path, option
     assert f"{frames} frames" in proc.stdout
 
 
+@pytest.mark.subprocess
 def test_html_is_one_file_with_every_frame_and_the_same_bytes_twice(runs, tmp_path):
     a, b = tmp_path / "a.html", tmp_path / "b.html"
     for out in (a, b):
@@ -198,6 +200,7 @@ def test_geometry_follows_the_run_s_parameters(runs):
         assert math.hypot(wx[1] - wx[0], wy[1] - wy[0]) == pytest.approx(2 * 0.06, abs=1e-12)
 
 
+@pytest.mark.subprocess
 def test_animate_renders_the_run_it_reads(fmu_dir, tmp_path):
     out, gif = tmp_path / "run", tmp_path / "run.gif"
     proc = cli("run", "lemniscate", "--fmus", "native", "--stop", "1", "--out", str(out),
@@ -213,6 +216,7 @@ def test_animate_renders_the_run_it_reads(fmu_dir, tmp_path):
     assert gif_frames(gif)[0] == 5
 
 
+@pytest.mark.subprocess
 def test_rendering_selects_no_backend_and_imports_no_pyplot(runs, tmp_path):
     """The figure lives on its own Agg canvas (object API): after a render in a fresh
     process, pyplot was never imported and no backend was chosen."""
@@ -226,6 +230,7 @@ def test_rendering_selects_no_backend_and_imports_no_pyplot(runs, tmp_path):
     assert proc.stdout.split() == ["False", "None"]
 
 
+@pytest.mark.subprocess
 def test_mp4_streams_raw_frames_to_ffmpeg(runs, tmp_path):
     """With a stand-in ffmpeg that stores its stdin: every frame is sent, whole."""
     bin_dir = tmp_path / "bin"
@@ -258,6 +263,7 @@ def _drop_parameter(src, dst, comp, name):
     (dst / "metrics.json").write_text(json.dumps(record))
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("case, message", [
     ("no-column", "lacks plant.phi_b"),
     ("no-geometry", "records no number for plant.L_b"),

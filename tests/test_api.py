@@ -15,6 +15,7 @@ import orchestrator
 from orchestrator.paths import ROOT
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_simulate_gives_exactly_what_run_gives(fmu_dir, tmp_path):
     """Same defaults, same gains file, same FMUs: the API's run and the CLI's metrics.json
@@ -69,6 +70,7 @@ def _readme_test():
     return next(c for c in re.findall(r"```python\n(.*?)```", text, re.S) if "def test_" in c)
 
 
+@pytest.mark.subprocess
 def test_readme_example_test_passes_as_written(fmu_dir, tmp_path):
     """A newcomer's five-line test from the README, run by pytest in another directory."""
     code = _readme_test()

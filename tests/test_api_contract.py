@@ -61,6 +61,7 @@ def test_numbers_of_numpy_and_python_types_are_accepted(fmu_dir):
     assert a.metrics == b.metrics
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("argv, words", [
     (["--stop", "1e308"], "too many (at most 1e9)"),
     (["--stop", "1e9", "--step", "1e-300"], "too many (at most 1e9)"),
@@ -74,6 +75,7 @@ def test_an_unbounded_run_length_is_a_one_line_error(fmu_dir, tmp_path, argv, wo
     assert words in error_line(proc.stderr)
 
 
+@pytest.mark.subprocess
 def test_a_manifest_of_the_wrong_type_is_repaired_by_the_next_command(fmu_dir, tmp_path):
     """Finding 14 (manifest): a checksum table of the wrong type broke every run and build
     with a traceback; now its FMUs count as stale and are rebuilt, and the run completes."""
@@ -154,6 +156,7 @@ print(out["run"].reason, out["run"].message.split(":")[0], flush=True)
 """
 
 
+@pytest.mark.subprocess
 def test_step_timeout_acts_in_the_calling_thread(fmu_dir):
     """Finding 6: ``step_timeout`` from a worker thread raised CallTimeout in the main
     thread; now the worker's run stops with the timeout fault, and the main thread is left

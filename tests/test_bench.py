@@ -19,6 +19,8 @@ from orchestrator.cosim.master import simulate
 from orchestrator.cosim.figure2 import figure2_system
 from orchestrator.outputs.metrics import result_metrics
 
+pytestmark = pytest.mark.bench  # tiers.py: not in the fast tier
+
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -119,6 +119,7 @@ def test_the_guard_needs_no_more_than_pythonfmus_binary_and_exports_only_fmi2(fm
     assert both == binaries.python_host(md, inner) and both.glibcxx  # pythonfmu's needs
 
 
+@pytest.mark.subprocess
 def test_the_guard_compiles_without_a_warning(fmu_dir, tmp_path):
     """The guard's C source, with the table of the FMU with the most fixed parameters (the
     plant), compiles cleanly with the build's flags and -Werror."""

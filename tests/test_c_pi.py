@@ -218,6 +218,7 @@ def _host_run(exe, fmu, steps, out_vr, values, python):
     return proc
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fmu, python", [(C_FMU, False), (PY_FMU, True)])
 def test_a_c_host_runs_the_pi_fmus(fmu_dir, c_host, fmu, python):
     """v_ref = 1, v = 0 for 1000 steps of 1 ms with the default gains: M = Kp*1 + Ki*(1 s)
@@ -227,6 +228,7 @@ def test_a_c_host_runs_the_pi_fmus(fmu_dir, c_host, fmu, python):
     assert float(proc.stdout) == pytest.approx(1100.0, abs=1e-9)
 
 
+@pytest.mark.subprocess
 def test_a_python_fmu_in_a_c_host_needs_libpython_preloaded(fmu_dir, c_host):
     """Without LD_PRELOAD the pythonfmu binary cannot even be loaded: it expects the
     CPython C API symbols to be in the process already (docs/interop.md). The FMU's library
@@ -237,6 +239,7 @@ def test_a_python_fmu_in_a_c_host_needs_libpython_preloaded(fmu_dir, c_host):
     assert "cannot load pythonfmu's binary" in proc.stderr and "undefined symbol: _Py" in proc.stderr
 
 
+@pytest.mark.subprocess
 def test_the_plant_fmu_gives_the_same_numbers_in_a_c_host_as_in_fmpy(fmu_dir, c_host, fmu_instance):
     """Same binary, same inputs, same stepping: bit-identical (tolerance 0) x_h after 1 s
     of equal constant wheel torques, in the C host and in fmpy."""

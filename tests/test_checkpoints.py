@@ -13,6 +13,8 @@ from conftest import error_line
 
 from orchestrator.paths import ROOT
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 TUNE = ["tune", "pid", "--trajectory", "circle", "--population", "4", "--stop", "0.2",
         "--workers", "0", "--fmus", "native", "--gains-out", "none"]
 

@@ -26,6 +26,7 @@ def two_runs(fmu_dir, tmp_path_factory):
     return base, procs
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_run_writes_timeseries_metrics_and_plots(two_runs):
     base, procs = two_runs
@@ -48,6 +49,7 @@ def test_run_writes_timeseries_metrics_and_plots(two_runs):
     assert "finished" in procs[0].stdout and "MAE" in procs[0].stdout
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_identical_runs_give_byte_identical_timeseries(two_runs):
     base, procs = two_runs
@@ -57,6 +59,7 @@ def test_identical_runs_give_byte_identical_timeseries(two_runs):
     assert len(a) > 1_000_000 and a == b
 
 
+@pytest.mark.subprocess
 def test_help_explains_every_option():
     top = cli("--help")
     assert top.returncode == 0 and "run" in top.stdout and "build" in top.stdout
@@ -232,6 +235,7 @@ def _placeholders(args, tmp_path, request):
     return out
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("args,message", BAD, ids=[" ".join(a)[:80] for a, _ in BAD])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(fmu_dir, tmp_path, args, message,
                                                          request):
@@ -247,6 +251,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(fmu_dir, tmp_path, args
     assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())  # no temp dir left
 
 
+@pytest.mark.subprocess
 def test_corrupt_fmu_is_rejected_and_earlier_results_are_untouched(fmu_dir, tmp_path):
     bad = tmp_path / "Broken.fmu"
     bad.write_bytes(b"not a zip at all")
@@ -266,6 +271,7 @@ def test_corrupt_fmu_is_rejected_and_earlier_results_are_untouched(fmu_dir, tmp_
     assert sorted(os.listdir(tmp_path)) == ["Broken.fmu", "NotAnFmu.fmu", "earlier"]
 
 
+@pytest.mark.subprocess
 def test_scenario_file_sets_parameters_and_rejects_unknown_keys(fmu_dir, tmp_path):
     good = tmp_path / "s.toml"
     good.write_text('trajectory = "circle"\nstop = 0.5\n[parameters.tracker]\nK = 1.0\n'
@@ -299,6 +305,7 @@ def _with_guid(src, dst, guid="{00000000-1111-2222-3333-444444444444}"):
     return dst
 
 
+@pytest.mark.subprocess
 def test_fmu_whose_guid_does_not_match_its_binary(fmu_dir, tmp_path):
     # the C FMU compiles its GUID in and refuses the mismatch: bad input, exit 2, one line
     bad_c = _with_guid(fmu_dir / "PiSpeedControllerC.fmu", tmp_path / "BadC.fmu")
@@ -318,6 +325,7 @@ def test_fmu_whose_guid_does_not_match_its_binary(fmu_dir, tmp_path):
     assert m["completed"] and m["fmus"]["tracker"]["guid"] == "{00000000-1111-2222-3333-444444444444}"
 
 
+@pytest.mark.subprocess
 def test_without_a_c_compiler_run_uses_the_python_loop_and_says_so(fmu_dir, tmp_path):
     # PATH without gcc/cc (and no $CC): the kernel cannot be compiled; the FMUs are built
     env = {k: v for k, v in os.environ.items() if k != "CC"}
@@ -337,6 +345,7 @@ def test_without_a_c_compiler_run_uses_the_python_loop_and_says_so(fmu_dir, tmp_
     assert "Traceback" not in proc.stderr and not (tmp_path / "c").exists()
 
 
+@pytest.mark.subprocess
 def test_paper_with_gains_lacking_a_curve_is_refused_before_any_run(fmu_dir, tmp_path):
     """A gains file without the [pid.circle] table: one line naming the table, exit 2, no
     output (it ran every job and then raised KeyError in the gain-scaling jobs)."""
@@ -353,6 +362,7 @@ def test_paper_with_gains_lacking_a_curve_is_refused_before_any_run(fmu_dir, tmp
 DEV_TOOLS = ("bench", "tune-bench", "bench-warm", "sweep-bench", "fmi-check")
 
 
+@pytest.mark.subprocess
 def test_developer_tools_are_dev_subcommands_and_their_old_names_hidden_aliases():
     """`dev TOOL` and the old top-level `TOOL` parse to the same call with the same
     defaults; the help lists `dev` (and its tools under it), not the old names or `wiring`."""

@@ -1,12 +1,15 @@
 """Concurrent use of one checkout: two runs at once (same and different scenarios) and a
 build while runs read the FMUs. No corrupted FMU, no mixed result files, no failed run."""
 
+import pytest
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 from fmpy.validation import validate_fmu
+
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,9 +1,12 @@
 """No dead code: vulture at 80 % confidence finds nothing in the project's Python, with the
 names an interface requires listed, each with its reason, in tools/vulture_whitelist.py."""
 
+import pytest
 import subprocess
 import sys
 from pathlib import Path
+
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
 ROOT = Path(__file__).resolve().parent.parent
 

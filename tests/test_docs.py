@@ -49,6 +49,7 @@ def mm(x):
     return f"{x * 1e3:.3g}"
 
 
+@pytest.mark.subprocess
 def test_extending_numbers_are_what_the_example_gives(my_tracker):
     """The sentence quoting the example's MAEs and the LPC's, recomputed (40 s lemniscate; the
     native set for the rest of the system: bitwise the pythonfmu set's run)."""
@@ -66,6 +67,7 @@ def test_extending_numbers_are_what_the_example_gives(my_tracker):
     assert expected in text, f"docs/extending.md should say: {expected!r}"
 
 
+@pytest.mark.subprocess
 def test_extending_example_builds_and_runs(my_tracker, tmp_path):
     fmu = my_tracker
     assert validate_fmu(str(fmu)) == []
@@ -111,6 +113,7 @@ def test_readme_is_a_start_page_with_the_set_up_commands_first():
             assert (ROOT / target).exists(), f"README links to {target}, which does not exist"
 
 
+@pytest.mark.subprocess
 def test_readme_first_run_prints_what_it_shows(fmu_dir, tmp_path):
     """The README's first command, run (into a scratch directory): its printed summary is the
     README's text block, number for number."""
@@ -123,6 +126,7 @@ def test_readme_first_run_prints_what_it_shows(fmu_dir, tmp_path):
     assert "results in" in printed[len(shown)]
 
 
+@pytest.mark.subprocess
 def test_readme_python_example_runs(fmu_dir, tmp_path):
     code = next(c for c in blocks(README, "python") if "def test_" not in c)
     script = tmp_path / "example.py"
@@ -181,6 +185,7 @@ def test_every_documented_command_parses():
     assert not bad, "commands the CLI refuses:\n" + "\n".join(bad)
 
 
+@pytest.mark.subprocess
 def test_animate_example_reads_what_its_runs_write(fmu_dir, tmp_path):
     """docs/animate.md's first block, run in order (each run cut to 1 s of simulated time and
     written to a scratch results/): every directory an ``animate`` line reads is one that a
@@ -221,6 +226,7 @@ def test_docs_state_the_native_label(fmu_dir):
         assert f"results/{label}/" in text, path.name
 
 
+@pytest.mark.subprocess
 def test_readme_scenario_example_runs_as_printed(fmu_dir, tmp_path):
     """docs/running.md's scenario file, saved beside a fmus/ folder that holds the C PI: it
     starts 1 m off the path with the track-loss stop off, and runs its 40 s."""
@@ -256,6 +262,7 @@ def test_api_page_names_every_simulate_keyword():
     assert not missing, f"docs/api.md does not name: {missing}"
 
 
+@pytest.mark.subprocess
 def test_api_sweep_example_runs_and_its_numbers_hold(fmu_dir, tmp_path):
     """docs/api.md's sweep example, run as a script; the numbers in its comment are the
     table's (millimetres, 3 significant digits)."""

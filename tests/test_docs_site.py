@@ -3,10 +3,13 @@ navigation, every link and anchor resolves, and the API reference is generated f
 numpydoc docstrings without a warning. Its tools come with the ``docs`` extra, which the
 ``test`` extra includes, so this runs wherever the suite runs."""
 
+import pytest
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,6 +18,8 @@ from orchestrator.cli import main
 from orchestrator.cosim.master import simulate
 from orchestrator.ssp.read import read_system
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 STEPS = 40_000  # 40 s at 1 ms
 STEP = 1e-3  # [s]
 

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 ROOT = Path(__file__).resolve().parent.parent
 FAULT_SRC = Path(__file__).resolve().parent / "fault_fmu" / "fault_pi_controller.py"
 

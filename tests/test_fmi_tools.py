@@ -131,11 +131,13 @@ def test_a_twin_that_writes_other_numbers_fails(fmu_dir, tmp_path):
     assert not ok and "| checker | Pi.fmu | PiC.fmu | NO |" in text
 
 
+@pytest.mark.subprocess
 def test_the_command_exits_1_unless_all_passed(fmu_dir, tmp_path):
     bad = cli("fmi-check", "--fmu-dir", str(fmu_dir), env={"AGV_FMUCHECK": str(fake_checker(tmp_path, err=1))})
     assert bad.returncode == 1 and "NOT all passed" in bad.stdout, bad.stderr
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("args,words", [
     ([], "fmi-check needs --checker PATH (or $AGV_FMUCHECK) or --fmusim PATH"),
     (["--checker", "/nonexistent/fmuCheck"], "--checker /nonexistent/fmuCheck: not an executable file"),
@@ -146,6 +148,7 @@ def test_bad_tool_paths_are_one_line_errors(fmu_dir, args, words):
     assert words in one_line(proc)
 
 
+@pytest.mark.subprocess
 def test_an_empty_fmu_directory_is_a_one_line_error(tmp_path):
     empty = tmp_path / "none"
     empty.mkdir()
@@ -206,6 +209,7 @@ def test_a_restore_that_changes_the_run_or_a_crash_fails(state_fmus, tmp_path, f
     assert "0 of 2 state round trips passed: NOT all passed" in fmi_tools.report(runs)[0]
 
 
+@pytest.mark.subprocess
 def test_state_needs_fmusim(state_fmus, tmp_path):
     proc = cli("fmi-check", "--fmu-dir", str(state_fmus), "--state", "--checker",
                str(fake_checker(tmp_path)), env={"AGV_FMUSIM": ""})
@@ -232,6 +236,7 @@ def test_native_fmus_need_no_shared_libpython_but_pythonfmu_ones_do(state_fmus, 
 
 # ---- issue #30, item 14: a tool that hangs, floods or only prints rows ----------------------
 
+@pytest.mark.subprocess
 def test_a_hanging_tool_is_a_one_line_error_and_its_process_group_is_killed(fmu_dir, tmp_path):
     """fmusim that starts a child and hangs: after --timeout the command stops with one
     line naming the tool and the FMU, and the child is gone too (it was left running)."""
@@ -255,6 +260,7 @@ def test_a_hanging_tool_is_a_one_line_error_and_its_process_group_is_killed(fmu_
         pytest.fail(f"the hanging tool's child {child} still runs")
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "x"])
 def test_a_bad_timeout_is_a_one_line_error(fmu_dir, tmp_path, value):
     proc = cli("fmi-check", "--fmu-dir", str(fmu_dir), "--fmusim", str(fake_fmusim(tmp_path)),
@@ -332,6 +338,7 @@ open(opt["-e"], "w").write({summary!r})
 """
 
 
+@pytest.mark.subprocess
 def test_a_real_fmu_matches_the_projects_own_run(tmp_path):
     """TrajectoryPlannerC (outputs that move with time) in a stand-in checker on fmpy, another
     process: the CSV has the FMU's outputs and the project's values, the command exits 0; the

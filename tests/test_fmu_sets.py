@@ -32,6 +32,7 @@ def test_native_set_is_the_same_run_bit_for_bit(fmu_dir, controller):
     assert a.metrics == b.metrics and b.system.label == f"ellipse-{controller}-native"
 
 
+@pytest.mark.subprocess
 def test_cli_and_scenario_select_the_native_set(fmu_dir, tmp_path):
     proc = cli("run", "lemniscate", "--fmus", "native", "--stop", "2", "--no-plot",
                "--out", str(tmp_path / "cli"))
@@ -54,6 +55,7 @@ def test_cli_and_scenario_select_the_native_set(fmu_dir, tmp_path):
     assert "invalid choice: 'rust'" in error_line(cli("run", "circle", "--fmus", "rust").stderr)
 
 
+@pytest.mark.subprocess
 def test_export_ssp_and_tune_take_the_native_set(fmu_dir, tmp_path):
     proc = cli("export-ssp", "circle", "--fmus", "native", "--out", str(tmp_path / "ssp"))
     assert proc.returncode == 0, proc.stderr

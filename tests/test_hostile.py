@@ -49,6 +49,7 @@ def test_an_ssd_system_name_is_a_label_never_a_path(exported, tmp_path, name):
     assert target.parent == RESULTS_DIR.resolve()  # the default results directory stays in results/
 
 
+@pytest.mark.subprocess
 def test_run_with_a_path_name_writes_under_results_and_touches_nothing_else(exported):
     import shutil
 
@@ -71,6 +72,7 @@ def test_run_with_a_path_name_writes_under_results_and_touches_nothing_else(expo
         shutil.rmtree(RESULTS_DIR / label, ignore_errors=True)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("command", [["run", "circle", *QUICK], ["paper", "--only", "circle"],
                                      ["export-ssp", "circle"]])
 def test_out_directory_with_user_files_is_refused_and_kept(fmu_dir, tmp_path, command):
@@ -99,6 +101,7 @@ def test_out_holding_only_an_unreadable_marker_is_refused_in_one_line(tmp_path):
             check_output_dir(d)
 
 
+@pytest.mark.subprocess
 def test_out_as_the_current_directory_or_a_file_is_refused(fmu_dir, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
     for out in (str(tmp_path) + "/", ".", "./"):
@@ -110,6 +113,7 @@ def test_out_as_the_current_directory_or_a_file_is_refused(fmu_dir, tmp_path):
     assert (tmp_path / "notes.txt").read_text() == "keep me"
 
 
+@pytest.mark.subprocess
 def test_an_earlier_result_is_replaced_and_an_empty_directory_is_used(fmu_dir, tmp_path):
     out = tmp_path / "r"
     assert cli("run", "circle", *QUICK, "--out", str(out)).returncode == 0
@@ -122,6 +126,7 @@ def test_an_earlier_result_is_replaced_and_an_empty_directory_is_used(fmu_dir, t
     assert cli("run", "circle", *QUICK, "--out", str(empty)).returncode == 0
 
 
+@pytest.mark.subprocess
 def test_unwritable_and_overlong_out_are_one_line_errors(fmu_dir, tmp_path):
     # /proc refuses new entries even to root: found by a write probe before the run
     t0 = time.monotonic()
@@ -137,6 +142,7 @@ def _tuned_copy(tmp_path):
     return gains
 
 
+@pytest.mark.slow
 def test_tune_gains_out_preset_names_the_committed_file(fmu_dir, tmp_path, capsys, monkeypatch):
     """--gains-out tuned means the file --gains tuned reads (here a copy, by patching the
     preset table): compared with it and kept, never a new file ./tuned beside it (it was
@@ -183,6 +189,7 @@ def test_tune_never_replaces_gains_unasked_nor_with_worse_ones(fmu_dir, tmp_path
     assert text.split("[pi]")[0] == before.decode().split("[pi]")[0]
 
 
+@pytest.mark.subprocess
 def test_tune_checks_every_output_before_the_first_evaluation(fmu_dir, tmp_path):
     t0 = time.monotonic()
     for extra, words in ((["--gains-out", str(tmp_path)], "is a directory"),
@@ -196,6 +203,7 @@ def test_tune_checks_every_output_before_the_first_evaluation(fmu_dir, tmp_path)
     assert time.monotonic() - t0 < 60  # refused at once: 50 x 40 s would take minutes
 
 
+@pytest.mark.subprocess
 def test_resume_refuses_a_checkpoint_made_with_another_fmu_of_the_same_name(fmu_dir, tmp_path):
     mine = tmp_path / "fmus"
     mine.mkdir()
@@ -215,6 +223,7 @@ def test_resume_refuses_a_checkpoint_made_with_another_fmu_of_the_same_name(fmu_
     assert "was made with other settings" in err and "fmus" in err
 
 
+@pytest.mark.subprocess
 def test_a_crafted_checkpoint_cannot_run_code(fmu_dir, tmp_path):
     import pickle
     marker = tmp_path / "pwned"
@@ -248,6 +257,7 @@ def _variant_pi(tmp_path, factor):
     return d / "PiSpeedController.fmu"
 
 
+@pytest.mark.subprocess
 def test_two_fmus_with_one_module_name_and_other_code_are_refused(fmu_dir, tmp_path):
     other = _variant_pi(tmp_path, 2.0)
     for comp in ("pi_right", "pi_left"):
@@ -262,6 +272,7 @@ def test_two_fmus_with_one_module_name_and_other_code_are_refused(fmu_dir, tmp_p
                "--out", str(tmp_path / "same")).returncode == 0
 
 
+@pytest.mark.subprocess
 def test_the_package_without_its_files_says_so_and_still_runs_an_ssp(exported, tmp_path):
     """The orchestrator package copied alone (no sources/, gains/, neither beside it as in a
     clone nor inside it as in a wheel): what needs them is a one-line error naming the fix,
@@ -285,6 +296,7 @@ def test_the_package_without_its_files_says_so_and_still_runs_an_ssp(exported, t
 
 # ---------------------------------------------------------------- hangs and cannot be stopped
 
+@pytest.mark.subprocess
 def test_a_huge_step_is_refused_by_the_plant_at_once(fmu_dir, tmp_path):
     t0 = time.monotonic()
     proc = cli("run", "circle", "--stop", "1e6", "--step", "1e6", "--no-plot", "--out", str(tmp_path / "o"))
@@ -305,6 +317,7 @@ def multirate(fmu_dir, tmp_path_factory):
     return out, ssd
 
 
+@pytest.mark.subprocess
 def test_a_slow_rate_must_divide_the_run(fmu_dir, multirate):
     err = one_line(cli("run", "circle", *QUICK, "--every", "planner=1000000"))
     assert "does not divide the run" in err
@@ -316,6 +329,7 @@ def test_a_slow_rate_must_divide_the_run(fmu_dir, multirate):
     assert "does not divide the run" in err and time.monotonic() - t0 < 30
 
 
+@pytest.mark.subprocess
 def test_step_timeout_stops_a_slow_python_step_promptly(fmu_dir, tmp_path):
     # dt_max = 1e-8 s: 1e5 RK4 sub-steps per 1 ms step, far longer than the 0.2 s limit
     t0 = time.monotonic()
@@ -329,6 +343,7 @@ def test_step_timeout_stops_a_slow_python_step_promptly(fmu_dir, tmp_path):
     assert wall < 20  # the 5000 steps would take minutes
 
 
+@pytest.mark.subprocess
 @pytest.mark.usefixtures("terminal_signals")
 def test_two_signals_during_a_long_step_are_an_interruption_not_a_fault(fmu_dir, tmp_path):
     out = tmp_path / "o"
@@ -405,6 +420,7 @@ def _with_binary(src, dst, transform):
     return dst
 
 
+@pytest.mark.subprocess
 def test_a_truncated_or_foreign_binary_is_a_one_line_error(fmu_dir, tmp_path):
     src = fmu_dir / "PiSpeedController.fmu"
     cut = _with_binary(src, tmp_path / "Cut.fmu", lambda b: b[: len(b) // 2])
@@ -431,6 +447,7 @@ MALFORMED = {
 }
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("case", list(MALFORMED))
 def test_malformed_master_annotations_are_one_line_errors(exported, tmp_path, case):
     (old, new), words = MALFORMED[case]
@@ -442,6 +459,7 @@ def test_malformed_master_annotations_are_one_line_errors(exported, tmp_path, ca
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("hint,words", [("abc", "is not a number"), ("nan", "must be a finite number > 0"),
                                         ("0", "must be a finite number > 0")])
 def test_malformed_step_size_hints_are_one_line_errors(multirate, hint, words):
@@ -462,6 +480,7 @@ def test_a_huge_ssp_archive_is_refused_while_extracting(exported, monkeypatch):
         ssp_import.read_system(exported / "lemniscate-lpc.ssp")
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("argv,words", [
     (["run", "circle", "--controller", "pid", "--set", "tracker.error_signal=4294967299"],
      "out of the Integer range"),  # planner.curve is the trajectory's (refused first)
@@ -488,6 +507,7 @@ HOSTILE_SCENARIOS = [
 ]
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("text,words", HOSTILE_SCENARIOS,
                          ids=["stop-bool", "step-bool", "e_max-text", "nested-2000", "million-list"])
 def test_hostile_scenario_values_are_short_one_line_errors(fmu_dir, tmp_path, text, words):
@@ -497,6 +517,7 @@ def test_hostile_scenario_values_are_short_one_line_errors(fmu_dir, tmp_path, te
     assert words in err and len(err) < 500
 
 
+@pytest.mark.cluster
 def test_the_local_dask_cluster_serves_nothing_over_http_and_does_not_profile():
     """The local cluster of tune/paper/studies: Dask starts HTTP servers in the scheduler and
     in each worker anyway; they must serve no route (/health, /metrics, /json/...: 404), so

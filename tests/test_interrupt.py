@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.usefixtures("terminal_signals")  # signals sent: as in a terminal
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("loop", ["c", "python"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_during_run_saves_finished_steps(fmu_dir, tmp_path, sig, loop):
@@ -53,6 +54,7 @@ def _wait_for(predicate, timeout=120.0):
         time.sleep(0.05)
 
 
+@pytest.mark.subprocess
 def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
     out = tmp_path / "tune"
     args = [sys.executable, "-m", "orchestrator", "tune", "pid", "--trajectory", "circle",
@@ -73,6 +75,7 @@ def test_signal_during_tune_keeps_the_finished_generations(fmu_dir, tmp_path):
     assert len(history) == 1 + 7  # header + the initial population and 6 generations
 
 
+@pytest.mark.subprocess
 def test_signal_during_paper_keeps_the_finished_runs_apart(fmu_dir, tmp_path):
     out = tmp_path / "paper"
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--only", "circle",
@@ -102,6 +105,7 @@ def _signal_after(proc, text, sig=signal.SIGTERM):
     proc.send_signal(sig)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("study, args, first", [
     # ten coupling runs of the circle (pythonfmu set: 1-4 s each on the project machine): the
     # signal lands in the second or a later one
@@ -166,6 +170,7 @@ print(r.reason, r.t_end, flush=True)
 """
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("loop", ["c", "python"])
 def test_signal_reaches_a_loop_of_c_fmus_only(fmu_dir, loop):
     # No FMU runs Python code, so the signal handler runs only when the loop itself returns

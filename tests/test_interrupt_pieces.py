@@ -150,6 +150,7 @@ def test_tune_interrupted_while_writing_its_outputs(fmu_dir, tmp_path, monkeypat
     assert result["best"] and (out / "history.csv").read_text().count("\n") == 1 + 2
 
 
+@pytest.mark.subprocess
 def test_studies_refuse_a_partial_directory_that_is_not_theirs_before_running(tmp_path):
     """Where an interruption would keep the pieces is checked before anything runs: a
     ``<out>.partial`` holding the user's file is a one-line error, exit 2, and is left alone."""

@@ -43,6 +43,7 @@ def same_run(a, b):
     assert np.array_equal(a.data, b.data)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("coupling", ["gs", "jacobi"])
 @pytest.mark.parametrize("every", [{}, {"planner": 10, "tracker": 10, "ik": 10},
                                    {"planner": 3, "tracker": 7, "pi_left": 2}])
@@ -54,6 +55,7 @@ def test_kernel_and_python_loop_give_bitwise_the_same_run(fmu_dir, coupling, eve
     same_run(a, b)
 
 
+@pytest.mark.subprocess
 def test_kernel_chunks_at_recording_and_progress_boundaries(fmu_dir):
     # 7-row chunks (many spills to disk) and a progress report every 10 steps: the kernel
     # returns to Python at both kinds of boundary and must not lose or repeat a row
@@ -67,6 +69,7 @@ def test_kernel_chunks_at_recording_and_progress_boundaries(fmu_dir):
     assert calls["c"] == calls["python"] == list(range(0, 1001, 10))  # 0: before the first step
 
 
+@pytest.mark.subprocess
 def test_kernel_without_recording_ends_with_the_same_state(fmu_dir):
     a = simulate(system(stop=0.5), loop="python", record=False)
     b = simulate(system(stop=0.5), loop="c", record=False)
@@ -74,6 +77,7 @@ def test_kernel_without_recording_ends_with_the_same_state(fmu_dir):
     assert len(b.data) == 0
 
 
+@pytest.mark.subprocess
 def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
     # the LPC's controlled point starts a = 8 cm from hd(0) (e = 0.08 m at t = 0, the default
     # start: axle on the first point): a 5 cm limit on that error trips at once
@@ -84,6 +88,7 @@ def test_track_lost_stops_both_loops_at_the_same_step(fmu_dir):
     same_run(a, b)
 
 
+@pytest.mark.subprocess
 def test_divergence_stops_both_loops_at_the_same_step(fmu_dir):
     # PI gain far beyond the sampled-loop bound Kp < 2 m R_h / h (README, "Coupling and the PI gains"): the wheel loop
     # oscillates with growing amplitude until some output passes 1e12 or becomes non-finite
@@ -95,11 +100,13 @@ def test_divergence_stops_both_loops_at_the_same_step(fmu_dir):
     same_run(a, b)
 
 
+@pytest.mark.subprocess
 def test_unknown_loop_is_a_config_error():
     with pytest.raises(ConfigError, match=r"unknown loop 'fast'; allowed: auto, c, python"):
         simulate(system(), loop="fast")
 
 
+@pytest.mark.subprocess
 def test_loop_c_without_a_kernel_is_a_config_error_and_auto_falls_back(fmu_dir, monkeypatch):
     monkeypatch.setattr(kernel, "load", lambda: None)
     monkeypatch.setattr(kernel, "_reason", ["no C compiler found"])
@@ -142,6 +149,7 @@ def test_component_struct_matches_the_c_layout(fmu_dir):
     assert size == 14 * 8 and offsets == [8 * i for i in range(14)]
 
 
+@pytest.mark.subprocess
 def test_instrumented_pass_times_every_component_inside_the_loop(fmu_dir):
     # the timers sit inside the stepping loop, so their sum cannot exceed the loop's wall time
     r = simulate(system(stop=0.5), instrument=True)
@@ -153,6 +161,7 @@ def test_instrumented_pass_times_every_component_inside_the_loop(fmu_dir):
         simulate(system(stop=0.5), instrument=True, loop="python")
 
 
+@pytest.mark.subprocess
 def test_the_c_coupling_rule_is_the_python_one(tmp_path):
     """Both C masters take the step-visibility rule from one header (agv_coupling.h), and it
     is the Python loop's rule (stepping._due): compiled here and compared over every base

@@ -16,6 +16,8 @@ from orchestrator.cli import main
 from orchestrator.cosim.master import simulate
 from orchestrator.ssp.read import read_system
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 STEPS = 40_000  # 40 s at 1 ms
 STEP_NS = 1_000_000  # libcosim time is integer nanoseconds
 OBSERVED = ("x_h", "y_h")

@@ -105,6 +105,7 @@ def test_late_metrics_are_those_of_the_samples_after_the_start_up():
     assert late_metrics(result, "tracking") == {}  # no tracker.e column
 
 
+@pytest.mark.subprocess
 def test_metrics_do_not_depend_on_the_blas_thread_count():
     """The same errors give the same metrics, to the last bit, whatever the BLAS threads:
     computed in fresh interpreters with OPENBLAS_NUM_THREADS (and OMP, MKL) 1 and 2. A BLAS

@@ -93,6 +93,7 @@ def test_the_projects_fmus_pass_the_checks(fmu_dir):
         FmuFile(f)
 
 
+@pytest.mark.subprocess
 def test_a_replacement_repeating_a_variable_name_is_refused_before_the_run(bad_fmus, tmp_path):
     """Finding 3 from the command line: exit 2, one line, nothing written."""
     out = tmp_path / "out"
@@ -104,6 +105,7 @@ def test_a_replacement_repeating_a_variable_name_is_refused_before_the_run(bad_f
     assert not out.exists()
 
 
+@pytest.mark.subprocess
 def test_an_fmu_with_100000_outputs_is_refused_not_allocated(fmu_dir, tmp_path):
     """Finding 14 (size): 100 000 outputs would make the recorder allocate 65536 rows x
     100 000 columns x 8 B = 48.8 GiB; the model description is refused when it is read."""

@@ -89,6 +89,7 @@ VERSIONS_PART = [
 ]
 
 
+@pytest.mark.slow
 def test_hypot_is_the_laws(pymath):
     """The C twin's hypot is the laws' hypot bit for bit, on random bit patterns, the
     ranges the FMUs use, subnormals, special values and near-midpoint pairs."""
@@ -189,6 +190,7 @@ def test_exp_is_pythons_on_what_the_sensor_passes(pymath):
     assert bad == [], f"{len(bad)} differ, e.g. exp({bad[0]!r})"
 
 
+@pytest.mark.slow
 def test_repr_is_pythons(pymath):
     rng = random.Random(14)
     values = SPECIAL + _random_doubles(rng, 200_000) + [rng.uniform(-1e3, 1e3) for _ in range(50_000)]

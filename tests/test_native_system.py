@@ -66,6 +66,7 @@ def test_mixed_systems_give_the_python_numbers(fmu_dir, native):
     assert np.array_equal(mixed.data, py.data)
 
 
+@pytest.mark.subprocess
 def test_mixed_pid_system_under_jacobi_and_multi_rate(fmu_dir):
     """PID on the guidance error (the default), Jacobi coupling, planner/tracker/IK every
     5 ms: native tracker and plant only; the run completes (the planner's outputs before its

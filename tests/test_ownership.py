@@ -44,6 +44,7 @@ def _marker(path, **changes):
 
 # ------------------------------------------------------------------ finding 1: names prove nothing
 
+@pytest.mark.subprocess
 def test_user_entries_named_like_project_temporaries_are_kept(fmu_dir, tmp_path):
     """Finding 1: entries named like the project's temporaries of a dead PID (the old rule)
     but without a marker proving it, or with one that does not match, are the user's."""
@@ -71,6 +72,7 @@ def _owned(parent, name_prefix, **changes):
     return p
 
 
+@pytest.mark.subprocess
 def test_only_leftovers_proven_stale_are_removed(tmp_path):
     """The class: a leftover is removed only when its marker proves it is this project's and
     its process gone (dead PID here, or an earlier boot); a live owner, another PID
@@ -90,6 +92,7 @@ def test_only_leftovers_proven_stale_are_removed(tmp_path):
     assert live.exists() and other_ns.exists() and other_host.exists() and unmarked.exists()
 
 
+@pytest.mark.subprocess
 def test_leftovers_of_a_killed_process_are_removed_by_the_next_one(fmu_dir, tmp_path):
     """A run killed with SIGKILL leaves its private temporary directory (with its marker);
     the next run proves it stale and removes it, and nothing else."""
@@ -122,6 +125,7 @@ files.atomic_write(sys.argv[1], b"half" * 1000)
 """
 
 
+@pytest.mark.subprocess
 def test_a_killed_atomic_write_leaves_a_marked_leftover_that_alone_is_removed(tmp_path):
     """Issue 20: ``atomic_write``'s temporary file lies in a staging directory with the owner
     marker, so the leftover of a writer killed with SIGKILL is provably the project's: the
@@ -157,6 +161,7 @@ build.build(["PiSpeedController.fmu"], fmu_dir=sys.argv[1])
 """
 
 
+@pytest.mark.subprocess
 def test_a_killed_build_leaves_its_scratch_in_its_marked_private_directory(tmp_path):
     """The build's scratch directory (and the benchmarks', the same helper) lies in the
     process's private, marked temporary directory: a build killed with SIGKILL leaves
@@ -211,6 +216,7 @@ def _in_new_pid_namespace(args):
     return ["unshare", "--pid", "--fork", *args]
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("owner_inside", [False, True])
 def test_a_live_process_in_another_pid_namespace_keeps_its_files(tmp_path, owner_inside):
     """Finding 1 across PID namespaces: a live process's private directory survives the
@@ -234,6 +240,7 @@ def test_a_live_process_in_another_pid_namespace_keeps_its_files(tmp_path, owner
     assert not mine.parent.exists()  # and the owner removed its own directory at exit
 
 
+@pytest.mark.subprocess
 def test_two_runs_in_separate_pid_namespaces_both_finish(fmu_dir, tmp_path):
     """Two runs sharing one TMPDIR, one in a new PID namespace: both complete, and nothing of
     either is left in TMPDIR."""
@@ -256,6 +263,7 @@ def test_two_runs_in_separate_pid_namespaces_both_finish(fmu_dir, tmp_path):
 
 # ------------------------------------------------------------------ finding 2: the current directory
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("out, earlier", [(".", False), ("./", False), (".", True)])
 def test_out_naming_the_current_directory_is_refused(fmu_dir, tmp_path, out, earlier):
     """Finding 2: ``--out .`` in an empty current directory, or in an earlier result of this
@@ -280,6 +288,7 @@ def run_result(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("argv", [
     ["tune", "pid", "--trajectory", "circle", "--population", "2", "--generations", "0",
      "--stop", "0.2", "--workers", "0", "--fmus", "native"],
@@ -298,6 +307,7 @@ def test_no_command_adopts_another_commands_result(run_result, argv):
     assert json.loads((run_result / files.MARKER).read_text())["kind"] == "run"
 
 
+@pytest.mark.subprocess
 def test_run_refuses_a_tuning_directory(fmu_dir, tmp_path):
     out = tmp_path / "t"
     proc = cli("tune", "pid", "--trajectory", "circle", "--population", "2", "--generations", "0",
@@ -310,6 +320,7 @@ def test_run_refuses_a_tuning_directory(fmu_dir, tmp_path):
     assert cli("run", "circle", *QUICK, "--out", str(tmp_path / "r")).returncode == 0
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("entries, command", [
     (["best.toml", "checkpoint.json", "history.csv"], "run"),  # an older tune result
     (["REPORT.md", "table3.md"], "run"),  # an older paper result (results/paper/'s marker)
@@ -335,6 +346,7 @@ def test_an_older_marker_without_a_command_is_known_by_its_files(fmu_dir, tmp_pa
 
 # ------------------------------------------------------------------ issue 30: one rule for files
 
+@pytest.mark.subprocess
 def test_animate_replaces_only_a_file_its_directory_marker_records(run_result, tmp_path):
     """Issue 30, item 6: the marker text inside a file proves nothing. A user's file that
     carries "written by agv-cosim animate" (head and tail) is refused and kept; the movie this
@@ -364,6 +376,7 @@ def _no_marker_copy(src, dst):
     return dst
 
 
+@pytest.mark.subprocess
 def test_the_fmu_directory_is_the_projects_or_refused(fmu_dir, tmp_path):
     """Issue 30, item 5: the build (and every command, which locks it) writes into
     AGV_COSIM_FMU_DIR only if it is the project's: made and marked by it, empty, or an older
@@ -418,6 +431,7 @@ def test_claim_dir_makes_and_marks_an_absent_directory(tmp_path):
         claim_dir(d, "animate", "somewhere")
 
 
+@pytest.mark.subprocess
 def test_a_refused_partial_names_the_users_file_not_the_projects(fmu_dir, tmp_path):
     """Issue 30, item 18: a ``.partial/`` of the project to which the user added a file is
     refused naming the user's file (it named PARTIAL.md, the project's, first in order)."""

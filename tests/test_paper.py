@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = ROOT / "results" / "paper"
 

@@ -117,6 +117,7 @@ print(run.result.loop, kernel.unavailable(), so.read_bytes() == whole, flush=Tru
 """
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("damage", ["truncated", "zeros"])
 @pytest.mark.parametrize("loop", ["auto", "python"])
 def test_a_damaged_kernel_library_is_rebuilt_not_loaded(fmu_dir, tmp_path, damage, loop):

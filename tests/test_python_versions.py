@@ -56,6 +56,7 @@ def test_unsupported_interpreters_are_named(impl, version, ok):
     assert unsupported_python() is None  # this one (the suite runs on supported versions only)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fake", [(3, 10, 13), (3, 14, 0)])
 def test_the_cli_refuses_an_unsupported_version_in_one_line(fake):
     """The check runs before anything else is imported (on 3.10 the CLI's own imports, e.g.

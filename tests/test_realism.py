@@ -120,6 +120,7 @@ def test_the_rate_check_is_computed():
     assert not ok and "beyond" in text
 
 
+@pytest.mark.slow
 def test_a_small_study_runs_end_to_end(fmu_dir, tmp_path):
     from orchestrator.reports.realism import run_realism
     out = tmp_path / "realism"
@@ -151,6 +152,7 @@ def test_the_ablation_names_the_costliest_part():
     assert R.ablation_verdict({"none": c(1.0, finished=0), "all": c(2.0)}).startswith("the track is lost")
 
 
+@pytest.mark.slow
 def test_an_interrupted_study_keeps_its_finished_runs(fmu_dir, tmp_path, monkeypatch, capsys):
     # Ctrl-C in the third batch of runs (after the GA and two finished batches): the rows
     # of the two are in <out>.partial/rows.json, <out> is not written, one line says so
@@ -176,6 +178,7 @@ def test_an_interrupted_study_keeps_its_finished_runs(fmu_dir, tmp_path, monkeyp
     assert len(err) == 1 and "3 of" in err[0] and "realism/ is unchanged" in err[0]
 
 
+@pytest.mark.slow
 def test_an_interrupted_rerun_never_replaces_a_fuller_partial(fmu_dir, tmp_path, monkeypatch,
                                                               capsys):
     """Issue 30, item 7: a rerun interrupted earlier than the first keeps the first's

@@ -17,6 +17,7 @@ from orchestrator.signals import STOP_SIGNALS, deferred_signals
 pytestmark = pytest.mark.usefixtures("terminal_signals")  # signals sent: as in a terminal
 
 
+@pytest.mark.subprocess
 def test_sighup_during_a_run_saves_the_finished_steps(fmu_dir, tmp_path):
     """Finding 15: SIGHUP ended a run with exit 129 and nothing saved; now it is a stop
     request like SIGTERM: the steps so far are saved, exit 130."""
@@ -51,6 +52,7 @@ def test_every_stop_signal_is_deferred(sig):
         signal.signal(sig, previous)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signals", [1, 2])
 def test_paper_interrupted_while_writing_its_report_keeps_what_finished(fmu_dir, tmp_path,
                                                                         monkeypatch, signals):
@@ -79,6 +81,7 @@ def test_paper_interrupted_while_writing_its_report_keeps_what_finished(fmu_dir,
         assert s["finished_runs"] == s["of"] == len(s["runs"]) > 0
 
 
+@pytest.mark.subprocess
 def test_the_signal_tests_pass_when_the_suite_starts_with_sigint_ignored(fmu_dir):
     """A background job or nohup starts the suite with SIGINT (SIGHUP) ignored, which every
     child inherits; the tests that send signals set the disposition they need themselves

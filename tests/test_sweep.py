@@ -42,6 +42,7 @@ def test_grid_rows_are_the_runs_of_their_points_in_order(fmu_dir):
     assert table["guidance.MAE"].nunique() == 4  # each point really ran with its settings
 
 
+@pytest.mark.cluster
 def test_dask_workers_give_the_same_table(fmu_dir):
     local = sweep("lemniscate", GRID, workers=0, fmus="native", stop=STOP, progress=False)
     dask = sweep("lemniscate", GRID, workers=2, chunk=1, fmus="native", stop=STOP,
@@ -141,6 +142,7 @@ def test_bad_settings_are_refused_before_anything_runs(fmu_dir, grid, match):
         sweep("lemniscate", grid, workers=0, fmus="native", stop=STOP, progress=False)
 
 
+@pytest.mark.subprocess
 def test_sweep_command_writes_the_table_and_the_plot(fmu_dir, tmp_path):
     out = tmp_path / "sw"
     proc = subprocess.run([sys.executable, "-m", "orchestrator", "sweep", "lemniscate",
@@ -157,6 +159,7 @@ def test_sweep_command_writes_the_table_and_the_plot(fmu_dir, tmp_path):
     assert json.loads((out / "sweep.json").read_text())["points"] == 6
 
 
+@pytest.mark.bench
 def test_sweep_bench_prints_the_rate_and_its_verdict(fmu_dir):
     from orchestrator.benchmarking.sweep_bench import GOAL, sweep_bench
     lines = []
@@ -211,6 +214,7 @@ def _signal_after_progress(proc, total, at_least, sig):
     return shown
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("workers, sig, stop, total, at_least", [
     # in this process: each point (native, 200 s: about 1 s) is kept as it finishes, and
     # the signal lands inside a point's run
@@ -260,6 +264,7 @@ def test_an_interrupted_sweep_command_keeps_every_finished_point(fmu_dir, tmp_pa
         assert ks == [k for k in grid if k in ks]  # whole chunks, in the grid's order
 
 
+@pytest.mark.cluster
 def test_an_interrupted_dask_batch_keeps_what_finished(fmu_dir, capfd):
     """Issue 30, item 4, in the evaluator: Ctrl-C while a batch runs on Dask cancels the rest
     and raises Interrupted with the items that finished (client.gather lost them, and left

@@ -15,6 +15,8 @@ from orchestrator.config import make_system
 from orchestrator.cosim.master import simulate
 from orchestrator.plan import write_plan
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 HOST = build_c.C_SOURCES / "tools" / "agv_system_host.c"
 
 

@@ -191,6 +191,7 @@ def dask_cluster(tmp_path):
         yield addr
 
 
+@pytest.mark.cluster
 def test_tuning_through_an_existing_dask_cluster(capsys, tmp_path, fmu_dir, dask_cluster):
     """Tiny tuning (4 individuals, 2 generations, 0.5 s simulated) through --scheduler; the
     result equals the in-process one (same seed, same result on any number of workers)."""
@@ -237,6 +238,7 @@ def test_committed_gains_complete_40_s_and_poor_scenario_loses_the_track(capsys,
     assert m["MAX"] > 0.40  # the error crossed e_MAX: that is what stopped the run
 
 
+@pytest.mark.cluster
 def test_a_worker_dying_mid_tuning_loses_no_generation(tmp_path, fmu_dir):
     """Two `dask worker` processes; one is killed (SIGKILL) after the first checkpoint. The
     tuning resubmits its lost evaluations to the survivor and ends exactly where an in-process

@@ -84,6 +84,7 @@ def test_a_user_fmu_on_a_changed_helper_package_runs_beside_the_projects(fmu_dir
     assert run.errors["guidance"]["MAE"] == pytest.approx(lpc.errors["guidance"]["MAE"], rel=1e-12)
 
 
+@pytest.mark.subprocess
 def test_the_old_recipe_clashes_once_the_helpers_change(fmu_dir, tmp_path, script):
     """Bundling the changed package under its own name agv_laws (the recipe before 0.2.0)."""
     laws = _changed_helpers(tmp_path)

@@ -14,6 +14,8 @@ import pytest
 
 from orchestrator.paths import ROOT
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 
 def project_files():
     """The checkout's files as a clone has them (git's list of tracked files, as they are in

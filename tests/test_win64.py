@@ -91,6 +91,7 @@ def test_win64_dll_exports_every_fmi2_function(fmu_dir, mingw, native):
     assert {i.lower() for i in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 
 
+@pytest.mark.subprocess
 def test_pe_reader_agrees_with_objdump(fmu_dir, mingw, tmp_path):
     """The export table read above is the one binutils reads."""
     objdump = shutil.which(OBJDUMP)
@@ -112,6 +113,7 @@ def wine():
     return None
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factory):
     """The C host and the FMUs' win64 DLLs under Wine, 40 s of the lemniscate, against the

@@ -76,6 +76,7 @@ def test_an_input_nothing_feeds_is_refused_by_name(fmu_dir, foreign):
     assert "\n" not in text and len(text) < 700
 
 
+@pytest.mark.subprocess
 def test_cli_refuses_it_with_exit_2_and_lists_the_wiring(fmu_dir, foreign):
     base = [sys.executable, "-m", "orchestrator", "run", "lemniscate", "--fmus", "native",
             "--replace", f"tracker={foreign}"]
@@ -111,6 +112,7 @@ def test_an_ssd_component_is_wired_by_the_same_rules(fmu_dir, foreign, tmp_path)
     assert np.array_equal(run["tracker.seen_x_b"][1:], run["plant.x_b"][:-1])
 
 
+@pytest.mark.subprocess
 def test_wiring_command_lists_the_built_in_systems_connections(fmu_dir):
     """The Stanley tracker's extra inputs come from the planner by name; the listing has one
     line per input of the system (20 of Figure 2's LPC, 2 more for Stanley)."""

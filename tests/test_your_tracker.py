@@ -51,6 +51,7 @@ def rows_of(path):
         return {(r["trajectory"], r["controller"]): r for r in csv.DictReader(f)}
 
 
+@pytest.mark.subprocess
 def test_trackers_add_gives_your_row_the_mean_over_the_seeds(fmu_dir, mine, scenario, tmp_path):
     out = tmp_path / "cmp"
     proc = cli("trackers", "--add", f"mine={mine}", "--curves", "circle", "--scenario", scenario,
@@ -115,6 +116,7 @@ def test_sweep_tracker_and_controller_axes_in_the_api(fmu_dir, mine):
     assert list(grid["controller"]) == ["lpc", "pid"] and grid["completed"].all()
 
 
+@pytest.mark.subprocess
 def test_sweep_grid_of_trackers_on_the_command_line(fmu_dir, mine, tmp_path):
     """--grid tracker=A.fmu,B.fmu --grid controller=lpc: a row per tracker, each the run of
     that tracker (B is A under another name, K set by the FMU's own default)."""
