@@ -59,6 +59,7 @@ def test_a_project_fmu_that_is_not_the_built_file_is_stale_and_refused(fmu_dir, 
         check_installed(d / "AgvPlant.fmu", d)
 
 
+@pytest.mark.subprocess
 def test_the_guard_replaces_pythonfmus_linux_binary_only_with_a_c_compiler(fmu_dir, tmp_path,
                                                                            monkeypatch):
     """With a C compiler (the test machines') binaries/linux64/<id>.so of a pythonfmu FMU

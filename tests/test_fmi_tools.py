@@ -91,6 +91,7 @@ def check(fmu_dir, **tools):
     return fmi_tools.check_fmus(fmu_dir, reference=None, **tools)
 
 
+@pytest.mark.subprocess
 def test_clean_runs_and_identical_twins_pass(fmu_dir, tmp_path):
     runs = check(fmu_dir, checker=fake_checker(tmp_path), fmusim=fake_fmusim(tmp_path))
     assert [(r.tool, r.fmu, r.passed) for r in runs] == [
@@ -101,6 +102,7 @@ def test_clean_runs_and_identical_twins_pass(fmu_dir, tmp_path):
     assert "| checker | Pi.fmu | 0 | 0 | 0 | 0 | 501 (501) | passed |" in text
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("counts", [dict(fmu=1), dict(warn=1), dict(err=2), dict(rc=1),
                                     dict(rows=fmi_tools.CHECKER_ROWS - 1)])
 def test_each_checker_finding_fails_the_run(fmu_dir, tmp_path, counts):
@@ -110,12 +112,14 @@ def test_each_checker_finding_fails_the_run(fmu_dir, tmp_path, counts):
     assert not ok and "0 of 2 tool runs passed" in text and "NOT all passed" in text
 
 
+@pytest.mark.subprocess
 def test_a_log_without_the_summary_is_no_pass(fmu_dir, tmp_path):
     checker = _tool(tmp_path / "fmuCheck", "exit 0\n")  # says nothing, writes nothing
     runs = check(fmu_dir, checker=checker)
     assert [(r.tool_errors, r.rows, r.passed) for r in runs] == [(-1, 0, False)] * 2
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fake", [dict(logged="[WARNING] something\\n"), dict(rc=139),
                                   dict(rows=fmi_tools.FMUSIM_ROWS - 1)])
 def test_each_fmusim_finding_fails_the_run(fmu_dir, tmp_path, fake):
@@ -123,6 +127,7 @@ def test_each_fmusim_finding_fails_the_run(fmu_dir, tmp_path, fake):
     assert [r.passed for r in runs] == [False, False]
 
 
+@pytest.mark.subprocess
 def test_a_twin_that_writes_other_numbers_fails(fmu_dir, tmp_path):
     runs = check(fmu_dir, checker=fake_checker(tmp_path, native_row="1.0000001"))
     assert all(r.passed for r in runs)  # each run on its own is clean ...
@@ -191,6 +196,7 @@ exit 0
 """)
 
 
+@pytest.mark.subprocess
 def test_a_state_round_trip_that_continues_the_run_passes(state_fmus, tmp_path):
     runs = check(state_fmus, fmusim=fake_state_fmusim(tmp_path), state=True)
     states = [r for r in runs if isinstance(r, fmi_tools.StateRun)]
@@ -201,6 +207,7 @@ def test_a_state_round_trip_that_continues_the_run_passes(state_fmus, tmp_path):
     assert "2 of 2 state round trips passed: all passed" in text
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fake", [dict(restored="w"), dict(crash_on_save=True)])
 def test_a_restore_that_changes_the_run_or_a_crash_fails(state_fmus, tmp_path, fake):
     runs = check(state_fmus, fmusim=fake_state_fmusim(tmp_path, **fake), state=True)
@@ -216,6 +223,7 @@ def test_state_needs_fmusim(state_fmus, tmp_path):
     assert "fmi-check --state needs --fmusim PATH" in one_line(proc)
 
 
+@pytest.mark.subprocess
 def test_native_fmus_need_no_shared_libpython_but_pythonfmu_ones_do(state_fmus, tmp_path, monkeypatch):
     """Without a shared libpython (simulated) the native FMUs are still checked; a pythonfmu
     FMU in the directory (its generationTool) is a ConfigError naming the interpreter."""
@@ -270,6 +278,7 @@ def test_a_bad_timeout_is_a_one_line_error(fmu_dir, tmp_path, value):
         in one_line(proc)
 
 
+@pytest.mark.subprocess
 def test_a_tool_that_floods_its_output_is_killed_and_not_passed(fmu_dir, tmp_path):
     """`yes` as fmusim's output: read up to OUTPUT_CAP, then killed (memory stays bounded),
     and the run is not passed, with the reason."""
@@ -281,6 +290,7 @@ def test_a_tool_that_floods_its_output_is_killed_and_not_passed(fmu_dir, tmp_pat
     assert not ok and f"- fmusim on Pi.fmu: it printed more than {fmi_tools.OUTPUT_CAP} bytes" in text
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("body,problem", [
     # the issue's case: only 40001 numbers, one a line, under a header
     ('echo \'"time","y"\' > "$csv"; seq 1 40001 >> "$csv"', "CSV line 2 has 1 fields, the header 2"),
@@ -298,6 +308,7 @@ def test_rows_alone_do_not_pass(fmu_dir, tmp_path, body, problem):
     assert all(problem in r.problem for r in runs), [r.problem for r in runs]
 
 
+@pytest.mark.subprocess
 def test_values_are_compared_with_the_reference(fmu_dir, tmp_path):
     """Each row against ``reference`` (the project's run by default): y = 1 everywhere
     passes, one value off by 1e-5 relative does not, naming the output and the time."""

@@ -36,6 +36,7 @@ def exported(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("name", ["/some/dir", "../sources", "..", "a/../../b", ".", ""])
 def test_an_ssd_system_name_is_a_label_never_a_path(exported, tmp_path, name):
     from orchestrator.config import make_system
@@ -469,6 +470,7 @@ def test_malformed_step_size_hints_are_one_line_errors(multirate, hint, words):
     assert words in one_line(cli("run", "--system", str(bad), *QUICK))
 
 
+@pytest.mark.subprocess
 def test_a_huge_ssp_archive_is_refused_while_extracting(exported, monkeypatch):
     from orchestrator.errors import ConfigError
     from orchestrator.ssp import read as ssp_import

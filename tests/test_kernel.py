@@ -116,6 +116,7 @@ def test_loop_c_without_a_kernel_is_a_config_error_and_auto_falls_back(fmu_dir, 
     assert r.loop == "python" and r.reason == "finished"
 
 
+@pytest.mark.subprocess
 def test_kernel_that_does_not_compile_is_a_build_error(tmp_path, monkeypatch):
     bad = tmp_path / "agv_kernel.c"
     bad.write_text("this is not C\n")
@@ -126,6 +127,7 @@ def test_kernel_that_does_not_compile_is_a_build_error(tmp_path, monkeypatch):
     assert [p.name for p in (tmp_path / "k").iterdir()] == []  # no partial library left
 
 
+@pytest.mark.subprocess
 def test_kernel_library_name_follows_its_source(tmp_path, monkeypatch):
     # a changed source compiles to a new file: a stale library is never loaded
     src = tmp_path / "agv_kernel.c"

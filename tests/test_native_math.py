@@ -158,6 +158,7 @@ def test_sum_lr_adds_left_to_right():
         assert _bits(sum_lr(xs)) == _bits(acc)
 
 
+@pytest.mark.subprocess
 def test_remainder_is_pythons(pymath):
     rng = random.Random(12)
     cases = [(rng.uniform(-1e3, 1e3), 2.0 * math.pi) for _ in range(200_000)]
@@ -172,6 +173,7 @@ def test_remainder_is_pythons(pymath):
     assert math.isnan(pymath.agv_remainder(1.0, 0.0)) and math.isnan(pymath.agv_remainder(math.inf, 1.0))
 
 
+@pytest.mark.subprocess
 def test_pow_is_pythons_power_on_positive_bases(pymath):
     rng = random.Random(13)
     xs = [1.0 + rng.random() for _ in range(200_000)] + [rng.uniform(0, 1e6) for _ in range(50_000)]
@@ -180,6 +182,7 @@ def test_pow_is_pythons_power_on_positive_bases(pymath):
     assert bad == []
 
 
+@pytest.mark.subprocess
 def test_exp_is_pythons_on_what_the_sensor_passes(pymath):
     """exp(-h_s/tau) of the Gauss-Markov error (agv_laws.sensor): negative arguments, down to
     the underflow to 0; the C twin's exp (oldest symbol version) is CPython's bitwise."""

@@ -85,6 +85,7 @@ def _size(d):
     return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
 
 
+@pytest.mark.subprocess
 def test_repeated_runs_of_one_ssp_load_its_fmus_once(ssp):
     """Finding 13: each simulate(system=<.ssp>) unzips the archive again, but its FMUs (the
     same bytes) are loaded once, and the archive's copy is removed when the run is dropped:

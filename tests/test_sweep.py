@@ -68,6 +68,7 @@ def stateless_pi(fmu_dir, tmp_path_factory):
     return out / "StatelessPi.fmu"
 
 
+@pytest.mark.subprocess
 def test_an_fmu_without_state_support_is_never_restored(stateless_pi):
     """Issue 30, item 2: the warm pool restored the FMU state of a component whose FMU says
     it cannot (canGetAndSetFMUstate="false"); its private integral carried over from point to

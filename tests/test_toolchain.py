@@ -15,6 +15,8 @@ import pytest
 from orchestrator import toolchain
 from orchestrator.errors import BuildError
 
+pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
+
 
 def _script(path, body):
     path.write_text("#!/bin/sh\n" + body)

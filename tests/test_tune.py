@@ -125,6 +125,7 @@ def _free_port():
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_fails_fast(capsys, tmp_path, fmu_dir):
     port = _free_port()  # nothing listens there
     t0 = time.monotonic()

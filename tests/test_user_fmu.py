@@ -74,6 +74,7 @@ def test_the_rename_touches_import_statements_only():
         "s = 'agv_laws'  # agv_laws stays here\nimport agv_lawsuit\n")
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fmus", ["python", "native"])
 def test_a_user_fmu_on_a_changed_helper_package_runs_beside_the_projects(fmu_dir, tmp_path, script, fmus):
     fmu = build_user_fmu(script, tmp_path, helpers=_changed_helpers(tmp_path))

@@ -149,6 +149,7 @@ def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factor
     assert lin[:, x].max() - lin[:, x].min() > 4.0  # it went round the lemniscate
 
 
+@pytest.mark.subprocess
 def test_without_mingw_the_native_fmus_are_linux64_only_with_a_note(fmu_dir, tmp_path, monkeypatch):
     """No cross compiler (here: $AGV_MINGW_CC names none): the build says so and makes the
     linux64 FMU, which validates; its hash differs, so installing MinGW later rebuilds it."""

@@ -19,6 +19,7 @@ failure: the suite has no timed tests). The hooks are imported by conftest.py.
 
 import multiprocessing.util
 import subprocess
+import sys
 import time
 
 import pytest
@@ -28,6 +29,8 @@ FAST_BOUND_S = 2.0  # what `slow` means for an in-process test
 _TIMES = {}  # nodeid -> seconds, setup + call + teardown
 _STARTED = {}  # nodeid -> argv of the processes it started (--tier-times only)
 _TIERS = {}  # nodeid -> "fast" or "rest"
+_SESSION_FIXTURES = {}  # name -> seconds of its setup (inside its first test's setup time)
+_START = []  # the session's start (time.monotonic())
 
 
 def tier_of(item):
@@ -79,9 +82,24 @@ def pytest_runtest_logreport(report):
     _TIMES[report.nodeid] = _TIMES.get(report.nodeid, 0.0) + report.duration
 
 
+def _once_per_process():
+    """Whether the caller runs inside a function the project caches per process
+    (``functools.lru_cache``: the checkout's git state, the C compiler's version, the C kernel):
+    its processes are started once per session, by whichever test comes first."""
+    frame = sys._getframe(2)
+    while frame is not None:
+        fn = frame.f_globals.get(frame.f_code.co_name)
+        if hasattr(fn, "cache_info") and getattr(fn, "__wrapped__", None) is not None \
+                and getattr(fn.__wrapped__, "__code__", None) is frame.f_code:
+            return True
+        frame = frame.f_back
+    return False
+
+
 class _Recorder:
     """Records the processes a test starts (not those of session-scoped fixtures, such as the
-    one FMU build of a session, which the tier pays once whatever runs)."""
+    one FMU build of a session, nor those started once per process: the tier pays them once
+    whatever runs)."""
 
     def __init__(self):
         self.nodeid = None
@@ -89,7 +107,7 @@ class _Recorder:
         self.originals = (subprocess.Popen._execute_child, multiprocessing.util.spawnv_passfds)
 
     def record(self, args):
-        if self.nodeid is not None and not self.paused:
+        if self.nodeid is not None and not self.paused and not _once_per_process():
             argv = [args] if isinstance(args, (str, bytes)) else list(args)
             _STARTED.setdefault(self.nodeid, []).append(" ".join(map(str, argv[:3])))
 
@@ -128,14 +146,21 @@ def pytest_runtest_protocol(item):
         _RECORDER.nodeid = None
 
 
+def pytest_sessionstart():
+    _START.append(time.monotonic())
+
+
 @pytest.hookimpl(wrapper=True)
 def pytest_fixture_setup(fixturedef):
     session = fixturedef.scope == "session"
     _RECORDER.paused += session
+    t0 = time.monotonic()
     try:
         return (yield)
     finally:
         _RECORDER.paused -= session
+        if session:
+            _SESSION_FIXTURES[fixturedef.argname] = time.monotonic() - t0
 
 
 def pytest_terminal_summary(terminalreporter, config):
@@ -143,13 +168,14 @@ def pytest_terminal_summary(terminalreporter, config):
         return
     write = terminalreporter.write_line
     terminalreporter.section("tier times")
-    start = getattr(terminalreporter, "_sessionstarttime", None)
     for tier in ("fast", "rest"):
         ran = {n: t for n, t in _TIMES.items() if _TIERS.get(n) == tier}
         if ran:
             write(f"{tier}: {len(ran)} tests, {sum(ran.values()):.1f} s of test time")
-    if start is not None:
-        write(f"session wall time {time.time() - start:.1f} s")
+    shared = sorted(_SESSION_FIXTURES.items(), key=lambda kv: -kv[1])
+    write(f"of which session-scoped fixtures' setup (in the first test using each): "
+          f"{sum(t for _, t in shared):.1f} s (" + ", ".join(f"{n} {t:.1f} s" for n, t in shared[:5]) + ")")
+    write(f"session wall time {time.monotonic() - _START[0]:.1f} s")
     slowest = sorted(_TIMES.items(), key=lambda kv: -kv[1])[:15]
     write("slowest:")
     for nodeid, t in slowest:
