@@ -49,6 +49,7 @@ nav:
   - Development:
       - Layout: layout.md
       - Performance: performance.md
+      - Testing: testing.md
       - Mutation check: mutation.md
   - API reference: reference.md
 validation:

@@ -113,6 +113,31 @@ def test_readme_is_a_start_page_with_the_set_up_commands_first():
             assert (ROOT / target).exists(), f"README links to {target}, which does not exist"
 
 
+def test_ci_runs_the_readme_test_command_then_the_other_tiers():
+    """.ci/run runs the README's test command (the fast tier) and then ``--tier rest`` (the
+    marked tests), each once: so CI runs every test once (docs/testing.md)."""
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
+    pytest_lines = [ln for ln in lines if "-m pytest" in ln and not ln.startswith("#")
+                    and "$TWIN_SYSTEM_API" not in ln]
+    assert pytest_lines == [SETUP[1], "python -m pytest --tier rest"], pytest_lines
+
+
+@pytest.mark.subprocess
+def test_the_readme_test_command_and_the_other_tiers_are_the_whole_suite_once():
+    """The README's test command (no paths) collects the fast tier, ``--tier rest`` the
+    marked tests: no test in both, none in neither (``--tier all``)."""
+    def collected(*args):
+        proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                               "-p", "no:cacheprovider", *args], cwd=ROOT, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return {ln for ln in proc.stdout.splitlines() if "::" in ln}
+    fast, rest, every = collected(), collected("--tier", "rest"), collected("--tier", "all")
+    assert fast and rest, "both tiers hold tests"
+    assert not fast & rest, sorted(fast & rest)[:5]
+    assert fast | rest == every, sorted(every - fast - rest)[:5]
+
+
 @pytest.mark.subprocess
 def test_readme_first_run_prints_what_it_shows(fmu_dir, tmp_path):
     """The README's first command, run (into a scratch directory): its printed summary is the

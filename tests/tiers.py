@@ -30,6 +30,7 @@ _TIMES = {}  # nodeid -> seconds, setup + call + teardown
 _STARTED = {}  # nodeid -> argv of the processes it started (--tier-times only)
 _TIERS = {}  # nodeid -> "fast" or "rest"
 _SESSION_FIXTURES = {}  # name -> seconds of its setup (inside its first test's setup time)
+_SHARED = {}  # nodeid -> seconds of session fixtures' setup inside its own setup
 _START = []  # the session's start (time.monotonic())
 
 
@@ -160,7 +161,10 @@ def pytest_fixture_setup(fixturedef):
     finally:
         _RECORDER.paused -= session
         if session:
-            _SESSION_FIXTURES[fixturedef.argname] = time.monotonic() - t0
+            took = time.monotonic() - t0
+            _SESSION_FIXTURES[fixturedef.argname] = took
+            if _RECORDER.nodeid is not None:
+                _SHARED[_RECORDER.nodeid] = _SHARED.get(_RECORDER.nodeid, 0.0) + took
 
 
 def pytest_terminal_summary(terminalreporter, config):
@@ -176,11 +180,11 @@ def pytest_terminal_summary(terminalreporter, config):
     write(f"of which session-scoped fixtures' setup (in the first test using each): "
           f"{sum(t for _, t in shared):.1f} s (" + ", ".join(f"{n} {t:.1f} s" for n, t in shared[:5]) + ")")
     write(f"session wall time {time.monotonic() - _START[0]:.1f} s")
-    slowest = sorted(_TIMES.items(), key=lambda kv: -kv[1])[:15]
-    write("slowest:")
-    for nodeid, t in slowest:
+    own = {n: t - _SHARED.get(n, 0.0) for n, t in _TIMES.items()}
+    write("slowest (without the session fixtures' setup):")
+    for nodeid, t in sorted(own.items(), key=lambda kv: -kv[1])[:15]:
         write(f"  {t:7.2f} s  {_TIERS.get(nodeid, '?'):4}  {nodeid}")
-    over = [(n, t) for n, t in _TIMES.items() if _TIERS.get(n) == "fast" and t > FAST_BOUND_S]
+    over = [(n, t) for n, t in own.items() if _TIERS.get(n) == "fast" and t > FAST_BOUND_S]
     write(f"fast-tier tests above {FAST_BOUND_S:g} s: {len(over)}")
     for nodeid, t in sorted(over, key=lambda kv: -kv[1]):
         write(f"  {t:7.2f} s  {nodeid}")
