@@ -248,3 +248,28 @@ def test_a_path_tighter_than_the_stop_allows_is_marked_infeasible():
     assert R.feasibility("lpc", rows).startswith("**infeasible**")
     assert R.feasibility("pid", rows) == "feasible: tighter on 25 % of the steps"
     assert R.feasibility("lpc-tricycle", rows) == "body point: not bound"
+
+
+def test_the_actuator_figures_count_each_step_once():
+    """The peak steering rate and the share of steps at the rate limit use one finite
+    difference per step (realism.steering_rate): gamma ramps at 3 rad/s for 4 of 8 steps
+    of 1 ms, then holds; the first sample (gamma = 0.2 rad at t = 0) is no step at all."""
+    import numpy as np
+
+    from orchestrator.cosim.master import RunResult
+    from orchestrator.reports.realism import actuator_figures, steering_rate
+    t = np.arange(9) * 1e-3
+    gamma = 0.2 + np.minimum(np.arange(9), 4) * 3e-3
+    zero = np.zeros(9)
+    cols = {"time": t, "plant.gamma": gamma, "plant.v_L": zero + 0.5, "plant.v_R": zero - 0.7,
+            "plant.phi_h_dot": zero + 1.5, "pi_left.M": zero + 15.0, "pi_right.M": zero}
+    big = 1.7976931348623157e308
+    r = RunResult(columns=list(cols), data=np.column_stack(list(cols.values())), completed=True,
+                  reason="finished", t_end=8e-3, monitor=("planner", "e_gui", 0.4),
+                  parameters={"plant": {"gamma_rate_max": 3.0, "gamma_min": -big, "gamma_max": big},
+                              "pi_left": {"M_max": 15.0}})
+    assert steering_rate(r) == pytest.approx([3.0] * 4 + [0.0] * 4, abs=1e-9)
+    fig = actuator_figures(r)
+    assert fig["bind"]["steering rate"] == 0.5  # 4 of the 8 steps, not 5 of 9 with a 0/0
+    assert fig["bind"]["torque"] == 1.0 and fig["bind"]["steering stop"] is None
+    assert fig["wheel_speed_max"] == 0.7 and fig["yaw_rate_max"] == 1.5

@@ -78,8 +78,8 @@ def task(system, overrides):
     if r.reason == "interrupted":
         raise KeyboardInterrupt
     t = r.column("time")
-    gamma = r.column("plant.gamma")
-    rate = float(np.max(np.abs(np.diff(gamma)) / np.diff(t))) if len(t) > 1 else 0.0
+    rate = steering_rate(r)
+    rate = float(np.max(rate)) if len(rate) else 0.0
     torque = max(float(np.max(np.abs(r.column(f"{s}.M")))) for s in ("pi_left", "pi_right")) \
         if len(t) else 0.0
     return {"metrics": result_metrics(r, "guidance"), "late": late_metrics(r, "guidance"),
@@ -91,23 +91,30 @@ def task(system, overrides):
 BIND_TOL = 1e-6  # relative: a quantity this close to its limit is at the limit
 
 
+def steering_rate(r):
+    """|dgamma/dt| [rad/s] of a run on each communication step, the step's finite difference
+    (one value a step, ``len(time) - 1`` of them): the one definition the peak steering rate
+    and the share of steps at the rate limit both use."""
+    return np.abs(np.diff(r.column("plant.gamma")) / np.diff(r.column("time")))
+
+
 def actuator_figures(r):
     """Peak wheel speed [m/s] and yaw rate [rad/s] of a run, and the share of its steps on
     which each limit binds: the wheel torque (|M| at M_max), the steering rate (|dgamma/dt|
-    at gamma_rate_max, by the step's finite difference), the steering stop (gamma at a stop)
+    at gamma_rate_max, :func:`steering_rate`, over the steps), the steering stop (gamma at a stop)
     and the wheel speed (at v_wheel_max); None for a limit the run does not have."""
     if not len(r.column("time")):
         return {"wheel_speed_max": 0.0, "yaw_rate_max": 0.0, "bind": {}}
     plant = r.parameters["plant"]
     wheels = np.maximum(np.abs(r.column("plant.v_L")), np.abs(r.column("plant.v_R")))
-    t, gamma = r.column("time"), r.column("plant.gamma")
+    gamma = r.column("plant.gamma")
     free = sys.float_info.max
 
     def share(x, limit):
         return None if not limit < free else float(np.mean(x >= limit * (1.0 - BIND_TOL)))
 
     torque = np.maximum(np.abs(r.column("pi_left.M")), np.abs(r.column("pi_right.M")))
-    rate = np.abs(np.diff(gamma, prepend=0.0) / np.diff(t, prepend=0.0))
+    rate = steering_rate(r)
     stop = min(abs(plant["gamma_min"]), abs(plant["gamma_max"]))
     return {"wheel_speed_max": float(np.max(wheels)),
             "yaw_rate_max": float(np.max(np.abs(r.column("plant.phi_h_dot")))),
