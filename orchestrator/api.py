@@ -126,9 +126,9 @@ def simulate(trajectory=None, *, loop="auto", progress=None, build=True, **optio
     build : bool
         Build the project's FMUs first if they are missing or stale (default True).
     **options
-        The keywords of :func:`orchestrator.config.make_system`: ``controller``,
-        ``scenario``, ``system``, ``parameters``, ``replace``, ``every``, ``gains``,
-        ``stop``, ``step``, ``coupling``, ``e_max``, ``step_timeout``, ...
+        The keywords of :func:`orchestrator.config.make_system`: ``scenario``, ``system``,
+        ``parameters``, ``replace``, ``every``, ``fmu_dir`` and the run settings of
+        :data:`orchestrator.defaults.OPTIONS` (``controller``, ``stop``, ``fmus``, ...).
 
     Returns
     -------
@@ -145,15 +145,13 @@ def simulate(trajectory=None, *, loop="auto", progress=None, build=True, **optio
     from orchestrator.cosim import fmu_store
     from orchestrator.cosim.master import simulate as run_master
     from orchestrator.outputs.results import git_state
-    import inspect
-
+    from orchestrator.config import KEYWORDS
     from orchestrator.errors import ConfigError
     from orchestrator.keywords import check_run_keywords
-    allowed = [p for p in inspect.signature(make_system).parameters if p != "trajectory"]
-    unknown = sorted(set(options) - set(allowed))
+    unknown = sorted(set(options) - set(KEYWORDS))
     if unknown:
         raise ConfigError(f"unknown keyword {unknown[0]!r}; allowed: loop, progress, build, "
-                          + ", ".join(allowed))
+                          + ", ".join(KEYWORDS))
     check_run_keywords(loop, progress, build)
     git_state()  # the commit and the tree's state as the run starts (cached for the process)
     system = make_system(trajectory, **options)

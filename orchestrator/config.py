@@ -22,68 +22,51 @@ Precedence (highest first), the same for every setting:
 A keyword given as ``None`` counts as not given.
 """
 
-import math
 import os
 import re
 from pathlib import Path
 
-from orchestrator.defaults import DEFAULTS, OPTION, help_text  # noqa: F401  (help_text: for the CLI)
+from orchestrator.defaults import DEFAULTS, OPTION, check_setting, help_text  # noqa: F401  (help_text: CLI)
 from orchestrator.errors import ConfigError
 from orchestrator.paths import FMU_DIR, relative, require_checkout
 
+# make_system's keywords: what the system is made of, then one per run setting (OPTIONS)
+KEYWORDS = ("scenario", "system", "parameters", "replace", "every", "fmu_dir") + tuple(OPTION)
+# the settings an SSD system takes (the rest are fixed by the SSD: its components, their
+# parameters and the monitor; the gains file, start and error readings apply to the built-in
+# Figure 2 system only)
+SYSTEM_SETTINGS = tuple(o.name for o in OPTION.values() if o.ssd)
 
-def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
-                parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
-                coupling=None, e_max=None, start=None, error=None, fmus=None,
-                sensor=None, step_timeout=None, fmu_dir=FMU_DIR):
+
+def make_system(trajectory=None, *, scenario=None, system=None, parameters=None, replace=None,
+                every=None, fmu_dir=FMU_DIR, **settings):
     """The :class:`~orchestrator.cosim.system.System` of one run, from keyword arguments.
 
     Parameters
     ----------
     trajectory : str, optional
         ``circle``, ``ellipse`` or ``lemniscate`` (or given by the scenario file).
-    controller : str, optional
-        The trajectory tracker: ``lpc`` (default), ``pid``, ``lpc-tricycle``,
-        ``pure-pursuit`` or ``stanley`` (``orchestrator.cosim.figure2.CONTROLLERS``).
     scenario : str or path, optional
         A TOML scenario file (docs/running.md); its paths are relative to the file.
     system : str or path, optional
         An SSD file, a folder holding ``SystemStructure.ssd`` or a ``.ssp`` archive, instead
-        of the built-in Figure 2 system (then ``trajectory``, ``controller`` and
-        ``scenario`` must not be given).
+        of the built-in Figure 2 system (then ``trajectory``, ``scenario`` and the settings
+        of the built-in system must not be given).
     parameters : mapping, optional
         ``{"component.variable": value}``: parameters to set before initialisation.
     replace : mapping, optional
         ``{"component": "path/to/other.fmu"}``: another FMU file for a component.
     every : mapping, optional
         ``{"component": n}``: step the component every ``n`` base steps (multi-rate).
-    gains : str, optional
-        ``tuned`` (default), ``paper`` or a gains file (TOML) for the PID and PI gains.
-    stop, step : float, optional
-        Stop time and communication step [s] (defaults 40 and 0.001).
-    coupling : str, optional
-        ``gs`` (default) or ``jacobi``.
-    e_max : float, optional
-        Track-loss threshold [m] (default 0.40; ``math.inf`` never stops).
-    start : str, optional
-        The plant's initial pose: ``axle-zero``, ``point-zero``,
-        ``axle-tangent`` (default) or ``point-tangent`` (docs/choices.md); parameters
-        ``plant.x0``, ``plant.y0``, ``plant.phi0`` set explicitly keep their values.
-    error : str, optional
-        The error definition of the track-loss test, the PID's input and the headline
-        metrics: ``tracking`` (distance to the reference point hd(t)) or
-        ``guidance`` (default: signed distance from the path).
-    fmus : str, optional
-        The FMU set of the built-in system: ``python`` (default, the pythonfmu FMUs) or
-        ``native`` (their C twins: the same interfaces, bitwise the same runs).
-    sensor : bool, optional
-        Put the pose sensor (component ``sensor``, PoseSensor.fmu) between the plant and the
-        blocks that read the pose (default False; a ``sensor.*`` parameter, replacement or
-        rate, from a keyword or the scenario, implies True).
-    step_timeout : float, optional
-        Wall-time limit [s] of one FMU call (default: none).
     fmu_dir : path, optional
         Where the built-in system's FMUs are (default the project's ``fmus/``).
+    **settings
+        The run settings, one keyword per row of :data:`orchestrator.defaults.OPTIONS` (the
+        table "Options of run" in docs/running.md gives each one's type, unit, default and
+        meaning), e.g. ``controller="pid"``, ``stop=5.0``, ``e_max=math.inf``,
+        ``fmus="native"``, ``sensor=True``; a ``sensor.*`` parameter, replacement or rate
+        implies ``sensor=True``, and ``start`` leaves ``plant.x0``, ``plant.y0``,
+        ``plant.phi0`` set explicitly at their values.
 
     Returns
     -------
@@ -93,52 +76,31 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         resolved settings.
     """
     from orchestrator.keywords import check_keywords
-    check_keywords(**locals())  # every keyword's type, before anything is read (the API's too)
-    from orchestrator.cosim import figure2
+    unknown = sorted(set(settings) - set(OPTION))
+    if unknown:
+        raise ConfigError(f"unknown keyword {unknown[0]!r}; allowed: {', '.join(KEYWORDS)}")
+    check_keywords(trajectory=trajectory, scenario=scenario, system=system, parameters=parameters,
+                   replace=replace, every=every, fmu_dir=fmu_dir, **settings)  # before anything is read
     from orchestrator.cosim import system as system_model
     from orchestrator.cosim.values import check_fixed
-    from orchestrator.scenario import load_scenario
     from orchestrator.tuning import gains as gains_files
-    given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
-             "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start,
-             "error": error, "fmus": fmus, "sensor": sensor}
+    given = {name: settings.get(name) for name in OPTION}
     if system is not None:
-        for name, value in (("trajectory", trajectory), ("controller", controller),
-                            ("scenario", scenario), ("start", start), ("error", error),
-                            ("fmus", fmus), ("gains", gains), ("sensor", sensor)):
-            if value is not None:
-                what = "gains file" if name == "gains" else name
-                raise ConfigError(f"give either a system (--system) or a {what}, not both "
-                                  "(edit the SSD instead)")
-        from orchestrator.ssp.read import read_system
-        sysm = read_system(system)
-        file_settings = {"stop": sysm.stop, "step": sysm.step, "coupling": sysm.coupling,
-                         "e_max": sysm.monitor[2]}
-        data, base = {}, Path(".")
-        label = _label(sysm.label)
+        sysm, data, base, settings = _ssd_system(system, given, trajectory=trajectory,
+                                                 scenario=scenario)
+        label = sysm.label
     else:
-        require_checkout("the built-in Figure 2 system")
-        data = load_scenario(scenario) if scenario is not None else {}
-        base = Path(os.path.abspath(scenario)).parent if scenario is not None else Path(".")
-        trajectory = trajectory if trajectory is not None else data.get("trajectory")
-        if trajectory is None:
-            raise ConfigError(f"no trajectory given; allowed: {', '.join(system_model.TRAJECTORIES)}")
-        file_settings = {k: data[k] for k in OPTION if k in data}
-        if _names_sensor(data, parameters, replace, every):  # a sensor.* setting implies it
-            given["sensor"] = True
-        sysm = figure2.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
-                                _pick("start", given, file_settings),
-                                _pick("error", given, file_settings),
-                                _pick("fmus", given, file_settings),
-                                _pick("sensor", given, file_settings))
+        trajectory, data, base, settings = _scenario_settings(
+            trajectory, scenario, given, parameters=parameters, replace=replace, every=every)
+        from orchestrator.cosim import figure2
+        sysm = figure2.figure2_system(trajectory, settings["controller"], fmu_dir,
+                                      start=settings["start"], error=settings["error"],
+                                      fmus=settings["fmus"], sensor=settings["sensor"])
         label = sysm.label if scenario is None else _scenario_label(
             Path(scenario).stem, data, trajectory, given["controller"])
-    settings = {name: _pick(name, given, file_settings) for name in OPTION
-                if system is None or name in SYSTEM_SETTINGS}
-    _check_choices(settings)
     sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
     sysm.step_timeout = settings["step_timeout"]
-    sysm.monitor = (sysm.monitor[0], sysm.monitor[1], _e_max(settings["e_max"]))
+    sysm.monitor = (sysm.monitor[0], sysm.monitor[1], check_setting("e_max", settings["e_max"]))
     # component files: keyword > scenario [replace]
     for comp, path in data.get("replace", {}).items():
         system_model.component(sysm, comp).fmu = str(base / path)
@@ -148,7 +110,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         system_model.component(sysm, comp).fmu = os.path.abspath(os.fspath(path))
     if replace:
         label = _replaced_label(label, replace, None if system is not None or scenario is not None
-                                else f"{trajectory}-{_pick('controller', given, file_settings)}")
+                                else f"{trajectory}-{settings['controller']}")
     # multi-rate: keyword > scenario [every]
     for comp, n in {**(data.get("every") or {}), **(every or {})}.items():
         system_model.component(sysm, comp).every = n
@@ -167,10 +129,50 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     return sysm
 
 
-# the settings an SSD system takes (the rest are fixed by the SSD: its components, their
-# parameters and the monitor; the gains file, start and error readings apply to the built-in
-# Figure 2 system only)
-SYSTEM_SETTINGS = ("stop", "step", "coupling", "e_max", "step_timeout")
+def _resolve(given, file_settings, names=tuple(OPTION)):
+    """``{name: value}`` of the settings ``names``: the keyword's value, else the file's,
+    else the default; each checked against its row (:func:`check_setting`)."""
+    settings = {}
+    for name in names:
+        value = given[name] if given[name] is not None else file_settings.get(name, DEFAULTS[name])
+        check_setting(name, value)
+        settings[name] = value
+    return settings
+
+
+def _ssd_system(system, given, *, trajectory, scenario):
+    """``(System, {}, Path("."), settings)`` of the SSD/SSP ``system``: its step, stop,
+    coupling and monitor unless a keyword gives them; ConfigError if a keyword gives a
+    setting of the built-in system."""
+    others = {"trajectory": trajectory, "scenario": scenario,
+              **{n: v for n, v in given.items() if n not in SYSTEM_SETTINGS}}
+    for name, value in others.items():
+        if value is not None:
+            what = "gains file" if name == "gains" else name
+            raise ConfigError(f"give either a system (--system) or a {what}, not both "
+                              "(edit the SSD instead)")
+    from orchestrator.ssp.read import read_system
+    sysm = read_system(system)
+    file_settings = {"stop": sysm.stop, "step": sysm.step, "coupling": sysm.coupling,
+                     "e_max": sysm.monitor[2]}
+    sysm.label = _label(sysm.label)
+    return sysm, {}, Path("."), _resolve(given, file_settings, SYSTEM_SETTINGS)
+
+
+def _scenario_settings(trajectory, scenario, given, *, parameters, replace, every):
+    """``(trajectory, scenario data, its folder, settings)`` of the built-in system:
+    keyword > scenario file > default; a ``sensor.*`` setting implies the sensor."""
+    require_checkout("the built-in Figure 2 system")
+    from orchestrator.cosim.system import TRAJECTORIES
+    from orchestrator.scenario import load_scenario
+    data = load_scenario(scenario) if scenario is not None else {}
+    base = Path(os.path.abspath(scenario)).parent if scenario is not None else Path(".")
+    trajectory = trajectory if trajectory is not None else data.get("trajectory")
+    if trajectory is None:
+        raise ConfigError(f"no trajectory given; allowed: {', '.join(TRAJECTORIES)}")
+    if _names_sensor(data, parameters, replace, every):  # a sensor.* setting implies it
+        given = dict(given, sensor=True)
+    return trajectory, data, base, _resolve(given, {k: data[k] for k in OPTION if k in data})
 
 
 def _scenario_label(stem, data, trajectory, controller):
@@ -191,32 +193,6 @@ def _names_sensor(data, parameters, replace, every):
     comps = list(data.get("replace") or {}) + list(replace or {}) + list(data.get("every") or {}) \
         + list(every or {})
     return any(n.partition(".")[0] == "sensor" for n in names) or "sensor" in comps
-
-
-def _pick(name, given, file_settings):
-    if given.get(name) is not None:
-        return given[name]
-    if name in file_settings:
-        return file_settings[name]
-    return DEFAULTS[name]
-
-
-def _check_choices(settings):
-    for name, value in settings.items():
-        o = OPTION[name]
-        if o.choices and value not in o.choices:
-            raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(o.choices)}")
-
-
-def _e_max(value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ConfigError(f"e_max must be a number > 0 [m] or inf, got {value!r}") from None
-    if math.isnan(value) or value <= 0.0:
-        raise ConfigError(f"e_max must be > 0 [m] (inf = never stop), got {value!r}")
-    return float(value)
 
 
 def _scenario_parameters(data):

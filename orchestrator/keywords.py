@@ -13,21 +13,17 @@ import numbers
 import os
 from collections.abc import Mapping
 
+from orchestrator.defaults import NAME, OPTIONS, PATH, is_number
 from orchestrator.errors import ConfigError
 
-_NAMES = ("trajectory", "controller", "coupling", "start", "error", "fmus")
-_PATHS = ("scenario", "system", "gains", "fmu_dir")
-_NUMBERS = ("stop", "step", "e_max", "step_timeout")
+# make_system's keywords besides the run settings of OPTIONS, and their kinds (the tables
+# parameters, replace and every are checked by _table)
+_OTHERS = {"trajectory": NAME, "scenario": PATH, "system": PATH, "fmu_dir": PATH}
 
 
 def _show(value):
     text = repr(value)
     return (text if len(text) <= 60 else text[:57] + "...") + f" ({type(value).__name__})"
-
-
-def is_number(value):
-    """True for an int or float (numpy's included), False for a bool, a string, ..."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def _table(name, value, check, allowed):
@@ -45,21 +41,13 @@ def _table(name, value, check, allowed):
 
 def check_keywords(**kw):
     """ConfigError unless every keyword of :func:`orchestrator.config.make_system` given in
-    ``kw`` (None counts as not given) has an allowed type."""
-    for name in _NAMES:
+    ``kw`` (None counts as not given) has an allowed type: the kind of its row of
+    :data:`orchestrator.defaults.OPTIONS` for a run setting."""
+    kinds = {**_OTHERS, **{o.name: o.kind for o in OPTIONS}}
+    for name, kind in kinds.items():
         v = kw.get(name)
-        if v is not None and not isinstance(v, str):
-            raise ConfigError(f"{name} must be a string (a name), got {_show(v)}")
-    for name in _PATHS:
-        v = kw.get(name)
-        if v is not None and not isinstance(v, (str, os.PathLike)):
-            raise ConfigError(f"{name} must be a path (str or os.PathLike), got {_show(v)}")
-    if kw.get("sensor") is not None and not isinstance(kw["sensor"], bool):
-        raise ConfigError(f"sensor must be True or False, got {_show(kw['sensor'])}")
-    for name in _NUMBERS:
-        v = kw.get(name)
-        if v is not None and not is_number(v):
-            raise ConfigError(f"{name} must be a number (int or float), got {_show(v)}")
+        if v is not None and not kind.accepts(v):
+            raise ConfigError(f"{name} must be {kind.phrase}, got {_show(v)}")
     _table("parameters", kw.get("parameters"), is_number,
            '({"component.variable": value}: a number)')
     _table("replace", kw.get("replace"), lambda x: isinstance(x, (str, os.PathLike)),

@@ -59,15 +59,13 @@ def load_scenario(path):
     for key in ("parameters", "replace", "every"):
         if key in data and not isinstance(data[key], dict):
             raise ConfigError(f"scenario file {path}: [{key}] must be a table")
-    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items() if o.choices):
-        if key in data and not isinstance(data[key], str):
-            raise ConfigError(f"scenario file {path}: {key} must be a string, got {quote(data[key])}")
-    if "sensor" in data and not isinstance(data["sensor"], bool):
-        raise ConfigError(f"scenario file {path}: sensor must be true or false, "
-                          f"got {quote(data['sensor'])}")
-    for key in ("stop", "step", "step_timeout", "e_max"):  # TOML writes infinity as inf
-        if key in data:
-            _number(path, key, data[key])
+    if "trajectory" in data and not isinstance(data["trajectory"], str):
+        raise ConfigError(f"scenario file {path}: trajectory must be a string, "
+                          f"got {quote(data['trajectory'])}")
+    for key, o in OPTION.items():  # each setting's kind (TOML writes infinity as inf)
+        if key in data and not o.kind.accepts(data[key]):
+            raise ConfigError(f"scenario file {path}: {key} must be {o.kind.toml}, "
+                              f"got {quote(data[key])}")
     for comp, table in data.get("parameters", {}).items():
         if not isinstance(table, dict):
             raise ConfigError(f"scenario file {path}: [parameters.{comp}] must be a table of "

@@ -10,7 +10,8 @@ keywords; :func:`add_cluster_options` and :func:`security` are the Dask cluster'
 import argparse
 from pathlib import Path
 
-from orchestrator.config import OPTION, help_text, parse_assignments
+from orchestrator.config import parse_assignments
+from orchestrator.defaults import FLAG, INTEGER, NUMBER, OPTION, help_text
 from orchestrator.cosim.system import TRAJECTORIES
 from orchestrator.errors import ConfigError
 from orchestrator.tuning.evaluators import CONNECT_TIMEOUT
@@ -34,15 +35,33 @@ def integer(text):
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
+_PARSERS = {NUMBER: number, INTEGER: integer}  # a setting's kind -> its argparse type (else str)
+
+
+def add_setting(p, name, **override):
+    """Add the option of run setting ``name`` to the parser ``p``, as its row of
+    :data:`orchestrator.defaults.OPTIONS` declares it (flag, kind, choices, metavar, help;
+    default None: not given, so make_system applies the precedence); ``override`` replaces
+    argparse keywords (a command's own default or help)."""
+    o = OPTION[name]
+    kw = {"dest": o.name, "help": help_text(o.name)}
+    if o.kind is FLAG:
+        kw.update(action="store_true", default=None)
+    else:
+        kw.update(type=_PARSERS.get(o.kind), choices=o.choices, metavar=o.metavar)
+    kw.update(override)
+    p.add_argument(o.option, **{k: v for k, v in kw.items() if v is not None or k == "default"})
+
+
 def add_system_options(p, trajectory=True):
     """The options of :func:`orchestrator.config.make_system`, shared by every command that
-    configures a run."""
+    configures a run: one per run setting (:func:`add_setting`), the trajectory,
+    ``--set``, ``--replace``, ``--scenario`` and ``--every``."""
     if trajectory:
         p.add_argument("trajectory", nargs="?", metavar="TRAJECTORY",
                        help=f"one of: {', '.join(TRAJECTORIES)} (or given by --scenario)")
-    p.add_argument("--controller", choices=OPTION["controller"].choices,
-                   help=help_text("controller"))
-    p.add_argument("--gains", metavar="paper|tuned|FILE", help=help_text("gains"))
+    for name in OPTION:
+        add_setting(p, name)
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="COMP.VAR=VALUE",
                    help="override a parameter, e.g. --set plant.L_b=1.2 --set tracker.K=1.0 "
                         "(repeatable; highest precedence)")
@@ -51,17 +70,6 @@ def add_system_options(p, trajectory=True):
     p.add_argument("--scenario", metavar="FILE.toml",
                    help="TOML file with the run's settings, [parameters.COMP], [replace], [every] "
                         "(see README)")
-    p.add_argument("--stop", type=number, help=help_text("stop"))
-    p.add_argument("--step", type=number, help=help_text("step"))
-    p.add_argument("--coupling", choices=OPTION["coupling"].choices, help=help_text("coupling"))
-    p.add_argument("--e-max", dest="e_max", type=number, metavar="METRES",
-                   help=help_text("e_max"))
-    p.add_argument("--start", choices=OPTION["start"].choices, help=help_text("start"))
-    p.add_argument("--error", choices=OPTION["error"].choices, help=help_text("error"))
-    p.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
-    p.add_argument("--sensor", action="store_true", default=None, help=help_text("sensor"))
-    p.add_argument("--step-timeout", dest="step_timeout", type=number, metavar="SECONDS",
-                   help=help_text("step_timeout"))
     p.add_argument("--every", action="append", default=[], metavar="COMP=N",
                    help="step COMP every N base steps (multi-rate), e.g. --every planner=10")
 
@@ -77,13 +85,10 @@ def every(text):
 
 def system_options(args, trajectory=True):
     """The keywords of make_system from the shared options (None = not given)."""
-    out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
-           "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max, "start": args.start,
-           "error": args.error, "fmus": args.fmus, "sensor": args.sensor or None,
-           "step_timeout": args.step_timeout,
-           "parameters": parse_assignments(args.sets, "--set"),
-           "replace": parse_assignments(args.replace, "--replace", str),
-           "every": parse_assignments(args.every, "--every", every)}
+    out = {name: getattr(args, name) for name in OPTION}
+    out.update(scenario=args.scenario, parameters=parse_assignments(args.sets, "--set"),
+               replace=parse_assignments(args.replace, "--replace", str),
+               every=parse_assignments(args.every, "--every", every))
     if getattr(args, "system", None):
         out["system"] = args.system
     return out

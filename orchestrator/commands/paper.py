@@ -1,7 +1,7 @@
 """``paper``: regenerate results/paper/ (Table 3, Figures 7-18, REPORT.md)."""
 
-from orchestrator.commands.options import EXIT_OK, integer
-from orchestrator.config import DEFAULTS, OPTION, help_text
+from orchestrator.commands.options import EXIT_OK, add_setting, integer
+from orchestrator.defaults import DEFAULTS
 from orchestrator.paths import relative
 from orchestrator.reports.paper import run_paper
 
@@ -24,10 +24,9 @@ def register(sub):
                                     "figures in the spirit of Figures 7-18, REPORT.md.")
     pp.add_argument("--only", action="append", metavar="TRAJECTORY",
                     help="only these trajectories (repeatable; default all three)")
-    pp.add_argument("--gains", default=DEFAULTS["gains"], metavar="paper|tuned|FILE",
-                    help=help_text("gains"))
+    add_setting(pp, "gains", default=DEFAULTS["gains"])
     pp.add_argument("--out", metavar="DIR", help="output directory (default results/paper)")
-    pp.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
+    add_setting(pp, "fmus")
     pp.add_argument("--workers", type=integer, default=None,
                     help="local worker processes for the runs (default: one per core; 0 = in "
                          "this process)")

@@ -1,10 +1,8 @@
 """The ``studies`` command: coupling and friction (``results/studies``) or the realism study
 (``results/realism``), each a keyword call of its library function."""
 
-from orchestrator.commands.options import EXIT_OK, add_cluster_options, integer, security
-from orchestrator.config import help_text
+from orchestrator.commands.options import EXIT_OK, add_cluster_options, add_setting, integer, security
 from orchestrator.cosim.system import TRAJECTORIES
-from orchestrator.defaults import OPTION
 from orchestrator.errors import ConfigError
 from orchestrator.paths import relative
 from orchestrator.reports.studies import DEFAULT_SAMPLES, DEFAULT_SEED, STUDIES, STUDIES_DIR, run_studies
@@ -61,8 +59,8 @@ def register(sub):
     st.add_argument("--seed", type=integer, default=DEFAULT_SEED,
                     help=f"sampling seed (default {DEFAULT_SEED})")
     add_cluster_options(st)
-    st.add_argument("--gains", metavar="paper|tuned|FILE", help=help_text("gains"))
-    st.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
+    add_setting(st, "gains")
+    add_setting(st, "fmus")
     st.add_argument("--out", metavar="DIR", help="output directory (default results/studies; "
                                                   "realism: results/realism)")
     st.add_argument("--no-progress", action="store_true")

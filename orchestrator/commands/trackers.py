@@ -4,7 +4,7 @@
 import sys
 from pathlib import Path
 
-from orchestrator.commands.options import EXIT_INCOMPLETE, EXIT_OK, integer
+from orchestrator.commands.options import EXIT_INCOMPLETE, EXIT_OK, add_setting, integer
 from orchestrator.config import parse_assignments
 from orchestrator.cosim.system import TRAJECTORIES
 from orchestrator.errors import ConfigError
@@ -61,9 +61,9 @@ def register(sub):
     t.add_argument("--scenario", metavar="FILE.toml", help="a scenario file for every run")
     t.add_argument("--seeds", type=integer, nargs="+", metavar="SEED",
                    help="run every row once per sensor.seed and report the means over them")
-    t.add_argument("--fmus", choices=("python", "native"), default="native",
-                   help="FMU set (default native: bitwise the python set's runs)")
-    t.add_argument("--gains", metavar="paper|tuned|FILE", help="gains file (default tuned)")
+    add_setting(t, "fmus", default="native",
+                help="FMU set (default native: bitwise the python set's runs)")
+    add_setting(t, "gains", help="gains file (default tuned)")
     t.add_argument("--out", metavar="DIR", help="results directory (default results/trackers)")
     t.add_argument("--workers", type=integer, default=None,
                    help="--tune: local Dask worker processes (default one per core; 0 = in "
