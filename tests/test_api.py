@@ -161,12 +161,14 @@ def test_stated_defaults_are_the_defaults_table(func):
         assert value == str(DEFAULTS[name]), (func.__qualname__, name, value, DEFAULTS[name])
 
 
-def test_make_system_states_the_default_of_every_choice_option():
-    """Every option with choices has its default named in make_system's docstring, so the
-    check above has something to compare."""
+def test_make_system_takes_its_named_keywords_and_one_per_registry_row():
+    """The run settings are make_system's ``**settings``, one per row of the registry
+    (their defaults are stated there and in the generated docs table, tests/test_settings.py);
+    ``KEYWORDS``, what simulate accepts besides its own, is the rest of the signature and the
+    rows."""
     from orchestrator import config
     from orchestrator.defaults import OPTIONS
-    stated = stated_defaults(config.make_system)
-    missing = [o.name for o in OPTIONS if o.choices and o.name not in stated
-               and o.name in signature_parameters(config.make_system)]
-    assert not missing, missing
+    named = [p for p in signature_parameters(config.make_system) if p[0] != "*"]
+    assert named[0] == "trajectory" and signature_parameters(config.make_system)[-1] == "**settings"
+    assert list(config.KEYWORDS) == named[1:] + [o.name for o in OPTIONS]
+    assert "orchestrator.defaults.OPTIONS" in config.make_system.__doc__

@@ -282,20 +282,20 @@ def test_version_is_one_in_pyproject_the_package_and_the_changelog():
 
 
 def test_every_fmu_and_controller_is_listed_where_the_docs_list_them():
-    """docs/interop.md names every Python FMU and its native twin; make_system's docstring and
-    the run options name every controller; the tracker interface's docstring every tracker
-    that imports it."""
-    from orchestrator.config import make_system
+    """docs/interop.md names every Python FMU and its native twin; the registry's controller
+    row (whose help is the docs' table row) and the run options name every controller; the
+    tracker interface's docstring every tracker that imports it."""
     from orchestrator.cosim.fmu_store import PYTHON_FMUS
+    from orchestrator.defaults import OPTION
     from orchestrator.cosim.system import NATIVE_TWINS
     from orchestrator.cosim.figure2 import CONTROLLERS
     interop = (DOCS / "interop.md").read_text()
     missing = [n for n in [*PYTHON_FMUS, *NATIVE_TWINS.values()] if f"`{n}`" not in interop]
     assert not missing, f"docs/interop.md does not list {missing}"
-    doc = make_system.__doc__
     running = (DOCS / "running.md").read_text()
+    assert OPTION["controller"].choices == tuple(CONTROLLERS)
     for name in CONTROLLERS:
-        assert f"``{name}``" in doc, f"make_system's controller docstring lacks {name}"
+        assert name in OPTION["controller"].help, f"the controller row's help lacks {name}"
         assert name in running.split("--controller", 1)[1].split("\n", 1)[0], name
     interface = (ROOT / "sources" / "agv_laws" / "tracker_interface.py").read_text()
     users = [PYTHON_FMUS_NAME for PYTHON_FMUS_NAME, script in PYTHON_FMUS.items()
