@@ -3,8 +3,9 @@
 ``make_system(trajectory, controller=..., parameters=..., ...)`` is the only place where a
 run is configured. The CLI, ``tune``, ``export-ssp``, ``paper``, ``studies``, ``bench`` and
 the Python API (:func:`orchestrator.simulate`) all call it with keywords; none of them
-passes an argparse namespace, and the help texts of the CLI read their defaults from the
-same table, :data:`orchestrator.defaults.OPTIONS`.
+passes an argparse namespace. The run settings are declared once, as the rows of
+:data:`orchestrator.defaults.OPTIONS`: make_system's ``**settings`` (:data:`KEYWORDS`), their
+type and value checks, the CLI's options and help and the docs' option table come from them.
 
 Precedence (highest first), the same for every setting:
 
@@ -26,7 +27,7 @@ import os
 import re
 from pathlib import Path
 
-from orchestrator.defaults import DEFAULTS, OPTION, check_setting, help_text  # noqa: F401  (help_text: CLI)
+from orchestrator.defaults import DEFAULTS, OPTION, check_setting
 from orchestrator.errors import ConfigError
 from orchestrator.paths import FMU_DIR, relative, require_checkout
 
