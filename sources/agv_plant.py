@@ -1,39 +1,37 @@
 """AgvPlant.fmu: hybrid tricycle-differential AGV, equations (1)-(11) and Algorithm 1."""
 
-import math
 
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.plant import OUTPUT_NAMES, PlantParams, fast_plant, initial_state, output_values
 
 INTERFACE = (
-    Var("L_h", PARAMETER, "m", "drive-unit track, Table 1"),
-    Var("L_b", PARAMETER, "m", "drive-unit pivot to rear axle, Table 1"),
-    Var("R_h", PARAMETER, "m", "drive-wheel radius, Table 1"),
-    Var("R_b", PARAMETER, "m", "rear-wheel radius, Table 1 (unused by the equations)"),
-    Var("m", PARAMETER, "kg", "mass m_T, Table 1, (2)-(3)"),
-    Var("I_h", PARAMETER, "kg.m2", "drive-unit yaw inertia, Table 1, (2)"),
-    Var("C_roll", PARAMETER, "1", "rolling coefficient, Table 1, (3)"),
-    Var("C_aero", PARAMETER, "1", "drag coefficient, Table 1, (3)"),
-    Var("F_sh", PARAMETER, "N.m", "Coulomb yaw friction, Table 1, (4)"),
-    Var("F_vh", PARAMETER, "N.m.s/rad", "viscous yaw friction, Table 1, (4)"),
-    Var("F_sw", PARAMETER, "N.m", "Coulomb wheel friction, Table 1, (1)"),
-    Var("F_vw", PARAMETER, "N.m.s/rad", "viscous wheel friction, Table 1, (1)"),
-    Var("rho_air", PARAMETER, "kg/m3", "air density in (3), not in paper"),
-    Var("S_agv", PARAMETER, "m2", "frontal area in (3), not in paper"),
-    Var("v_eps", PARAMETER, "m/s", "speed scale of the tanh sign regularisation"),
+    Var("L_h", PARAMETER, "m", "drive-unit track, Table 1", params.L_H, gt=0.0),
+    Var("L_b", PARAMETER, "m", "drive-unit pivot to rear axle, Table 1", params.L_B, gt=0.0),
+    Var("R_h", PARAMETER, "m", "drive-wheel radius, Table 1", params.R_H, gt=0.0),
+    Var("R_b", PARAMETER, "m", "rear-wheel radius, Table 1 (unused by the equations)", params.R_B),
+    Var("m", PARAMETER, "kg", "mass m_T, Table 1, (2)-(3)", params.M_T, gt=0.0),
+    Var("I_h", PARAMETER, "kg.m2", "drive-unit yaw inertia, Table 1, (2)", params.I_H, gt=0.0),
+    Var("C_roll", PARAMETER, "1", "rolling coefficient, Table 1, (3)", params.C_ROLL, ge=0.0),
+    Var("C_aero", PARAMETER, "1", "drag coefficient, Table 1, (3)", params.C_AERO, ge=0.0),
+    Var("F_sh", PARAMETER, "N.m", "Coulomb yaw friction, Table 1, (4)", params.F_SH, ge=0.0),
+    Var("F_vh", PARAMETER, "N.m.s/rad", "viscous yaw friction, Table 1, (4)", params.F_VH, ge=0.0),
+    Var("F_sw", PARAMETER, "N.m", "Coulomb wheel friction, Table 1, (1)", params.F_SW, ge=0.0),
+    Var("F_vw", PARAMETER, "N.m.s/rad", "viscous wheel friction, Table 1, (1)", params.F_VW, ge=0.0),
+    Var("rho_air", PARAMETER, "kg/m3", "air density in (3), not in paper", params.RHO_AIR, ge=0.0),
+    Var("S_agv", PARAMETER, "m2", "frontal area in (3), not in paper", params.S_AGV, ge=0.0),
+    Var("v_eps", PARAMETER, "m/s", "speed scale of the tanh sign regularisation", params.V_EPS, gt=0.0),
     Var("gamma_min", PARAMETER, "rad", "steering limit (9), -1.7976931348623157e+308 "
-        "(minus the largest double) or -inf = none"),
+        "(minus the largest double) or -inf = none", params.GAMMA_MIN),
     Var("gamma_max", PARAMETER, "rad", "steering limit (9), 1.7976931348623157e+308 "
-        "(the largest double) or +inf = none"),
-    Var("x0", PARAMETER, "m", "initial drive-unit x"),
-    Var("y0", PARAMETER, "m", "initial drive-unit y"),
-    Var("phi0", PARAMETER, "rad", "initial heading of drive unit and body"),
-    Var("dt_max", PARAMETER, "s", "largest internal RK4 step"),
+        "(the largest double) or +inf = none", params.GAMMA_MAX),
+    Var("x0", PARAMETER, "m", "initial drive-unit x", 0.0, finite=True),
+    Var("y0", PARAMETER, "m", "initial drive-unit y", 0.0, finite=True),
+    Var("phi0", PARAMETER, "rad", "initial heading of drive unit and body", 0.0, finite=True),
+    Var("dt_max", PARAMETER, "s", "largest internal RK4 step", params.DT_MAX, gt=0.0),
     Var("M_L", INPUT, "N.m", "left wheel torque"),
     Var("M_R", INPUT, "N.m", "right wheel torque"),
     Var("v_L", OUTPUT, "m/s", "left wheel speed R_h*theta_dot_L, (5)"),
@@ -55,27 +53,25 @@ INTERFACE = (
     Var("gamma_rate_max", PARAMETER, "rad/s", "steering-rate limit |d gamma/dt| = |phi_h_dot - "
         "phi_b_dot| of the drive unit relative to the body, a bound on its yaw rate in every "
         "RK4 stage and after every sub-step, >= 0; "
-        "1.7976931348623157e+308 (the largest double) or +inf = none"),
+        "1.7976931348623157e+308 (the largest double) or +inf = none",
+        params.GAMMA_RATE_MAX, ge=0.0, finite=False),
     Var("v_wheel_max", PARAMETER, "m/s", "wheel-speed limit |v_L|, |v_R| of the drive motors, "
         "applied to the motion in every RK4 stage and after every sub-step, >= 0; "
-        "1.7976931348623157e+308 (the largest double) or +inf = none"),
+        "1.7976931348623157e+308 (the largest double) or +inf = none",
+        params.V_WHEEL_MAX, ge=0.0, finite=False),
 )
 
 
 @tuple_outputs(OUTPUT_NAMES)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class AgvPlant(Fmi2Slave):
     author = "agv-cosim"
     description = "Hybrid tricycle-differential AGV plant, eqs (1)-(11)"
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
+    DERIVED_STATE = ("_fast",)  # fast_plant(_p): a generated function, rebuilt, never in a state
     # outputs exit_initialization_mode computes from parameters (initial="calculated"), with
     # the parameters each depends on (InitialUnknowns); the others keep their start values
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    RANGES = {name: (0.0, None) for name in params.PLANT_POSITIVE + params.PLANT_NONNEGATIVE
-              + ("dt_max", "gamma_rate_max", "v_wheel_max")}
-    DERIVED_STATE = ("_fast",)  # fast_plant(_p): a generated function, rebuilt, never in a state
     INITIAL_OUTPUTS = {
         "x_h": ("x0",), "y_h": ("y0",), "phi_h": ("phi0",),
         "x_b": ("x0", "phi0", "L_b"), "y_b": ("y0", "phi0", "L_b"), "phi_b": ("phi0",),
@@ -84,31 +80,15 @@ class AgvPlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = PlantParams()
-        for name in PlantParams.__dataclass_fields__:
-            setattr(self, name, getattr(defaults, name))
-        self.R_b = params.R_B
-        self.x0 = 0.0
-        self.y0 = 0.0
-        self.phi0 = 0.0
-        self.dt_max = params.DT_MAX
-        self.M_L = 0.0
-        self.M_R = 0.0
+        defaults = PlantParams()  # the rows' start values (tests/test_plant.py)
         self._p = None
         self._fast = None  # fast_plant(self._p): the step's integrator
         self._x = None
         self._y = output_values(defaults, initial_state(defaults, 0.0, 0.0, 0.0))
-        register(self, INTERFACE)
 
     def exit_initialization_mode(self):
         p = PlantParams(**{n: float(getattr(self, n)) for n in PlantParams.__dataclass_fields__})
-        p.check()
-        for name in ("x0", "y0", "phi0", "dt_max"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
-        if self.dt_max <= 0.0:
-            raise ValueError(f"dt_max must be > 0 s, got {self.dt_max!r}")
+        p.check()  # across parameters (each in its range: the rows, fmi2_slave)
         self._p = p
         self.rebuild_derived_state()
         self._x = initial_state(p, self.x0, self.y0, self.phi0)

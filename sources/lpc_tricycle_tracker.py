@@ -20,9 +20,8 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 from agv_laws.tricycle import SPEED_FORMS, tricycle_step
 
@@ -31,18 +30,21 @@ DESIRED = tuple(v for v in TRACKER_SIGNALS
 ERRORS = tuple(v for v in TRACKER_SIGNALS if v.kind == OUTPUT)  # u, w, e, e_x, e_y, e_lat, V
 
 INTERFACE = (
-    Var("K", PARAMETER, "1/s", "gain k of K = k*I, (30)"),
-    Var("a", PARAMETER, "m", "offset of the controlled point ahead of the rear axle, (27)-(29)"),
-    Var("L_b", PARAMETER, "m", "drive-unit pivot to rear axle, (29); link to plant.L_b"),
+    Var("K", PARAMETER, "1/s", "gain k of K = k*I, (30)", params.LPC_K, gt=0.0),
+    Var("a", PARAMETER, "m", "offset of the controlled point ahead of the rear axle, (27)-(29)",
+        params.LPC_A, gt=0.0),  # J of (29) is singular at a = 0
+    Var("L_b", PARAMETER, "m", "drive-unit pivot to rear axle, (29); link to plant.L_b", params.L_B,
+        gt=0.0),
     Var("gamma_min", PARAMETER, "rad", "lower steering limit (9) for gamma_ref, "
         "-1.7976931348623157e+308 (the largest double) or -inf = none; "
-        "link to plant.gamma_min"),
+        "link to plant.gamma_min", params.GAMMA_MIN),
     Var("gamma_max", PARAMETER, "rad", "upper steering limit (9) for gamma_ref, "
         "1.7976931348623157e+308 or +inf = none; "
-        "link to plant.gamma_max"),
-    Var("K_gamma", PARAMETER, "1/s", "gain of the steering loop gamma_ref -> w, not in paper"),
+        "link to plant.gamma_max", params.GAMMA_MAX),
+    Var("K_gamma", PARAMETER, "1/s", "gain of the steering loop gamma_ref -> w, not in paper",
+        params.TRI_K_GAMMA, gt=0.0),
     Var("speed_form", PARAMETER, "1", "(31): 1 sqrt(u1^2+u2^2) (consistent), 2 sqrt((u1^2+u2^2)/2) "
-        "(as printed)"),
+        "(as printed)", params.TRI_SPEED_FORM, ge=min(SPEED_FORMS), le=max(SPEED_FORMS)),
 ) + DESIRED + (
     Var("x_b", INPUT, "m", "body rear-axle x"),
     Var("y_b", INPUT, "m", "body rear-axle y"),
@@ -58,47 +60,20 @@ OUTPUTS = tuple(v.name for v in INTERFACE if v.kind == OUTPUT)  # tricycle_step'
 
 
 @tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class LpcTricycleTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "Lyapunov trajectory tracker, tricycle form (27)-(32), with a steering loop"
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    POSITIVE = (("K", ""), ("a", " (J of (29) is singular at a = 0)"), ("L_b", ""), ("K_gamma", ""))
-    RANGES = dict({name: (0.0, None) for name, _ in POSITIVE},  # > 0
-                  speed_form=(min(SPEED_FORMS), max(SPEED_FORMS)))
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.K = params.LPC_K
-        self.a = params.LPC_A
-        self.L_b = params.L_B
-        self.gamma_min = params.GAMMA_MIN
-        self.gamma_max = params.GAMMA_MAX
-        self.K_gamma = params.TRI_K_GAMMA
-        self.speed_form = params.TRI_SPEED_FORM
-        for v in INTERFACE:
-            if v.kind == INPUT:
-                setattr(self, v.name, 0.0)
-        self._y = (0.0,) * len(OUTPUTS)
-        register(self, INTERFACE)
 
     def exit_initialization_mode(self):
-        for name, why in self.POSITIVE:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0{why}, got {value!r}")
+        """The check across parameters (each in its range: the rows, fmi2_slave)."""
         lo, hi = self.gamma_min, self.gamma_max
         if math.isnan(lo) or math.isnan(hi) or lo > hi:
             raise ValueError(f"gamma_min <= gamma_max required (rad, +-1.7976931348623157e+308 or "
                              f"+-inf = no limit), "
                              f"got {lo!r} > {hi!r}")
-        if self.speed_form not in SPEED_FORMS:
-            allowed = "; ".join(f"{k} = {v}" for k, v in SPEED_FORMS.items())
-            raise ValueError(f"speed_form must be one of {sorted(SPEED_FORMS)} ({allowed}), "
-                             f"got {self.speed_form!r}")
 
     def do_step(self, current_time, step_size):
         # (30)-(32), the steering loop and the errors of the body's point: agv_laws.tricycle

@@ -20,29 +20,28 @@ e_x, e_y, e_lat, V are the same error measures of the controlled point against
 hd(t) whichever signal drives the PID.
 """
 
-import math
 
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
 from agv_laws.control import PidTracker as PidLaw
 from agv_laws.control import controlled_point, tracking_errors
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 ERROR_SIGNALS = {1: "e_lat, the lateral error to hd(t)", 2: "e_gui, the guidance error input"}
 
 INTERFACE = (
-    Var("Kp", PARAMETER, "rad/(s.m)", "proportional gain of (43) on the error signal"),
-    Var("Ki", PARAMETER, "rad/(s2.m)", "integral gain of (43)"),
-    Var("Kd", PARAMETER, "rad/m", "derivative gain of (43)"),
-    Var("a", PARAMETER, "m", "offset of the controlled point, (22)"),
+    Var("Kp", PARAMETER, "rad/(s.m)", "proportional gain of (43) on the error signal", params.PID_KP,
+        finite=True),  # Table 2, lemniscate row
+    Var("Ki", PARAMETER, "rad/(s2.m)", "integral gain of (43)", params.PID_KI, finite=True),
+    Var("Kd", PARAMETER, "rad/m", "derivative gain of (43)", params.PID_KD, finite=True),
+    Var("a", PARAMETER, "m", "offset of the controlled point, (22)", params.LPC_A, ge=0.0),
 ) + TRACKER_SIGNALS + (
     # appended: the value references above are unchanged
     Var("error_signal", PARAMETER, "1", "error of (43): 1 e_lat (lateral error to hd(t)), "
-        "2 e_gui (guidance error input)"),
+        "2 e_gui (guidance error input)", 1, ge=min(ERROR_SIGNALS), le=max(ERROR_SIGNALS)),
     Var("e_gui", INPUT, "m", "guidance error: signed distance of the controlled point from the "
         "path (TrajectoryPlanner.e_gui)"),
 )
@@ -51,43 +50,18 @@ OUTPUTS = tuple(v.name for v in TRACKER_SIGNALS if v.kind == OUTPUT)  # u, w, th
 
 
 @tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class PidTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "PID trajectory tracker (43) on the lateral or guidance error of the controlled point"
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    RANGES = {"a": (0.0, None), "error_signal": (min(ERROR_SIGNALS), max(ERROR_SIGNALS))}
-
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.Kp = params.PID_KP  # Table 2, lemniscate row
-        self.Ki = params.PID_KI
-        self.Kd = params.PID_KD
-        self.a = params.LPC_A
-        self.error_signal = 1
-        for v in TRACKER_SIGNALS:
-            if v.kind != OUTPUT:
-                setattr(self, v.name, 0.0)
-        self.e_gui = 0.0
-        self._y = (0.0,) * len(OUTPUTS)
         self._pid = None
         self._guidance = False  # error_signal == 2
-        register(self, INTERFACE)
 
     def exit_initialization_mode(self):
-        for name in ("Kp", "Ki", "Kd"):
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be a finite gain, got {value!r}")
-        if not (math.isfinite(self.a) and self.a >= 0.0):
-            raise ValueError(f"a must be finite and >= 0 m (offset of the controlled point), got {self.a!r}")
-        if self.error_signal not in ERROR_SIGNALS:
-            allowed = "; ".join(f"{k} = {v}" for k, v in ERROR_SIGNALS.items())
-            raise ValueError(f"error_signal must be one of {sorted(ERROR_SIGNALS)} ({allowed}), "
-                             f"got {self.error_signal!r}")
         self._pid = PidLaw(self.Kp, self.Ki, self.Kd)
         self._guidance = self.error_signal == 2
 

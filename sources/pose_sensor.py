@@ -3,18 +3,19 @@
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
-from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register
+from agv_laws.fmi_adapter import INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, fmi2_slave
 from agv_laws.sensor import PoseSensor as Law
 from agv_laws.sensor import SensorParams
 
 INTERFACE = (
-    Var("sigma_xy", PARAMETER, "m", "standard deviation of the position noise (each axis)"),
-    Var("sigma_phi", PARAMETER, "rad", "standard deviation of the heading noise"),
+    Var("sigma_xy", PARAMETER, "m", "standard deviation of the position noise (each axis)",
+        params.SENSOR_SIGMA_XY, ge=0.0),
+    Var("sigma_phi", PARAMETER, "rad", "standard deviation of the heading noise",
+        params.SENSOR_SIGMA_PHI, ge=0.0),
     Var("T_s", PARAMETER, "s", "measurement period, a whole multiple of the communication "
-        "step; 0 = every step"),
+        "step; 0 = every step", params.SENSOR_T_S, ge=0.0),
     Var("seed", PARAMETER, "1", "seed of the noise stream (SplitMix64, agv_laws.noise), 0 to "
-        "2147483647"),
+        "2147483647", params.SENSOR_SEED, ge=0, le=2 ** 31 - 1),
     Var("x", INPUT, "m", "true x of the measured pose"),
     Var("y", INPUT, "m", "true y of the measured pose"),
     Var("phi", INPUT, "rad", "true heading of the measured pose"),
@@ -23,41 +24,28 @@ INTERFACE = (
     Var("phi_m", OUTPUT, "rad", "measured heading"),
     # appended: the value references above are unchanged
     Var("sigma_gm_xy", PARAMETER, "m", "stationary standard deviation of the correlated "
-        "(first-order Gauss-Markov) position error, each axis; 0 = none"),
-    Var("tau_xy", PARAMETER, "s", "correlation time of the position error, > 0"),
+        "(first-order Gauss-Markov) position error, each axis; 0 = none",
+        params.SENSOR_SIGMA_GM_XY, ge=0.0),
+    Var("tau_xy", PARAMETER, "s", "correlation time of the position error, > 0", params.SENSOR_TAU_XY,
+        gt=0.0),
     Var("sigma_gm_phi", PARAMETER, "rad", "stationary standard deviation of the correlated "
-        "(first-order Gauss-Markov) heading error; 0 = none"),
-    Var("tau_phi", PARAMETER, "s", "correlation time of the heading error, > 0"),
+        "(first-order Gauss-Markov) heading error; 0 = none", params.SENSOR_SIGMA_GM_PHI, ge=0.0),
+    Var("tau_phi", PARAMETER, "s", "correlation time of the heading error, > 0", params.SENSOR_TAU_PHI,
+        gt=0.0),
 )
 
 
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class PoseSensor(Fmi2Slave):
     author = "agv-cosim"
     description = ("Pose sensor: additive Gaussian white and Gauss-Markov noise, sample and "
                    "hold (agv_laws.sensor)")
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # agv_laws.sensor.check use; None = unbounded (seed's top is fmi2Integer's own)
-    RANGES = {"sigma_xy": (0.0, None), "sigma_phi": (0.0, None), "T_s": (0.0, None), "seed": (0, None),
-              "sigma_gm_xy": (0.0, None), "sigma_gm_phi": (0.0, None), "tau_xy": (0.0, None),
-              "tau_phi": (0.0, None)}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.sigma_xy = params.SENSOR_SIGMA_XY
-        self.sigma_phi = params.SENSOR_SIGMA_PHI
-        self.T_s = params.SENSOR_T_S
-        self.seed = params.SENSOR_SEED
-        self.sigma_gm_xy = params.SENSOR_SIGMA_GM_XY
-        self.tau_xy = params.SENSOR_TAU_XY
-        self.sigma_gm_phi = params.SENSOR_SIGMA_GM_PHI
-        self.tau_phi = params.SENSOR_TAU_PHI
-        self.x = self.y = self.phi = 0.0
-        self.x_m = self.y_m = self.phi_m = 0.0
         self._law = None
-        register(self, INTERFACE)
 
     def exit_initialization_mode(self):
         self._law = Law(SensorParams(float(self.sigma_xy), float(self.sigma_phi),

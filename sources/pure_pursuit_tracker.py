@@ -11,15 +11,16 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.geometric import point_errors, pure_pursuit
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 INTERFACE = (
-    Var("L_ahead", PARAMETER, "m", "look-ahead distance along the path (linked to planner.L_ahead)"),
-    Var("a", PARAMETER, "m", "offset of the point whose errors are reported, (22)"),
+    Var("L_ahead", PARAMETER, "m", "look-ahead distance along the path (linked to planner.L_ahead)",
+        params.L_AHEAD, gt=0.0),
+    Var("a", PARAMETER, "m", "offset of the point whose errors are reported, (22)", params.LPC_A,
+        ge=0.0),
 ) + TRACKER_SIGNALS + (
     Var("x_la", INPUT, "m", "x of the goal point (TrajectoryPlanner.x_la)"),
     Var("y_la", INPUT, "m", "y of the goal point (TrajectoryPlanner.y_la)"),
@@ -30,31 +31,12 @@ OUTPUTS = tuple(v.name for v in INTERFACE if v.kind == OUTPUT)  # u, w, e..V, ka
 
 
 @tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class PurePursuitTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "Pure pursuit path tracker (Coulter 1992) on the planner's look-ahead point"
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    RANGES = {"L_ahead": (0.0, None), "a": (0.0, None)}  # L_ahead > 0, a >= 0
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.L_ahead = params.L_AHEAD
-        self.a = params.LPC_A
-        for v in INTERFACE:
-            if v.kind == INPUT:
-                setattr(self, v.name, 0.0)
-        self._y = (0.0,) * len(OUTPUTS)
-        register(self, INTERFACE)
-
-    def exit_initialization_mode(self):
-        if not (math.isfinite(self.L_ahead) and self.L_ahead > 0.0):
-            raise ValueError(f"L_ahead must be finite and > 0 m, got {self.L_ahead!r}")
-        if not (math.isfinite(self.a) and self.a >= 0.0):
-            raise ValueError(f"a must be finite and >= 0 m, got {self.a!r}")
 
     def do_step(self, current_time, step_size):
         u, w, kappa = pure_pursuit(self.x_la, self.y_la, self.x_h, self.y_h, self.phi_h,

@@ -11,17 +11,20 @@ import math
 from pythonfmu import Fmi2Slave
 
 from agv_laws import params
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.geometric import point_errors, stanley
 from agv_laws.tracker_interface import TRACKER_SIGNALS
 
 INTERFACE = (
-    Var("k", PARAMETER, "1/s", "cross-track gain k of atan(k e / (k_soft + u))"),
-    Var("k_soft", PARAMETER, "m/s", "softening speed (Hoffmann et al. 2007)"),
-    Var("delta_max", PARAMETER, "rad", "steering limit of delta"),
-    Var("a", PARAMETER, "m", "offset of the front point (the controlled point), (22)"),
+    Var("k", PARAMETER, "1/s", "cross-track gain k of atan(k e / (k_soft + u))", params.STANLEY_K,
+        ge=0.0),
+    Var("k_soft", PARAMETER, "m/s", "softening speed (Hoffmann et al. 2007)", params.STANLEY_K_SOFT,
+        gt=0.0),
+    Var("delta_max", PARAMETER, "rad", "steering limit of delta", params.STANLEY_DELTA_MAX,
+        gt=0.0, lt=math.pi / 2),
+    Var("a", PARAMETER, "m", "offset of the front point (the controlled point), (22)", params.LPC_A,
+        gt=0.0),
 ) + TRACKER_SIGNALS + (
     Var("e_gui", INPUT, "m", "cross-track error of the front point (TrajectoryPlanner.e_gui)"),
     Var("phi_gui", INPUT, "rad", "path tangent at the closest point (TrajectoryPlanner.phi_gui)"),
@@ -32,39 +35,12 @@ OUTPUTS = tuple(v.name for v in INTERFACE if v.kind == OUTPUT)  # u, w, e..V, de
 
 
 @tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class StanleyTracker(Fmi2Slave):
     author = "agv-cosim"
     description = "Stanley path tracker (Thrun et al. 2006, Hoffmann et al. 2007)"
     get_real = fast_get_real  # per-call cost: see agv_laws.fmi_adapter
     set_real = fast_set_real
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    RANGES = {"k": (0.0, None), "k_soft": (0.0, None), "delta_max": (0.0, 1.5707963267948966),
-              "a": (0.0, None)}  # k >= 0, k_soft > 0, 0 < delta_max < pi/2, a > 0
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.k = params.STANLEY_K
-        self.k_soft = params.STANLEY_K_SOFT
-        self.delta_max = params.STANLEY_DELTA_MAX
-        self.a = params.LPC_A
-        for v in INTERFACE:
-            if v.kind == INPUT:
-                setattr(self, v.name, 0.0)
-        self._y = (0.0,) * len(OUTPUTS)
-        register(self, INTERFACE)
-
-    def exit_initialization_mode(self):
-        if not (math.isfinite(self.k) and self.k >= 0.0):
-            raise ValueError(f"k must be finite and >= 0 1/s, got {self.k!r}")
-        if not (math.isfinite(self.k_soft) and self.k_soft > 0.0):
-            raise ValueError(f"k_soft must be finite and > 0 m/s, got {self.k_soft!r}")
-        if not (math.isfinite(self.delta_max) and 0.0 < self.delta_max < math.pi / 2):
-            raise ValueError(f"delta_max must be in (0, pi/2) rad, got {self.delta_max!r}")
-        if not (math.isfinite(self.a) and self.a > 0.0):
-            raise ValueError(f"a must be finite and > 0 m (the front point's wheelbase), "
-                             f"got {self.a!r}")
 
     def do_step(self, current_time, step_size):
         u, w, delta = stanley(self.e_gui, self.phi_gui, self.phi_h, self.v_refd, self.k,

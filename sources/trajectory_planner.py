@@ -17,19 +17,20 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params
 from agv_laws.curves import (ArcLengthCurve, arc_length_closed_form, circle, ellipse,
                              lemniscate, unwrap)
-from agv_laws.fmi_adapter import fmi2_slave  # whole FMU state, fixed parameters
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
-                                  register, tuple_outputs)
+                                  fmi2_slave, tuple_outputs)
 from agv_laws.guidance import GuidanceSensor
 
 INTERFACE = (
-    Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate"),
-    Var("a_cir", PARAMETER, "m", "circle radius, (37)-(38)"),
-    Var("a_eli", PARAMETER, "m", "ellipse semi-axis along x, (39)-(40)"),
-    Var("b_eli", PARAMETER, "m", "ellipse semi-axis along y, (39)-(40)"),
-    Var("a_lem", PARAMETER, "m", "lemniscate size, (41)-(42)"),
-    Var("V_amp", PARAMETER, "m/s", "amplitude of v_refd, section 6"),
-    Var("omega_v", PARAMETER, "rad/s", "frequency of v_refd = V_amp*|sin(omega_v t)|, not in paper"),
+    Var("curve", PARAMETER, "1", "1 circle, 2 ellipse, 3 lemniscate", 3, ge=min(params.CURVES),
+        le=max(params.CURVES)),
+    Var("a_cir", PARAMETER, "m", "circle radius, (37)-(38)", params.A_CIR, gt=0.0),
+    Var("a_eli", PARAMETER, "m", "ellipse semi-axis along x, (39)-(40)", params.A_ELI, gt=0.0),
+    Var("b_eli", PARAMETER, "m", "ellipse semi-axis along y, (39)-(40)", params.B_ELI, gt=0.0),
+    Var("a_lem", PARAMETER, "m", "lemniscate size, (41)-(42)", params.A_LEM, gt=0.0),
+    Var("V_amp", PARAMETER, "m/s", "amplitude of v_refd, section 6", params.V_AMP, ge=0.0),
+    Var("omega_v", PARAMETER, "rad/s", "frequency of v_refd = V_amp*|sin(omega_v t)|, not in paper",
+        params.OMEGA_V, gt=0.0),
     Var("x_d", OUTPUT, "m", "desired x"),
     Var("y_d", OUTPUT, "m", "desired y"),
     Var("phi_d", OUTPUT, "rad", "desired heading (tangent angle, continuous)"),
@@ -40,7 +41,8 @@ INTERFACE = (
     Var("kappa_d", OUTPUT, "1/m", "signed curvature at the desired point"),
     Var("w_d", OUTPUT, "rad/s", "desired yaw rate v_refd*kappa_d"),
     # guidance error (appended: the value references above are unchanged)
-    Var("a", PARAMETER, "m", "offset of the sensed point ahead of the pose x_h, y_h, phi_h, (22)"),
+    Var("a", PARAMETER, "m", "offset of the sensed point ahead of the pose x_h, y_h, phi_h, (22)",
+        params.LPC_A, ge=0.0),
     Var("x_h", INPUT, "m", "x of the pose carrying the sensed point"),
     Var("y_h", INPUT, "m", "y of the pose carrying the sensed point"),
     Var("phi_h", INPUT, "rad", "heading of the pose carrying the sensed point"),
@@ -48,7 +50,8 @@ INTERFACE = (
         "(+ = path to the left)"),
     Var("s_gui", OUTPUT, "m", "arc length of the path point closest to the sensed point"),
     # for the geometric trackers (appended: the value references above are unchanged)
-    Var("L_ahead", PARAMETER, "m", "look-ahead distance along the path beyond the closest point"),
+    Var("L_ahead", PARAMETER, "m", "look-ahead distance along the path beyond the closest point",
+        params.L_AHEAD, ge=0.0),
     Var("phi_gui", OUTPUT, "rad", "tangent angle of the path at the closest point, in (-pi, pi]"),
     Var("x_la", OUTPUT, "m", "x of the look-ahead point (L_ahead beyond the closest point)"),
     Var("y_la", OUTPUT, "m", "y of the look-ahead point"),
@@ -62,7 +65,7 @@ OUTPUTS = tuple(v.name for v in INTERFACE if v.kind == OUTPUT)
 
 
 @tuple_outputs(OUTPUTS)  # outputs: one tuple per step (agv_laws.fmi_adapter)
-@fmi2_slave
+@fmi2_slave(INTERFACE)  # start values, checks, RANGES from the rows; whole FMU state
 class TrajectoryPlanner(Fmi2Slave):
     author = "agv-cosim"
     description = "Reference trajectory sampled at the arc length of v_refd"
@@ -71,50 +74,19 @@ class TrajectoryPlanner(Fmi2Slave):
     # outputs exit_initialization_mode computes from parameters (initial="calculated"): the
     # desired point at s = 0, which depends on the curve only (the speed outputs are 0 at
     # t = 0, the arc length is 0 and e_gui, s_gui are 0 before the first pose is read)
-    # min/max declared in the model description (FMI: inclusive), from what the checks of
-    # exit_initialization_mode use; None = unbounded
-    POSITIVE = ("a_cir", "a_eli", "b_eli", "a_lem", "omega_v")  # > 0
-    RANGES = dict({name: (0.0, None) for name in POSITIVE + ("V_amp", "a", "L_ahead")},  # V_amp, a, L_ahead >= 0
-                  curve=(min(params.CURVES), max(params.CURVES)))
     INITIAL_OUTPUTS = {name: ("curve", "a_cir", "a_eli", "b_eli", "a_lem")
                        for name in ("x_d", "y_d", "phi_d", "kappa_d")}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.curve = 3
-        self.a_cir = params.A_CIR
-        self.a_eli = params.A_ELI
-        self.b_eli = params.B_ELI
-        self.a_lem = params.A_LEM
-        self.V_amp = params.V_AMP
-        self.omega_v = params.OMEGA_V
-        self.a = params.LPC_A
-        self.L_ahead = params.L_AHEAD
-        self.x_h = self.y_h = self.phi_h = 0.0
-        self._y = (0.0,) * len(OUTPUTS)
         self._path = None
         self._sensor = None  # GuidanceSensor of the pose inputs
         self._t0 = 0.0
-        register(self, INTERFACE)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._t0 = start_time
 
     def exit_initialization_mode(self):
-        if self.curve not in params.CURVES:
-            raise ValueError(f"curve must be one of {sorted(params.CURVES)} "
-                             f"({', '.join(params.CURVES.values())}), got {self.curve!r}")
-        for name in self.POSITIVE:
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if not (math.isfinite(self.V_amp) and self.V_amp >= 0.0):
-            raise ValueError(f"V_amp must be finite and >= 0 m/s, got {self.V_amp!r}")
-        if not (math.isfinite(self.a) and self.a >= 0.0):
-            raise ValueError(f"a must be finite and >= 0 m (offset of the sensed point), got {self.a!r}")
-        if not (math.isfinite(self.L_ahead) and self.L_ahead >= 0.0):
-            raise ValueError(f"L_ahead must be finite and >= 0 m (look-ahead distance), "
-                             f"got {self.L_ahead!r}")
         shape = {1: lambda: circle(self.a_cir), 2: lambda: ellipse(self.a_eli, self.b_eli),
                  3: lambda: lemniscate(self.a_lem)}[self.curve]()
         self._path = ArcLengthCurve(*shape)

@@ -1,19 +1,21 @@
 """Declarative registration of FMU variables for the pythonfmu adapters.
 
 Each FMU class declares its interface as a tuple of ``Var`` rows at the top of
-its file; ``register(slave, interface)`` turns them into pythonfmu variables
+its file (:mod:`agv_laws.interface`: the row, its start value and bounds);
+``register(slave, interface)`` turns them into pythonfmu variables
 with causality, variability, ``initial`` and the unit in the description, so
-that ``fmpy.validation.validate_fmu`` reports no problems.
+that ``fmpy.validation.validate_fmu`` reports no problems, and ``fmi2_slave(interface)``
+gives the class its start values, its parameter checks and its ``RANGES``.
 """
 
 import operator
-from collections import namedtuple
+from xml.etree.ElementTree import SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 
 from agv_laws import fmi_state
-
-Var = namedtuple("Var", "name kind unit text")
+from agv_laws.interface import (ANNOTATION, ANNOTATION_TOOL, INPUT, LOCAL, OUTPUT, PARAMETER,  # noqa: F401
+                                Var, annotation, check_parameters, ranges)
 
 _XSD_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
 
@@ -38,10 +40,6 @@ class XsdReal(Real):
                 child.set("start", repr(float(self.start)))
         return parent
 
-PARAMETER = "parameter"
-INPUT = "input"
-OUTPUT = "output"
-LOCAL = "local"
 
 
 def register(slave, interface):
@@ -233,47 +231,94 @@ def _checked_set_integer(self, vrs, values):
     return checked_set(self, vrs, values, Fmi2Slave.set_integer)
 
 
-def fmi2_slave(cls):
-    """Class decorator of every FMU class: what pythonfmu 0.7.0 leaves to the slave.
+def start_values(slave, interface):
+    """Set every variable of ``interface`` that ``slave`` does not hold yet: a parameter to
+    its row's ``start``, any other variable to 0.0 (the outputs of ``tuple_outputs`` through
+    ``self._y``, all 0.0 unless the class set it). ValueError for a parameter without one."""
+    d = slave.__dict__
+    names = getattr(type(slave), "_TUPLE_OUTPUTS", ())
+    if names and "_y" not in d:
+        slave._y = (0.0,) * len(names)
+    for v in interface:
+        if v.name in d or v.name in names:
+            continue
+        if v.kind == PARAMETER and v.start is None:
+            raise ValueError(f"{type(slave).__name__}: parameter {v.name} has no start value "
+                             "(the row's start, or set it in __init__)")
+        setattr(slave, v.name, v.start if v.kind == PARAMETER else 0.0)
 
+
+def fmi2_slave(interface):
+    """Class decorator of every FMU class, for its ``interface`` (``Var`` rows): what the
+    rows give and what pythonfmu 0.7.0 leaves to the slave.
+
+    - ``__init__``: the class's own (pythonfmu's if it has none: an FMU class defines one
+      only for state beyond its variables), then ``start_values`` and ``register``;
+    - ``INTERFACE`` (the rows) and ``RANGES`` (:func:`agv_laws.interface.ranges`), written as
+      min/max and ``Bounds`` annotations into the model description (``_to_xml``);
+    - ``exit_initialization_mode``: :func:`agv_laws.interface.check_parameters` (every
+      parameter in its range, in row order), then the class's own (its checks across
+      parameters and its set-up), then the end-of-initialisation mark;
     - FMU state of the whole instance (:mod:`agv_laws.fmi_state`: the law objects, the
       integrator, the search memory, the values), for fmi2GetFMUstate, fmi2SetFMUstate and
       (de)serialisation; the build declares ``canGetAndSetFMUstate`` and
       ``canSerializeFMUstate``;
-    - the refusal of fixed parameters after initialisation (``checked_set``): the class's
-      ``exit_initialization_mode`` marks the end of initialisation once it has succeeded.
+    - the refusal of fixed parameters after initialisation (``checked_set``).
 
     (The class itself must stay ``class X(Fmi2Slave):``: pythonfmu finds the slave class of
     a script by that text.)"""
-    exit_init = cls.exit_initialization_mode
+    interface = tuple(interface)
 
-    def exit_initialization_mode(self):
-        result = exit_init(self)
-        self._initialised = True
-        return result
+    def decorate(cls):
+        init = cls.__init__
+        exit_init = cls.exit_initialization_mode
 
-    exit_initialization_mode.__doc__ = exit_init.__doc__
-    cls.exit_initialization_mode = exit_initialization_mode
-    if cls.set_integer is Fmi2Slave.set_integer:
-        cls.set_integer = _checked_set_integer
-    if cls.set_real is Fmi2Slave.set_real:
-        cls.set_real = lambda self, vrs, values: checked_set(self, vrs, values, Fmi2Slave.set_real)
-    fmi_state.install(cls)
-    cls.to_xml = _to_xml
-    return cls
+        def __init__(self, **kwargs):
+            init(self, **kwargs)
+            start_values(self, interface)
+            register(self, interface)
+
+        def exit_initialization_mode(self):
+            check_parameters(self, interface)
+            result = exit_init(self)
+            self._initialised = True
+            return result
+
+        __init__.__doc__ = init.__doc__
+        exit_initialization_mode.__doc__ = exit_init.__doc__
+        cls.__init__ = __init__
+        cls.exit_initialization_mode = exit_initialization_mode
+        cls.INTERFACE = interface
+        cls.RANGES = ranges(interface)
+        if cls.set_integer is Fmi2Slave.set_integer:
+            cls.set_integer = _checked_set_integer
+        if cls.set_real is Fmi2Slave.set_real:
+            cls.set_real = lambda self, vrs, values: checked_set(self, vrs, values, Fmi2Slave.set_real)
+        fmi_state.install(cls)
+        cls.to_xml = _to_xml
+        return cls
+    return decorate
 
 
 def _to_xml(self, model_options=None):
-    """pythonfmu's model description with the ModelStructure as it is (``model_structure``)."""
+    """pythonfmu's model description with the ModelStructure as it is (``model_structure``)
+    and the bounds of the rows: ``min``/``max`` (``RANGES``, inclusive as FMI 2.0 has them)
+    and, on every checked parameter, ``<Annotations><Tool name="agv-cosim"><Bounds finite=..
+    minExclusive=.. maxExclusive=.. refusal=../>`` (agv_laws.interface), from which the build
+    generates the native twin's check."""
     root = Fmi2Slave.to_xml(self, model_options or {})
     model_structure(self, root)
-    ranges = getattr(type(self), "RANGES", {})
-    for sv in root.iter("ScalarVariable"):  # min/max: the ranges the checks enforce
-        lo, hi = ranges.get(sv.get("name"), (None, None))
+    rows = {v.name: v for v in type(self).INTERFACE}
+    for sv in root.iter("ScalarVariable"):
+        lo, hi = self.RANGES.get(sv.get("name"), (None, None))
         typed = next(iter(sv))
         for attr, bound in (("min", lo), ("max", hi)):
             if bound is not None:
                 typed.set(attr, str(bound) if typed.tag == "Integer" else repr(float(bound)))
+        bounds = annotation(rows[sv.get("name")]) if sv.get("name") in rows else None
+        if bounds:
+            tool = SubElement(SubElement(sv, "Annotations"), "Tool", name=ANNOTATION_TOOL)
+            SubElement(tool, ANNOTATION, bounds)
     return root
 
 
@@ -288,7 +333,6 @@ def model_structure(slave, root):
     - ``<InitialUnknowns>`` (FMI 2.0: every output with initial="calculated"): the outputs
       of ``INITIAL_OUTPUTS`` with the parameters each is computed from.
     """
-    from xml.etree.ElementTree import SubElement
     index = {v.name: i + 1 for i, v in enumerate(slave.vars.values())}
     calculated = getattr(type(slave), "INITIAL_OUTPUTS", {})
     for old in root.findall("ModelStructure"):

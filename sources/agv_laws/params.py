@@ -25,9 +25,7 @@ RHO_AIR = 1.225  # [kg/m^3] air density in (3)  # not in paper
 S_AGV = 0.3  # [m^2] frontal area in (3)  # not in paper
 V_EPS = 1e-3  # [m/s] speed scale of the tanh sign regularisation  # not in paper
 DT_MAX = 1e-3  # [s] largest internal RK4 step of the plant  # not in paper
-# ranges PlantParams.check enforces (and AgvPlant.fmu declares as min="0")
-PLANT_POSITIVE = ("L_h", "L_b", "R_h", "m", "I_h", "v_eps")  # > 0
-PLANT_NONNEGATIVE = ("C_roll", "C_aero", "F_sh", "F_vh", "F_sw", "F_vw", "rho_air", "S_agv")  # >= 0
+# the ranges of the plant's parameters: their rows in sources/agv_plant.py (agv_laws.interface)
 # "No limit": a limit of +-NO_LIMIT, the largest finite double, is no limit at all (nothing
 # finite lies beyond it) and is applied exactly as +-inf (as_limit). Every tool holds a finite
 # start value, where several cannot hold +-inf; +-inf set by a user still means no limit too.

@@ -39,26 +39,13 @@ class PlantParams:
     v_wheel_max: float = params.V_WHEEL_MAX  # [m/s] limit of |v_L|, |v_R|
 
     def check(self):
-        """Raise ValueError naming the first parameter outside its physical range."""
-        positive, nonneg = params.PLANT_POSITIVE, params.PLANT_NONNEGATIVE  # AgvPlant's min="0" too
-        for name in positive + nonneg:
-            value = getattr(self, name)
-            if math.isnan(value) or math.isinf(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
-        for name in positive:
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in nonneg:
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        """Raise ValueError unless gamma_min <= gamma_max: the check across parameters. Each
+        parameter's own range is its row in sources/agv_plant.py (``Var``: ``gt``, ``ge``, ...),
+        which AgvPlant.fmu checks before this (agv_laws.interface.check_parameters)."""
         if math.isnan(self.gamma_min) or math.isnan(self.gamma_max) or self.gamma_min > self.gamma_max:
             raise ValueError(
                 f"gamma_min <= gamma_max required, got {self.gamma_min!r} > {self.gamma_max!r}"
             )
-        if not self.gamma_rate_max >= 0.0:
-            raise ValueError(f"gamma_rate_max must be >= 0 rad/s, got {self.gamma_rate_max!r}")
-        if not self.v_wheel_max >= 0.0:
-            raise ValueError(f"v_wheel_max must be >= 0 m/s, got {self.v_wheel_max!r}")
 
 
 def sgn(v, v_eps):

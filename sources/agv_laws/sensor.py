@@ -54,20 +54,6 @@ class SensorParams(NamedTuple):
     tau_phi: float = 1.0
 
 
-def check(p):
-    """ValueError naming the first parameter of ``p`` out of range."""
-    for name in ("sigma_xy", "sigma_phi", "T_s", "sigma_gm_xy", "sigma_gm_phi"):
-        value = getattr(p, name)
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
-    for name in ("tau_xy", "tau_phi"):
-        value = getattr(p, name)
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{name} must be finite and > 0 s, got {value!r}")
-    if not 0 <= p.seed <= 2 ** 31 - 1:
-        raise ValueError(f"seed must be 0 to 2147483647, got {p.seed!r}")
-
-
 def steps_per_sample(T_s, h):
     """``N`` with ``T_s = N h`` (1 for ``T_s = 0``), or ValueError when T_s is no multiple of h."""
     if T_s == 0.0:
@@ -83,7 +69,7 @@ class PoseSensor:
     """Sample-and-hold of a noisy pose; ``n`` counts the steps, ``held`` is the last sample."""
 
     def __init__(self, p):
-        check(p)
+        """``p`` in range: the rows of sources/pose_sensor.py (PoseSensor.fmu checks them)."""
         self.p = p
         self.n = 0  # communication steps done
         self.every = None  # N, from the first step's size
