@@ -11,7 +11,11 @@
   ``needsExecutionTool="false"``; variables, units, structure and experiment are copied,
   so the twin's interface is the Python FMU's by construction.
 - ``c_header(xml)``: ``fmu_vars.h`` for the native runtime (sources/c/agv_fmu.h): the GUID,
-  one ``VR_<name>`` per value reference and the variable table with the start values.
+  one ``VR_<name>`` per value reference, the variable table with the start values and the
+  range checks ``AGV_CHECKS``: one row per parameter with a ``<Bounds>`` annotation (its
+  ``min``/``max``, the annotation's ``finite``, ``minExclusive``, ``maxExclusive`` and
+  ``refusal``; written by agv_laws.fmi_adapter from the FMU's ``Var`` rows,
+  agv_laws.interface), which the runtime applies before the model's initialize and restored.
 
 A change of a Python FMU's interface therefore reaches its native twin at the next build
 (``orchestrator.building.build_c`` hashes ``interface_key`` of the Python FMU).
@@ -210,6 +214,48 @@ def _c_double(text):
     return repr(x)  # the shortest text that reads back as the same double, in C as in Python
 
 
+BOUNDS_PATH = "Annotations/Tool[@name='agv-cosim']/Bounds"  # agv_laws.interface.ANNOTATION
+
+
+def _c_string(text):
+    """``text`` as a C string literal (printable ASCII; backslash and quote escaped)."""
+    if not all(" " <= ch <= "~" for ch in text):
+        raise BuildError(f"refusal text {text!r} is not printable ASCII")
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def c_checks(root, source_name):
+    """The rows of ``AGV_CHECKS`` (C initialisers) of the model description ``root``: one
+    per variable with a ``<Bounds>`` annotation, in value-reference order (the order of the
+    Python FMU's checks: its rows)."""
+    rows = []
+    for sv in root.iter("ScalarVariable"):
+        bounds = sv.find(BOUNDS_PATH)
+        if bounds is None:
+            continue
+        name = sv.get("name")
+        typed = next((sv.find(t) for t in ("Real", "Integer") if sv.find(t) is not None), None)
+        if typed is None or sv.get("causality") != "parameter":
+            raise BuildError(f"{source_name}: variable {name!r} has bounds but is no Real or "
+                             "Integer parameter")
+        flags = []
+        if bounds.get("finite") == "true":
+            flags.append("AGV_FINITE")
+        for attr, flag in (("min", "AGV_MIN"), ("max", "AGV_MAX")):
+            if typed.get(attr) is not None:
+                flags.append(flag)
+                if bounds.get(attr + "Exclusive") == "true":
+                    flags.append(flag + "_OPEN")
+            elif bounds.get(attr + "Exclusive") == "true":
+                raise BuildError(f"{source_name}: variable {name!r} has an exclusive {attr} "
+                                 f"but no {attr}")
+        t = "AGV_REAL" if typed.tag == "Real" else "AGV_INTEGER"
+        lo, hi = (_c_double(typed.get(a, "0")) for a in ("min", "max"))
+        rows.append(f"    {{VR_{name}, {t}, {' | '.join(flags) or '0'}, {lo}, {hi}, "
+                    f"{_c_string(bounds.get('refusal', ''))}}}, \\")
+    return rows
+
+
 def c_header(xml_bytes, source_name):
     """``fmu_vars.h`` (text) for the native runtime, from the model description ``xml_bytes``
     (the native one: its GUID is the one the binary checks)."""
@@ -253,5 +299,10 @@ def c_header(xml_bytes, source_name):
             lines.append(f'    {{"{name}", {t}, {_CAUSALITY[causality]}, {_c_double(start)}}}, \\')
         else:
             lines.append("    {0, 0, 0, 0.0}, \\")
-    lines += ["}", "", "#endif", ""]
+    lines += ["}", "", "/* the range checks of the parameters (agv_check, agv_fmu.h), from the Bounds",
+              " * annotations of the model description; the runtime's check_ranges applies them",
+              " * in this order, before the model's initialize and restored */",
+              "#define AGV_CHECKS { \\"]
+    lines += c_checks(root, source_name)
+    lines += ["    {0, 0, 0, 0.0, 0.0, NULL} \\", "}", "", "#endif", ""]
     return "\n".join(lines)

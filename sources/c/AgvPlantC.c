@@ -37,42 +37,14 @@ typedef struct {
     double x[8];     /* the state */
 } State;
 
-/* PlantParams.check, then the checks of AgvPlant.exit_initialization_mode: same order, same
- * messages. */
+/* PlantParams.check: the check across parameters (each parameter's range is its row in
+ * sources/agv_plant.py, checked by the runtime first: AGV_CHECKS); the same message. */
 static int check(agv_instance *c) {
-    static const int positive[] = {VR_L_h, VR_L_b, VR_R_h, VR_m, VR_I_h, VR_v_eps};
-    static const char *positive_n[] = {"L_h", "L_b", "R_h", "m", "I_h", "v_eps"};
-    static const int nonneg[] = {VR_C_roll, VR_C_aero, VR_F_sh, VR_F_vh, VR_F_sw, VR_F_vw, VR_rho_air, VR_S_agv};
-    static const char *nonneg_n[] = {"C_roll", "C_aero", "F_sh", "F_vh", "F_sw", "F_vw", "rho_air", "S_agv"};
-    static const int pose[] = {VR_x0, VR_y0, VR_phi0, VR_dt_max};
-    static const char *pose_n[] = {"x0", "y0", "phi0", "dt_max"};
     const double *r = c->r;
     char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
-    int k;
-    for (k = 0; k < 14; k++) {
-        int vr = k < 6 ? positive[k] : nonneg[k - 6];
-        if (!isfinite(r[vr]))
-            return agv_fail(c, "%s must be finite, got %s", k < 6 ? positive_n[k] : nonneg_n[k - 6],
-                            agv_repr(r[vr], b1));
-    }
-    for (k = 0; k < 6; k++)
-        if (r[positive[k]] <= 0.0)
-            return agv_fail(c, "%s must be > 0, got %s", positive_n[k], agv_repr(r[positive[k]], b1));
-    for (k = 0; k < 8; k++)
-        if (r[nonneg[k]] < 0.0)
-            return agv_fail(c, "%s must be >= 0, got %s", nonneg_n[k], agv_repr(r[nonneg[k]], b1));
     if (isnan(r[VR_gamma_min]) || isnan(r[VR_gamma_max]) || r[VR_gamma_min] > r[VR_gamma_max])
         return agv_fail(c, "gamma_min <= gamma_max required, got %s > %s", agv_repr(r[VR_gamma_min], b1),
                         agv_repr(r[VR_gamma_max], b2));
-    if (!(r[VR_gamma_rate_max] >= 0.0))
-        return agv_fail(c, "gamma_rate_max must be >= 0 rad/s, got %s", agv_repr(r[VR_gamma_rate_max], b1));
-    if (!(r[VR_v_wheel_max] >= 0.0))
-        return agv_fail(c, "v_wheel_max must be >= 0 m/s, got %s", agv_repr(r[VR_v_wheel_max], b1));
-    for (k = 0; k < 4; k++)
-        if (!isfinite(r[pose[k]]))
-            return agv_fail(c, "%s must be finite, got %s", pose_n[k], agv_repr(r[pose[k]], b1));
-    if (r[VR_dt_max] <= 0.0)
-        return agv_fail(c, "dt_max must be > 0 s, got %s", agv_repr(r[VR_dt_max], b1));
     return 0;
 }
 

@@ -19,15 +19,10 @@ typedef struct {
     int unused;
 } State;
 
+/* the parameters' ranges: AGV_CHECKS (fmu_vars.h, from the Var rows), checked by the runtime
+ * first; nothing to check across them, nothing to set up */
 static int initialize(agv_instance *c) {
-    double a = c->r[VR_a]; /* [m] offset of the controlled point, (22) */
-    double K = c->r[VR_K]; /* [1/s] gain k of K = k*I, (26) */
-    char buf[AGV_REPR_SIZE];
-    if (!(isfinite(a) && a > 0.0))
-        return agv_fail(c, "a must be finite and > 0 m (J of (26) is singular at a = 0), got %s",
-                        agv_repr(a, buf));
-    if (!(isfinite(K) && K > 0.0))
-        return agv_fail(c, "K must be finite and > 0 1/s, got %s", agv_repr(K, buf));
+    (void)c;
     return 0;
 }
 
@@ -51,8 +46,8 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters as initialize checks them (it only checks), and State
- * unused (zero) */
+/* a restored state: the parameters as initialize checks them (it only checks; their ranges:
+ * AGV_CHECKS, checked by the runtime first), and State unused (zero) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
     if (st->unused != 0) return agv_fail(c, "field unused is %d (must be 0)", st->unused);

@@ -26,26 +26,15 @@ typedef struct {
     int unused;
 } State;
 
+/* the check across parameters (each one's range: AGV_CHECKS, checked by the runtime first) */
 static int initialize(agv_instance *c) {
-    static const int positive[] = {VR_K, VR_a, VR_L_b, VR_K_gamma};
-    static const char *names[] = {"K", "a", "L_b", "K_gamma"};
-    static const char *why[] = {"", " (J of (29) is singular at a = 0)", "", ""};
     const double *r = c->r;
     double lo = r[VR_gamma_min], hi = r[VR_gamma_max]; /* [rad] */
     char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
-    int k;
-    for (k = 0; k < 4; k++) /* K [1/s], a [m], L_b [m], K_gamma [1/s] */
-        if (!(isfinite(r[positive[k]]) && r[positive[k]] > 0.0))
-            return agv_fail(c, "%s must be finite and > 0%s, got %s", names[k], why[k],
-                            agv_repr(r[positive[k]], b1));
     if (isnan(lo) || isnan(hi) || lo > hi)
         return agv_fail(c, "gamma_min <= gamma_max required (rad, +-1.7976931348623157e+308 or "
                            "+-inf = no limit), got %s > %s",
                         agv_repr(lo, b1), agv_repr(hi, b2));
-    if (c->i[VR_speed_form] != 1 && c->i[VR_speed_form] != 2)
-        return agv_fail(c, "speed_form must be one of [1, 2] (1 = sqrt(u1^2 + u2^2), consistent with "
-                           "(29); 2 = sqrt((u1^2 + u2^2)/2), as printed in (31)), got %d",
-                        c->i[VR_speed_form]);
     return 0;
 }
 
@@ -83,8 +72,8 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters as initialize checks them (it only checks), and State
- * unused (zero) */
+/* a restored state: the parameters as initialize checks them (it only checks; their ranges:
+ * AGV_CHECKS, checked by the runtime first), and State unused (zero) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
     if (st->unused != 0) return agv_fail(c, "field unused is %d (must be 0)", st->unused);

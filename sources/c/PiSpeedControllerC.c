@@ -18,29 +18,18 @@ typedef struct {
     double integral; /* [m] integral of the wheel-speed error */
 } State;
 
-static int check_parameters(agv_instance *c) {
-    static const int gains[] = {VR_Kp, VR_Ki};
-    static const char *names[] = {"Kp", "Ki"};
-    char buf[AGV_REPR_SIZE];
-    double M_max = c->r[VR_M_max]; /* [N m] torque limit, DBL_MAX or +inf = none */
-    int k;
-    for (k = 0; k < 2; k++) /* Kp [N m s/m], Ki [N m/m] */
-        if (!isfinite(c->r[gains[k]]))
-            return agv_fail(c, "%s must be finite, got %s", names[k], agv_repr(c->r[gains[k]], buf));
-    if (isnan(M_max) || M_max <= 0.0)
-        return agv_fail(c, "M_max must be > 0 N.m (1.7976931348623157e+308 or inf = no limit), got %s",
-                        agv_repr(M_max, buf));
-    return 0;
-}
-
+/* the parameters' ranges (Kp, Ki finite, M_max > 0 or inf): AGV_CHECKS, checked first */
 static int initialize(agv_instance *c) {
-    if (check_parameters(c)) return -1;
     ((State *)c->model)->integral = 0.0;
     return 0;
 }
 
-/* a restored state: the parameters; the integral follows the inputs (any double) */
-static int restored(agv_instance *c) { return check_parameters(c); }
+/* a restored state: the parameters' ranges (AGV_CHECKS) are all; the integral follows the
+ * inputs (any double) */
+static int restored(agv_instance *c) {
+    (void)c;
+    return 0;
+}
 
 static int step(agv_instance *c, double t, double h) {
     State *st = (State *)c->model;

@@ -26,27 +26,8 @@ typedef struct {
     int guidance;    /* error_signal == 2: the PID acts on e_gui */
 } State;
 
-static int check_parameters(agv_instance *c) {
-    static const int gains[] = {VR_Kp, VR_Ki, VR_Kd};
-    static const char *names[] = {"Kp", "Ki", "Kd"};
-    double a = c->r[VR_a]; /* [m] offset of the controlled point, (22) */
-    char buf[AGV_REPR_SIZE];
-    int k;
-    for (k = 0; k < 3; k++) /* Kp [rad/(s m)], Ki [rad/(s^2 m)], Kd [rad/m] */
-        if (!isfinite(c->r[gains[k]]))
-            return agv_fail(c, "%s must be a finite gain, got %s", names[k], agv_repr(c->r[gains[k]], buf));
-    if (!(isfinite(a) && a >= 0.0))
-        return agv_fail(c, "a must be finite and >= 0 m (offset of the controlled point), got %s",
-                        agv_repr(a, buf));
-    if (c->i[VR_error_signal] != 1 && c->i[VR_error_signal] != 2)
-        return agv_fail(c, "error_signal must be one of [1, 2] (1 = e_lat, the lateral error to hd(t); "
-                           "2 = e_gui, the guidance error input), got %d", c->i[VR_error_signal]);
-    return 0;
-}
-
 static int initialize(agv_instance *c) {
-    State *st = (State *)c->model;
-    if (check_parameters(c)) return -1;
+    State *st = (State *)c->model; /* the parameters' ranges: AGV_CHECKS, checked first */
     st->guidance = c->i[VR_error_signal] == 2;
     st->integral = 0.0;
     st->has_previous = 0;
@@ -78,11 +59,10 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters, the flags (0 or 1; guidance as error_signal says); the
+/* a restored state (the parameters' ranges: AGV_CHECKS, checked first): the flags (0 or 1; guidance as error_signal says); the
  * integral and the previous error follow the inputs (any double) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
-    if (check_parameters(c)) return -1;
     if (st->has_previous != 0 && st->has_previous != 1)
         return agv_fail(c, "field has_previous is %d (must be 0 or 1)", st->has_previous);
     if (st->guidance != (c->i[VR_error_signal] == 2))

@@ -85,31 +85,8 @@ static int normals(uint64_t seed, long long k, double out[3]) {
     return -1;
 }
 
-static int check_parameters(agv_instance *c) {
-    static const int vrs[] = {VR_sigma_xy, VR_sigma_phi, VR_T_s, VR_sigma_gm_xy, VR_sigma_gm_phi};
-    static const char *names[] = {"sigma_xy", "sigma_phi", "T_s", "sigma_gm_xy", "sigma_gm_phi"};
-    static const int taus[] = {VR_tau_xy, VR_tau_phi};
-    static const char *tau_names[] = {"tau_xy", "tau_phi"};
-    char buf[AGV_REPR_SIZE];
-    int k;
-    for (k = 0; k < 5; k++) {
-        double v = c->r[vrs[k]];
-        if (!(isfinite(v) && v >= 0.0))
-            return agv_fail(c, "%s must be finite and >= 0, got %s", names[k], agv_repr(v, buf));
-    }
-    for (k = 0; k < 2; k++) {
-        double v = c->r[taus[k]];
-        if (!(isfinite(v) && v > 0.0))
-            return agv_fail(c, "%s must be finite and > 0 s, got %s", tau_names[k], agv_repr(v, buf));
-    }
-    if (c->i[VR_seed] < 0)
-        return agv_fail(c, "seed must be 0 to 2147483647, got %d", c->i[VR_seed]);
-    return 0;
-}
-
 static int initialize(agv_instance *c) {
-    State *st = (State *)c->model;
-    if (check_parameters(c)) return -1;
+    State *st = (State *)c->model; /* the parameters' ranges: AGV_CHECKS, checked first */
     st->n = 0;
     st->every = 0;
     st->gm[0] = st->gm[1] = st->gm[2] = 0.0;
@@ -208,12 +185,11 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters; n (steps done) in 0 .. LLONG_MAX - 1 and every (N) >= 1,
+/* a restored state (the parameters' ranges: AGV_CHECKS, checked first): n (steps done) in 0 .. LLONG_MAX - 1 and every (N) >= 1,
  * or both 0 before the first step (n % every, n / every, n + 1 must be defined); the held
  * sample follows the inputs (any double) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
-    if (check_parameters(c)) return -1;
     if (st->n < 0 || st->n == LLONG_MAX)
         return agv_fail(c, "field n (steps done) is %lld (must be 0 to %lld)", st->n, LLONG_MAX - 1);
     if (st->every < 0 || (st->every == 0 && st->n != 0))

@@ -18,13 +18,10 @@ typedef struct {
     int unused;
 } State;
 
+/* the parameters' ranges: AGV_CHECKS (fmu_vars.h, from the Var rows), checked by the runtime
+ * first; nothing to check across them, nothing to set up */
 static int initialize(agv_instance *c) {
-    double L = c->r[VR_L_ahead], a = c->r[VR_a];
-    char buf[AGV_REPR_SIZE];
-    if (!(isfinite(L) && L > 0.0))
-        return agv_fail(c, "L_ahead must be finite and > 0 m, got %s", agv_repr(L, buf));
-    if (!(isfinite(a) && a >= 0.0))
-        return agv_fail(c, "a must be finite and >= 0 m, got %s", agv_repr(a, buf));
+    (void)c;
     return 0;
 }
 
@@ -52,8 +49,8 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters as initialize checks them (it only checks), and State
- * unused (zero) */
+/* a restored state: the parameters as initialize checks them (it only checks; their ranges:
+ * AGV_CHECKS, checked by the runtime first), and State unused (zero) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
     if (st->unused != 0) return agv_fail(c, "field unused is %d (must be 0)", st->unused);

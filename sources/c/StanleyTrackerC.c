@@ -19,18 +19,10 @@ typedef struct {
     int unused;
 } State;
 
+/* the parameters' ranges: AGV_CHECKS (fmu_vars.h, from the Var rows), checked by the runtime
+ * first; nothing to check across them, nothing to set up */
 static int initialize(agv_instance *c) {
-    const double *r = c->r;
-    char buf[AGV_REPR_SIZE];
-    if (!(isfinite(r[VR_k]) && r[VR_k] >= 0.0))
-        return agv_fail(c, "k must be finite and >= 0 1/s, got %s", agv_repr(r[VR_k], buf));
-    if (!(isfinite(r[VR_k_soft]) && r[VR_k_soft] > 0.0))
-        return agv_fail(c, "k_soft must be finite and > 0 m/s, got %s", agv_repr(r[VR_k_soft], buf));
-    if (!(isfinite(r[VR_delta_max]) && 0.0 < r[VR_delta_max] && r[VR_delta_max] < 3.141592653589793 / 2))
-        return agv_fail(c, "delta_max must be in (0, pi/2) rad, got %s", agv_repr(r[VR_delta_max], buf));
-    if (!(isfinite(r[VR_a]) && r[VR_a] > 0.0))
-        return agv_fail(c, "a must be finite and > 0 m (the front point's wheelbase), got %s",
-                        agv_repr(r[VR_a], buf));
+    (void)c;
     return 0;
 }
 
@@ -60,8 +52,8 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters as initialize checks them (it only checks), and State
- * unused (zero) */
+/* a restored state: the parameters as initialize checks them (it only checks; their ranges:
+ * AGV_CHECKS, checked by the runtime first), and State unused (zero) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
     if (st->unused != 0) return agv_fail(c, "field unused is %d (must be 0)", st->unused);

@@ -428,28 +428,6 @@ static void sensed_point(const agv_instance *c, double *hx, double *hy) {
     *hy = c->r[VR_y_h] + a * sin(phi);
 }
 
-static int check_parameters(agv_instance *c) {
-    static const int positive[] = {VR_a_cir, VR_a_eli, VR_b_eli, VR_a_lem, VR_omega_v};
-    static const char *names[] = {"a_cir", "a_eli", "b_eli", "a_lem", "omega_v"};
-    const double *r = c->r;
-    int curve = c->i[VR_curve], k;
-    char buf[AGV_REPR_SIZE];
-    if (curve != CIRCLE && curve != ELLIPSE && curve != LEMNISCATE)
-        return agv_fail(c, "curve must be one of [1, 2, 3] (circle, ellipse, lemniscate), got %d", curve);
-    for (k = 0; k < 5; k++)
-        if (!(isfinite(r[positive[k]]) && r[positive[k]] > 0.0))
-            return agv_fail(c, "%s must be finite and > 0, got %s", names[k], agv_repr(r[positive[k]], buf));
-    if (!(isfinite(r[VR_V_amp]) && r[VR_V_amp] >= 0.0))
-        return agv_fail(c, "V_amp must be finite and >= 0 m/s, got %s", agv_repr(r[VR_V_amp], buf));
-    if (!(isfinite(r[VR_a]) && r[VR_a] >= 0.0))
-        return agv_fail(c, "a must be finite and >= 0 m (offset of the sensed point), got %s",
-                        agv_repr(r[VR_a], buf));
-    if (!(isfinite(r[VR_L_ahead]) && r[VR_L_ahead] >= 0.0))
-        return agv_fail(c, "L_ahead must be finite and >= 0 m (look-ahead distance), got %s",
-                        agv_repr(r[VR_L_ahead], buf));
-    return 0;
-}
-
 /* the curve's constants of State (curve, a, b) from the parameters */
 static void curve_constants(const agv_instance *c, State *p) {
     const double *r = c->r;
@@ -469,8 +447,7 @@ static void curve_constants(const agv_instance *c, State *p) {
 static int initialize(agv_instance *c) {
     State *p = (State *)c->model;
     int k;
-    double q[6];
-    if (check_parameters(c)) return -1;
+    double q[6]; /* the parameters' ranges: AGV_CHECKS, checked first */
     curve_constants(c, p);
     for (k = 0; k <= SEGMENTS; k++) p->knots[k] = TWO_PI * k / SEGMENTS;
     p->cum[0] = 0.0;
@@ -522,7 +499,7 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
-/* a restored state: the parameters; the curve's constants equal to what they give; the
+/* a restored state (the parameters' ranges: AGV_CHECKS, checked first): the curve's constants equal to what they give; the
  * tables of initialize finite (knots exactly theirs, cum from 0 increasing to the perimeter,
  * scales > 0); the flags 0 or 1. The search memory (tau, d1, d2, pose, the guidance results)
  * follows the inputs: any double (segment() and arc_length_of() clamp every index). */
@@ -531,7 +508,6 @@ static int restored(agv_instance *c) {
     State ref;
     char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
     int k, j;
-    if (check_parameters(c)) return -1;
     curve_constants(c, &ref);
     if (p->curve != ref.curve)
         return agv_fail(c, "field curve is %d, the parameter curve is %d", p->curve, ref.curve);

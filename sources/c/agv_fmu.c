@@ -12,7 +12,8 @@
  *     State, the start time and the state machine (canGetAndSetFMUstate and
  *     canSerializeFMUstate are "true"); a state to restore (fmi2SetFMUstate,
  *     fmi2DeSerializeFMUstate) has every field checked first (check_snapshot and the
- *     model's restored(), agv_fmu.h) and is refused with fmi2Error naming the field;
+ *     parameters' ranges, check_ranges, and the model's restored(), agv_fmu.h) and is refused
+ *     with fmi2Error naming the field;
  *   - directional derivatives and input derivatives are not supported (the model
  *     description says so) and return fmi2Error.
  * Every fmi2Error is logged as one line with category logStatusError, with logging on or
@@ -27,8 +28,10 @@
 
 #include "fmu_vars.h"
 #include "agv_fmu.h"
+#include "agv_pymath.h"
 
 static const agv_variable VARIABLES[AGV_N_VARS] = AGV_VARIABLES;
+static const agv_check CHECKS[] = AGV_CHECKS;
 
 static void vlog(agv_instance *c, fmi2Status status, const char *category, const char *fmt, va_list ap) {
     char buf[512];
@@ -53,6 +56,24 @@ int agv_fail(agv_instance *c, const char *fmt, ...) {
     vlog(c, fmi2Error, "logStatusError", fmt, ap);
     va_end(ap);
     return -1;
+}
+
+/* 0 if every parameter of CHECKS is in its range (agv_check, agv_fmu.h), else agv_fail with
+ * the first one's refusal, as the Python twin words it (agv_laws.interface.check_parameters) */
+static int check_ranges(agv_instance *c) {
+    char buf[AGV_REPR_SIZE];
+    int k;
+    for (k = 0; CHECKS[k].text; k++) {
+        const agv_check *b = &CHECKS[k];
+        double v = b->type == AGV_REAL ? c->r[b->vr] : (double)c->i[b->vr];
+        int ok = !isnan(v) && (!(b->flags & AGV_FINITE) || isfinite(v));
+        if (ok && (b->flags & AGV_MIN)) ok = b->flags & AGV_MIN_OPEN ? v > b->min : v >= b->min;
+        if (ok && (b->flags & AGV_MAX)) ok = b->flags & AGV_MAX_OPEN ? v < b->max : v <= b->max;
+        if (ok) continue;
+        if (b->type == AGV_INTEGER) return agv_fail(c, "%s, got %d", b->text, c->i[b->vr]);
+        return agv_fail(c, "%s, got %s", b->text, agv_repr(v, buf));
+    }
+    return 0;
 }
 
 static void set_start_values(agv_instance *c) {
@@ -148,7 +169,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     if (!c) return fmi2Error;
     if (c->state != AGV_INITIALIZATION)
         return error(c, "fmi2ExitInitializationMode outside initialization mode");
-    if (agv_this_model.initialize(c) != 0) {
+    if (check_ranges(c) != 0 || agv_this_model.initialize(c) != 0) {
         c->state = AGV_ERROR;
         return fmi2Error;
     }
@@ -372,7 +393,7 @@ static fmi2Status check_snapshot(agv_instance *c, const char *fn, const agv_snap
     memset(&scratch.cb, 0, sizeof scratch.cb);
     scratch.cb.logger = capture;
     scratch.cb.componentEnvironment = why;
-    if (agv_this_model.restored(&scratch) != 0)
+    if (check_ranges(&scratch) != 0 || agv_this_model.restored(&scratch) != 0)
         return error(c, "%s: refused, the state's %s", fn, why[0] ? why : "fields are out of range");
     return fmi2OK;
 }

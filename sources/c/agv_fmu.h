@@ -6,15 +6,23 @@
  *
  *     #include "fmu_vars.h"    generated from the Python twin's modelDescription.xml by
  *                              orchestrator/building/model_description.py: AGV_GUID, AGV_N_VARS,
- *                              the value references VR_<name>, the variable table
+ *                              the value references VR_<name>, the variable table, the
+ *                              parameters' range checks AGV_CHECKS
  *     #include "agv_fmu.h"
  *     typedef struct { ... } State;                        per-instance state, zeroed
  *     static int initialize(agv_instance *c) { ... }       fmi2ExitInitializationMode:
- *                                                          check the parameters, set up
+ *                                                          the checks across parameters,
+ *                                                          set up
  *     static int step(agv_instance *c, double t, double h) { ... }     fmi2DoStep
  *     static int restored(agv_instance *c) { ... }         a restored FMU state: check
  *                                                          every field before any use
  *     AGV_MODEL(State, initialize, step, restored)
+ *
+ * Each parameter's own range is never checked in a model file: it is the parameter's Var row
+ * in the Python twin (sources/agv_laws/interface.py), which reaches fmu_vars.h as a row of
+ * AGV_CHECKS; the runtime refuses a value out of range (agv_check below) before it calls
+ * initialize, and in a state to restore before it calls restored, with the same text as
+ * the Python twin ("<refusal>, got <repr of the value>").
  *
  * The three functions return 0, or agv_fail(...) (which logs one line with fmi2Error and
  * returns -1); after initialize or step the instance is then in the error state.
@@ -25,8 +33,8 @@
  * fmi2SetFMUstate, for a state after initialisation (fmi2ExitInitializationMode
  * succeeded, not terminated); before that it requires the model's State to be all zero
  * (as set_start_values leaves it; initialize sets it up) and checks its own fields (the
- * phase, the start time). restored must check the parameters the step uses (what
- * initialize checks) and every field of State: an int (flag, count, index, divisor, code)
+ * phase, the start time) and every parameter's range (AGV_CHECKS). restored must check what
+ * initialize checks across parameters and every field of State: an int (flag, count, index, divisor, code)
  * in its range, a double derived from the parameters consistent with them; a double that
  * follows the inputs may be any double (the arithmetic on it is floating-point only and
  * every index taken from one is clamped). A refusal names the field: the runtime logs
@@ -61,6 +69,19 @@ typedef struct {
                           AGV_CALCULATED (an output with initial calculated) */
     double start;      /* start value (an Integer's too) */
 } agv_variable;
+
+/* a parameter's range check (a row of AGV_CHECKS, fmu_vars.h): the value passes if it is not
+ * NaN, finite if AGV_FINITE, >= min (> min if AGV_MIN_OPEN) if AGV_MIN, <= max (< max if
+ * AGV_MAX_OPEN) if AGV_MAX; refused, the runtime logs "<text>, got <value>" (agv_laws.interface) */
+enum { AGV_FINITE = 1, AGV_MIN = 2, AGV_MIN_OPEN = 4, AGV_MAX = 8, AGV_MAX_OPEN = 16 };
+
+typedef struct {
+    int vr;           /* value reference of the parameter; the table ends with text NULL */
+    int type;         /* AGV_REAL or AGV_INTEGER */
+    int flags;        /* AGV_FINITE | AGV_MIN | AGV_MIN_OPEN | AGV_MAX | AGV_MAX_OPEN */
+    double min, max;  /* the bounds (an Integer's too) */
+    const char *text; /* the refusal: "k_soft must be finite and > 0 m/s" */
+} agv_check;
 
 typedef enum { AGV_INSTANTIATED, AGV_INITIALIZATION, AGV_STEPPING, AGV_TERMINATED, AGV_ERROR } agv_state;
 
