@@ -76,7 +76,7 @@ BAD = [
     (["run", "circle", "--set", "plant.m=heavy"], "value must be a number, got 'heavy'"),
     (["run", "circle", "--set", "plant.m=nan"], "plant.m must be a finite number"),
     (["run", "circle", "--set", "plant.L_b=inf"], "plant.L_b must be finite"),
-    (["run", "circle", "--set", "plant.m=0"], "plant rejected its parameters: m must be > 0"),
+    (["run", "circle", "--set", "plant.m=0"], "plant rejected its parameters: m must be finite and > 0"),
     (["run", "circle", "--set", "tracker.a=0"], "tracker rejected its parameters: a must be finite and > 0"),
     (["run", "circle", "--step", "0"], "step must be finite and > 0"),
     (["run", "circle", "--step=-1e-3"], "step must be finite and > 0"),

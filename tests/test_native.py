@@ -277,7 +277,7 @@ def test_native_refuses_bad_parameters_like_the_python_twin(native_dir, python, 
     py_status, py_msg = _init_error(native_dir / python, parameters)
     c_status, c_msg = _init_error(native_dir / build_c.NATIVE_TWINS[python], parameters)
     assert py_msg and "\n" not in c_msg
-    assert c_msg == py_msg  # e.g. "m must be > 0, got -1.0": same text, same repr of the value
+    assert c_msg == py_msg  # e.g. "m must be finite and > 0 kg, got -1.0": same text, same repr of the value
     assert c_status == "fmi2Error"  # pythonfmu reports its exception as fmi2Fatal
     assert py_status in ("fmi2Error", "fmi2Fatal")
 

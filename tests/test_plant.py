@@ -129,10 +129,10 @@ def test_internal_rk4_converges_at_fourth_order(fmu_dir):
 
 
 @pytest.mark.parametrize("name,value,message", [
-    ("m", -1.0, "m must be > 0"),
-    ("I_h", 0.0, "I_h must be > 0"),
-    ("F_sw", -0.1, "F_sw must be >= 0"),
-    ("dt_max", 0.0, "dt_max must be > 0"),
+    ("m", -1.0, "m must be finite and > 0 kg"),
+    ("I_h", 0.0, "I_h must be finite and > 0"),
+    ("F_sw", -0.1, "F_sw must be finite and >= 0"),
+    ("dt_max", 0.0, "dt_max must be finite and > 0"),
 ])
 def test_plant_rejects_impossible_parameters(fmu_dir, name, value, message):
     from orchestrator.cosim.master import InitError, simulate

@@ -10,7 +10,9 @@ import random
 
 import pytest
 
+import agv_plant
 from agv_laws import params, plant
+from agv_laws.interface import check_parameters
 
 
 def random_params(rng):
@@ -212,8 +214,11 @@ def test_the_limited_heading_turns_at_the_state_yaw_rate():
 
 
 def test_a_negative_or_nan_rate_limit_is_refused():
+    """By the plant's rows (AgvPlant.fmu checks them, agv_laws.interface); +inf is no limit."""
     for bad in (-1.0, math.nan):
         with pytest.raises(ValueError, match="gamma_rate_max must be >= 0"):
-            plant.PlantParams(gamma_rate_max=bad).check()
+            check_parameters(plant.PlantParams(gamma_rate_max=bad), agv_plant.INTERFACE[-2:])
         with pytest.raises(ValueError, match="v_wheel_max must be >= 0"):
-            plant.PlantParams(v_wheel_max=bad).check()
+            check_parameters(plant.PlantParams(v_wheel_max=bad), agv_plant.INTERFACE[-2:])
+    check_parameters(plant.PlantParams(gamma_rate_max=math.inf, v_wheel_max=math.inf),
+                     agv_plant.INTERFACE[-2:])

@@ -10,7 +10,9 @@ import statistics
 
 import pytest
 
+import pose_sensor
 from agv_laws import noise
+from agv_laws.interface import check_parameters
 from agv_laws.sensor import PoseSensor, SensorParams, steps_per_sample
 from orchestrator.building import build_c
 
@@ -132,9 +134,10 @@ def test_a_period_that_is_no_multiple_of_the_step_is_refused(T_s, h):
 @pytest.mark.parametrize("field, value", [("sigma_xy", -1e-3), ("sigma_phi", math.nan),
                                           ("T_s", math.inf), ("seed", -1), ("seed", 2 ** 31)])
 def test_bad_parameters_are_refused(field, value):
+    """By the sensor's rows (PoseSensor.fmu checks them before it builds the law)."""
     p = SensorParams(0.0, 0.0, 0.0, 0)._replace(**{field: value})
     with pytest.raises(ValueError, match=field):
-        PoseSensor(p)
+        check_parameters(p, pose_sensor.INTERFACE)
 
 
 def _gm_series(n, h_s, tau, sigma, channel, seed=3):
@@ -219,4 +222,4 @@ def test_gauss_markov_first_sample_is_stationary_and_the_recursion_is_the_formul
 def test_bad_gauss_markov_parameters_are_refused(field, value):
     p = SensorParams(0.0, 0.0, 0.0, 1)._replace(**{field: value})
     with pytest.raises(ValueError, match=field):
-        PoseSensor(p)
+        check_parameters(p, pose_sensor.INTERFACE)

@@ -257,10 +257,10 @@ def test_fmu_saturates_gamma_ref_to_its_limits(fmu_dir):
 
 @pytest.mark.parametrize("name,value,words", [
     ("K_gamma", 0.0, "K_gamma must be finite and > 0"),
-    ("a", 0.0, "a must be finite and > 0 (J of (29) is singular at a = 0)"),
+    ("a", 0.0, "a must be finite and > 0 m"),
     ("L_b", -1.0, "L_b must be finite and > 0"),
     ("K", 0.0, "K must be finite and > 0"),
-    ("speed_form", 3, "speed_form must be one of [1, 2] (1 = sqrt"),
+    ("speed_form", 3, "speed_form must be one of [1, 2]"),
     ("gamma_min", 0.5, "gamma_min <= gamma_max required"),
 ])
 def test_bad_parameters_are_rejected_at_initialisation(fmu_dir, name, value, words):
