@@ -42,6 +42,6 @@ class PurePursuitTracker(Fmi2Slave):
         u, w, kappa = pure_pursuit(self.x_la, self.y_la, self.x_h, self.y_h, self.phi_h,
                                    self.v_refd)
         c, s = math.cos(self.phi_h), math.sin(self.phi_h)
-        errors = point_errors(self.x_d, self.y_d, self.phi_d, self.x_h, self.y_h, c, s, self.a)
+        errors = point_errors(self.x_d, self.y_d, self.phi_d, self.x_h, self.y_h, c=c, s=s, a=self.a)
         self._y = (u, w) + errors + (kappa,)  # in OUTPUTS order
         return True

@@ -43,9 +43,9 @@ class StanleyTracker(Fmi2Slave):
     set_real = fast_set_real
 
     def do_step(self, current_time, step_size):
-        u, w, delta = stanley(self.e_gui, self.phi_gui, self.phi_h, self.v_refd, self.k,
-                              self.k_soft, self.delta_max, self.a)
+        u, w, delta = stanley(self.e_gui, self.phi_gui, self.phi_h, self.v_refd, k=self.k,
+                              k_soft=self.k_soft, delta_max=self.delta_max, a=self.a)
         c, s = math.cos(self.phi_h), math.sin(self.phi_h)
-        errors = point_errors(self.x_d, self.y_d, self.phi_d, self.x_h, self.y_h, c, s, self.a)
+        errors = point_errors(self.x_d, self.y_d, self.phi_d, self.x_h, self.y_h, c=c, s=s, a=self.a)
         self._y = (u, w) + errors + (delta,)  # in OUTPUTS order
         return True

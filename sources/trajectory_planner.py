@@ -98,12 +98,13 @@ class TrajectoryPlanner(Fmi2Slave):
         # step), so e_gui and s_gui are 0 ("no reading") rather than the distance of an
         # arbitrary point; a consumer that reads the planner at t = 0 (Jacobi coupling) then
         # gets no error instead of a wrong one
-        self._publish(0.0, arc_length_closed_form(0.0, self.V_amp, self.omega_v),
-                      0.0, 0.0, 0.0, 0.0, 0.0)
+        self._publish(0.0, arc_length_closed_form(0.0, self.V_amp, self.omega_v), (0.0,) * 5)
 
-    def _publish(self, t, s, e_gui, s_gui, phi_gui, x_la, y_la):
+    def _publish(self, t, s, reading):
         """Set the outputs to their values at time ``t`` [s] since the start, ``s`` [m] the
-        desired point's arc length then."""
+        desired point's arc length then, and ``reading`` the guidance sensor's
+        ``(e_gui, s_gui, phi_gui, x_la, y_la)`` (GuidanceSensor.read)."""
+        e_gui, s_gui, phi_gui, x_la, y_la = reading
         v = self.V_amp * abs(math.sin(self.omega_v * t))
         x, y, phi, dx, dy, kappa = self._path.sample(s, v)
         # in OUTPUTS order: x_d, y_d, phi_d, dx_d, dy_d, v_refd, s, kappa_d, w_d, e_gui, s_gui,
@@ -114,5 +115,5 @@ class TrajectoryPlanner(Fmi2Slave):
     def do_step(self, current_time, step_size):
         t = current_time + step_size - self._t0
         s = arc_length_closed_form(t, self.V_amp, self.omega_v)
-        self._publish(t, s, *self._sensor.read(self.x_h, self.y_h, self.phi_h, s))
+        self._publish(t, s, self._sensor.read(self.x_h, self.y_h, self.phi_h, s))
         return True

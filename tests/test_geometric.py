@@ -30,26 +30,26 @@ def test_pure_pursuit_arc_through_the_goal_point():
 def test_stanley_terms_by_hand():
     a, v = 0.08, 0.3
     # on the path and aligned: no steering
-    assert stanley(0.0, 1.0, 1.0, v, 2.0, 0.1, 1.2, a) == (v, 0.0, 0.0)
+    assert stanley(0.0, 1.0, 1.0, v, k=2.0, k_soft=0.1, delta_max=1.2, a=a) == (v, 0.0, 0.0)
     # heading error only: delta = psi, w = v tan(psi)/a (the front point's velocity turns by psi)
-    _, w, delta = stanley(0.0, 0.3, 0.0, v, 2.0, 0.1, 1.2, a)
+    _, w, delta = stanley(0.0, 0.3, 0.0, v, k=2.0, k_soft=0.1, delta_max=1.2, a=a)
     assert delta == pytest.approx(0.3, abs=1e-16) and w == pytest.approx(v * math.tan(0.3) / a, rel=1e-15)
     # cross-track error only (path 5 cm to the left): delta = atan(k e / (k_soft + v)) > 0
-    _, _, delta = stanley(0.05, 0.0, 0.0, v, 2.0, 0.1, 1.2, a)
+    _, _, delta = stanley(0.05, 0.0, 0.0, v, k=2.0, k_soft=0.1, delta_max=1.2, a=a)
     assert delta == math.atan(2.0 * 0.05 / 0.4) > 0
     # the heading error is taken across the +-pi seam: pi - 0.1 against -pi + 0.1 is -0.2
-    _, _, delta = stanley(0.0, math.pi - 0.1, -math.pi + 0.1, v, 2.0, 0.1, 1.2, a)
+    _, _, delta = stanley(0.0, math.pi - 0.1, -math.pi + 0.1, v, k=2.0, k_soft=0.1, delta_max=1.2, a=a)
     assert delta == pytest.approx(-0.2, abs=1e-15)
     # clipped both ways
-    assert stanley(0.0, 1.5, 0.0, v, 2.0, 0.1, 1.2, a)[2] == 1.2
-    assert stanley(-5.0, 0.0, 0.0, v, 20.0, 0.1, 1.2, a)[2] == -1.2
+    assert stanley(0.0, 1.5, 0.0, v, k=2.0, k_soft=0.1, delta_max=1.2, a=a)[2] == 1.2
+    assert stanley(-5.0, 0.0, 0.0, v, k=20.0, k_soft=0.1, delta_max=1.2, a=a)[2] == -1.2
 
 
 def test_point_errors_are_the_lpcs():
     from agv_laws.control import TrackerInputs, lpc_step
     s = TrackerInputs(x_d=0.7, y_d=-0.2, phi_d=0.4, dx_d=0.1, dy_d=0.05, x_h=0.6, y_h=-0.25, phi_h=0.3)
     lpc = lpc_step(s, 1.5, 0.08)
-    mine = point_errors(0.7, -0.2, 0.4, 0.6, -0.25, math.cos(0.3), math.sin(0.3), 0.08)
+    mine = point_errors(0.7, -0.2, 0.4, 0.6, -0.25, c=math.cos(0.3), s=math.sin(0.3), a=0.08)
     assert mine == lpc[2:]  # the same expressions: the same doubles
 
 

@@ -236,7 +236,7 @@ def signed_distance(fr, hx, hy):
     return (dx * (y - hy) - dy * (x - hx)) / hypot(dx, dy)
 
 
-def foot_newton(frame, hx, hy, tau, tol=FOOT_TOL, max_step=FOOT_MAX_STEP,
+def foot_newton(frame, hx, hy, tau, *, tol=FOOT_TOL, max_step=FOOT_MAX_STEP,
                 max_iter=FOOT_MAX_ITER):
     """Local minimum of |c(tau) - h| near ``tau`` by Newton's method on f (above).
 
@@ -267,7 +267,7 @@ def foot_newton(frame, hx, hy, tau, tol=FOOT_TOL, max_step=FOOT_MAX_STEP,
     return None
 
 
-def _foot_bracketed(frame, hx, hy, lo, hi, tau, tol=1e-14, max_iter=200):
+def _foot_bracketed(frame, hx, hy, lo, hi, tau, *, tol=1e-14, max_iter=200):
     """Zero of f in [lo, hi] (f(lo) <= 0 <= f(hi)) from ``tau``: Newton where its step
     stays inside the shrinking bracket and f' > 0, bisection otherwise (never fails)."""
     for _ in range(max_iter):

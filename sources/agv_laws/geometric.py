@@ -28,9 +28,10 @@ import math
 from .arith import hypot
 
 
-def point_errors(x_d, y_d, phi_d, x_h, y_h, c, s, a):
+def point_errors(x_d, y_d, phi_d, x_h, y_h, *, c, s, a):
     """``(e, e_x, e_y, e_lat, V)`` of the point ``a`` ahead of ``(x_h, y_h)`` along
-    ``(c, s)`` = (cos, sin) of the heading, as :func:`agv_laws.control.lpc_step` computes them."""
+    ``(c, s)`` = (cos, sin) of the heading, as :func:`agv_laws.control.lpc_step` computes them
+    (the desired point ``x_d, y_d, phi_d``; the heading and offset by keyword)."""
     ex = x_d - (x_h + a * c)
     ey = y_d - (y_h + a * s)
     e_lat = -math.sin(phi_d) * ex + math.cos(phi_d) * ey
@@ -50,10 +51,12 @@ def pure_pursuit(x_la, y_la, x_h, y_h, phi_h, v):
     return v, v * gamma, gamma
 
 
-def stanley(e_gui, phi_gui, phi_h, v, k, k_soft, delta_max, a):
+def stanley(e_gui, phi_gui, phi_h, v, *, k, k_soft, delta_max, a):
     """Stanley (Thrun et al. 2006, Hoffmann et al. 2007): ``(u, w, delta)`` [m/s, rad/s,
     rad] from the front point's cross-track error ``e_gui`` [m] and the path's tangent
-    ``phi_gui`` [rad] at its closest point, the heading ``phi_h`` and speed ``v``."""
+    ``phi_gui`` [rad] at its closest point, the heading ``phi_h`` and speed ``v``; the gains
+    ``k`` [1/s], ``k_soft`` [m/s], the limit ``delta_max`` [rad] and the front point's
+    offset ``a`` [m] by keyword."""
     psi = math.remainder(phi_gui - phi_h, 2.0 * math.pi)
     delta = psi + math.atan(k * e_gui / (k_soft + v))
     if delta > delta_max:
