@@ -163,6 +163,6 @@ def test_unknown_error_signal_is_rejected_at_initialisation(fmu_dir, value):
     system = figure2_system("lemniscate", "pid", fmu_dir)
     system.components["tracker"].parameters["error_signal"] = value
     system.stop = 0.002
-    with pytest.raises(ConfigError, match=r"error_signal must be one of \[1, 2\] \(1 = e_lat.*2 = e_gui"
+    with pytest.raises(ConfigError, match=r"error_signal must be one of \[1, 2\] \(.*1 e_lat.*2 e_gui"
                        + f".*got {value}"):
         simulate(system)

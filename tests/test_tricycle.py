@@ -260,7 +260,7 @@ def test_fmu_saturates_gamma_ref_to_its_limits(fmu_dir):
     ("a", 0.0, "a must be finite and > 0 m"),
     ("L_b", -1.0, "L_b must be finite and > 0"),
     ("K", 0.0, "K must be finite and > 0"),
-    ("speed_form", 3, "speed_form must be one of [1, 2]"),
+    ("speed_form", 3, "speed_form must be one of [1, 2] ((31): 1 sqrt"),
     ("gamma_min", 0.5, "gamma_min <= gamma_max required"),
 ])
 def test_bad_parameters_are_rejected_at_initialisation(fmu_dir, name, value, words):

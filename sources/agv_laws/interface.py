@@ -136,13 +136,16 @@ def _number(x):
 
 def refusal(v):
     """What row ``v`` requires, as the refusals say it: ``"k_soft must be finite and > 0
-    m/s"``; the check appends ``", got <repr of the value>"``."""
+    m/s"``, ``"curve must be one of [1, 2, 3] (1 circle, 2 ellipse, 3 lemniscate)"`` (an
+    Integer of at most 10 values, with the row's text); the check appends ``", got <repr of
+    the value>"``."""
     unit = "" if v.unit == "1" else " " + v.unit
     lo, hi = lower(v), upper(v)
     integer = isinstance(v.start, int)
     if lo and hi:
         if integer and not lo[1] and not hi[1] and hi[0] - lo[0] < _CHOICES:
-            what = f"one of [{', '.join(str(k) for k in range(lo[0], hi[0] + 1))}]"
+            choices = ", ".join(str(k) for k in range(lo[0], hi[0] + 1))
+            what = f"one of [{choices}] ({v.text})"  # the text says what each one means
         else:
             what = (f"in {'(' if lo[1] else '['}{_number(lo[0])}, {_number(hi[0])}"
                     f"{')' if hi[1] else ']'}{unit}")
