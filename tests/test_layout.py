@@ -37,6 +37,8 @@ def group(module):
     parts = module.split(".")
     if len(parts) == 1:
         return "top"
+    if parts[1] in BASE:  # a module of the base layer, or of its package (files/)
+        return "base"
     if len(parts) == 2:
         if (PACKAGE / parts[1]).is_dir():
             return parts[1]

@@ -182,13 +182,13 @@ def test_a_killed_build_leaves_its_scratch_in_its_marked_private_directory(tmp_p
 
 def test_only_files_makes_temporary_entries():
     """The class: every temporary file or directory of the library is made by
-    ``orchestrator/files.py`` (marked staging directories, the private directory), none by
+    ``orchestrator/files/`` (marked staging directories, the private directory), none by
     ``tempfile`` elsewhere, so none is judged by its name."""
     # (tempfile.TemporaryFile, the recorder's spill file, has no name: nothing is left of it)
     calls = ("tempfile.mkdtemp", "tempfile.mkstemp", "tempfile.TemporaryDirectory",
              "tempfile.NamedTemporaryFile", "tempfile.mktemp")
     found = [f"{p.relative_to(ROOT)}: {c}" for p in sorted((ROOT / "orchestrator").rglob("*.py"))
-             if p.name != "files.py" or p.parent.name != "orchestrator"
+             if p.parent.name != "files" or p.parent.parent.name != "orchestrator"
              for c in calls if c in p.read_text()]
     assert not found
 
