@@ -14,6 +14,8 @@ import os  # noqa: F401 (files.os: the module the writes go through, as tests pa
 
 from orchestrator.errors import ConfigError, OutputError  # noqa: F401
 from orchestrator.files.atomic import (  # noqa: F401
-    MARKER, OWNER, _directory_lock, _marker_of, _process_dir, _read, atomic_dir, atomic_write, check_output_dir,
-    claim, identity, mark, marker_kind, owned_stale, owns_file, private_temporary, private_tmpdir, record_file,
-    remove_stale, remove_stale_tmp, sha256, staged_file, staging_dir, swap_into_place, written_by_project)
+    MARKER, _directory_lock, _marker_of, atomic_dir, atomic_write, check_output_dir, mark, marker_kind,
+    owns_file, record_file, sha256, staged_file, staging_dir, swap_into_place, written_by_project)
+from orchestrator.files.ownership import (  # noqa: F401
+    OWNER, _process_dir, _read, claim, identity, owned_stale, private_temporary, private_tmpdir,
+    remove_stale, remove_stale_tmp)
