@@ -3,7 +3,7 @@
 Each command is one module of :mod:`orchestrator.commands` with a ``register(sub)`` that adds
 its parser and a ``cmd_*`` that turns the arguments into a keyword call of a library function
 (:func:`orchestrator.api.simulate`, :func:`orchestrator.tuning.tune.tune`,
-:func:`orchestrator.reports.paper.run_paper`, ...); the option groups they share are in
+:func:`orchestrator.reports.paper.run.run_paper`, ...); the option groups they share are in
 :mod:`orchestrator.commands.options`. This module registers them, runs the chosen one and maps
 errors onto exit codes. No library module imports this one, nor any command module.
 

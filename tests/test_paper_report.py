@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.reports import paper_claims
-from orchestrator.reports import paper_readings
-from orchestrator.reports import paper_report
+from orchestrator.reports.paper import claims as paper_claims
+from orchestrator.reports.paper import readings as paper_readings
+from orchestrator.reports.paper import report as paper_report
 from orchestrator.reports import studies_report
 
 
@@ -179,7 +179,7 @@ def test_gain_scaling_verdict_names_where_the_pid_overtakes():
     # a gain too high for the sampled loop: the MAE rises again, and the verdict says where
     assert "up to x4, then x16 rises" in lem and "beats the LPC at x4" in lem
     assert "x16" not in lem.split("beats the LPC at")[1]
-    from orchestrator.reports.paper_verdicts import Claim
+    from orchestrator.reports.paper.verdicts import Claim
     claim = Claim("9", None, "", numbers={"curves": records, "summary": summary})
     assert paper_report._claim_9(claim, claim.numbers, {}, [], {"path": "g.toml"})[-1] == (
         "   The LPC leads at the run's gains on 3 of 3 curves; a PID with scaled gains beats "

@@ -1,7 +1,7 @@
 """The readings evidence against the LPC's gain K (issue 23): the verdict is computed from the
 closeness numbers it prints (fed altered numbers here); and the tricycle form against K_gamma."""
 
-from orchestrator.reports import paper_gains as P
+from orchestrator.reports.paper import gains as P
 
 C = ("axle-tangent", "guidance", 0.08)  # the default reading
 A = ("axle-zero", "tracking", 0.08)

@@ -57,8 +57,8 @@ def test_paper_interrupted_while_writing_its_report_keeps_what_finished(fmu_dir,
     """Finding 7: a Ctrl-C while ``paper`` wrote its figures kept nothing (all finished runs
     lost). Now one signal waits until the report is complete (then exit as interrupted); a
     second one interrupts the writing and the finished runs are kept in <out>.partial/."""
-    from orchestrator.reports import paper_figures
-    from orchestrator.reports.paper import run_paper
+    from orchestrator.reports.paper import figures as paper_figures
+    from orchestrator.reports.paper.run import run_paper
     real = paper_figures.write_figures
 
     def interrupted(*a, **k):

@@ -3,7 +3,7 @@
 from orchestrator.commands.options import EXIT_OK, integer
 from orchestrator.config import DEFAULTS, OPTION, help_text
 from orchestrator.paths import relative
-from orchestrator.reports.paper import run_paper
+from orchestrator.reports.paper.run import run_paper
 
 
 def cmd_paper(args):

@@ -1,6 +1,6 @@
 """Figures of one run in the spirit of the paper's Figures 10-15 (path, errors, yaw rate,
 lateral acceleration, longitudinal speed against v_refd), and the drawing conventions the
-paper's figures share (:mod:`orchestrator.reports.paper_figures`).
+paper's figures share (:mod:`orchestrator.reports.paper.figures`).
 
 Drawn with matplotlib's object API (no pyplot, no backend selection). The reference is drawn
 first, wide and light, so the vehicle's path on top stays visible; the body's (rear axle's)

@@ -1,5 +1,5 @@
 """The runs of the paper's reproduction (``python -m orchestrator paper``, see
-:mod:`orchestrator.reports.paper`): their declaration (:func:`jobs`) and the task that runs one
+:mod:`orchestrator.reports.paper.run`): their declaration (:func:`jobs`) and the task that runs one
 (:func:`run_job`, on a worker). The runs:
 
 - ``main``: LPC and PID on each curve under the default reading (Table 3, Figures 10-15);

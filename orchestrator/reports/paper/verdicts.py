@@ -1,7 +1,7 @@
 """REPORT.md's claims of the paper as data: for each claim the numbers, the verdict, the
 rule that decided it and the named thresholds that rule used (:class:`Claim`), computed by
 :func:`claims` from the paper jobs' results with the rules of
-:mod:`orchestrator.reports.paper_claims`. :mod:`orchestrator.reports.paper_report` renders
+:mod:`orchestrator.reports.paper.claims`. :mod:`orchestrator.reports.paper.report` renders
 them; nothing there decides or compares.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from orchestrator.defaults import ERRORS as ERROR_COLUMN  # error definition -> recorded column
-from orchestrator.reports.paper_claims import (ELLIPSE_CLAIM, PAPER_TABLE3, SETTLE_TOL,
+from orchestrator.reports.paper.claims import (ELLIPSE_CLAIM, PAPER_TABLE3, SETTLE_TOL,
                                                STATIONARY_AFTER,
                                                after_startup,
                                                after_startup_verdict, all_better_verdict,
@@ -18,7 +18,7 @@ from orchestrator.reports.paper_claims import (ELLIPSE_CLAIM, PAPER_TABLE3, SETT
                                                k_verdict, lyapunov_stats, lyapunov_verdict,
                                                max_timing, paper_table_consistency, settle_time,
                                                smallest_verdict)
-from orchestrator.reports.paper_jobs import K_VALUES, LATER, START_UP
+from orchestrator.reports.paper.jobs import K_VALUES, LATER, START_UP
 
 
 @dataclass
@@ -26,12 +26,12 @@ class Claim:
     """One claim of the paper as REPORT.md judges it (and ``claims.json`` records it).
 
     ``key`` names it (``"1"``, ``"2a"``, ...); ``verdict`` is True/False, a grade of
-    :data:`orchestrator.reports.paper_claims.LYAPUNOV_GRADES` (claim 5), or None for a
+    :data:`orchestrator.reports.paper.claims.LYAPUNOV_GRADES` (claim 5), or None for a
     finding without a verdict (claims 8, 9 and 10); ``rule`` says in words how the verdict
     follows from ``numbers``, ``comparison`` as a formula over the names of ``numbers`` and
     ``thresholds`` (the named constants the rule used, ``{name: value}``). ``numbers`` holds
     named records only (no sentence): the renderer of
-    :mod:`orchestrator.reports.paper_report` makes the text.
+    :mod:`orchestrator.reports.paper.report` makes the text.
     """
 
     key: str

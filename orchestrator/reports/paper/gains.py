@@ -7,9 +7,9 @@ ones).
 
 import math
 
-from orchestrator.reports.paper_claims import START_LETTERS, fmt_number
-from orchestrator.reports.paper_jobs import A_READINGS, ERRORS, KGAMMA_VALUES, READING_K, STARTS
-from orchestrator.reports.paper_readings import _table_of, closeness
+from orchestrator.reports.paper.claims import START_LETTERS, fmt_number
+from orchestrator.reports.paper.jobs import A_READINGS, ERRORS, KGAMMA_VALUES, READING_K, STARTS
+from orchestrator.reports.paper.readings import _table_of, closeness
 
 DEFAULT_K = 1.5  # [1/s] the LPC's K of the readings' own runs (the FMU default, params.LPC_K)
 DEFAULT_K_GAMMA = 30.0  # [1/s] the tricycle form's K_gamma of tricycle.md (params.TRI_K_GAMMA)

@@ -1,5 +1,5 @@
 """The paper's comparison animations: for each curve, the LPC and the PID of Table 3 (the
-``main`` runs of :mod:`orchestrator.reports.paper_jobs`) on one clock, written next to the
+``main`` runs of :mod:`orchestrator.reports.paper.jobs`) on one clock, written next to the
 figures as ``anim_<curve>_lpc_pid.gif`` and linked from REPORT.md.
 
 Small enough to keep in the repository: 4 x real time at 10 frames per second (the 40 s

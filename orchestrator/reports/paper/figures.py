@@ -1,5 +1,5 @@
 """The figures of ``results/paper/`` (in the spirit of the paper's Figures 7-18) from the job
-results of :mod:`orchestrator.reports.paper_jobs`, with the conventions of :mod:`orchestrator.outputs.plots`
+results of :mod:`orchestrator.reports.paper.jobs`, with the conventions of :mod:`orchestrator.outputs.plots`
 (reference under the path, body path, error panels scaled to the tracking after the
 start-up); track-loss plots carry the e_MAX line, K-sensitivity errors are on a log scale.
 """
@@ -9,7 +9,7 @@ import numpy as np
 from orchestrator.cosim.system import E_MAX
 from orchestrator.defaults import ERRORS as ERROR_COLUMN  # error definition -> recorded column
 from orchestrator.outputs.plots import REF, figure, path, save, zoomed
-from orchestrator.reports.paper_jobs import K_VALUES, OFF_PATH_START
+from orchestrator.reports.paper.jobs import K_VALUES, OFF_PATH_START
 
 FIG_NO = {"path": (10, 11, 12), "dynamics": (13, 14, 15), "ksens": (16, 17, 18), "poor": (7, 8, 9)}
 CURVE_INDEX = {"circle": 0, "ellipse": 1, "lemniscate": 2}

@@ -1,11 +1,11 @@
 """``python -m orchestrator paper``: the reproduction of the paper, regenerated into
 ``results/paper/``.
 
-:func:`run_paper` runs the jobs of :mod:`orchestrator.reports.paper_jobs` through the master like any
+:func:`run_paper` runs the jobs of :mod:`orchestrator.reports.paper.jobs` through the master like any
 other run (on local Dask workers, :func:`orchestrator.tuning.evaluators.map_tasks`) and hands their
-results to :mod:`orchestrator.reports.paper_report` (Table 3, the readings evidence, the tricycle
+results to :mod:`orchestrator.reports.paper.report` (Table 3, the readings evidence, the tricycle
 comparison, REPORT.md, every verdict computed from the numbers) and
-:mod:`orchestrator.reports.paper_figures` (Figures 7-18 and the steering-limit figures).
+:mod:`orchestrator.reports.paper.figures` (Figures 7-18 and the steering-limit figures).
 
 An interrupted ``paper`` keeps what finished: the completed runs' metrics go to
 ``<out>.partial/`` (``out`` itself, the committed results, is left alone).
@@ -16,7 +16,7 @@ import time
 
 from orchestrator.cosim.system import check_trajectories
 from orchestrator.paths import RESULTS_DIR
-from orchestrator.reports.paper_jobs import CURVES, jobs, run_job
+from orchestrator.reports.paper.jobs import CURVES, jobs, run_job
 
 PAPER_DIR = RESULTS_DIR / "paper"
 
@@ -49,7 +49,7 @@ def run_paper(curves=None, gains="tuned", out=None, progress=True, workers=None,
     from orchestrator.building import build as fmu_build
     from orchestrator.files import check_output_dir
     from orchestrator.outputs.results import git_state
-    from orchestrator.reports.paper_report import write_paper, write_partial
+    from orchestrator.reports.paper.report import write_paper, write_partial
     from orchestrator.tuning.evaluators import map_tasks
     git_state()  # the commit and the tree's state as the paper starts (cached for the process)
     curves = check_trajectories(curves) if curves else CURVES

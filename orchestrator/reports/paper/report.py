@@ -1,9 +1,9 @@
 """The text of ``results/paper/``: Table 3, the tricycle comparison and REPORT.md, from the
-job results of :mod:`orchestrator.reports.paper`.
+job results of :mod:`orchestrator.reports.paper.run`.
 
 Every verdict and every comparative sentence is computed from the numbers printed beside
-it, by the rules of :mod:`orchestrator.reports.paper_claims`; the readings evidence is
-:mod:`orchestrator.reports.paper_readings`.
+it, by the rules of :mod:`orchestrator.reports.paper.claims`; the readings evidence is
+:mod:`orchestrator.reports.paper.readings`.
 """
 
 import csv
@@ -14,14 +14,14 @@ import sys
 
 from orchestrator.files import atomic_dir
 from orchestrator.outputs.results import jsonable
-from orchestrator.reports.paper_claims import (METRICS, PAPER_TABLE3, START_LETTERS, TABLE_METRICS,
+from orchestrator.reports.paper.claims import (METRICS, PAPER_TABLE3, START_LETTERS, TABLE_METRICS,
                                                at_bound, cell, cm, fmt_number, improvement,
                                                kept_under_limit, speed_form_verdict, steer_rows,
                                                tightest_radius, turning_radius, verdict_word)
-from orchestrator.reports.paper_jobs import (A_READINGS, ERRORS, GAMMA_LIMIT, OFF_PATH_START,
+from orchestrator.reports.paper.jobs import (A_READINGS, ERRORS, GAMMA_LIMIT, OFF_PATH_START,
                                              PID_GAIN_FACTORS, POOR_PID)
-from orchestrator.reports.paper_verdicts import claims
-from orchestrator.reports.paper_readings import (closeness, default_verdict, rank_readings, readings_markdown,
+from orchestrator.reports.paper.verdicts import claims
+from orchestrator.reports.paper.readings import (closeness, default_verdict, rank_readings, readings_markdown,
                                                  readings_rows)
 
 
@@ -125,7 +125,7 @@ def claims_json(claim_list):
 
 def claims_markdown(claim_list, curves, g):
     """The numbered claims of REPORT.md, rendered from their :class:`Claim` records (the
-    numbers, verdicts and thresholds of :func:`orchestrator.reports.paper_verdicts.claims`)."""
+    numbers, verdicts and thresholds of :func:`orchestrator.reports.paper.verdicts.claims`)."""
     L = []
     for c in claim_list:
         L += _RENDER[c.key](c, c.numbers, c.thresholds, curves, g)
@@ -333,7 +333,7 @@ def _steering_section(results, curves, steer):
              f"form, {'as' if wins > n / 2 else 'although'} the numbers "
              f"{'support' if wins > n / 2 else 'do not support'}.")
     from orchestrator.defaults import DEFAULTS
-    from orchestrator.reports.paper_gains import kgamma_table, kgamma_verdict
+    from orchestrator.reports.paper.gains import kgamma_table, kgamma_verdict
     L.append("- The tricycle form's MAE against its unpublished steering-loop gain K_gamma "
              f"(tricycle.md): {kgamma_verdict(kgamma_table(results, curves, DEFAULTS['error']))}.")
     L += ["", "Table and figures: [tricycle.md](tricycle.md), steering_limit.png, "
@@ -383,7 +383,7 @@ def _parameters_section(results, curves, rows, g, wall, default, v):
           "parameters the paper does not state (PI gains, omega_v, the regularisation, the "
           "PID's structure), Table 3 has no units and is not one signal's statistics (claim "
           "10). The comparison is therefore made on the relations the paper claims, above.", ""]
-    from orchestrator.reports.paper_animations import animations_markdown
+    from orchestrator.reports.paper.animations import animations_markdown
     L += animations_markdown(curves)
     L += ["## Provenance", "",
           f"Wall time {wall:.0f} s. Commit {v['git_commit']} (tree "
@@ -446,7 +446,7 @@ def write_paper(out, results, curves, gains, wall):
     """Write ``results/paper/`` (or ``out``) atomically; return the Table 3 rows of the
     default error definition."""
     from orchestrator.defaults import DEFAULTS
-    from orchestrator.reports.paper_figures import write_figures
+    from orchestrator.reports.paper.figures import write_figures
     from orchestrator.tuning.gains import load_gains
     default = (DEFAULTS["start"], DEFAULTS["error"], A_READINGS[0])
     tables = {e: table3_rows(results, curves, e) for e in (default[1],) + tuple(
@@ -457,7 +457,7 @@ def write_paper(out, results, curves, gains, wall):
     with atomic_dir(out, "paper") as tmp:
         (tmp / "table3.md").write_text(table3_markdown(tables, curves))
         (tmp / "table3.csv").write_text(_csv([r for rows in tables.values() for r in rows]))
-        from orchestrator.reports.paper_gains import k_section, kgamma_markdown
+        from orchestrator.reports.paper.gains import k_section, kgamma_markdown
         (tmp / "readings.md").write_text(readings_markdown(readings, curves, default, g["path"])
                                          + k_section(results, gains, curves, default))
         (tmp / "readings.csv").write_text(_csv(readings))
@@ -465,7 +465,7 @@ def write_paper(out, results, curves, gains, wall):
                                          + kgamma_markdown(results, curves, default[1]))
         (tmp / "tricycle.csv").write_text(_csv(steer))
         write_figures(results, curves, default[1], tmp)
-        from orchestrator.reports.paper_animations import write_animations
+        from orchestrator.reports.paper.animations import write_animations
         write_animations(results, curves, tmp)
         claim_list = claims(results, curves, tables[default[1]], default[1], default)
         (tmp / "REPORT.md").write_text(report(results, curves, tables, readings, steer, g, wall,

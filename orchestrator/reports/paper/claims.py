@@ -1,7 +1,7 @@
 """The paper's claims as rules: each ``*_verdict`` decides one claim of REPORT.md from the
 numbers it is given, against a named threshold defined here, and returns data only (the
 verdict and the numbers it compared, as named records); no sentence is built here
-(:mod:`orchestrator.reports.paper_report` renders them; tests/test_paper_report.py changes
+(:mod:`orchestrator.reports.paper.report` renders them; tests/test_paper_report.py changes
 the numbers and sees the verdict change).
 
 Numbers in cm unless stated (the paper prints no units; its 40 cm loss threshold suggests
@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from orchestrator.defaults import ERRORS as ERROR_COLUMN  # error definition -> recorded column
-from orchestrator.reports.paper_jobs import CURVES, GAMMA_LIMIT, K_VALUES, LATER, PID_GAIN_FACTORS, STARTS
+from orchestrator.reports.paper.jobs import CURVES, GAMMA_LIMIT, K_VALUES, LATER, PID_GAIN_FACTORS, STARTS
 
 METRICS = ("MAE", "RMSE", "ME", "STD", "MAX", "YAR")
 TABLE_METRICS = ("MAE", "RMSE", "STD", "MAX")

@@ -5,9 +5,9 @@ ranked by rules computed from the numbers (:func:`rank_readings`, :func:`default
 
 import math
 
-from orchestrator.reports.paper_claims import (METRICS, PAPER_TABLE3, START_LETTERS, TABLE_METRICS, fmt_number,
+from orchestrator.reports.paper.claims import (METRICS, PAPER_TABLE3, START_LETTERS, TABLE_METRICS, fmt_number,
                                                yes_no, cm)
-from orchestrator.reports.paper_jobs import A_READINGS, CURVES, ERRORS, LATER, START_UP, STARTS
+from orchestrator.reports.paper.jobs import A_READINGS, CURVES, ERRORS, LATER, START_UP, STARTS
 
 
 def closeness(table, curves=CURVES, controllers=("lpc", "pid")):
