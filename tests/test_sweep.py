@@ -158,7 +158,7 @@ def test_sweep_command_writes_the_table_and_the_plot(fmu_dir, tmp_path):
 
 
 def test_sweep_bench_prints_the_rate_and_its_verdict(fmu_dir):
-    from orchestrator.benchmarking.sweep_bench import GOAL, sweep_bench
+    from orchestrator.tuning.sweep_bench import GOAL, sweep_bench
     lines = []
     row = sweep_bench(points=3, workers=0, out=lines.append)
     assert row["completed"] == 3

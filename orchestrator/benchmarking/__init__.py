@@ -2,8 +2,9 @@
 
 Owns :mod:`.bench` (the command and its workers), :mod:`.bench_native` (the native set's
 figures: C host, libcosim, Ecos), :mod:`.floor` (the least a master can pay per step) and
-:mod:`.bench_warm` (``bench-warm``: evaluations restored from saved FMU states) and
-:mod:`.sweep_bench` (points per second of a sweep).
+:mod:`.bench_warm` (``bench-warm``: evaluations restored from saved FMU states). The points
+per second of a sweep (``sweep-bench``) are measured beside the sweeps, in
+:mod:`orchestrator.tuning.sweep_bench`.
 
 May import: anything else in the package (it measures it); nothing imports it but the CLI.
 """

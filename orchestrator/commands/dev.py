@@ -10,7 +10,7 @@ import argparse
 
 from orchestrator.benchmarking.bench import run_bench
 from orchestrator.benchmarking.bench_warm import bench_warm
-from orchestrator.benchmarking.sweep_bench import sweep_bench
+from orchestrator.tuning.sweep_bench import sweep_bench
 from orchestrator.commands import fmi_check
 from orchestrator.commands.options import EXIT_OK, add_system_options, integer, system_options
 from orchestrator.tuning.tune import tune_bench
