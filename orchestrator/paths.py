@@ -19,7 +19,7 @@ from orchestrator.errors import ConfigError
 
 PACKAGE = Path(__file__).resolve().parent
 CHECKOUT = PACKAGE.parent
-WHEEL_DATA = PACKAGE / "_project"  # a wheel's copy of sources/, gains/, scenarios/, benchmarks/
+WHEEL_DATA = PACKAGE / "_project"  # a wheel's copy of sources/, gains/, scenarios/, bench_models/
 # one stat each when the package is imported: which of the two layouts this is
 INSTALLED = not (CHECKOUT / "sources" / "agv_laws").is_dir() and (WHEEL_DATA / "gains").is_dir()
 ROOT = WHEEL_DATA if INSTALLED else CHECKOUT

@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_vulture_finds_no_unused_code():
-    paths = ["orchestrator", "sources", "tests", "benchmarks", "tools"]
+    paths = ["orchestrator", "sources", "tests", "bench_models", "tools"]
     r = subprocess.run([sys.executable, "-m", "vulture", "--min-confidence", "80", *paths],
                        cwd=ROOT, capture_output=True, text=True)
     assert r.stdout == "" and r.returncode == 0, r.stdout + r.stderr

@@ -45,7 +45,7 @@ def wheel(tmp_path_factory):
 def test_the_wheel_holds_every_file_the_project_reads(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     tracked = [f for f in project_files()
-               if f.split("/")[0] in ("sources", "gains", "scenarios", "benchmarks")]
+               if f.split("/")[0] in ("sources", "gains", "scenarios", "bench_models")]
     assert tracked
     missing = [t for t in tracked if f"orchestrator/_project/{t}" not in names]
     assert not missing, missing

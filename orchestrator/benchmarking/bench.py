@@ -10,7 +10,7 @@ Prints, in one run on this machine:
   (planner, tracker, inverse kinematics) every 10 ms, with both MAEs;
 - the whole ``python -m orchestrator run lemniscate --no-plot`` process time;
 - the FMI floor: a bare loop of fmi2SetReal/fmi2DoStep/fmi2GetReal on trivial FMUs with
-  the same interfaces whose do_step does nothing (built from ``benchmarks/null_slave.py``),
+  the same interfaces whose do_step does nothing (built from ``bench_models/null_slave.py``),
   run from C (the kernel's ``agv_floor``), our master's loop on those FMUs as a ratio to
   it, and the real step as a multiple of it; the same pair for a loop written in Python;
 - peak RSS of a 40 s run and of a one-hour simulated run (recorded and written);
@@ -49,7 +49,7 @@ from orchestrator.errors import BuildError, ConfigError
 from orchestrator.paths import BUILD_DIR, FMU_DIR, ROOT
 
 BENCH_DIR = BUILD_DIR / "bench"  # generated null-FMU scripts and their FMUs (cached)
-TEMPLATE = ROOT / "benchmarks" / "null_slave.py"
+TEMPLATE = ROOT / "bench_models" / "null_slave.py"
 LAWS = ROOT / "sources" / "agv_laws"
 REAL_FMUS = ("TrajectoryPlanner", "LpcTracker", "InverseKinematics", "PiSpeedController",
              "AgvPlant")

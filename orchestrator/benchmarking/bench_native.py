@@ -7,7 +7,7 @@ Prints, beside the pythonfmu system's figures:
   FMU's share, and whether its MAE is the pythonfmu system's (it must be: bit-identical);
 - the FMI floor on the native FMUs (raw set/doStep/get from C) and this master against it;
 - the monolithic reference: the same laws as one plain Python loop
-  (``benchmarks/monolithic.py``), checked to give the same tracking errors;
+  (``bench_models/monolithic.py``), checked to give the same tracking errors;
 - the whole ``run lemniscate --no-plot`` process with the native FMUs;
 - the per-step cost of this master, libcosim and Ecos on the same native FMUs, from the
   same exported SSP (Jacobi coupling, which is what both of them do).
@@ -26,7 +26,7 @@ from orchestrator.errors import BuildError
 from orchestrator.paths import FMU_DIR, ROOT
 
 TARGETS = {"native_loop_s": 0.04, "native_process_s": 0.6}
-MONOLITHIC = ROOT / "benchmarks" / "monolithic.py"
+MONOLITHIC = ROOT / "bench_models" / "monolithic.py"
 
 
 def native_system(trajectory="lemniscate", controller="lpc"):
@@ -162,7 +162,7 @@ def report(repeat, quick, fig, python_mae=None, python_us=None):
           f"{f_us:.2f} us/step; this master, not recording: {m_us:.2f} us/step = {m_us / f_us:.2f} x")
     mono = min(nat["monolithic"])
     fig.update(monolithic_s=mono, monolithic_equal=nat["monolithic_equal"])
-    print(f"monolithic reference (the same laws as one plain Python loop, benchmarks/monolithic.py):"
+    print(f"monolithic reference (the same laws as one plain Python loop, bench_models/monolithic.py):"
           f" {mono:.3f} s = {mono / n * 1e6:.1f} us/step; tracking errors "
           f"{'identical to' if nat['monolithic_equal'] else 'DIFFERENT from'} the FMU system's")
     if quick:

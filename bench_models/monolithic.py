@@ -13,7 +13,7 @@ It computes the same doubles as the co-simulated system (the FMU code paths are 
 functions), so ``monolithic_run`` returns the same tracking errors, step by step, as the bench's
 40 s lemniscate run with the FMUs (bench checks that they are equal).
 
-    python benchmarks/monolithic.py [STOP]      # prints the loop time and the MAE
+    python bench_models/monolithic.py [STOP]      # prints the loop time and the MAE
 """
 
 import math
