@@ -1,4 +1,4 @@
-"""A system as a plan for the plain C host ``sources/c/tools/agv_system_host.c``.
+"""A system as a plan for the plain C host ``sources/c/hosts/agv_system_host.c``.
 
 ``write_plan(system, out_dir)`` writes ``out_dir/plan.txt`` and unzips every FMU the system
 uses into ``out_dir/fmus/<modelIdentifier>/``, so that the folder runs anywhere the FMUs'
@@ -11,7 +11,7 @@ master does), the connections as indices into the output array, the coupling, mu
 master, so a run of native FMUs gives the master's numbers (tests/test_system_host.py).
 
     python -m orchestrator.plan lemniscate --native --out my_plan
-    sources/c/tools/agv_system_host my_plan/plan.txt my_plan/timeseries.csv
+    sources/c/hosts/agv_system_host my_plan/plan.txt my_plan/timeseries.csv
 """
 
 import argparse
@@ -98,7 +98,7 @@ def main(argv=None):
     from orchestrator.defaults import OPTION
     p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
                                 description="Write a Figure 2 system as a plan for "
-                                            "sources/c/tools/agv_system_host.c")
+                                            "sources/c/hosts/agv_system_host.c")
     p.add_argument("trajectory", choices=list(TRAJECTORIES))
     p.add_argument("--controller", choices=list(CONTROLLERS), default=OPTION["controller"].default)
     p.add_argument("--coupling", choices=list(COUPLINGS), default=OPTION["coupling"].default)

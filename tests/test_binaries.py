@@ -97,7 +97,7 @@ PYTHON = sorted(NATIVE_TWINS)
 @pytest.mark.parametrize("name", PYTHON)
 def test_the_guard_needs_no_more_than_pythonfmus_binary_and_exports_only_fmi2(fmu_dir, name):
     """The fixed-parameter guard (binaries/linux64/<id>.so of a pythonfmu FMU,
-    sources/c/tools/pythonfmu_guard.c) is stripped, exports only fmi2* functions, needs only
+    sources/c/hosts/pythonfmu_guard.c) is stripped, exports only fmi2* functions, needs only
     libc and at most glibc 2.17 (its dl functions bound to their original versions), so the
     FMU needs what pythonfmu's binary needs; the master still reads that binary's needs."""
     from orchestrator.cosim import binaries

@@ -184,7 +184,7 @@ def test_swapping_in_the_c_pi_for_both_wheels_reproduces_the_lemniscate(fmu_dir,
     assert x.max() - x.min() > 4.0
 
 
-# --- a non-Python FMI host (sources/c/tools/fmi2_host.c) loads both PI FMUs and the plant
+# --- a non-Python FMI host (sources/c/hosts/fmi2_host.c) loads both PI FMUs and the plant
 
 def _libpython():
     """The shared libpython of the interpreter that built the FMUs, and its prefix."""
@@ -196,7 +196,7 @@ def _libpython():
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
     exe = tmp_path_factory.mktemp("host") / "fmi2_host"
-    src = build_c.C_SOURCES / "tools" / "fmi2_host.c"
+    src = build_c.C_SOURCES / "hosts" / "fmi2_host.c"
     subprocess.run([build_c.compiler(), "-std=c99", "-Wall", f"-I{build_c.fmi_headers()}", str(src),
                     "-o", str(exe), "-ldl"], check=True, capture_output=True, text=True)
     return exe

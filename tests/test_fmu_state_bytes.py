@@ -108,7 +108,7 @@ def test_the_payload_is_real(tmp_path):
 def test_every_state_is_plain_tagged_data(fmu_dir, name):
     """The bytes of a state after 200 steps are the header and JSON whose every object is
     one of the four tagged forms (no other way to name anything), then the fixed-parameter
-    guard's trailer of one phase byte (sources/c/tools/pythonfmu_guard.c), where built."""
+    guard's trailer of one phase byte (sources/c/hosts/pythonfmu_guard.c), where built."""
     s = _slave(fmu_dir, name)
     try:
         s.call("setupExperiment", None, 0.0)

@@ -162,7 +162,7 @@ def test_the_c_coupling_rule_is_the_python_one(tmp_path):
     from orchestrator.building import build_c
     from orchestrator.cosim.stepping import _due
     header = kernel.COUPLING_HEADER
-    host = build_c.C_SOURCES / "tools" / "agv_system_host.c"
+    host = build_c.C_SOURCES / "hosts" / "agv_system_host.c"
     for src in (kernel.SOURCE, host):  # the rule once: included, not restated
         text = src.read_text()
         assert '#include "agv_coupling.h"' in text and "% c->every ==" not in text \

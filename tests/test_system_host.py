@@ -1,4 +1,4 @@
-"""The plain C host (sources/c/tools/agv_system_host.c) runs the whole native Figure 2 system
+"""The plain C host (sources/c/hosts/agv_system_host.c) runs the whole native Figure 2 system
 from a plan folder (orchestrator/plan.py) with an empty environment and no Python in the
 process, and reproduces the master's timeseries bit for bit (same FMI calls in the same
 order on the same binaries; "%.17g" reads back as the same double)."""
@@ -15,7 +15,7 @@ from orchestrator.config import make_system
 from orchestrator.cosim.master import simulate
 from orchestrator.plan import write_plan
 
-HOST = build_c.C_SOURCES / "tools" / "agv_system_host.c"
+HOST = build_c.C_SOURCES / "hosts" / "agv_system_host.c"
 
 
 def native_system(trajectory, controller="lpc", coupling="gs", stop=40.0, start=None):

@@ -2,7 +2,7 @@
 
 pythonfmu 0.7.0 answers fmi2Fatal for every Python exception, so a pythonfmu FMU cannot
 refuse a write to a fixed parameter after initialisation with fmi2Error, as FMI 2.0 requires
-(docs/fmi-notes.md). With a C compiler the build puts ``sources/c/tools/pythonfmu_guard.c``
+(docs/fmi-notes.md). With a C compiler the build puts ``sources/c/hosts/pythonfmu_guard.c``
 in front of it: the guard becomes ``binaries/linux64/<modelIdentifier>.so``, pythonfmu's
 binary is kept beside it as ``<modelIdentifier>_pythonfmu.so`` (:func:`inner_name`), and the
 guard forwards every call to it except what the native twins refuse (a write to a fixed
@@ -27,7 +27,7 @@ from orchestrator.cosim import binaries
 from orchestrator.errors import BuildError
 from orchestrator.toolchain import compile_bounded, compiler, compiler_version, first_error
 
-SOURCE = build_c.C_SOURCES / "tools" / "pythonfmu_guard.c"
+SOURCE = build_c.C_SOURCES / "hosts" / "pythonfmu_guard.c"
 TYPES = ("Real", "Integer", "Boolean", "String")
 CFLAGS = build_c.CFLAGS
 

@@ -31,8 +31,8 @@ SOURCE = Path(__file__).resolve().parent / "csrc" / "agv_kernel.c"
 CSV_SOURCE = SOURCE.with_name("agv_csv.c")
 
 
-# the step-visibility rule, one header shared with the plain C host (sources/c/tools/)
-COUPLING_HEADER = SOURCES_DIR / "c" / "tools" / "agv_coupling.h"
+# the step-visibility rule, one header shared with the plain C host (sources/c/hosts/)
+COUPLING_HEADER = SOURCES_DIR / "c" / "hosts" / "agv_coupling.h"
 
 
 def _sources():
@@ -69,7 +69,7 @@ def _library_path(cc):
     from orchestrator.errors import BuildError
     from orchestrator.toolchain import compiler_version
     if not COUPLING_HEADER.is_file():  # the package copied without the project's files
-        raise BuildError("the C stepping kernel needs sources/c/tools/agv_coupling.h (the "
+        raise BuildError("the C stepping kernel needs sources/c/hosts/agv_coupling.h (the "
                          "step rule it shares with the C host), which is not installed here "
                          "(pip install <clone> carries it)")
     h = hashlib.sha256()
