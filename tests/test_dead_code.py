@@ -1,5 +1,5 @@
 """No dead code: vulture at 80 % confidence finds nothing in the project's Python, with the
-names an interface requires listed, each with its reason, in tools/vulture_whitelist.py."""
+names an interface requires listed, each with its reason, in devtools/vulture_whitelist.py."""
 
 import subprocess
 import sys
@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_vulture_finds_no_unused_code():
-    paths = ["orchestrator", "sources", "tests", "bench_models", "tools"]
+    paths = ["orchestrator", "sources", "tests", "bench_models", "devtools"]
     r = subprocess.run([sys.executable, "-m", "vulture", "--min-confidence", "80", *paths],
                        cwd=ROOT, capture_output=True, text=True)
     assert r.stdout == "" and r.returncode == 0, r.stdout + r.stderr

@@ -1,6 +1,6 @@
 """Mutation check of the laws, their C twins, the metrics and the fitness functions.
 
-    python tools/mutation_check.py [--only NAME ...] [--list] [--sample N [--offset K]]
+    python devtools/mutation_check.py [--only NAME ...] [--list] [--sample N [--offset K]]
                                    [--out FILE]
 
 Each mutant changes one operator, number or function name on one line of a target region
