@@ -192,7 +192,7 @@ class DaskEvaluator:
     RETRIES = 3
 
     def __init__(self, system, task, workers=None, scheduler=None,
-                 connect_timeout=CONNECT_TIMEOUT, security=None, client=None):
+                 connect_timeout=CONNECT_TIMEOUT, security=None, *, client=None):
         self.task = task
         self.shipped, raw = pack_fmus(system)
         self.owned = client is None  # close() closes only a client of its own
@@ -265,14 +265,14 @@ class DaskEvaluator:
 
 
 def evaluator(system, task, workers=None, scheduler=None, connect_timeout=CONNECT_TIMEOUT,
-              security=None, client=None):
+              security=None, *, client=None):
     """A :class:`LocalEvaluator` for ``workers=0`` without a scheduler, else a
     :class:`DaskEvaluator` (on ``client``, a :func:`dask_client` the caller keeps and closes,
     when given: many evaluators, one cluster)."""
     check_scheduler(scheduler, connect_timeout, security)
     if workers == 0 and not scheduler:
         return LocalEvaluator(system, task)
-    return DaskEvaluator(system, task, workers, scheduler, connect_timeout, security, client)
+    return DaskEvaluator(system, task, workers, scheduler, connect_timeout, security, client=client)
 
 
 def map_tasks(func, items, workers=None, on_result=None):

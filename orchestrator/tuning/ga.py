@@ -87,7 +87,7 @@ def parse_bounds(kind, items):
     return bounds
 
 
-def ga_config(kind, bounds, population, generations, crossover, mutation, elite, seed):
+def ga_config(kind, bounds, *, population, generations, crossover, mutation, elite, seed):
     """Checked GA settings as a plain dict (stored in the checkpoint)."""
     for name, v, low in (("population", population, 2), ("generations", generations, 0),
                          ("seed", seed, None)):

@@ -20,6 +20,7 @@ import os
 import random
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.building import build as fmu_build
@@ -157,6 +158,67 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise ConfigError(f"workers must be an integer >= 0 (0 = in this process), got {workers!r}")
+    t = _tuning(kind, trajectory, config, out, system_options, log)
+    if gains_out is not None:
+        gains_out = gains_path(gains_out)  # "tuned", "paper": the committed files, as --gains
+        _check_gains_out(gains_out)
+    if resume:  # fail early, before a cluster is started
+        ga.check_resume(ga.load_checkpoint(t.checkpoint), config, t.problem, t.checkpoint)
+    elif t.checkpoint.exists() and not force:
+        raise ConfigError(f"{relative(t.checkpoint)} exists: continue it with --resume or start "
+                          "over with --force")
+    task = _Task(kind, None if kind in ga.DEFAULT_BOUNDS else config["names"])
+    t0 = time.perf_counter()
+    t.ev = evaluator(t.system, task, workers, scheduler, connect_timeout, security)
+    ranges = ", ".join(f"{n} in [{lo:g}, {hi:g}]" for n, (lo, hi) in zip(config["names"], config["bounds"]))
+    log(f"{t.label}: {ranges}; "
+        f"population {config['population']}, {config['generations']} generations, "
+        f"seed {config['seed']}; {t.system.stop:g} s per run on {t.ev.where}")
+    best, written = _run(t, resume=resume, progress=progress, gains_out=gains_out,
+                         accept_worse=accept_worse)
+    with deferred_signals() as stop:  # a signal while the outputs are written waits until
+        # they are complete (a second one interrupts them: the checkpoint holds everything)
+        summary = _write_outputs(t, best, wall=time.perf_counter() - t0, extra={
+            "gains_out": gains_out and relative(gains_out), "gains_written": written,
+            "command": command_line(), "versions": provenance})
+    if stop[0]:
+        log(f"interrupted while writing; {relative(t.out)} was completed first")
+        raise KeyboardInterrupt
+    return dict(summary, out=t.out, evaluations=best.state["evaluations"])
+
+
+@dataclass
+class _Tuning:
+    """What travels together through one tuning: the problem, where it is written, the
+    evaluator (once started) and the log."""
+    kind: str
+    trajectory: str
+    label: str
+    config: dict
+    system: object
+    problem: dict
+    out: Path
+    log: object
+    ev: object = None
+
+    @property
+    def checkpoint(self):
+        return self.out / "checkpoint.json"
+
+
+@dataclass
+class _Best:
+    """The GA's best individual (:func:`orchestrator.tuning.ga.best_of`) and its final state."""
+    genes: dict
+    f: float
+    reason: str
+    t_end: float
+    state: dict
+
+
+def _tuning(kind, trajectory, config, out, system_options, log):
+    """The system to tune (the tracker's genes at the middle of their bounds until the first
+    evaluation sets them), built and validated, and its output directory checked."""
     if kind != "pi":
         if kind != TRACKER and system_options.get("controller") not in (None, kind):
             raise ConfigError(f"tune {kind} tunes the {TRACKER_NAMES[kind]} tracker; got controller "
@@ -173,63 +235,52 @@ def tune(kind, trajectory="lemniscate", *, out=None, gains_out=None, accept_wors
     _prepare(system, log)
     label = f"tune-{kind}-{trajectory}" + ("" if kind != "pi" else f"-{system.settings['controller']}")
     out = _check_out(Path(out) if out else RESULTS_DIR / label)
-    if gains_out is not None:
-        gains_out = gains_path(gains_out)  # "tuned", "paper": the committed files, as --gains
-        _check_gains_out(gains_out)
-    checkpoint = out / "checkpoint.json"
-    problem = _problem(system, kind, trajectory)
-    if resume:  # fail early, before a cluster is started
-        ga.check_resume(ga.load_checkpoint(checkpoint), config, problem, checkpoint)
-    elif checkpoint.exists() and not force:
-        raise ConfigError(f"{relative(checkpoint)} exists: continue it with --resume or start "
-                          "over with --force")
-    task = _Task(kind, None if kind in ga.DEFAULT_BOUNDS else config["names"])
-    t0 = time.perf_counter()
-    ev = evaluator(system, task, workers, scheduler, connect_timeout, security)
-    log(f"{label}: {', '.join(f'{n} in [{lo:g}, {hi:g}]' for n, (lo, hi) in zip(config['names'], config['bounds']))}; "
-        f"population {config['population']}, {config['generations']} generations, "
-        f"seed {config['seed']}; {system.stop:g} s per run on {ev.where}")
-    bar = _progress(config, label, progress)
+    return _Tuning(kind=kind, trajectory=trajectory, label=label, config=config, system=system,
+                   problem=_problem(system, kind, trajectory), out=out, log=log)
+
+
+def _run(t, *, resume, progress, gains_out, accept_worse):
+    """Run the GA of ``t`` (checkpointed) and write ``gains_out`` if asked; return the
+    :class:`_Best` and what happened to the gains file. The evaluator is closed in any case."""
+    bar = _progress(t.config, t.label, progress)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        mark(out, OUTPUTS, "tune")  # a tuning directory: the files below, nothing else
-        state = ga.run_ga(config, problem, ev, checkpoint, resume=resume,
+        t.out.mkdir(parents=True, exist_ok=True)
+        mark(t.out, OUTPUTS, "tune")  # a tuning directory: the files below, nothing else
+        state = ga.run_ga(t.config, t.problem, t.ev, t.checkpoint, resume=resume,
                           on_generation=lambda st: _tick(bar, st))
-        genes, f, reason, t_end = ga.best_of(state)
+        best = _Best(*ga.best_of(state), state)
         written = None
         if gains_out is not None:
-            written = _write_gains(gains_out, kind, trajectory, genes, f, reason, ev, state,
-                                   config, system, accept_worse, log)
+            written = _write_gains(t, best, gains_out, accept_worse)
     except KeyboardInterrupt:
-        log(f"\ninterrupted; {_checkpointed(checkpoint)} checkpointed in {relative(checkpoint)}; "
-            "continue with --resume")
+        t.log(f"\ninterrupted; {_checkpointed(t.checkpoint)} checkpointed in {relative(t.checkpoint)}; "
+              "continue with --resume")
         raise
     except ClusterError as exc:
-        raise ClusterError(f"{exc}; {_checkpointed(checkpoint)} checkpointed in "
-                           f"{relative(checkpoint)}, continue with --resume") from None
+        raise ClusterError(f"{exc}; {_checkpointed(t.checkpoint)} checkpointed in "
+                           f"{relative(t.checkpoint)}, continue with --resume") from None
     finally:
         bar.close()
-        ev.close()
-    with deferred_signals() as stop:  # a signal while the outputs are written waits until
-        # they are complete (a second one interrupts them: the checkpoint holds everything)
-        wall = time.perf_counter() - t0
-        values = _record(genes, f, reason, state, config, system)
-        atomic_write(out / "history.csv", ga.history_csv(state).encode())
-        atomic_write(out / "convergence.png", ga.convergence_png(
-            state, f"GA {kind}, fitness {'(19)' if kind == 'pi' else '(44)'}, {trajectory}"))
-        atomic_write(out / "best.toml", format_gains(
-            {"pi": values} if kind == "pi" else {kind: {trajectory: values}},
-            (f"best gains of {label}",)).encode())
-        summary = {"label": label, "best": genes, "fitness": f, "reason": reason, "t_end": t_end,
-                   "wall_time_s": wall, "workers": ev.where, "config": config,
-                   "settings": problem["settings"], "gains_out": gains_out and relative(gains_out),
-                   "gains_written": written, "command": command_line(), "versions": provenance}
-        atomic_write(out / "tune.json", (json.dumps(jsonable(summary), indent=2, sort_keys=True,
-                                                    allow_nan=False) + "\n").encode())
-    if stop[0]:
-        log(f"interrupted while writing; {relative(out)} was completed first")
-        raise KeyboardInterrupt
-    return dict(summary, out=out, evaluations=state["evaluations"])
+        t.ev.close()
+    return best, written
+
+
+def _write_outputs(t, best, wall, extra):
+    """Write history.csv, convergence.png, best.toml and tune.json; return the summary
+    (tune.json's content, ``extra`` included)."""
+    values = _record(t, best)
+    atomic_write(t.out / "history.csv", ga.history_csv(best.state).encode())
+    atomic_write(t.out / "convergence.png", ga.convergence_png(
+        best.state, f"GA {t.kind}, fitness {'(19)' if t.kind == 'pi' else '(44)'}, {t.trajectory}"))
+    atomic_write(t.out / "best.toml", format_gains(
+        {"pi": values} if t.kind == "pi" else {t.kind: {t.trajectory: values}},
+        (f"best gains of {t.label}",)).encode())
+    summary = {"label": t.label, "best": best.genes, "fitness": best.f, "reason": best.reason,
+               "t_end": best.t_end, "wall_time_s": wall, "workers": t.ev.where, "config": t.config,
+               "settings": t.problem["settings"], **extra}
+    atomic_write(t.out / "tune.json", (json.dumps(jsonable(summary), indent=2, sort_keys=True,
+                                                  allow_nan=False) + "\n").encode())
+    return summary
 
 
 class _Task:
@@ -252,39 +303,39 @@ def _prepare(system, log):
         validate(system.copy())  # a copy: links resolved here would pin a linked gene
 
 
-def _record(genes, f, reason, state, config, system):
-    values = dict(genes)
-    values.update({"fitness": f, "reason": reason, "generations": state["generation"],
-                   "population": config["population"], "seed": config["seed"],
-                   "stop": system.stop, "coupling": system.coupling,
+def _record(t, best):
+    values = dict(best.genes)
+    values.update({"fitness": best.f, "reason": best.reason, "generations": best.state["generation"],
+                   "population": t.config["population"], "seed": t.config["seed"],
+                   "stop": t.system.stop, "coupling": t.system.coupling,
                    "bounds": " ".join(f"{n}={lo:g}:{hi:g}" for n, (lo, hi) in
-                                      zip(config["names"], config["bounds"])),
-                   "evaluations": state["evaluations"]})
+                                      zip(t.config["names"], t.config["bounds"])),
+                   "evaluations": best.state["evaluations"]})
     for key in ("start", "error"):
-        if key in system.settings:
-            values[key] = system.settings[key]
+        if key in t.system.settings:
+            values[key] = t.system.settings[key]
     return values
 
 
-def _write_gains(path, kind, trajectory, genes, f, reason, ev, state, config, system,
-                 accept_worse, log):
+def _write_gains(t, best, path, accept_worse):
     """Write the best gains into ``path`` unless the gains there are better on this problem
     (evaluated with the same evaluator); return what happened, for tune.json."""
     old = None
     if gains_path(path).exists():
-        table = section(load_gains(str(path)), kind, trajectory)
+        table = section(load_gains(str(path)), t.kind, t.trajectory)
         if table is not None:
-            old = numbers(table, config["names"], f"{path}: [{kind}]")
+            old = numbers(table, t.config["names"], f"{path}: [{t.kind}]")
+    f = best.f
     if old is not None:
-        old_f = ev([list(old.values())])[0][0]
+        old_f = t.ev([list(old.values())])[0][0]
         if old_f <= f and not accept_worse:
-            log(f"kept the gains in {relative(path)}: fitness {old_f:.6g} there vs {f:.6g} "
-                "found now (lower is better); --accept-worse writes the new ones")
+            t.log(f"kept the gains in {relative(path)}: fitness {old_f:.6g} there vs {f:.6g} "
+                  "found now (lower is better); --accept-worse writes the new ones")
             return {"written": False, "old_fitness": old_f, "new_fitness": f}
         if old_f <= f:
-            log(f"warning: writing gains worse than those in {relative(path)} (fitness "
-                f"{f:.6g} vs {old_f:.6g}), as --accept-worse asks")
-    merge_gains(path, kind, trajectory, _record(genes, f, reason, state, config, system))
+            t.log(f"warning: writing gains worse than those in {relative(path)} (fitness "
+                  f"{f:.6g} vs {old_f:.6g}), as --accept-worse asks")
+    merge_gains(path, t.kind, t.trajectory, _record(t, best))
     return {"written": True, "old_fitness": None if old is None else old_f, "new_fitness": f}
 
 
