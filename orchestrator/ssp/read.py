@@ -197,10 +197,28 @@ def read_system(path):
 
 def _read(ssd_path):
     root = _parse(ssd_path, "SSD", "SystemStructureDescription.xsd")
-    base = ssd_path.parent
     sysel = root.find("ssd:System", NS)
     label = root.get("name") or sysel.get("name") or ssd_path.stem
     system = System(components={}, connections=[], label=label)
+    base_step, master = _read_experiment(root, ssd_path, system)
+    declared, hints = _read_components(sysel, ssd_path, system)
+    _read_connections(sysel, system, declared)
+    _read_master(master, base_step, system)
+    for name, hint in hints.items():
+        k = round(hint / system.step)
+        if k < 1 or abs(k * system.step - hint) > 1e-9 * hint:
+            raise ConfigError(f"component {name}: StepSizeHint {hint:g} s is not a whole multiple "
+                              f"of the base step {system.step:g} s")
+        system.components[name].every = k
+    check_against_fmus(system, declared)
+    # the Figure 2 rule for inputs the SSD leaves unconnected (orchestrator.cosim.wiring)
+    system.feeders = tuple(n for n in FEEDERS if n in system.components)
+    return system
+
+
+def _read_experiment(root, ssd_path, system):
+    """The DefaultExperiment's stop time and fixed step into ``system``; returns the
+    FixedStepAlgorithm's base step (or None) and the agv:Master annotation (or None)."""
     exp = root.find("ssd:DefaultExperiment", NS)
     base_step = None  # the FixedStepAlgorithm's, if the SSD has one
     if exp is not None:
@@ -217,7 +235,13 @@ def _read(ssd_path):
         master = exp.find(f"ssd:Annotations/ssc:Annotation[@type='{AGV_TYPE}']/agv:Master", NS)
     else:
         master = None
+    return base_step, master
 
+
+def _read_components(sysel, ssd_path, system):
+    """The SSD's components into ``system``; returns their declared connectors
+    (``{component: {connector: (kind, type)}}``) and step-size hints."""
+    base = ssd_path.parent
     elements = sysel.find("ssd:Elements", NS)
     declared, hints = {}, {}
     for e in (elements if elements is not None else []):
@@ -251,7 +275,11 @@ def _read(ssd_path):
         system.components[name] = comp
     if not system.components:
         raise ConfigError(f"{ssd_path}: the system has no components")
+    return declared, hints
 
+
+def _read_connections(sysel, system, declared):
+    """The SSD's connections into ``system``, each checked against the declared connectors."""
     for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
         k = Connection(c.get("startElement"), c.get("startConnector"),
                        c.get("endElement"), c.get("endConnector"))
@@ -273,6 +301,10 @@ def _read(ssd_path):
                               f"{k.dst}.{k.dst_var} is {td})")
         system.connections.append(k)
 
+
+def _read_master(master, base_step, system):
+    """The agv:Master annotation (the run's label, step, coupling, loop breakers, monitor)
+    into ``system``; without one, only the loop breakers that name a component are kept."""
     if master is not None:
         # the run's own label: the SSD's names are identifiers made from it (export)
         system.label = master.get("label") or system.label
@@ -295,16 +327,6 @@ def _read(ssd_path):
                 raise ConfigError(f"agv:Master: monitorMax must be > 0, got {master.get('monitorMax')[:40]!r}")
     else:
         system.loop_breakers = tuple(n for n in system.loop_breakers if n in system.components)
-    for name, hint in hints.items():
-        k = round(hint / system.step)
-        if k < 1 or abs(k * system.step - hint) > 1e-9 * hint:
-            raise ConfigError(f"component {name}: StepSizeHint {hint:g} s is not a whole multiple "
-                              f"of the base step {system.step:g} s")
-        system.components[name].every = k
-    check_against_fmus(system, declared)
-    # the Figure 2 rule for inputs the SSD leaves unconnected (orchestrator.cosim.wiring)
-    system.feeders = tuple(n for n in FEEDERS if n in system.components)
-    return system
 
 
 def check_against_fmus(system, declared):
