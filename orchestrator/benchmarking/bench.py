@@ -241,7 +241,7 @@ def _run_worker(task, payload):
 
 # ---------------------------------------------------------------- report
 
-def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=False, every=10,
+def run_bench(*, quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=False, every=10,
               fmus="both", animation=False, json_path=None):
     """Measure and print every figure (``python -m orchestrator dev bench``); returns 0.
 
@@ -276,6 +276,24 @@ def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=Fal
             _write_json(json_path, fig)
         return 0
 
+    real = _report_real(repeat, every, floor_stop, fig)
+    if not quick:
+        pt = fig["process_s"] = process_time(repeat)
+        print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
+              f"[{mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
+    if fmus == "both":
+        bench_native.report(repeat, quick, fig, real["mae"], real["us"])
+    _report_floor(repeat, floor_stop, no_stock=quick or no_stock, us=real["us"], fig=fig)
+    _report_rss(floor_stop if quick else 40.0, None if quick or no_hour else hour, fig)
+    bench_animate.report(_run_worker, repeat, quick, fig)
+    if json_path:
+        _write_json(json_path, fig)
+    return 0
+
+
+def _report_real(repeat, every, floor_stop, fig):
+    """The real system's figures (C and Python loop, per FMU, multi-rate) into ``fig``;
+    returns the worker's answer with ``us`` (us/step of the C loop) added."""
     real = _run_worker("real", {"repeat": repeat, "every": every,
                                 "instrument_stop": floor_stop})
     loop, n = min(real["loop"]), real["n_steps"]
@@ -300,14 +318,12 @@ def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=Fal
     print(f"  outer loop every {every} ms ({', '.join(OUTER)}): loop {mr:.3f} s, "
           f"real-time factor {real['t_end'] / mr:.1f}, MAE {real['multirate_mae'] * 1e3:.4f} mm "
           f"({real['multirate_reason']})")
+    return dict(real, us=us)
 
-    if not quick:
-        pt = fig["process_s"] = process_time(repeat)
-        print(f"whole process 'run lemniscate --no-plot': {pt:.2f} s "
-              f"[{mark(pt <= TARGETS['process_s'])} <= {TARGETS['process_s']} s]")
-    if fmus == "both":
-        bench_native.report(repeat, quick, fig, real["mae"], us)
 
+def _report_floor(repeat, floor_stop, *, no_stock, us, fig):
+    """The FMI floor (trivial FMUs) against the master and the real system's ``us`` per step
+    into ``fig``; with pythonfmu's own get/set as well unless ``no_stock``."""
     paths = build_null_fmus(log=lambda m: print(m, file=sys.stderr))
     fl = _run_worker("floor", {"repeat": repeat, "stop": floor_stop,
                                "paths": {m: str(p) for m, p in paths.items()}})
@@ -325,7 +341,7 @@ def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=Fal
           f"(model, control law, outputs) is the {us - m_us:.1f} us/step above the master")
     print(f"  Python: raw ctypes calls from a Python loop {pf_us:.1f} us/step; our Python "
           f"loop {pm_us:.1f} us/step = {pm_us / pf_us:.2f} x that")
-    if not (quick or no_stock):
+    if not no_stock:
         sp = build_null_fmus(stock=True, log=lambda m: print(m, file=sys.stderr))
         st = _run_worker("floor", {"repeat": repeat, "stop": floor_stop, "python": False,
                                    "paths": {m: str(p) for m, p in sp.items()}})
@@ -333,21 +349,19 @@ def run_bench(quick=False, repeat=None, hour=3600.0, no_hour=False, no_stock=Fal
         print(f"  reference: floor from C with pythonfmu's own get_real/set_real "
               f"{fig['stock_floor_us']:.1f} us/step")
 
-    short = floor_stop if quick else 40.0
+
+def _report_rss(short, hour, fig):
+    """Peak RSS of a ``short`` run and, unless ``hour`` is None, of an ``hour`` s run, into ``fig``."""
     rss40 = _run_worker("rss", {"stop": short})
     fig.update(rss_short_stop_s=short, rss_short_mb=rss40["rss_peak_mb"])
     print(f"peak RSS, {short:g} s run (simulate, metrics, write): {rss40['rss_peak_mb']:.0f} MB "
           f"(after imports {rss40['rss_before_mb']:.0f} MB)")
-    if not (quick or no_hour):
+    if hour is not None:
         hr = _run_worker("rss", {"stop": hour})
         fig.update(rss_long_stop_s=hour, rss_long_mb=hr["rss_peak_mb"])
         print(f"peak RSS, {hour:g} s run ({hr['rows']} rows, CSV {hr['csv_mb']:.0f} MB, "
               f"loop {hr['loop']:.0f} s, write {hr['write_s']:.0f} s): {hr['rss_peak_mb']:.0f} MB "
               f"[{mark(hr['rss_peak_mb'] <= TARGETS['rss_mb'])} <= {TARGETS['rss_mb']:g} MB]")
-    bench_animate.report(_run_worker, repeat, quick, fig)
-    if json_path:
-        _write_json(json_path, fig)
-    return 0
 
 
 def _write_json(path, fig):
