@@ -130,7 +130,7 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                                 _pick("start", given, file_settings),
                                 _pick("error", given, file_settings),
                                 _pick("fmus", given, file_settings),
-                                _pick("sensor", given, file_settings))
+                                sensor=_pick("sensor", given, file_settings))
         label = sysm.label if scenario is None else _scenario_label(
             Path(scenario).stem, data, trajectory, given["controller"])
     settings = {name: _pick(name, given, file_settings) for name in OPTION

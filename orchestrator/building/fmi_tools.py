@@ -231,15 +231,20 @@ def _compare(fmu, times, rows, reference):
     return ""
 
 
-def _finish(tool, fmu, proc, counts, csv_path, expected_rows, reference):
+def _finish(tool, fmu, proc, counts, csv_path, *, expected_rows, reference):
+    """The :class:`ToolRun` of ``tool`` on ``fmu``: its process ``proc``, the ``counts`` it
+    reported (FMU problems, tool warnings, tool errors) and the CSV it wrote, compared with
+    the project's own run (``reference``) when it has ``expected_rows`` rows."""
     data = _read_capped(csv_path, CSV_CAP)
     times, rows, problem = _csv_table(data, _outputs(fmu))
     if proc.flooded:
         problem = f"it printed more than {OUTPUT_CAP} bytes (killed)"
     if not problem and len(rows) == expected_rows:
         problem = _compare(fmu, times, rows, reference)
-    return ToolRun(tool, fmu.name, proc.returncode, *counts, len(rows), expected_rows, data or b"",
-                   problem)
+    fmu_problems, tool_warnings, tool_errors = counts
+    return ToolRun(tool=tool, fmu=fmu.name, returncode=proc.returncode, fmu_problems=fmu_problems,
+                   tool_warnings=tool_warnings, tool_errors=tool_errors, rows=len(rows),
+                   expected_rows=expected_rows, csv=data or b"", problem=problem)
 
 
 def run_checker(checker, fmu, work, env, timeout=TIMEOUT, reference=None):
@@ -250,7 +255,7 @@ def run_checker(checker, fmu, work, env, timeout=TIMEOUT, reference=None):
     text = (_read_capped(log, LOG_CAP) or b"").decode(errors="replace")
     m = _SUMMARY.search(text)
     counts = tuple(map(int, m.groups())) if m else (-1, -1, -1)  # no summary: not passed
-    return _finish("checker", fmu, proc, counts, csv_path, CHECKER_ROWS, reference)
+    return _finish("checker", fmu, proc, counts, csv_path, expected_rows=CHECKER_ROWS, reference=reference)
 
 
 def run_fmusim(fmusim, fmu, work, env, timeout=TIMEOUT, reference=None):
@@ -262,7 +267,8 @@ def run_fmusim(fmusim, fmu, work, env, timeout=TIMEOUT, reference=None):
     text = _read_capped(log, LOG_CAP)
     logged = len(text.splitlines()) if text is not None else LOG_CAP  # a flood: not passed
     printed = len((proc.stdout + proc.stderr).splitlines())
-    return _finish("fmusim", fmu, proc, (logged + printed, 0, 0), csv_path, FMUSIM_ROWS, reference)
+    return _finish("fmusim", fmu, proc, (logged + printed, 0, 0), csv_path, expected_rows=FMUSIM_ROWS,
+                   reference=reference)
 
 
 @dataclass(frozen=True)

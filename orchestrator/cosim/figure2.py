@@ -92,7 +92,7 @@ DEFAULT_ERROR = OPTION["error"].default
 
 
 def figure2_system(trajectory, controller="lpc", fmu_dir=FMU_DIR, start=DEFAULT_START,
-                   error=DEFAULT_ERROR, fmus=OPTION["fmus"].default, sensor=False):
+                   error=DEFAULT_ERROR, fmus=OPTION["fmus"].default, *, sensor=False):
     """The paper's Figure 2 for ``trajectory`` and ``controller``, the plant starting as
     the reading ``start`` (a key of ``START_POSES``) says, the track-loss test on the
     error definition ``error`` (``tracking`` or ``guidance``).

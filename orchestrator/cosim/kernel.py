@@ -193,8 +193,8 @@ def component(*, comp, set_, step_, get_, in_vr, nin, in_ptr, gather, in_buf, ou
     pointers (or arrays) to its input and output values, and ``gather`` (a numpy intp index
     array, or None when the inputs are read at ``in_ptr`` directly)."""
     uint_p, double_p = POINTER(c_uint), POINTER(c_double)
-    return Component(comp, address(set_), address(step_), address(get_),
-                     ctypes.cast(in_vr, uint_p), nin, ctypes.cast(in_ptr, double_p),
-                     None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
-                     ctypes.cast(in_buf, double_p), ctypes.cast(out_vr, uint_p), nout,
-                     ctypes.cast(out_ptr, double_p), h_i, every)
+    return Component(comp=comp, set=address(set_), step=address(step_), get=address(get_),
+                     in_vr=ctypes.cast(in_vr, uint_p), nin=nin, in_ptr=ctypes.cast(in_ptr, double_p),
+                     gather=None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
+                     in_buf=ctypes.cast(in_buf, double_p), out_vr=ctypes.cast(out_vr, uint_p), nout=nout,
+                     out_ptr=ctypes.cast(out_ptr, double_p), h_i=h_i, every=every)

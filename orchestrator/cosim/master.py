@@ -100,7 +100,7 @@ LOOPS = ("auto", "c", "python")
 
 
 def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROWS,
-             instrument=False, loop="auto", stop=None, warm=False):
+             instrument=False, *, loop="auto", stop=None, warm=False):
     """Run ``system``; return a RunResult. Raises ConfigError before any step.
 
     ``lock`` (a context-manager factory) is held while the FMU files are read,
@@ -139,8 +139,9 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     own = stop is None
     stop = StopFlag() if own else stop
     with deferred_signals(stop):  # never raise KeyboardInterrupt inside an FMU call
-        result = _simulate(system, progress, record, lock, chunk_rows, instrument, slaves,
-                           stop, lib, _warm.pool() if warm else None)
+        result = _simulate(system, _Options(progress=progress, record=record, lock=lock,
+                                            chunk_rows=chunk_rows, instrument=instrument, stop=stop,
+                                            lib=lib, pool=_warm.pool() if warm else None), slaves)
     if own and stop[0] is True and result.reason != "interrupted":
         # a signal after the last step (while the instances were freed): never swallowed;
         # a caller that passes its own flag (the CLI) decides itself
@@ -177,7 +178,24 @@ class Layout:
         return len(self.columns) - 1
 
 
-def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, lib, pool):
+@dataclass
+class _Options:
+    """How :func:`simulate` runs a system: its arguments as checked, the stop flag, the C
+    kernel (``lib``, None for the Python loop) and the warm pool (None for a cold run)."""
+    progress: object
+    record: bool
+    lock: object
+    chunk_rows: int
+    instrument: bool
+    stop: object
+    lib: object
+    pool: object
+
+
+def _simulate(system, run, slaves):
+    """Load, initialise and step ``system`` as ``run`` (:class:`_Options`) says, the
+    instances in ``slaves`` (freed by the caller; a pooled one is handed back here)."""
+    lock, pool, stop, instrument = run.lock, run.pool, run.stop, run.instrument
     try:
         with (lock() if lock else contextlib.nullcontext()):
             files = validate(system)
@@ -199,13 +217,14 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
                            monitor=tuple(system.monitor), wiring=wiring(system, files))
         if stop[0]:  # a signal during loading or initialisation
             raise KeyboardInterrupt
-        result.loop = "c" if lib is not None else "python"
+        result.loop = "c" if run.lib is not None else "python"
         spent = np.zeros(len(order)) if instrument else None  # the kernel times each component
-        ctx = context(system, files, slaves, y, layout, result, stop, chunk_rows,
-                       None if instrument else progress, record and not instrument, spent)
+        ctx = context(system, files, slaves, y, layout, result=result, stop=stop,
+                      chunk_rows=run.chunk_rows, progress=None if instrument else run.progress,
+                      record=run.record and not instrument, spent=spent)
         if ctx.progress is not None:  # every FMU initialised, no step taken yet
             ctx.progress(0, ctx.n_steps)
-        run_loop(ctx, lib)
+        run_loop(ctx, run.lib)
         if instrument:
             result.component_times = dict(zip(order, spent.tolist()))
         return result

@@ -83,12 +83,13 @@ def _plan(system, files, slaves, y, y_prev, layout):
         else:
             gather, in_ptr = source.take, _ptr(in_buf)
         outs = layout.outputs[name]
-        plan.append(Entry(s.fmu.component, *s.fast_calls(),
-                          _vrs([f.variables[c.dst_var].valueReference for c in conns]),
-                          len(conns), in_ptr, gather, idx, in_buf,
-                          _vrs([v.valueReference for v in outs]), len(outs),
-                          _ptr(y, layout.offsets[name]),
-                          system.components[name].every * system.step, s))
+        set_, step_, get_ = s.fast_calls()
+        plan.append(Entry(comp=s.fmu.component, set=set_, step=step_, get=get_,
+                          in_vr=_vrs([f.variables[c.dst_var].valueReference for c in conns]),
+                          nin=len(conns), in_ptr=in_ptr, gather=gather, idx=idx, in_buf=in_buf,
+                          out_vr=_vrs([v.valueReference for v in outs]), nout=len(outs),
+                          out_ptr=_ptr(y, layout.offsets[name]),
+                          h_i=system.components[name].every * system.step, slave=s))
     return plan
 
 
@@ -144,8 +145,10 @@ class Loop:
     rows: int = 0
 
 
-def context(system, files, slaves, y, layout, result, stop, chunk_rows, progress, record,
-             spent):
+def context(system, files, slaves, y, layout, *, result, stop, chunk_rows, progress, record,
+            spent):
+    """The :class:`Loop` of one run: the plan of ``system``'s components (``files``,
+    ``slaves``) over the outputs ``y`` laid out as ``layout``, writing into ``result``."""
     n_steps = round(system.stop / system.step)
     y_prev = y.copy()
     mon_comp, mon_var, e_max = system.monitor

@@ -317,7 +317,7 @@ class Rendered:
                 f"{self.render_s:.1f} s")
 
 
-def render(tracks, out, fps=FPS, speed=SPEED, start=None, stop=None, follow=None,
+def render(tracks, out, *, fps=FPS, speed=SPEED, start=None, stop=None, follow=None,
            layout="overlay", dpi=80, title=None):
     """Draw ``tracks`` (:class:`Track`) into movie ``out`` (``.gif``, ``.mp4``, ``.html``);
     return :class:`Rendered`. Parameters as :func:`animate`."""
@@ -335,7 +335,7 @@ def render(tracks, out, fps=FPS, speed=SPEED, start=None, stop=None, follow=None
     return Rendered(out, n, plan.fps, n / plan.fps, time.perf_counter() - t0, out.stat().st_size)
 
 
-def check_options(out, fps=FPS, speed=SPEED, start=None, stop=None, follow=None,
+def check_options(out, *, fps=FPS, speed=SPEED, start=None, stop=None, follow=None,
                   layout="overlay", option="--out"):
     """ConfigError unless the options of :func:`animate` can be honoured (before anything is
     read, simulated or written; ``start``/``stop`` against the recorded time come later)."""

@@ -176,7 +176,7 @@ def run_record(result, metrics, command=None, errors=None, settings=None, *, lat
     return jsonable(rec)
 
 
-def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, settings=None, *,
+def write_run(out_dir, result, metrics, plot=True, command=None, errors=None, *, settings=None,
               late=None):
     """Write the run into ``out_dir`` atomically; return the path."""
     with atomic_dir(out_dir, "run") as tmp:

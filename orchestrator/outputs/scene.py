@@ -22,11 +22,13 @@ LINE_PX = 14  # pixels per status line at the top
 CAMERA_TRAIL = 2.0  # [s] of the controlled point's recent path in the camera panel
 
 
-def vehicle_lines(x_h, y_h, phi_h, x_b, y_b, phi_b, g):
-    """The line data [m] of one pose with geometry ``g``: ``axle`` (2 points, track L_h,
+def vehicle_lines(drive, body, g):
+    """The line data [m] of one pose, ``drive`` = ``(x_h, y_h, phi_h)`` of the drive unit and
+    ``body`` = ``(x_b, y_b, phi_b)`` of the body, with geometry ``g``: ``axle`` (2 points, track L_h,
     centred on the drive unit), ``wheels`` (the two drive wheels, 2 R_h long along phi_h,
     NaN-separated), ``body`` (rear axle to hitch: L_b along phi_b), ``rear_axle`` and
     ``rear_wheels`` (the body's, track L_h, wheels 2 R_b). Each value is ``(xs, ys)``."""
+    (x_h, y_h, phi_h), (x_b, y_b, phi_b) = drive, body
     ch, sh, cb, sb = np.cos(phi_h), np.sin(phi_h), np.cos(phi_b), np.sin(phi_b)
     half = g.L_h / 2
 
@@ -195,8 +197,8 @@ class Scene:
         for j, tr in enumerate(self.tracks):
             i = int(self.plan.rows[j][k])
             c = tr.columns
-            lines = vehicle_lines(c["plant.x_h"][i], c["plant.y_h"][i], c["plant.phi_h"][i],
-                                  c["plant.x_b"][i], c["plant.y_b"][i], c["plant.phi_b"][i],
+            lines = vehicle_lines((c["plant.x_h"][i], c["plant.y_h"][i], c["plant.phi_h"][i]),
+                                  (c["plant.x_b"][i], c["plant.y_b"][i], c["plant.phi_b"][i]),
                                   tr.geometry)
             v = self.vehicles[j]
             v["body"].set_data(*lines["body"])

@@ -241,7 +241,7 @@ def total_runs(curves, seeds, tune_ga=TUNE_GA):
 
 
 def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, scheduler=None,
-                security=None, out=None, progress=True, fmus="native", tune_ga=None):
+                security=None, out=None, *, progress=True, fmus="native", tune_ga=None):
     """Run the realism study and write ``out`` (default ``results/realism``); return the
     meta dict.
 
@@ -278,7 +278,7 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
     from tqdm import tqdm
 
     from orchestrator.building import build as fmu_build
-    from orchestrator.files import check_output_dir, private_temporary
+    from orchestrator.files import check_output_dir
     from orchestrator.reports.studies_partial import keeping_finished, partial_dir
     from orchestrator.outputs.results import versions
     from orchestrator.tuning.evaluators import check_scheduler
@@ -300,7 +300,7 @@ def run_realism(curves=tuple(TRAJECTORIES), seeds=DEFAULT_SEEDS, workers=None, s
     rows, retuned = {}, {}  # filled in place: an interruption keeps what finished
     with keeping_finished(out, partial, rows, total,
                           realism_command(curves, seeds, fmus, out)) as keeper:
-        _run(curves, seed_list, ctx, rows, retuned, bar, private_temporary)
+        _run(curves, seed_list, ctx, rows, retuned, bar)
         meta = _meta(curves, seed_list, fmus, retuned, t0, tune_ga)
         keeper.write(write_outputs, out, rows, meta)
     return meta
@@ -319,8 +319,9 @@ def realism_command(curves, seeds, fmus, out):
     return rerun_command(args, out, REALISM_DIR)
 
 
-def _run(curves, seeds, ctx, rows, retuned, bar, private_temporary):
+def _run(curves, seeds, ctx, rows, retuned, bar):
     """The study's runs on one cluster (or in this process), the bar closed at the end."""
+    from orchestrator.files import private_temporary
     cluster = None
     try:
         if ctx["workers"] != 0 or ctx["scheduler"]:  # one cluster for every run (not the GA's)

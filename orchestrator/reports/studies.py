@@ -89,7 +89,7 @@ def coupling_study(curves, options, progress, rows=None):
     return rows
 
 
-def friction_study(curves, options, samples, seed, workers, scheduler, progress, security=None,
+def friction_study(curves, options, samples, seed, *, workers, scheduler, progress, security=None,
                    rows=None):
     from orchestrator.config import make_system
     from orchestrator.defaults import ERRORS
@@ -132,7 +132,7 @@ def studies_command(curves, studies, samples, seed, options, out):
 
 
 def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAMPLES,
-                seed=DEFAULT_SEED, workers=None, scheduler=None, security=None, out=None,
+                seed=DEFAULT_SEED, workers=None, scheduler=None, *, security=None, out=None,
                 progress=True, **options):
     """Run the studies and write ``out`` (default ``results/studies``); return the meta dict.
 
@@ -198,8 +198,8 @@ def run_studies(curves=tuple(TRAJECTORIES), studies=STUDIES, samples=DEFAULT_SAM
             if "coupling" in studies:
                 coupling_study(curves, options, bar.update, rows=coupling_rows)
             if "friction" in studies:
-                friction_study(curves, options, samples, seed, workers, scheduler, bar.update,
-                               security, rows=friction_rows)
+                friction_study(curves, options, samples, seed, workers=workers, scheduler=scheduler,
+                               progress=bar.update, security=security, rows=friction_rows)
         finally:
             bar.close()
         meta = {"curves": list(curves), "samples": samples, "seed": seed,

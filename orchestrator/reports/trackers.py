@@ -125,7 +125,7 @@ def _check(add, tune, seeds):
     return seeds
 
 
-def _tune_yours(curves, add, tune, fmus, gains, scenario, workers, log):
+def _tune_yours(curves, add, tune, *, fmus, gains, scenario, workers, log):
     """``{curve: {label: {gain: (value, bounds)}}}``: the user's trackers tuned per curve by
     fitness (44) with the GA's default budget (the built-in rows' budget)."""
     out = {c: {} for c in curves}
@@ -158,7 +158,7 @@ def _mean(dicts):
 
 
 def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tuned",
-                 log=print, add=None, tune=None, scenario=None, seeds=None, workers=None):
+                 log=print, add=None, *, tune=None, scenario=None, seeds=None, workers=None):
     """Run every controller on every curve, write ``out`` (default ``results/trackers``);
     return the rows (one per curve and controller).
 
@@ -174,7 +174,8 @@ def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tun
     out = TRACKERS_DIR if out is None else out
     check_output_dir(out)
     t0 = time.perf_counter()
-    tuned_yours = _tune_yours(curves, add, tune, fmus, gains, scenario, workers, log)
+    tuned_yours = _tune_yours(curves, add, tune, fmus=fmus, gains=gains, scenario=scenario,
+                              workers=workers, log=log)
     rows, paths = [], {}
     for curve in curves:
         for key, kw, tuned in _entries(curve, gains, add, tuned_yours[curve]):
@@ -207,7 +208,7 @@ def run_trackers(curves=tuple(TRAJECTORIES), out=None, fmus="native", gains="tun
     with atomic_dir(out) as tmp:
         (tmp / "trackers.csv").write_text(_csv(rows))
         (tmp / "TRACKERS.md").write_text(markdown(rows, curves, gains, fmus, wall, versions(),
-                                                  scenario, seeds))
+                                                  scenario=scenario, seeds=seeds))
         _plot(paths, curves, tmp / "trackers_paths.png", list(dict.fromkeys(r["controller"] for r in rows)))
     return rows
 
@@ -258,7 +259,7 @@ def _gains_text(r):
     return ", ".join(f"{k} {v:.4g}" + (" †" if k in r["at_bound"] else "") for k, v in r["gains"].items())
 
 
-def markdown(rows, curves, gains, fmus, wall, versions, scenario=None, seeds=None):
+def markdown(rows, curves, gains, fmus, wall, versions, *, scenario=None, seeds=None):
     """TRACKERS.md: Table 3 with every controller and its computed verdicts."""
     keys = list(dict.fromkeys(r["controller"] for r in rows))
     L = ["# Table 3 with every controller", "",
