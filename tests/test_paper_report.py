@@ -10,6 +10,7 @@ import pytest
 from orchestrator.reports.paper import claims as paper_claims
 from orchestrator.reports.paper import readings as paper_readings
 from orchestrator.reports.paper import report as paper_report
+from orchestrator.reports.paper import sections as paper_sections
 from orchestrator.reports import studies_report
 
 
@@ -203,7 +204,7 @@ def test_disagreement_sentence_counts_the_cells():
         row[f"{m}_lpc_cm"], row[f"{m}_lpc_paper_cm"] = 2.0, 2.0
         row[f"{m}_pid_cm"], row[f"{m}_pid_paper_cm"] = 0.1, 1.0
     row["MAX_lpc_cm"] = 8.0  # ratio 4: outside a factor 2
-    text = paper_report.disagreement_sentence([row])
+    text = paper_sections.disagreement_sentence([row])
     assert text.startswith("Of the paper's 8 Table-3 cells, 3 are within a factor 2")
     assert "4 are larger than this reproduction's" in text
     assert "from 0.1 (circle PID" in text and "to 4 (circle LPC MAX)" in text

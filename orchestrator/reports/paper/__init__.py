@@ -3,8 +3,9 @@
 Owns :mod:`.run` (:func:`~orchestrator.reports.paper.run.run_paper`) and :mod:`.jobs` (the
 runs), :mod:`.claims` (the rules and their named thresholds), :mod:`.verdicts` (each claim as
 data), :mod:`.readings`, :mod:`.gains` (the results against the unpublished K and K_gamma),
-:mod:`.report` and :mod:`.figures` (their text and figures, verdicts computed from the
-numbers) and :mod:`.animations` (one LPC-vs-PID GIF per curve).
+:mod:`.report` (with the sections of REPORT.md in :mod:`.sections`) and :mod:`.figures`
+(their text and figures, verdicts computed from the numbers) and :mod:`.animations` (one
+LPC-vs-PID GIF per curve).
 
 May import: what :mod:`orchestrator.reports` may import. ``orchestrator.reports.paper.run_paper``
 names :func:`~orchestrator.reports.paper.run.run_paper` (loaded on first use).
