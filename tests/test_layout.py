@@ -128,13 +128,110 @@ def test_a_cycle_through_a_function_level_import_is_seen(tmp_path):
 
 
 def test_sizes():
-    """No folder holds more than 15 modules and no module exceeds 500 lines (a long module
-    says why in its docstring; none needs to today)."""
-    for folder in [PACKAGE, *[d for d in PACKAGE.iterdir() if (d / "__init__.py").exists()]]:
-        count = len([p for p in folder.glob("*.py") if p.name != "__init__.py"])
-        assert count <= 15, f"{folder.name}/ holds {count} modules"
+    """No module exceeds 500 lines (a long module says why in its docstring; none needs to
+    today)."""
     long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > 500}
     assert not long, f"modules over 500 lines: {long}"
+
+
+# Calls that cannot name their arguments: ctypes foreign functions take positional ones only.
+POSITIONAL_CALLS = {("orchestrator/cosim/stepping.py", "run"): "lib.agv_run, the C kernel's entry point"}
+
+
+def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules=15,
+                  allowed_calls=POSITIONAL_CALLS):
+    """Every breach of the size rules (issue #31) under the folders ``roots``, one line each.
+
+    - a function (or method) over ``max_lines`` lines, decorators excluded;
+    - a signature with more than ``max_positional`` positional parameters (``self`` and
+      ``cls`` not counted; what follows ``*`` or ``*args`` is keyword-only);
+    - a call passing more than ``max_positional`` positional arguments (a ``*iterable``
+      counts as one), unless ``allowed_calls`` names it (``(path, callee)`` -> reason);
+    - a folder holding more than ``max_modules`` modules (``*.py``, ``__init__.py`` included).
+
+    Paths in the messages (and in ``allowed_calls``) are relative to ``base`` (default: the
+    parent of the first root).
+    """
+    roots = [Path(r) for r in roots]
+    base = Path(base) if base is not None else roots[0].parent
+    problems = []
+    for root in roots:
+        for folder in sorted({root, *(d for d in root.rglob("*") if d.is_dir())}):
+            if "__pycache__" in folder.parts or "_project" in folder.parts:
+                continue
+            count = len(list(folder.glob("*.py")))
+            if count > max_modules:
+                problems.append(f"{folder.relative_to(base)}/: {count} modules (at most {max_modules})")
+        for path in sorted(root.rglob("*.py")):
+            if "_project" in path.parts:
+                continue
+            where = path.relative_to(base).as_posix()
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    lines = node.end_lineno - node.lineno + 1
+                    if lines > max_lines:
+                        problems.append(f"{where}:{node.lineno}: {node.name} is {lines} lines "
+                                        f"(at most {max_lines})")
+                    names = [a.arg for a in node.args.posonlyargs + node.args.args]
+                    if names and names[0] in ("self", "cls"):
+                        names = names[1:]
+                    if len(names) > max_positional:
+                        problems.append(f"{where}:{node.lineno}: {node.name} has {len(names)} "
+                                        f"positional parameters (at most {max_positional}: make "
+                                        f"the rest keyword-only, or pass one object)")
+                elif isinstance(node, ast.Call) and len(node.args) > max_positional:
+                    callee = ast.unparse(node.func)
+                    if (where, callee) not in allowed_calls:
+                        problems.append(f"{where}:{node.lineno}: {callee}(...) passes "
+                                        f"{len(node.args)} positional arguments (at most "
+                                        f"{max_positional})")
+    return problems
+
+
+def test_functions_signatures_calls_and_folders_are_small():
+    """Issue #31: no function over 100 lines, no signature with more than 6 positional
+    parameters, no call with more than 6 positional arguments, no folder with more than 15
+    modules, in orchestrator/ (config.make_system aside until its split lands)."""
+    problems = [p for p in size_problems([PACKAGE])
+                if not p.startswith("orchestrator/config.py:") or " lines " not in p]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_size_check_sees_each_breach(tmp_path):
+    """The check itself, on a package made to break each rule once (and keep to it once)."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    lines = [f"    x{i} = {i}\n" for i in range(100)]
+    (pkg / "long.py").write_text(f"@decorated\ndef long():\n{''.join(lines)}    return x0\n\n\n"
+                                 f"def at_most():\n{''.join(lines[:99])}")
+    (pkg / "params.py").write_text(
+        "def seven(a, b, c, d, e, f, g):\n    pass\n\n\n"
+        "def six_and_keywords(a, b, c, d, e, f, *, g, h):\n    pass\n\n\n"
+        "class K:\n    def method(self, a, b, c, d, e, f):\n        pass\n")
+    (pkg / "calls.py").write_text("f(1, 2, 3, 4, 5, 6, 7)\nf(1, 2, 3, 4, 5, 6, g=7)\n"
+                                  "lib.run(1, 2, 3, 4, 5, 6, 7)\n")
+    many = pkg / "many"
+    many.mkdir()
+    for i in range(16):
+        (many / f"m{i}.py").write_text("")
+    found = size_problems([pkg], allowed_calls={("pkg/calls.py", "lib.run"): "a C function"})
+    assert len(found) == 4, found
+    text = "\n".join(found)
+    assert "pkg/many/: 16 modules" in text
+    assert "pkg/long.py:2: long is 102 lines" in text  # def, 100 lines, return; at_most: 100
+    assert "pkg/params.py:1: seven has 7 positional parameters" in text  # not K.method (self)
+    assert "pkg/calls.py:1: f(...) passes 7 positional arguments" in text  # not lib.run (allowed)
+    (many / "m15.py").unlink()
+    assert len(size_problems([pkg], allowed_calls={})) == 4  # 15 modules: fine; lib.run: not
+
+
+def test_every_package_goes_into_the_wheel():
+    """Each package folder of orchestrator/ is in pyproject's [tool.setuptools] packages, or
+    a wheel would lack it (a folder moved into a subpackage must be added there)."""
+    import tomllib
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {module_name(p) for p in PACKAGE.rglob("__init__.py") if "_project" not in p.parts}
+    assert folders <= listed, f"not in pyproject's packages: {sorted(folders - listed)}"
 
 
 def test_every_folder_says_what_it_owns_and_may_import():
