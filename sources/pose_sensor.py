@@ -48,10 +48,8 @@ class PoseSensor(Fmi2Slave):
         self._law = None
 
     def exit_initialization_mode(self):
-        self._law = Law(SensorParams(float(self.sigma_xy), float(self.sigma_phi),
-                                     float(self.T_s), int(self.seed), float(self.sigma_gm_xy),
-                                     float(self.tau_xy), float(self.sigma_gm_phi),
-                                     float(self.tau_phi)))
+        self._law = Law(SensorParams(**{name: kind(getattr(self, name)) for name, kind in
+                                        SensorParams.__annotations__.items()}))
 
     def do_step(self, current_time, step_size):
         self.x_m, self.y_m, self.phi_m = self._law.step(self.x, self.y, self.phi, step_size)

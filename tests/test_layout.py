@@ -191,9 +191,8 @@ def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules
 def test_functions_signatures_calls_and_folders_are_small():
     """Issue #31: no function over 100 lines, no signature with more than 6 positional
     parameters, no call with more than 6 positional arguments, no folder with more than 15
-    modules, in orchestrator/ (config.make_system aside until its split lands)."""
-    problems = [p for p in size_problems([PACKAGE])
-                if not p.startswith("orchestrator/config.py:") or " lines " not in p]
+    modules, in orchestrator/ and sources/ (the FMUs and their laws)."""
+    problems = size_problems([PACKAGE, PACKAGE.parent / "sources"])
     assert not problems, "\n".join(problems)
 
 
