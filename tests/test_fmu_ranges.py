@@ -1,8 +1,9 @@
 """Declared min/max are the ranges the FMUs enforce (issue #19, point 6), both sets.
 
 The declaration comes from each parameter's Var row (agv_laws.interface; every bound of every
-row, both twins: tests/test_var_bounds.py); here the second route: every start value lies inside its declared range, and a value outside it
-(one below min, one above max) is refused at initialisation by the FMU itself.
+row, both twins: tests/test_var_bounds.py); here the second route: every start value lies
+inside its declared range, and a value outside it (one below min, one above max) is refused
+at initialisation by the FMU itself.
 """
 
 import pytest
