@@ -189,12 +189,7 @@ def _probes(v):
 # nearest double above 0 the Python planner raises at initialisation (fmi2Fatal: a_lem
 # "float division by zero", omega_v "cannot convert float NaN to integer"), its C twin
 # accepts and computes with inf/NaN; a_cir, a_eli, b_eli are not reached with curve = 3
-KNOWN_DIVERGENT = {("TrajectoryPlanner.fmu", "a_lem"), ("TrajectoryPlanner.fmu", "omega_v")}
-
-
-@pytest.mark.parametrize("fmu, name", [
-    pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason="the twins differ at 5e-324"))
-    if c in KNOWN_DIVERGENT else c for c in CASES if _probes(_row(*c))])
+@pytest.mark.parametrize("fmu, name", [c for c in CASES if _probes(_row(*c))])
 def test_both_twins_refuse_just_outside_and_accept_just_inside(fmu_dir, fmu, name):
     v = _row(fmu, name)
     integer = isinstance(v.start, int)

@@ -54,6 +54,13 @@ A_LEM = 1.6  # [m] lemniscate size (41)-(42); starts at x = sqrt(2)*a_lem
 V_AMP = 1.0  # [m/s] amplitude of v_refd = V_amp*|sin(omega_v t)|, section 6
 OMEGA_V = 2.0 * 3.141592653589793 / 10.0  # [rad/s] speed-profile frequency  # not in paper
 CURVES = {1: "circle", 2: "ellipse", 3: "lemniscate"}
+# the smallest sizes and speed-profile frequency the planner takes: a curve of a micrometre is
+# below any AGV's positioning, a profile of 1e-6 rad/s has a period of 72 days; below them the
+# laws lose every digit (the lemniscate's k c / d underflows to 0/0 at a = 5e-324, V_amp /
+# omega_v overflows to inf * 0 = nan in the closed-form arc length) and the two twins would
+# fail differently  # not in paper
+MIN_SIZE = 1e-6  # [m] a_cir, a_eli, b_eli, a_lem
+MIN_OMEGA_V = 1e-6  # [rad/s] omega_v
 
 # Lyapunov controller (22)-(26)
 LPC_K = 1.5  # [1/s] gain k of K = k*I in (26); the paper prefers k > 1
