@@ -171,6 +171,7 @@ print("ok")
 """
 
 
+@pytest.mark.subprocess
 def test_one_added_row_is_a_setting_everywhere(tmp_path):
     """The row hF's FMI 3.0 work adds (``fmi`` = 2 or 3), added to the source of
     orchestrator/defaults.py and nowhere else: an option of ``run``, a keyword and a scenario
