@@ -10,7 +10,7 @@ master does), the connections as indices into the output array, the coupling, mu
 ``every``, the track-loss monitor. The C host then makes the same FMI calls in the same order as the
 master, so a run of native FMUs gives the master's numbers (tests/test_system_host.py).
 
-    python -m orchestrator.plan lemniscate --native --out my_plan
+    python -m orchestrator.plan lemniscate --fmus native --out my_plan
     sources/c/hosts/agv_system_host my_plan/plan.txt my_plan/timeseries.csv
 """
 
@@ -92,27 +92,21 @@ def write_plan(system, out_dir):
 
 
 def main(argv=None):
+    """``python -m orchestrator.plan``: the options of ``run`` (one per run setting, from
+    :data:`orchestrator.defaults.OPTIONS`, and ``--set``, ``--replace``, ``--scenario``,
+    ``--every``), ``--out``; ``--native`` is kept as an alias of ``--fmus native``."""
+    from orchestrator.commands.options import add_system_options, system_options
     from orchestrator.config import make_system
-    from orchestrator.cosim.system import COUPLINGS, NATIVE_TWINS, TRAJECTORIES
-    from orchestrator.cosim.figure2 import CONTROLLERS
-    from orchestrator.defaults import OPTION
     p = argparse.ArgumentParser(prog="python -m orchestrator.plan",
-                                description="Write a Figure 2 system as a plan for "
+                                description="Write a system as a plan for "
                                             "sources/c/hosts/agv_system_host.c")
-    p.add_argument("trajectory", choices=list(TRAJECTORIES))
-    p.add_argument("--controller", choices=list(CONTROLLERS), default=OPTION["controller"].default)
-    p.add_argument("--coupling", choices=list(COUPLINGS), default=OPTION["coupling"].default)
-    p.add_argument("--stop", type=float, default=OPTION["stop"].default)
-    p.add_argument("--native", action="store_true", help="the native (C) twin of every FMU")
+    add_system_options(p)
+    p.add_argument("--native", dest="fmus", action="store_const", const="native",
+                   help=argparse.SUPPRESS)
     p.add_argument("--out", required=True, help="output folder (plan.txt, fmus/)")
     args = p.parse_args(argv)
     try:
-        system = make_system(args.trajectory, controller=args.controller,
-                             coupling=args.coupling, stop=args.stop)
-        if args.native:
-            for c in system.components.values():
-                c.fmu = str(Path(c.fmu).with_name(NATIVE_TWINS[Path(c.fmu).name]))
-        print(write_plan(system, args.out))
+        print(write_plan(make_system(args.trajectory, **system_options(args)), args.out))
     except (AgvCosimError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

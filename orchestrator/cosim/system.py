@@ -32,10 +32,9 @@ from dataclasses import dataclass, field
 from orchestrator.cosim.binaries import check_module_clashes
 from orchestrator.cosim.fmi import FmuFile
 from orchestrator.cosim.fmu_store import check_installed
-from orchestrator.cosim.values import (INT_RANGE, TRAJECTORIES, check_value,  # noqa: F401  (API)
-                                       positive_finite)
+from orchestrator.cosim.values import INT_RANGE, TRAJECTORIES, check_value  # noqa: F401  (API)
 from orchestrator.cosim.wiring import Connection, applied_links, wire
-from orchestrator.defaults import OPTION
+from orchestrator.defaults import OPTION, check_setting
 from orchestrator.errors import ConfigError, FmuFileError
 
 # Each Python FMU's native (C) twin: same interface, same numbers (orchestrator.building.build_c)
@@ -237,8 +236,10 @@ def start_values(system, files, first):
 
 
 def _check_steps(system):
-    system.step = positive_finite("step", system.step)
-    system.stop = positive_finite("stop time", system.stop)
+    # the same checks as make_system's, from the settings' rows (a System may come from an SSD
+    # or be built by hand)
+    system.step = check_setting("step", system.step)
+    system.stop = check_setting("stop", system.stop)
     ratio = system.stop / system.step
     if not ratio < 10**9 + 1:  # also an overflow to inf (stop 1e308, step 1e-3)
         raise ConfigError(f"stop time {system.stop:g} s in steps of {system.step:g} s is "
@@ -258,9 +259,8 @@ def _check_steps(system):
                               f"({comp.every * system.step:g} s) does not divide the run of {n} "
                               f"steps ({system.stop:g} s)")
     if system.step_timeout is not None:
-        system.step_timeout = positive_finite("step timeout", system.step_timeout)
-    if system.coupling not in COUPLINGS:
-        raise ConfigError(f"unknown coupling {system.coupling!r}; allowed: {', '.join(COUPLINGS)}")
+        system.step_timeout = check_setting("step_timeout", system.step_timeout)
+    check_setting("coupling", system.coupling)
 
 
 def _check_connections(system, files):

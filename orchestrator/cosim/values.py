@@ -12,19 +12,6 @@ TRAJECTORIES = {"circle": 1, "ellipse": 2, "lemniscate": 3}  # planner.curve (co
 INT_RANGE = (-2**31, 2**31 - 1)  # fmi2Integer is a 32-bit int
 
 
-def positive_finite(name, value):
-    """``value`` as a float, or ConfigError unless it is finite and > 0."""
-    if isinstance(value, bool):
-        raise ConfigError(f"{name} must be a number > 0, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number > 0, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
-    return x
-
-
 def check_value(comp, var, variable, value):
     """Check a parameter value against the variable's type; return the value to set."""
     where = f"{comp}.{var}"
