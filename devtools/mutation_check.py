@@ -39,18 +39,18 @@ class Target:
     tests: tuple
 
 
-LAW_TESTS = ("tests/test_plant_laws.py",)
+LAW_TESTS = ("tests/laws/test_plant_laws.py",)
 TARGETS = (
     Target("plant", "sources/agv_laws/plant.py",
            ("sgn", "derivatives", "rk4_step", "clamp_steering", "advance", "constants",
             "_STAGE", "_STATE", "_UPDATE", "_FAST", "fast_source"), LAW_TESTS),
     Target("control", "sources/agv_laws/control.py",
            ("tracking_errors", "controlled_point", "lpc", "lpc_step", "inverse_kinematics"),
-           ("tests/test_control_laws.py",)),
+           ("tests/laws/test_control_laws.py",)),
     Target("tricycle", "sources/agv_laws/tricycle.py",
            ("body_point", "jacobian", "jacobian_inverse", "tricycle_lpc", "drive_speed",
             "steering_reference", "steering_rate", "tricycle_step"),
-           tuple(f"tests/test_tricycle.py::test_{t}" for t in (
+           tuple(f"tests/laws/test_tricycle.py::test_{t}" for t in (
                "jacobian_29_times_its_inverse_is_the_identity", "30_hand_worked_heading_zero",
                "30_hand_worked_quarter_turn",
                "30_realised_gives_the_commanded_point_velocity_and_31_form_1_is_consistent",
@@ -60,40 +60,40 @@ TARGETS = (
                "steering_reference_is_saturated_to_the_limits", "steering_loop_hand_worked",
                "fused_step_is_bitwise_the_readable_laws"))),
     Target("plant-c", "sources/c/AgvPlantC.c", ("STAGE", "step", "outputs", "initialize"),
-           ("tests/test_native.py::test_plant_computes_the_same_doubles",)),
+           ("tests/native/test_native.py::test_plant_computes_the_same_doubles",)),
     Target("lpc-c", "sources/c/LpcTrackerC.c", ("step",),
-           ("tests/test_native.py::test_trackers_compute_the_same_doubles",)),
+           ("tests/native/test_native.py::test_trackers_compute_the_same_doubles",)),
     Target("tricycle-c", "sources/c/LpcTricycleTrackerC.c", ("step",),
-           ("tests/test_native.py::test_trackers_compute_the_same_doubles",
-            "tests/test_native.py::test_tricycle_twins_hold_the_steering_angle_at_rest")),
+           ("tests/native/test_native.py::test_trackers_compute_the_same_doubles",
+            "tests/native/test_native.py::test_tricycle_twins_hold_the_steering_angle_at_rest")),
     Target("pi", "sources/agv_laws/control.py", ("PiController",),
-           ("tests/test_control_laws.py::test_pi_15_17_hand_worked_with_conditional_integration",)),
+           ("tests/laws/test_control_laws.py::test_pi_15_17_hand_worked_with_conditional_integration",)),
     Target("pid", "sources/agv_laws/control.py", ("PidTracker",),
-           ("tests/test_control_laws.py::test_pid_43_hand_worked",)),
+           ("tests/laws/test_control_laws.py::test_pid_43_hand_worked",)),
     Target("planner", "sources/agv_laws/curves.py",
            ("circle", "ellipse", "lemniscate", "arc_length_closed_form", "ArcLengthCurve",
             "signed_distance", "foot_newton", "_foot_bracketed", "closest_global", "_before",
             "_f", "PathProjection", "_chebyshev_to_monomial", "_gauss_legendre_length",
-            "unwrap"), ("tests/test_curves.py",)),
+            "unwrap"), ("tests/laws/test_curves.py",)),
     Target("guidance", "sources/agv_laws/guidance.py", ("GuidanceSensor",),
-           ("tests/test_curves.py",)),
+           ("tests/laws/test_curves.py",)),
     Target("pi-c", "sources/c/PiSpeedControllerC.c", ("step",),
-           ("tests/test_c_pi.py::test_c_and_python_pi_give_identical_torques_step_by_step",
-            "tests/test_c_pi.py::test_c_and_python_pi_agree_at_the_limits")),
+           ("tests/native/test_c_pi.py::test_c_and_python_pi_give_identical_torques_step_by_step",
+            "tests/native/test_c_pi.py::test_c_and_python_pi_agree_at_the_limits")),
     Target("pid-c", "sources/c/PidTrackerC.c", ("step",),
-           tuple(f"tests/test_native.py::test_trackers_compute_the_same_doubles"
+           tuple(f"tests/native/test_native.py::test_trackers_compute_the_same_doubles"
                  f"[PidTracker.fmu-parameters{k}]" for k in (2, 3, 4))),
     Target("planner-c", "sources/c/TrajectoryPlannerC.c",
            ("deriv", "frame", "speed", "length", "segment", "tau_newton", "chebyshev_fit",
             "segment_inverse", "tau_at", "sample", "segment_forward", "arc_length_of",
             "signed_distance", "foot_f", "foot_bracketed", "before", "closest_global",
             "project", "arc_length", "publish", "sensed_point", "step"),
-           ("tests/test_native.py::test_planner_computes_the_same_doubles",
-            "tests/test_native.py::test_planner_guidance_computes_the_same_doubles")),
+           ("tests/native/test_native.py::test_planner_computes_the_same_doubles",
+            "tests/native/test_native.py::test_planner_guidance_computes_the_same_doubles")),
     Target("metrics", "orchestrator/outputs/metrics.py", ("tracking_metrics", "block_metrics"),
-           ("tests/test_metrics.py",)),
+           ("tests/outputs/test_metrics.py",)),
     Target("fitness", "orchestrator/tuning/fitness.py",
-           ("lost_penalty", "fitness_44", "fitness_19"), ("tests/test_fitness.py",)),
+           ("lost_penalty", "fitness_44", "fitness_19"), ("tests/tuning/test_fitness.py",)),
 )
 
 # (pattern, replacement) on the code part of a line; each match is one mutant

@@ -1,5 +1,5 @@
 """Names vulture (80 % confidence) reports as unused that an interface requires; each with
-the reason. Checked by tests/test_dead_code.py (``vulture orchestrator sources tests
+the reason. Checked by tests/project/test_dead_code.py (``vulture orchestrator sources tests
 bench_models devtools devtools/vulture_whitelist.py --min-confidence 80`` reports nothing)."""
 
 signum  # orchestrator/cli.py _on_sigterm, orchestrator/signals.py handler: signal.signal's

@@ -8,7 +8,7 @@ breaker), parameters (linked ones resolved), the start pose (the plant's initial
 the planner's first point, computed by the host after the planner's initialisation, as the
 master does), the connections as indices into the output array, the coupling, multi-rate
 ``every``, the track-loss monitor. The C host then makes the same FMI calls in the same order as the
-master, so a run of native FMUs gives the master's numbers (tests/test_system_host.py).
+master, so a run of native FMUs gives the master's numbers (tests/native/test_system_host.py).
 
     python -m orchestrator.plan lemniscate --native --out my_plan
     sources/c/hosts/agv_system_host my_plan/plan.txt my_plan/timeseries.csv

@@ -80,7 +80,7 @@ class AgvPlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = PlantParams()  # the rows' start values (tests/test_plant.py)
+        defaults = PlantParams()  # the rows' start values (tests/laws/test_plant.py)
         self._p = None
         self._fast = None  # fast_plant(self._p): the step's integrator
         self._x = None

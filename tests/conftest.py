@@ -86,16 +86,18 @@ def fmu_instance():
 
 def run_host_script(script, *args, timeout=300):
     """Run ``script`` (a test file's ``__main__``: another FMI host such as libcosim or
-    Ecos) in a subprocess with this checkout on PYTHONPATH; assert it succeeded. Hosts that
-    load and unload FMU libraries themselves must not run inside the test process (see
+    Ecos) in a subprocess with this checkout and tests/ on PYTHONPATH (the script lives in a
+    subfolder of tests/ and imports conftest); assert it succeeded. Hosts that load and
+    unload FMU libraries themselves must not run inside the test process (see
     orchestrator.cosim.fmi.Extraction)."""
     import os
     import subprocess
     import sys
     from pathlib import Path
-    root = Path(__file__).resolve().parent.parent
+    here = Path(__file__).resolve().parent
+    root = here.parent
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        filter(None, [str(root), os.environ.get("PYTHONPATH")])))
+        filter(None, [str(root), str(here), os.environ.get("PYTHONPATH")])))
     proc = subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
                           text=True, timeout=timeout, env=env, cwd=root)
     assert proc.returncode == 0, proc.stderr[-2000:]

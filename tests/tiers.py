@@ -11,7 +11,7 @@ A test carries a tier marker by criterion, not by choice:
   one quiet core), mostly closed loops of 40 s simulated time and long signals.
 
 Without ``--tier`` and without ``-m``, a run with no paths (the README's command) is the fast
-tier; a run given paths or node ids (``python -m pytest tests/test_cli.py``) or ``-m`` runs
+tier; a run given paths or node ids (``python -m pytest tests/commands/test_cli.py``) or ``-m`` runs
 every test it names. ``--tier-times`` prints each tier's count and summed time, the slowest
 tests and every fast-tier test above the bound or that started a process (a report, never a
 failure: the suite has no timed tests). The hooks are imported by conftest.py.

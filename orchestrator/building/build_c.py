@@ -51,7 +51,7 @@ RUNTIME_HEADERS = ("agv_fmu.h", "agv_pymath.h")
 # runtime symbols.
 # -s: stripped (no symbol table beyond the dynamic one); -Wl,--hash-style=both: the classic
 # DT_HASH next to DT_GNU_HASH, for the dynamic loaders of old glibc systems (issue #19: the
-# binaries load on glibc 2.17; tests/test_binaries.py reads every version they need).
+# binaries load on glibc 2.17; tests/native/test_binaries.py reads every version they need).
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden",
           "-s", "-Wl,--hash-style=both", "-Wall", "-Wextra")
 # win64: a DLL exports exactly the FMI2_Export (dllexport) functions; libgcc linked in, so

@@ -31,7 +31,7 @@ layout) and hands it to :mod:`orchestrator.cosim.stepping`, where the loop body 
 Python. The kernel makes the same FMI calls with the same arguments in the same order and
 returns to Python for every decision (a bad status, divergence, track loss, a stop request,
 a full chunk, a progress report), so both give bitwise the same results
-(tests/test_kernel.py).
+(tests/cosim/test_kernel.py).
 """
 
 import contextlib

@@ -26,7 +26,7 @@ variables, not its private attributes), runs cold within a warm run: instantiate
 initialised and freed each time, as without ``warm``.
 
 The restored state is the whole state, so a warm run gives bitwise the results of a cold
-one (tests/test_warm.py); ``python -m orchestrator bench-warm`` prints the speed-up. The
+one (tests/fmus/test_warm.py); ``python -m orchestrator bench-warm`` prints the speed-up. The
 pool lives in this process (each Dask worker has its own) and is freed at its exit.
 """
 

@@ -71,7 +71,7 @@ def jsonable(x):
     """``x`` with non-finite floats as strings ("inf", "-inf", "nan": JSON has no literal
     for them, and Python's ``Infinity``/``NaN`` are rejected by strict parsers), tuples as
     lists and numpy scalars as Python numbers. Every JSON file of a result is written from
-    this with ``allow_nan=False``, so it is strict JSON (tests/test_results_json.py)."""
+    this with ``allow_nan=False``, so it is strict JSON (tests/outputs/test_results_json.py)."""
     if isinstance(x, float) and not math.isfinite(x):
         return str(x)
     if isinstance(x, dict):
@@ -105,7 +105,7 @@ def write_csv(path, columns, data):
     of a long run), written block by block. The text is what ``np.savetxt(f, data,
     fmt="%.10g", delimiter=",")`` writes, formatted a block of rows at a time: by the C
     kernel's formatter (``csrc/agv_csv.c``, byte for byte Python's ``'%.10g' % x``,
-    tests/test_results_csv.py) when the kernel is available, else by Python.
+    tests/outputs/test_results_csv.py) when the kernel is available, else by Python.
     """
     blocks = [data] if isinstance(data, np.ndarray) else data
     fmt = _c_formatter(len(columns))

@@ -4,7 +4,7 @@ of :mod:`orchestrator.reports.realism`.
 Every verdict is computed by a function below from the cells it prints beside it (a cell:
 a configuration's runs over the seeds: mean, sample standard deviation (ddof = 1), the 95 %
 confidence interval of the mean (Student's t), its modes, and each seed's value);
-tests/test_realism.py feeds them altered numbers. Only configurations that finished on every
+tests/reports/test_realism.py feeds them altered numbers. Only configurations that finished on every
 seed are ranked: a mean over runs that lost the track is no tracking error. "A beats B" is
 decided seed by seed: the seeds on which both finished are paired, A is better on those
 where its MAE is lower, and a two-sided exact sign test (ties dropped) gives the p-value;

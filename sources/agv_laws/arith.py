@@ -107,6 +107,6 @@ def hypot_311(x, y):
 
 # CPython 3.11 computes math.hypot with exactly these operations (Modules/mathmodule.c,
 # vector_norm; x86-64 builds have no fused multiply-add to contract them into), so there the
-# C function gives the same doubles, about ten times faster: tests/test_native_math.py
+# C function gives the same doubles, about ten times faster: tests/native/test_native_math.py
 # compares the two on every run under 3.11 (random and near-midpoint pairs, subnormals).
 hypot = math.hypot if sys.version_info[:2] == (3, 11) else hypot_311

@@ -96,7 +96,7 @@ def lpc(s, K, a):
 def lpc_step(s, K, a):
     """One step of the LPC tracker FMU for the :class:`TrackerInputs` ``s``: ``lpc`` and
     ``tracking_errors`` of the controlled point (22) with cos/sin of the heading taken once
-    (the same expressions, so the same floats; tests/test_control_laws.py). Returns
+    (the same expressions, so the same floats; tests/laws/test_control_laws.py). Returns
     ``(u, w, e, e_x, e_y, e_lat, V)``."""
     cos, sin = math.cos, math.sin
     phi_h = s.phi_h

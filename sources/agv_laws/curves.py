@@ -100,7 +100,7 @@ class ArcLengthCurve:
     found once per segment at ``nodes`` Chebyshev points by Newton iteration to full
     precision (``tau_newton``) and interpolated by a polynomial of degree ``nodes - 1``
     in the segment (``tau_at``): tau(s) is analytic where the curve's speed is > 0, so
-    the interpolation error is at rounding level (tests/test_curves.py: < 1e-13 rad
+    the interpolation error is at rounding level (tests/laws/test_curves.py: < 1e-13 rad
     against Newton at random points on each curve). Evaluating it costs one bisection
     and one Horner sum per step instead of 1-2 Newton iterations of the quadrature.
     """
@@ -175,7 +175,7 @@ class ArcLengthCurve:
         ``arc_length(t + 2 pi) = arc_length(t) + perimeter``); the inverse of ``tau_at``.
 
         s(t) is analytic, so a degree-7 polynomial per segment (``_segment_forward``) is
-        exact to rounding (tests/test_curves.py: against Newton's ``tau_at`` and Simpson)."""
+        exact to rounding (tests/laws/test_curves.py: against Newton's ``tau_at`` and Simpson)."""
         laps = math.floor(t / TWO_PI)
         r = t - laps * TWO_PI
         i = min(int(r * self._per_rad), len(self._forward) - 1)
@@ -379,7 +379,7 @@ class PathProjection:
         tau = self.tau
         if tau is not None:
             # foot_newton and signed_distance, inlined (the same expressions, so the same
-            # floats; tests/test_curves.py): this runs every step of the planner
+            # floats; tests/laws/test_curves.py): this runs every step of the planner
             frame = self.frame
             d1 = self._d1
             new = tau + (d1 + (d1 - self._d2))

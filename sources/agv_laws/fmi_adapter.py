@@ -328,7 +328,7 @@ def model_structure(slave, root):
     - ``<Outputs>``: every output with ``dependencies=""``: every FMU computes its outputs
       in ``do_step`` (or at the end of initialisation) and never from the inputs of the
       same communication point, so no output depends directly on an input (no direct
-      feedthrough, no algebraic loop in Figure 2; tests/test_model_structure.py sets inputs
+      feedthrough, no algebraic loop in Figure 2; tests/fmus/test_model_structure.py sets inputs
       and reads the outputs back unchanged);
     - ``<InitialUnknowns>`` (FMI 2.0: every output with initial="calculated"): the outputs
       of ``INITIAL_OUTPUTS`` with the parameters each is computed from.

@@ -81,7 +81,7 @@ PI_M_MAX = NO_LIMIT  # [N m] torque limit with anti-windup; off (NO_LIMIT) as in
 
 # PID tracker (43): default gains = Table 2, lemniscate row (the paper's GA gains for its own
 # PID structure). The whole of Table 2 is the data file gains/paper.toml (`--gains paper`);
-# tests/test_pid_tracker.py checks that these defaults agree with it.
+# tests/laws/test_pid_tracker.py checks that these defaults agree with it.
 PID_KP = 25.4700  # [rad/(s m)]
 PID_KI = 0.1201  # [rad/(s^2 m)]
 PID_KD = 2.2300  # [rad/m]

@@ -197,7 +197,7 @@ def advance(p, x, M_L, M_R, h, dt_max):
     each followed by the steering limit and the projection of the speeds: the readable
     reference (``rk4_step`` over ``derivatives``, ``clamp_steering``, ``constrain``) that
     :func:`advance_fast` must equal bit for bit
-    (tests/test_plant_laws.py)."""
+    (tests/laws/test_plant_laws.py)."""
     n = substeps(h, dt_max)
     dt = h / n
     x = list(x)

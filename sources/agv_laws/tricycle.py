@@ -164,7 +164,7 @@ def tricycle_step(s, g):
     :class:`TricycleGains` ``g``: (30)-(32), the steering loop and the errors of the body's
     controlled point (same meaning as the other trackers' outputs), with cos/sin of phi_b
     taken once and otherwise the expressions of the readable functions above in the same
-    order (the same floats; tests/test_tricycle.py).
+    order (the same floats; tests/laws/test_tricycle.py).
 
     Returns ``(u, w, e, e_x, e_y, e_lat, V, gamma_ref, u1, u2)``.
     """

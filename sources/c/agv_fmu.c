@@ -520,7 +520,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     if (c->state != AGV_STEPPING)
         return error(c, "fmi2DoStep before initialization ended, after fmi2Terminate or after an error");
 #ifdef AGV_FAULT_ERROR_AT
-    /* Test builds only (tests/test_faults.py): fail with fmi2Error from this time on. */
+    /* Test builds only (tests/robustness/test_faults.py): fail with fmi2Error from this time on. */
     if (currentCommunicationPoint >= AGV_FAULT_ERROR_AT) {
         c->state = AGV_ERROR;
         return error(c, "injected fmi2Error at t = %g s", currentCommunicationPoint);

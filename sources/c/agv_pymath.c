@@ -1,6 +1,6 @@
 /* agv_pymath: the laws' own float operations, for bit-identical native FMUs (see agv_pymath.h).
  *
- * tests/test_native_math.py compiles this file and compares every function with its Python
+ * tests/native/test_native_math.py compiles this file and compares every function with its Python
  * counterpart (agv_laws.arith.hypot, CPython's math.remainder, ** and repr) on millions of
  * random arguments and on the special values (tolerance 0).
  */
@@ -102,13 +102,13 @@ double agv_remainder(double x, double y) {
  * original pow@GLIBC_2.2.5 exists in every x86_64 glibc and returns the same double for every
  * argument the twins pass it (finite, non-negative bases: no error path is taken), in 2.29+
  * as the new one does, and on an older glibc as that system's CPython, which calls the same
- * pow. tests/test_binaries.py checks the versions of every binary and compares this pow with
+ * pow. tests/native/test_binaries.py checks the versions of every binary and compares this pow with
  * CPython's float ** bitwise. */
 __asm__(".symver pow,pow@GLIBC_2.2.5");
 /* exp got a new symbol version in the same release, for the same reason: exp@GLIBC_2.2.5 is
  * the same computation behind the old error-handling wrapper, and the Gauss-Markov error's
  * exp(-h_s/tau) (h_s, tau > 0 and finite) takes no error path but underflow to 0, which both
- * versions return alike. tests/test_native_math.py compares it with CPython's math.exp. */
+ * versions return alike. tests/native/test_native_math.py compares it with CPython's math.exp. */
 __asm__(".symver exp,exp@GLIBC_2.2.5");
 #endif
 static double (*volatile libm_pow)(double, double) = pow;

@@ -165,7 +165,7 @@ def test_stated_defaults_are_the_defaults_table(func):
 
 def test_make_system_takes_its_named_keywords_and_one_per_registry_row():
     """The run settings are make_system's ``**settings``, one per row of the registry
-    (their defaults are stated there and in the generated docs table, tests/test_settings.py);
+    (their defaults are stated there and in the generated docs table, tests/commands/test_settings.py);
     ``KEYWORDS``, what simulate accepts besides its own, is the rest of the signature and the
     rows."""
     from orchestrator import config

@@ -21,7 +21,7 @@ from orchestrator.outputs.metrics import result_metrics
 
 pytestmark = pytest.mark.bench  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The master's multi-rate stepping and its bounded recording (orchestrator/cosim/master.py).
 
-A probe FMU (tests/rate_fmu/rate_probe.py) reports, after each doStep, the end time and
+A probe FMU (tests/cosim/rate_fmu/rate_probe.py) reports, after each doStep, the end time and
 the step size it was given, the input it read and how often it was stepped. A chain
 fast -> slow -> after of three probes shows what a block with ``every = N`` sees and
 what the blocks around it see.
@@ -29,7 +29,7 @@ H = 1e-3
 
 @pytest.fixture(scope="session")
 def probe_fmu(tmp_path_factory):
-    """RateProbe.fmu built from tests/rate_fmu in a subprocess."""
+    """RateProbe.fmu built from tests/cosim/rate_fmu in a subprocess."""
     out = tmp_path_factory.mktemp("rate_fmu")
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(PROBE_SRC),
                     "-d", str(out), "--no-external-tool"], check=True, capture_output=True, cwd=out)

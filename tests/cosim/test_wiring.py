@@ -2,7 +2,7 @@
 with inputs beyond the LPC's and no parameter ``a``, runs in Figure 2 and in an SSD system
 with every input fed; an input nothing can feed is refused by name; ``--set`` holds one.
 
-The tracker (tests/foreign_fmu/foreign_tracker.py) echoes what it read, so each check
+The tracker (tests/cosim/foreign_fmu/foreign_tracker.py) echoes what it read, so each check
 compares what it saw with the output it should have read: the planner's in the same step
 (Gauss-Seidel: the planner steps first), the plant's of the previous step (the plant is
 the loop breaker). Its law is (26) with a = 0.08 m written out, operation for operation as
@@ -20,7 +20,7 @@ import pytest
 from orchestrator import ConfigError, simulate
 from tests.conftest import error_line
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SRC = Path(__file__).resolve().parent / "foreign_fmu" / "foreign_tracker.py"
 STOP = 2.0  # [s] enough for every signal to move (the lemniscate's curvature changes sign)
 

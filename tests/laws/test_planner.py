@@ -38,7 +38,7 @@ def test_points_lie_on_the_curve(fmu_dir, curve, implicit):
 def test_lemniscate_starts_at_sqrt2_a_heading_up(fmu_dir):
     out, _ = planner_run(fmu_dir, 3, T=0.01, h=1e-3)
     assert out["x_d"][0] == pytest.approx(math.sqrt(2) * 1.6, abs=1e-15)
-    # tau(s) comes from a polynomial per segment accurate to ~2e-14 rad (tests/test_curves.py),
+    # tau(s) comes from a polynomial per segment accurate to ~2e-14 rad (tests/laws/test_curves.py),
     # so the start point is on the x axis to within |dy/dtau| * 2e-14 rad < 1e-13 m
     assert out["y_d"][0] == pytest.approx(0.0, abs=1e-13)
     assert out["phi_d"][0] == pytest.approx(math.pi / 2, abs=1e-12)

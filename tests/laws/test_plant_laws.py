@@ -3,7 +3,7 @@
 the generated integrator ``fast_plant(p)`` the FMU runs agree bit for bit on random
 parameters, states, torques and steps; and ``derivatives`` itself against (1)-(9) evaluated
 by hand. A unit test on the laws in sources/agv_laws (the orchestrator never imports them;
-the tests may). AgvPlantC.c is held to the fast form by tests/test_native.py."""
+the tests may). AgvPlantC.c is held to the fast form by tests/native/test_native.py."""
 
 import math
 import random

@@ -1,7 +1,7 @@
 """The pose sensor's laws (agv_laws.noise, agv_laws.sensor): the random stream is the published
 SplitMix64, its ln is the true one to 2 ulp, its normals have the moments of N(0, 1), and the
 sensor samples, holds and passes through as documented. The twins' bitwise equality is in
-tests/test_native.py (test_pose_sensor_computes_the_same_doubles)."""
+tests/native/test_native.py (test_pose_sensor_computes_the_same_doubles)."""
 
 import math
 import random

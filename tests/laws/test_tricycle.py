@@ -204,7 +204,7 @@ def test_interface_and_validation(fmu_dir):
     start = {v.name: v.start for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}
     assert types["speed_form"] == "Integer" and int(start["speed_form"]) == 1
-    # no limit by default: the largest double (finite, applied as inf; tests/test_limits.py)
+    # no limit by default: the largest double (finite, applied as inf; tests/laws/test_limits.py)
     assert float(start["gamma_min"]) == -agv_params.NO_LIMIT and float(start["gamma_max"]) == agv_params.NO_LIMIT
     assert float(start["K"]) == agv_params.LPC_K and float(start["a"]) == agv_params.LPC_A
     assert float(start["L_b"]) == agv_params.L_B and float(start["K_gamma"]) == agv_params.TRI_K_GAMMA
@@ -375,7 +375,7 @@ LIMIT = {"plant.gamma_max": math.pi / 2, "plant.gamma_min": -math.pi / 2}  # Alg
 ])
 def test_the_tricycle_form_keeps_every_curve_under_the_steering_limit(fmu_dir, curve, start,
                                                                       mae_cm, gamma_late_deg):
-    """The closed loop (native set: bitwise the pythonfmu set, tests/test_native_system.py)
+    """The closed loop (native set: bitwise the pythonfmu set, tests/native/test_native_system.py)
     with |gamma| <= 90 deg: the tricycle form finishes all three curves from start C (its
     body's rear axle on the first point: the drive unit L_b ahead along the tangent) and D,
     gamma stays inside the limit, and the guidance MAE is millimetric."""

@@ -1,7 +1,7 @@
 """The all-native Figure 2 system against the Python one: for every curve, both controllers
 (PID with the tuned gains, as the CLI applies them) and both couplings, the timeseries are
 equal bit for bit (np.array_equal, tolerance 0: every native block computes the same doubles
-as its twin, tests/test_native.py, so the closed loop does too). Mixed systems, some
+as its twin, tests/native/test_native.py, so the closed loop does too). Mixed systems, some
 blocks native, give the same numbers as well."""
 
 from pathlib import Path

@@ -21,7 +21,7 @@ from orchestrator.api import simulate
 from orchestrator.outputs.animate import frame_plan, load_track, track_from_columns
 from orchestrator.outputs.scene import Scene
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 H = 0.001  # [s] the communication step: one row per step
 
 

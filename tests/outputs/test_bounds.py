@@ -1,7 +1,7 @@
 """The bounds of orchestrator/bounds.py (issue 30, items 12 and 17): a run whose recorded
 output would not fit the cap or the free space, and an animation of too many frames, are
 refused by an estimate before anything is allocated or written. The CLI rows are in
-tests/test_cli.py (BAD); these are the free-space cases, which need a small disk."""
+tests/commands/test_cli.py (BAD); these are the free-space cases, which need a small disk."""
 
 import pytest
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_vulture_finds_no_unused_code():

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 from fmpy.validation import validate_fmu
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_docs_site_builds_strictly(tmp_path):

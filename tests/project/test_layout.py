@@ -6,11 +6,12 @@ back up is caught as well as a top-level one.
 """
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "orchestrator"
+PACKAGE = Path(__file__).resolve().parents[2] / "orchestrator"
 BASE = {"errors", "paths", "files", "defaults", "signals", "toolchain", "bounds"}
 # folder -> the folders it may import (besides the base layer); "top" is the API/config/CLI row
 MAY_IMPORT = {
@@ -138,6 +139,20 @@ def test_sizes():
 POSITIONAL_CALLS = {("orchestrator/cosim/stepping.py", "run"): "lib.agv_run, the C kernel's entry point"}
 
 
+def folder_problems(roots, base, max_modules=15):
+    """Each folder under ``roots`` holding more than ``max_modules`` modules (``*.py``,
+    ``__init__.py`` included), one line each, its path relative to ``base``."""
+    problems = []
+    for root in roots:
+        for folder in sorted({root, *(d for d in root.rglob("*") if d.is_dir())}):
+            if "__pycache__" in folder.parts or "_project" in folder.parts:
+                continue
+            count = len(list(folder.glob("*.py")))
+            if count > max_modules:
+                problems.append(f"{folder.relative_to(base)}/: {count} modules (at most {max_modules})")
+    return problems
+
+
 def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules=15,
                   allowed_calls=POSITIONAL_CALLS):
     """Every breach of the size rules (issue #31) under the folders ``roots``, one line each.
@@ -154,14 +169,8 @@ def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules
     """
     roots = [Path(r) for r in roots]
     base = Path(base) if base is not None else roots[0].parent
-    problems = []
+    problems = folder_problems(roots, base, max_modules)
     for root in roots:
-        for folder in sorted({root, *(d for d in root.rglob("*") if d.is_dir())}):
-            if "__pycache__" in folder.parts or "_project" in folder.parts:
-                continue
-            count = len(list(folder.glob("*.py")))
-            if count > max_modules:
-                problems.append(f"{folder.relative_to(base)}/: {count} modules (at most {max_modules})")
         for path in sorted(root.rglob("*.py")):
             if "_project" in path.parts:
                 continue
@@ -193,6 +202,34 @@ def test_functions_signatures_calls_and_folders_are_small():
     parameters, no call with more than 6 positional arguments, no folder with more than 15
     modules, in orchestrator/ and sources/ (the FMUs and their laws)."""
     problems = size_problems([PACKAGE, PACKAGE.parent / "sources"])
+    assert not problems, "\n".join(problems)
+
+
+def test_test_folders_are_small_named_once_and_described():
+    """Issue #31, point 6, in tests/ too: no folder with more than 15 modules (only that rule:
+    pytest fixtures are parameters and ``cli(...)`` takes argv words, so the positional
+    rules do not apply). pytest imports the test modules in its default ``prepend`` mode
+    with no ``__init__.py`` under tests/ (docs/testing.md, "Where the tests are"): each
+    module under its bare name, so no two share one, and ``from conftest import ...``
+    finds tests/conftest.py. Every folder of test modules is a row of that page's table."""
+    tests = PACKAGE.parent / "tests"
+    problems = folder_problems([tests], tests.parent)
+    modules = [p for p in tests.rglob("*.py") if "__pycache__" not in p.parts]
+    problems += [f"{p.relative_to(tests.parent)}: pytest's prepend mode needs none" for p in modules
+                 if p.name == "__init__.py"]
+    by_name = {}
+    for p in modules:
+        by_name.setdefault(p.name, []).append(p.relative_to(tests.parent).as_posix())
+    problems += [f"{' and '.join(paths)}: one module name twice" for paths in by_name.values()
+                 if len(paths) > 1]
+    folders = {p.parent.relative_to(tests).as_posix() for p in tests.rglob("test_*.py")}
+    page = (PACKAGE.parent / "docs" / "testing.md").read_text()
+    described = set(re.findall(r"^\| `tests/([a-z_]+)/` \|", page, re.M))
+    problems += [f"tests/{f}/: not in docs/testing.md's table of test folders" if f != "." else
+                 "tests/: holds a test module; each belongs in the folder of its concern"
+                 for f in sorted(folders - described)]
+    problems += [f"docs/testing.md describes tests/{f}/, which holds no test module"
+                 for f in sorted(described - folders)]
     assert not problems, "\n".join(problems)
 
 

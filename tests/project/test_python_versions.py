@@ -14,7 +14,7 @@ import pytest
 
 from orchestrator import SUPPORTED_PYTHON, unsupported_python
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _satisfies(spec, version):

@@ -9,7 +9,7 @@ import pytest
 
 pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "results" / "paper"
 
 

@@ -226,7 +226,7 @@ def test_readings_name_the_gains_file_of_the_run():
         except ValueError:
             return v
 
-    path = Path(__file__).resolve().parent.parent / "results" / "paper" / "readings.csv"
+    path = Path(__file__).resolve().parents[2] / "results" / "paper" / "readings.csv"
     with open(path, newline="") as f:
         rows = [{k: value(v) for k, v in r.items()} for r in csv.DictReader(f)]
     for r in rows:

@@ -8,7 +8,7 @@ from pathlib import Path
 from orchestrator.reports.trackers import (CONTROLLERS, DEFINITIONS, at_bound, best_of,
                                            better_pairs, markdown, tuned_gains)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "results" / "trackers"
 
 

@@ -389,7 +389,7 @@ def test_a_signal_while_the_results_are_written_saves_them(fmu_dir, tmp_path, mo
     assert m["reason"] == "finished" and (out / "timeseries.csv").stat().st_size > 0
 
 
-# leftovers of a killed process: tests/test_ownership.py (issue 20: ownership by marker)
+# leftovers of a killed process: tests/robustness/test_ownership.py (issue 20: ownership by marker)
 
 
 def test_a_recording_that_cannot_spill_ends_the_run_as_a_fault(fmu_dir, monkeypatch):
@@ -504,7 +504,7 @@ HOSTILE_SCENARIOS = [
     ("e_max = \"far\"\n", "e_max must be a number"),
     ("x = " + "[" * 2000 + "]" * 2000 + "\n", "scenario file"),
     # 100000 items (300 kB: a million is 3 MB, beyond the scenario file's 1 MiB cap, which
-    # tests/test_cli.py's BAD rows show)
+    # tests/commands/test_cli.py's BAD rows show)
     ("[parameters.plant]\nm = [" + ", ".join(["1"] * 100_000) + "]\n", "plant.m must be a number"),
 ]
 

@@ -11,7 +11,7 @@ from fmpy.validation import validate_fmu
 
 pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def start(*args):

@@ -11,13 +11,13 @@ import pytest
 
 pytestmark = pytest.mark.subprocess  # tiers.py: not in the fast tier
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FAULT_SRC = Path(__file__).resolve().parent / "fault_fmu" / "fault_pi_controller.py"
 
 
 @pytest.fixture(scope="session")
 def fault_fmu(fmu_dir, tmp_path_factory):
-    """FaultPiController.fmu built from tests/fault_fmu in a subprocess."""
+    """FaultPiController.fmu built from tests/robustness/fault_fmu in a subprocess."""
     out = tmp_path_factory.mktemp("fault_fmu")
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(FAULT_SRC), "-d", str(out),
                     "--no-external-tool"], check=True, capture_output=True, cwd=out)

@@ -91,8 +91,8 @@ def test_the_signal_tests_pass_when_the_suite_starts_with_sigint_ignored(fmu_dir
         for sig in (signal.SIGINT, signal.SIGHUP):
             signal.signal(sig, signal.SIG_IGN)
 
-    tests = ["tests/test_signals_keep.py::test_sighup_during_a_run_saves_the_finished_steps",
-             "tests/test_api_contract.py::test_a_signal_while_the_instances_are_freed_is_not_swallowed"]
+    tests = ["tests/robustness/test_signals_keep.py::test_sighup_during_a_run_saves_the_finished_steps",
+             "tests/commands/test_api_contract.py::test_a_signal_while_the_instances_are_freed_is_not_swallowed"]
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests],
                           cwd=ROOT, preexec_fn=ignore, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:]

@@ -15,7 +15,7 @@ import pytest
 
 from orchestrator import ConfigError, simulate, sweep
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STOP = 1.0  # [s] short runs: what is compared is the equality, not the tracking
 GRID = {"tracker.K": [1.0, 2.5], "plant.m": [200.0, 300.0]}
 
@@ -59,7 +59,7 @@ def test_reused_pythonfmu_instances_start_afresh(fmu_dir):
 
 @pytest.fixture(scope="module")
 def stateless_pi(fmu_dir, tmp_path_factory):
-    """StatelessPi.fmu built from tests/stateless_fmu with stock pythonfmu (no state support
+    """StatelessPi.fmu built from tests/tuning/stateless_fmu with stock pythonfmu (no state support
     declared, a private integral)."""
     out = tmp_path_factory.mktemp("stateless_fmu")
     src = Path(__file__).resolve().parent / "stateless_fmu" / "stateless_pi.py"

@@ -1,7 +1,7 @@
 """A tracker of the user's own inside the comparison (#29, point 6): ``trackers --add``
 (with a scenario, seeds and ``--tune``) and the sweep's ``controller`` and ``tracker`` axes.
 
-The tracker (tests/user_tracker_fmu/user_tracker.py) is built by plain pythonfmu, no project
+The tracker (tests/tuning/user_tracker_fmu/user_tracker.py) is built by plain pythonfmu, no project
 code; every number the commands write is compared with runs made here by ``simulate``.
 """
 
@@ -18,7 +18,7 @@ from orchestrator.reports.trackers import run_trackers
 from orchestrator.tuning import ga
 from orchestrator.tuning.tune import TRACKER, tune
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SRC = Path(__file__).resolve().parent / "user_tracker_fmu" / "user_tracker.py"
 STOP = 2.0  # [s] short runs: the rows differ already
 

@@ -8,7 +8,7 @@
  * arithmetic and rounds to an integer of 10 digits; when the scaled value is within 1e-12
  * of a half (an exact tie above all), or |x| is outside 1e-18 .. 1e36, it asks snprintf,
  * which is exact.
- * tests/test_results_csv.py compares the output with Python's on millions of values.
+ * tests/outputs/test_results_csv.py compares the output with Python's on millions of values.
  */
 #include <math.h>
 #include <stdio.h>

@@ -1,7 +1,7 @@
 """The paper's claims as rules: each ``*_verdict`` decides one claim of REPORT.md from the
 numbers it is given, against a named threshold defined here, and returns data only (the
 verdict and the numbers it compared, as named records); no sentence is built here
-(:mod:`orchestrator.reports.paper.report` renders them; tests/test_paper_report.py changes
+(:mod:`orchestrator.reports.paper.report` renders them; tests/reports/test_paper_report.py changes
 the numbers and sees the verdict change).
 
 Numbers in cm unless stated (the paper prints no units; its 40 cm loss threshold suggests

@@ -1,7 +1,7 @@
 """The paper's results against the gains it does not publish: the LPC's K under every reading
 (readings.md) and the tricycle form's steering-loop gain K_gamma (tricycle.md, REPORT.md).
 
-Each verdict is computed from the numbers it prints (tests/test_readings_across_gains.py
+Each verdict is computed from the numbers it prints (tests/reports/test_readings_across_gains.py
 feeds altered ones).
 """
 

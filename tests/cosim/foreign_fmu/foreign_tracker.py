@@ -1,5 +1,5 @@
 """ForeignTracker.fmu: a tracker written outside the project (plain pythonfmu, no agv_laws),
-for tests/test_wiring.py.
+for tests/cosim/test_wiring.py.
 
 Its law is (26) with a fixed offset of 8 cm and no parameter ``a`` (so nothing links to
 it). Beyond the LPC's inputs it reads ``kappa_d`` and ``w_d`` (planner), ``x_b`` and

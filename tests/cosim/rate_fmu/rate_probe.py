@@ -1,4 +1,4 @@
-"""RateProbe.fmu: a test FMU that reports how the master steps it (tests/test_master.py).
+"""RateProbe.fmu: a test FMU that reports how the master steps it (tests/cosim/test_master.py).
 
 Outputs after each doStep: ``t_end`` = current_time + step_size, ``h_seen`` = step_size,
 ``u_seen`` = the input ``u`` it read at that step, ``steps`` = number of doStep calls.

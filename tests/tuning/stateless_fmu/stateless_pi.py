@@ -1,7 +1,7 @@
 """StatelessPi.fmu (tests only): a stock pythonfmu PI wheel-speed controller with the
 PiSpeedController interface that declares no FMU-state support (built without
 ``--handle-state``: canGetAndSetFMUstate="false") and keeps its integral in a private
-attribute, which pythonfmu's own fmi2GetFMUstate does not save (tests/test_sweep.py)."""
+attribute, which pythonfmu's own fmi2GetFMUstate does not save (tests/tuning/test_sweep.py)."""
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 

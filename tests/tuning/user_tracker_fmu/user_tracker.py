@@ -1,5 +1,5 @@
 """UserTracker.fmu: a user's own tracker (plain pythonfmu, no project code), for
-tests/test_your_tracker.py: the feedback law (26) at the controlled point ``a`` with its own
+tests/tuning/test_your_tracker.py: the feedback law (26) at the controlled point ``a`` with its own
 default gain ``K`` = 3 (the LPC's is 1.5), so its row differs from the LPC's."""
 
 import math
