@@ -9,7 +9,10 @@ that ``fmpy.validation.validate_fmu`` reports no problems.
 import operator
 from collections import namedtuple
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+try:  # an FMI 3.0 FMU carries pythonfmu3, not pythonfmu (agv_laws.fmi3); its host may lack it
+    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+except ImportError:  # pragma: no cover - only inside an FMI 3.0 FMU on a host without pythonfmu
+    Fmi2Slave = Real = None
 
 from agv_laws import fmi_state
 
@@ -18,7 +21,7 @@ Var = namedtuple("Var", "name kind unit text")
 _XSD_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
 
 
-class XsdReal(Real):
+class XsdReal(Real or object):
     """Real whose start value reads back as exactly the double it is.
 
     pythonfmu writes 16 significant digits, which for some doubles is another double, and
@@ -49,7 +52,12 @@ def register(slave, interface):
 
     An output the class lists in ``INITIAL_OUTPUTS`` (computed by exit_initialization_mode
     from parameters) is ``initial="calculated"``, every other output ``"exact"`` (it keeps its
-    start value until the first fmi2DoStep)."""
+    start value until the first fmi2DoStep). A slave of pythonfmu3's Fmi3Slave (the FMI 3.0
+    build of the same script) registers the same rows as FMI 3.0 variables
+    (:func:`agv_laws.fmi3.register`)."""
+    if is_fmi3(type(slave)):
+        from agv_laws import fmi3
+        return fmi3.register(slave, interface)
     calculated = getattr(type(slave), "INITIAL_OUTPUTS", {})
     for v in interface:
         desc = f"{v.text} [{v.unit}]"
@@ -243,8 +251,12 @@ def fmi2_slave(cls):
     - the refusal of fixed parameters after initialisation (``checked_set``): the class's
       ``exit_initialization_mode`` marks the end of initialisation once it has succeeded.
 
-    (The class itself must stay ``class X(Fmi2Slave):``: pythonfmu finds the slave class of
-    a script by that text.)"""
+    (The class itself must stay ``class X(Fmi2Slave):``: the FMI 3.0 build derives its
+    script from this one by that text, orchestrator/building/fmi3.py.) A class on pythonfmu3's
+    Fmi3Slave gets the FMI 3.0 equivalents (:func:`agv_laws.fmi3.fmi3_slave`)."""
+    if is_fmi3(cls):
+        from agv_laws import fmi3
+        return fmi3.fmi3_slave(cls)
     exit_init = cls.exit_initialization_mode
 
     def exit_initialization_mode(self):
@@ -261,6 +273,13 @@ def fmi2_slave(cls):
     fmi_state.install(cls)
     cls.to_xml = _to_xml
     return cls
+
+
+def is_fmi3(cls):
+    """True if ``cls`` derives from pythonfmu3's slave base (an FMI 3.0 FMU), told by name so
+    that an FMI 2.0 FMU never imports pythonfmu3."""
+    return any(b.__name__ == "Fmi3SlaveBase" and b.__module__.startswith("pythonfmu3")
+               for b in cls.__mro__)
 
 
 def _to_xml(self, model_options=None):

@@ -48,11 +48,12 @@ import math
 
 from agv_laws import control, curves, guidance, plant, sensor
 
-# pythonfmu's Fmi2Slave.__init__ attributes, and the caches of agv_laws.fmi_adapter: not state
+# pythonfmu's Fmi2Slave.__init__ (and pythonfmu3's Fmi3SlaveBase.__init__) attributes, and the caches of agv_laws.fmi_adapter: not state
 NOT_STATE = frozenset((
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author", "license",
     "version", "copyright", "modelName", "description", "default_experiment",
     "_fast_get", "_fast_set", "get_real", "set_real",
+    "event_indicators", "type_definitions", "units",  # pythonfmu3's Fmi3SlaveBase (FMI 3.0)
 ))
 PHASE = "_initialised"  # set once initialisation has ended (fmi_adapter): in later states only
 _TAG = b"agv-cosim FMU state 2 (JSON)\n"

@@ -1,0 +1,248 @@
+"""The FMI 3.0 versions of the Python FMUs (issue #32): ``fmus/fmi3/<Name>.fmu``.
+
+Nothing about a block is written twice. For each FMU of ``sources/`` the build
+
+1. derives the FMI 3.0 script from the block's own script (:func:`fmi3_script`): the same
+   file with its two pythonfmu lines, ``from pythonfmu import Fmi2Slave`` and
+   ``class <Name>(Fmi2Slave):``, on pythonfmu3's ``Fmi3Slave`` instead (the adapters,
+   ``agv_laws.fmi_adapter`` and ``agv_laws.fmi3``, turn the same ``Var`` rows and the same
+   class into FMI 3.0 variables). It is named ``<script>_fmi3.py``, so that an FMI 2.0 and an
+   FMI 3.0 FMU of one block can run in one Python interpreter (each imports its own module);
+2. builds it with pythonfmu3 (pinned in pyproject.toml) with the same capability flags as the
+   FMI 2.0 build;
+3. writes its modelDescription.xml by translating the FMI 2.0 FMU's post-processed one
+   (:func:`fmi3_description`): Float64 for Real, Int32 for Integer, the same names, value
+   references, units and display units, min/max, causality, variability, initial, start
+   values, descriptions, dependencies, default experiment and Python-host annotation, plus
+   the independent variable ``time`` FMI 3.0 requires; it checks that every value reference
+   is the one pythonfmu3's own description (what the Python code registers) gives;
+4. adds the FMI 2.0 FMU's documentation page, retitled.
+
+The FMI 3.0 FMUs are therefore built after, and from, the FMI 2.0 ones in ``fmus/``; their
+source hash covers the FMI 2.0 FMU's and this build's own files and pythonfmu3's version.
+
+Not (yet) done for FMI 3.0: the fixed-parameter guard of :mod:`orchestrator.building.guard`
+(pythonfmu3 0.3.4 reports the refusal of a fixed parameter after initialisation, a Python
+exception, as fmi3Fatal, not fmi3Error), and native C twins (the C runtime has fmi2 entry
+points only). docs/fmi3.md says what a host sees.
+"""
+
+import functools
+import hashlib
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from orchestrator.building import documentation
+from orchestrator.cosim.fmu_store import LAWS, PYTHON_FMUS, install, intact, manifest
+from orchestrator.errors import BuildError
+from orchestrator.paths import FMU_DIR, SOURCES_DIR, require_checkout
+
+FMI3_DIR = FMU_DIR / "fmi3"
+PLATFORM = "x86_64-linux"  # FMI 3.0's name of linux64
+SUFFIX = "_fmi3"  # of the derived script's module name
+_IMPORT = re.compile(r"^from pythonfmu import Fmi2Slave$", re.M)
+_CLASS = re.compile(r"^class (\w+)\(Fmi2Slave\):$", re.M)
+_TYPES = {"Real": "Float64", "Integer": "Int32"}
+# FMI 2.0 CoSimulation attributes with the same meaning in FMI 3.0 (State: capital S)
+_CAPABILITIES = {"needsExecutionTool": "needsExecutionTool",
+                 "canHandleVariableCommunicationStepSize": "canHandleVariableCommunicationStepSize",
+                 "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
+                 "canGetAndSetFMUstate": "canGetAndSetFMUState",
+                 "canSerializeFMUstate": "canSerializeFMUState"}
+ANNOTATION = "agv-cosim"  # <Annotations><Annotation type=...>: the FMI 2.0 VendorAnnotations Tool
+
+
+def fmi3_script(text, where):
+    """The FMI 3.0 script (str) derived from the FMU script ``text``; BuildError unless it has
+    exactly one of each of the two pythonfmu lines (see the module docstring)."""
+    if len(_IMPORT.findall(text)) != 1 or len(_CLASS.findall(text)) != 1:
+        raise BuildError(f"{where}: the FMI 3.0 build needs exactly one line "
+                         "'from pythonfmu import Fmi2Slave' and one 'class <Name>(Fmi2Slave):'")
+    text = _IMPORT.sub("from pythonfmu3 import Fmi3Slave", text)
+    return _CLASS.sub(r"class \1(Fmi3Slave):", text)
+
+
+def _fmi3_variable(sv):
+    """The FMI 3.0 variable element of the FMI 2.0 ScalarVariable ``sv``."""
+    typed = next(iter(sv))
+    if typed.tag not in _TYPES:
+        raise BuildError(f"variable {sv.get('name')!r}: type {typed.tag} has no FMI 3.0 mapping here")
+    attrib = {k: sv.get(k) for k in ("name", "valueReference", "description", "causality",
+                                     "variability", "initial") if sv.get(k) is not None}
+    for k in ("start", "min", "max", "unit", "displayUnit"):
+        if typed.get(k) is not None:
+            attrib[k] = typed.get(k)
+    return ET.Element(_TYPES[typed.tag], attrib)
+
+
+def fmi3_description(fmi2_xml, pythonfmu3_xml):
+    """The FMI 3.0 model description (bytes) of a block, from its FMI 2.0 one (post-processed,
+    bytes) and pythonfmu3's (bytes: the instantiation token, the log categories and the value
+    references its Python code registers, which must be the FMI 2.0 ones)."""
+    old, py3 = ET.fromstring(fmi2_xml), ET.fromstring(pythonfmu3_xml)
+    name = old.get("modelName")
+    registered = {v.get("name"): v.get("valueReference") for v in py3.find("ModelVariables")}
+    attrib = {"fmiVersion": "3.0", "modelName": name,
+              "instantiationToken": py3.get("instantiationToken")}
+    for k in ("description", "author", "version", "copyright", "license"):
+        if old.get(k) is not None:
+            attrib[k] = old.get(k)
+    attrib.update(generationTool=py3.get("generationTool") + " (agv-cosim: from the FMI 2.0 "
+                  "description)", generationDateAndTime=py3.get("generationDateAndTime"),
+                  variableNamingConvention=old.get("variableNamingConvention", "flat"))
+    root = ET.Element("fmiModelDescription", attrib)
+    cs2 = old.find("CoSimulation")
+    cs = {"modelIdentifier": cs2.get("modelIdentifier")}
+    cs.update({new: cs2.get(k) for k, new in _CAPABILITIES.items() if cs2.get(k) is not None})
+    cs.update(providesIntermediateUpdate="false", canReturnEarlyAfterIntermediateUpdate="false",
+              hasEventMode="false")
+    ET.SubElement(root, "CoSimulation", cs)
+    units = old.find("UnitDefinitions")
+    if units is None:
+        units = ET.Element("UnitDefinitions")
+    if units.find("Unit[@name='s']") is None:  # the unit of time
+        ET.SubElement(ET.SubElement(units, "Unit", name="s"), "BaseUnit", s="1")
+        units[:] = sorted(units, key=lambda u: u.get("name"))
+    root.append(units)  # <Unit name><BaseUnit .../><DisplayUnit name factor/>: as in FMI 2.0
+    cats = py3.find("LogCategories")
+    if cats is not None:
+        root.append(cats)
+    if old.find("DefaultExperiment") is not None:
+        root.append(old.find("DefaultExperiment"))
+    variables = ET.SubElement(root, "ModelVariables")
+    index = {}  # FMI 2.0 index (1-based) -> value reference
+    for i, sv in enumerate(old.find("ModelVariables"), start=1):
+        if registered.get(sv.get("name")) != sv.get("valueReference"):
+            raise BuildError(f"{name}: variable {sv.get('name')!r} has value reference "
+                             f"{registered.get(sv.get('name'))} in the FMI 3.0 code, "
+                             f"{sv.get('valueReference')} in the FMI 2.0 FMU")
+        index[str(i)] = sv.get("valueReference")
+        variables.append(_fmi3_variable(sv))
+    extra = set(registered) - {sv.get("name") for sv in old.find("ModelVariables")}
+    if extra != {"time"}:
+        raise BuildError(f"{name}: the FMI 3.0 code registers {sorted(extra)} beyond the FMI 2.0 "
+                         "variables; expected only 'time'")
+    ET.SubElement(variables, "Float64", name="time", valueReference=registered["time"],
+                  causality="independent", variability="continuous",
+                  description="simulation time [s]", unit="s")
+    structure = ET.SubElement(root, "ModelStructure")
+    ms = old.find("ModelStructure")
+    for tag, new in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        node = ms.find(tag)
+        for u in (node if node is not None else ()):
+            deps = u.get("dependencies")
+            a = {"valueReference": index[u.get("index")]}
+            if deps is not None:
+                a["dependencies"] = " ".join(index[d] for d in deps.split())
+            ET.SubElement(structure, new, a)
+    host = old.find(f"VendorAnnotations/Tool[@name='{ANNOTATION}']")
+    if host is not None:
+        ann = ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type=ANNOTATION)
+        ann.extend(list(host))
+    ET.indent(root, space="\t")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+@functools.lru_cache(maxsize=None)
+def pythonfmu3_version():
+    """The installed pythonfmu3's version ("unknown" if it cannot be read)."""
+    try:
+        from importlib.metadata import version
+        return version("pythonfmu3")
+    except Exception:
+        return "unknown"
+
+
+def source_hash(fmu_name, fmi2_dir=FMU_DIR):
+    """What the FMI 3.0 FMU is built from: the FMI 2.0 FMU's recorded source hash, this
+    module, the FMI 3.0 adapter and pythonfmu3's version."""
+    h = hashlib.sha256((manifest(fmi2_dir).get(fmu_name) or "none").encode())
+    for p in (Path(__file__), LAWS / "fmi3.py"):
+        h.update(p.read_bytes())
+    h.update(pythonfmu3_version().encode())
+    return h.hexdigest()
+
+
+def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR):
+    """Names of the FMI 3.0 FMUs missing, older than their FMI 2.0 FMU or sources, or not the
+    files this build wrote."""
+    recorded = manifest(fmu_dir)
+    return [n for n in PYTHON_FMUS if (SOURCES_DIR / PYTHON_FMUS[n]).exists()
+            and (recorded.get(n) != source_hash(n, fmi2_dir) or not intact(n, fmu_dir, recorded))]
+
+
+def build_one(name, fmi2_fmu, tmp):
+    """Build the FMI 3.0 ``name`` into the directory ``tmp`` from its script and the FMI 2.0
+    FMU file ``fmi2_fmu``; return its path."""
+    script = SOURCES_DIR / PYTHON_FMUS[name]
+    src = Path(tmp) / "src"
+    src.mkdir(exist_ok=True)
+    derived = src / (script.stem + SUFFIX + ".py")
+    derived.write_text(fmi3_script(script.read_text(encoding="utf-8"), script.name), encoding="utf-8")
+    cmd = [sys.executable, "-m", "pythonfmu3", "build", "-f", str(derived), str(LAWS),
+           "-d", str(tmp), "--no-external-tool", "--handle-state", "--serialize-state"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+    out = Path(tmp) / name
+    if proc.returncode != 0 or not out.is_file():
+        last = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise BuildError(f"building the FMI 3.0 {name} from {script.name} failed: {last[0]}")
+    with zipfile.ZipFile(fmi2_fmu) as z2:
+        fmi2_xml = z2.read("modelDescription.xml")
+        page = z2.read(documentation_member()).decode("utf-8")
+    tmp_out = out.with_name(out.name + ".tmp")
+    with zipfile.ZipFile(out) as zin, zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
+        xml = fmi3_description(fmi2_xml, zin.read("modelDescription.xml"))
+        for item in zin.infolist():
+            data = xml if item.filename == "modelDescription.xml" else zin.read(item.filename)
+            zout.writestr(item, data)
+        zout.writestr(documentation_member(), retitled(page, xml))
+    tmp_out.replace(out)
+    return out
+
+
+def documentation_member():
+    """The documentation page's name in the FMU (the FMI 2.0 build's)."""
+    from orchestrator.building.build import DOCUMENTATION
+    return DOCUMENTATION
+
+
+def retitled(page, xml):
+    """The FMI 2.0 FMU's documentation ``page`` for its FMI 3.0 version (model description
+    ``xml``): the version and the instantiation token in place of the GUID."""
+    token = ET.fromstring(xml).get("instantiationToken")
+    return re.sub(r"<p>FMI 2\.0 co-simulation, (.*); GUID [^<]*\.</p>",
+                  lambda m: f"<p>FMI 3.0 co-simulation, {m.group(1)}; instantiation token "
+                            f"{token}.</p>", page, count=1)
+
+
+def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
+    """Build the FMI 3.0 versions of ``names`` (default: every Python FMU) into ``fmu_dir``
+    from the FMI 2.0 FMUs in ``fmi2_dir`` (built and up to date); return the list built."""
+    require_checkout("building the FMI 3.0 FMUs")
+    names = [n for n in (names or PYTHON_FMUS) if (SOURCES_DIR / PYTHON_FMUS[n]).exists()]
+    from orchestrator.cosim import fmu_store
+    from orchestrator.files import private_temporary
+    fmu_dir = fmu_store.claim(fmu_dir, names)
+    with private_temporary("build-fmi3") as tmp:
+        built = {}
+        for name in names:
+            fmi2 = Path(fmi2_dir) / name
+            if not intact(name, fmi2_dir):
+                raise BuildError(f"the FMI 3.0 {name} is built from the FMI 2.0 one, which is "
+                                 f"missing or stale in {fmi2_dir}: run `python -m orchestrator build`")
+            build_one(name, fmi2, tmp)
+            built[name] = source_hash(name, fmi2_dir)
+            if log:
+                log(f"built fmi3/{name}")
+        install(built, tmp, fmu_dir)
+    return list(built)
+
+
+def ensure_built(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
+    """Build whatever FMI 3.0 FMU is missing or stale; return the list built."""
+    todo = stale(fmu_dir, fmi2_dir)
+    return build(todo, fmu_dir, fmi2_dir, log) if todo else []
