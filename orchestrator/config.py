@@ -35,7 +35,7 @@ from orchestrator.paths import FMU_DIR, relative, require_checkout
 def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
                 parameters=None, replace=None, every=None, gains=None, stop=None, step=None,
                 coupling=None, e_max=None, start=None, error=None, fmus=None,
-                sensor=None, step_timeout=None, fmu_dir=FMU_DIR):
+                sensor=None, step_timeout=None, fmu_dir=FMU_DIR, fmi=None):
     """The :class:`~orchestrator.cosim.system.System` of one run, from keyword arguments.
 
     Parameters
@@ -84,6 +84,9 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         Wall-time limit [s] of one FMU call (default: none).
     fmu_dir : path, optional
         Where the built-in system's FMUs are (default the project's ``fmus/``).
+    fmi : int, optional
+        The FMI version of the built-in system's FMUs: 2 (default) or 3 (their FMI 3.0
+        versions in ``fmu_dir/fmi3``, python set only; the label gets ``-fmi3``).
 
     Returns
     -------
@@ -101,11 +104,11 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     from orchestrator.tuning import gains as gains_files
     given = {"controller": controller, "gains": gains, "stop": stop, "step": step,
              "coupling": coupling, "e_max": e_max, "step_timeout": step_timeout, "start": start,
-             "error": error, "fmus": fmus, "sensor": sensor}
+             "error": error, "fmus": fmus, "sensor": sensor, "fmi": fmi}
     if system is not None:
         for name, value in (("trajectory", trajectory), ("controller", controller),
                             ("scenario", scenario), ("start", start), ("error", error),
-                            ("fmus", fmus), ("gains", gains), ("sensor", sensor)):
+                            ("fmus", fmus), ("gains", gains), ("sensor", sensor), ("fmi", fmi)):
             if value is not None:
                 what = "gains file" if name == "gains" else name
                 raise ConfigError(f"give either a system (--system) or a {what}, not both "
@@ -126,16 +129,25 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         file_settings = {k: data[k] for k in OPTION if k in data}
         if _names_sensor(data, parameters, replace, every):  # a sensor.* setting implies it
             given["sensor"] = True
-        sysm = figure2.figure2_system(trajectory, _pick("controller", given, file_settings), fmu_dir,
+        version = _pick("fmi", given, file_settings)
+        _check_choices({"fmi": version})
+        if version == 3 and _pick("fmus", given, file_settings) != "python":
+            raise ConfigError("fmi 3: the FMI 3.0 FMUs are the python set's; the native twins "
+                              "are FMI 2.0 only")
+        sysm = figure2.figure2_system(trajectory, _pick("controller", given, file_settings),
+                                Path(fmu_dir) / "fmi3" if version == 3 else fmu_dir,
                                 _pick("start", given, file_settings),
                                 _pick("error", given, file_settings),
                                 _pick("fmus", given, file_settings),
                                 _pick("sensor", given, file_settings))
         label = sysm.label if scenario is None else _scenario_label(
             Path(scenario).stem, data, trajectory, given["controller"])
+        label += "-fmi3" if version == 3 else ""
     settings = {name: _pick(name, given, file_settings) for name in OPTION
                 if system is None or name in SYSTEM_SETTINGS}
     _check_choices(settings)
+    if settings.get("fmi") == DEFAULTS["fmi"]:  # recorded only when chosen: the records of FMI 2.0
+        del settings["fmi"]                      # runs stay those of the versions before it
     sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
     sysm.step_timeout = settings["step_timeout"]
     sysm.monitor = (sysm.monitor[0], sysm.monitor[1], _e_max(settings["e_max"]))
@@ -205,7 +217,7 @@ def _check_choices(settings):
     for name, value in settings.items():
         o = OPTION[name]
         if o.choices and value not in o.choices:
-            raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(o.choices)}")
+            raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(map(str, o.choices))}")
 
 
 def _e_max(value):

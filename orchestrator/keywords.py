@@ -54,6 +54,9 @@ def check_keywords(**kw):
         v = kw.get(name)
         if v is not None and not isinstance(v, (str, os.PathLike)):
             raise ConfigError(f"{name} must be a path (str or os.PathLike), got {_show(v)}")
+    if kw.get("fmi") is not None and (isinstance(kw["fmi"], bool)
+                                      or not isinstance(kw["fmi"], numbers.Integral)):
+        raise ConfigError(f"fmi must be an integer (2 or 3), got {_show(kw['fmi'])}")
     if kw.get("sensor") is not None and not isinstance(kw["sensor"], bool):
         raise ConfigError(f"sensor must be True or False, got {_show(kw['sensor'])}")
     for name in _NUMBERS:

@@ -109,7 +109,12 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             if log:
                 log(f"built {name}")
         install(built, tmp, fmu_dir)
-    return list(built) + (build_c.build(fmu_dir=fmu_dir, log=log) if full else [])
+    if not full:
+        return list(built)
+    native = build_c.build(fmu_dir=fmu_dir, log=log)
+    from orchestrator.building import fmi3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
+    return list(built) + native + [f"fmi3/{n}" for n in fmi3.build(
+        fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)]
 
 
 def python_host():
@@ -164,4 +169,6 @@ def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whatever is missing or stale; return the list built."""
     require_checkout("building the FMUs")
     todo = stale(fmu_dir)
-    return (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
+    built = (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
+    from orchestrator.building import fmi3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
+    return built + [f"fmi3/{n}" for n in fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)]

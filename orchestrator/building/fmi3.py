@@ -36,7 +36,6 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from orchestrator.building import documentation
 from orchestrator.cosim.fmu_store import LAWS, PYTHON_FMUS, install, intact, manifest
 from orchestrator.errors import BuildError
 from orchestrator.paths import FMU_DIR, SOURCES_DIR, require_checkout
@@ -91,8 +90,8 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
     for k in ("description", "author", "version", "copyright", "license"):
         if old.get(k) is not None:
             attrib[k] = old.get(k)
-    attrib.update(generationTool=py3.get("generationTool") + " (agv-cosim: from the FMI 2.0 "
-                  "description)", generationDateAndTime=py3.get("generationDateAndTime"),
+    attrib.update(generationTool=py3.get("generationTool"),  # "PythonFMU3 <version>": read
+                  generationDateAndTime=py3.get("generationDateAndTime"),  # by the master
                   variableNamingConvention=old.get("variableNamingConvention", "flat"))
     root = ET.Element("fmiModelDescription", attrib)
     cs2 = old.find("CoSimulation")

@@ -59,6 +59,7 @@ def add_system_options(p, trajectory=True):
     p.add_argument("--start", choices=OPTION["start"].choices, help=help_text("start"))
     p.add_argument("--error", choices=OPTION["error"].choices, help=help_text("error"))
     p.add_argument("--fmus", choices=OPTION["fmus"].choices, help=help_text("fmus"))
+    p.add_argument("--fmi", type=int, choices=OPTION["fmi"].choices, help=help_text("fmi"))
     p.add_argument("--sensor", action="store_true", default=None, help=help_text("sensor"))
     p.add_argument("--step-timeout", dest="step_timeout", type=number, metavar="SECONDS",
                    help=help_text("step_timeout"))
@@ -80,7 +81,7 @@ def system_options(args, trajectory=True):
     out = {"controller": args.controller, "gains": args.gains, "scenario": args.scenario,
            "stop": args.stop, "step": args.step, "coupling": args.coupling, "e_max": args.e_max, "start": args.start,
            "error": args.error, "fmus": args.fmus, "sensor": args.sensor or None,
-           "step_timeout": args.step_timeout,
+           "step_timeout": args.step_timeout, "fmi": getattr(args, "fmi", None),
            "parameters": parse_assignments(args.sets, "--set"),
            "replace": parse_assignments(args.replace, "--replace", str),
            "every": parse_assignments(args.every, "--every", every)}

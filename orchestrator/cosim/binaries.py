@@ -154,17 +154,35 @@ def binary_versions(data):
     return [a.name for _, aux in (sec.iter_versions() if sec is not None else ()) for a in aux]
 
 
+# the FMI 3.0 functions every co-simulation FMU exports (fmi3Functions.h; the project's FMI 3.0
+# FMUs export them all): what the master calls, and what tells a complete library
+FMI3_FUNCTIONS = (
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateCoSimulation", "fmi3FreeInstance",
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32", "fmi3GetFMUState",
+    "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
+    "fmi3DeserializeFMUState", "fmi3DoStep",
+)
+PLATFORMS = {2: "linux64", 3: "x86_64-linux"}  # the Linux binaries' directory per FMI version
+
+
+def binary_member(model_identifier, fmi=2):
+    """The Linux binary of an FMU of FMI version ``fmi`` (2 or 3) in its archive."""
+    return f"binaries/{PLATFORMS[fmi]}/{model_identifier}.so"
+
+
 def guarded_binary(model_identifier):
     """pythonfmu's linux64 binary in an FMU whose ``<id>.so`` is the fixed-parameter guard
     (orchestrator.building.guard): ``binaries/linux64/<id>_pythonfmu.so``, loaded by it."""
     return f"binaries/linux64/{model_identifier}_pythonfmu.so"
 
 
-def linux_binaries(archive, model_identifier):
+def linux_binaries(archive, model_identifier, fmi=2):
     """``[(member, bytes)]`` of the libraries a host loads from an FMU (an open ZipFile): its
-    ``binaries/linux64/<id>.so`` and, behind the guard of a pythonfmu FMU, pythonfmu's
-    binary (``guarded_binary``): what the master checks, and whose needs it reads."""
-    members = [f"binaries/linux64/{model_identifier}.so"]
+    ``binaries/linux64/<id>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) and, behind the guard
+    of a pythonfmu FMU, pythonfmu's binary (``guarded_binary``): what the master checks, and
+    whose needs it reads."""
+    members = [binary_member(model_identifier, fmi)]
     if guarded_binary(model_identifier) in archive.namelist():
         members.append(guarded_binary(model_identifier))
     return [(m, archive.read(m)) for m in members]
@@ -177,6 +195,8 @@ def python_host(md_xml, binary):
     import xml.etree.ElementTree as ET
     root = ET.fromstring(md_xml)
     tag = root.find("VendorAnnotations/Tool[@name='agv-cosim']/PythonHost")
+    if tag is None:  # FMI 3.0 (orchestrator.building.fmi3): <Annotations><Annotation type=...>
+        tag = root.find("Annotations/Annotation[@type='agv-cosim']/PythonHost")
     tool = root.get("generationTool", "")
     versions = [v for b in ([binary] if isinstance(binary, bytes) else binary)
                 for v in binary_versions(b)]

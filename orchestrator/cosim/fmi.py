@@ -1,9 +1,19 @@
-"""Loading FMUs and calling FMI 2.0 co-simulation functions through fmpy.
+"""Loading FMUs and calling FMI 2.0 and FMI 3.0 co-simulation functions through fmpy.
 
 ``FmuFile`` reads and checks a model description; ``Slave`` owns one instance,
 captures its log messages and turns every bad status into ``FmuCallError``.
 The stepping loop calls the raw FMI functions through ``Slave.fast_calls``:
 its own ctypes prototypes on preallocated arrays, no per-step allocation.
+
+An FMI 3.0 FMU (issue #32) is seen through the same interface, in FMI 2.0 terms: its Float64
+variables have type "Real" and its Int32 ones "Integer" in ``FmuFile`` (the only types the
+master sets, reads and connects; any other FMI 3.0 type keeps its own name and is refused
+where the master would use it), ``Slave.call("setReal", ...)`` calls fmi3SetFloat64, and
+``fast_calls`` gives fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64 behind the FMI 2.0
+signatures (a step that asks to terminate, returns early or needs event handling, none of
+which the master requested, is reported as fmi3Error). The C stepping kernel calls FMI 2.0
+functions only: a system with an FMI 3.0 FMU steps in the Python loop
+(:func:`orchestrator.cosim.master.simulate`).
 """
 
 import atexit
@@ -17,13 +27,15 @@ import re
 import shutil
 import zipfile
 from collections import deque
-from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import POINTER, byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
 
 from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-from orchestrator.cosim.binaries import (check_linux_binary, check_python_host, guarded_binary,
+from orchestrator.cosim.binaries import (FMI2_FUNCTIONS, FMI3_FUNCTIONS, binary_member,
+                                         check_linux_binary, check_python_host, guarded_binary,
                                          linux_binaries, python_modules, register_modules)
 from orchestrator.cosim.model_checks import check_model_description
 from orchestrator.errors import FmuCallError, FmuFileError
@@ -41,6 +53,18 @@ except Exception:  # pragma: no cover - platform without the proxy library
 SET_REAL = ctypes.PYFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
 GET_REAL = SET_REAL
 DO_STEP = ctypes.PYFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
+# FMI 3.0: fmi3SetFloat64/fmi3GetFloat64 take the number of values too; fmi3DoStep returns flags
+SET_FLOAT64 = ctypes.PYFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double),
+                                c_size_t)
+GET_FLOAT64 = SET_FLOAT64
+DO_STEP3 = ctypes.PYFUNCTYPE(c_int, c_void_p, c_double, c_double, c_bool, POINTER(c_bool),
+                             POINTER(c_bool), POINTER(c_bool), POINTER(c_double))
+LOG_MESSAGE3 = ctypes.CFUNCTYPE(None, c_void_p, c_int, ctypes.c_char_p, ctypes.c_char_p)
+# Slave.call's (FMI 2.0) names -> the fmpy FMU3Slave methods
+FMI3_CALLS = {"setReal": "setFloat64", "getReal": "getFloat64", "setInteger": "setInt32",
+              "getInteger": "getInt32"}
+FMI3_NAMES = {"fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2DoStep": "fmi3DoStep"}  # what the stepping loop reports
 
 # fmpy's native logger proxy keeps one Python target per process, so all
 # instances share one logger that routes messages by componentEnvironment.
@@ -52,6 +76,15 @@ def _route(env, instance, status, category, message):
     log = _ROUTES.get(env or 0)
     if log is not None:
         log.append(message.decode("utf-8", "replace").strip() if message else "")
+
+
+def _route3(env, status, category, message):
+    log = _ROUTES.get(env or 0)
+    if log is not None:
+        log.append(message.decode("utf-8", "replace").strip() if message else "")
+
+
+_LOG3 = LOG_MESSAGE3(_route3)  # fmi3LogMessageCallback of every FMI 3.0 instance (kept alive)
 
 
 @functools.lru_cache(maxsize=None)
@@ -101,14 +134,18 @@ class FmuFile:
         except Exception as exc:  # fmpy raises many kinds for corrupt archives
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise FmuFileError(f"{self.path} is not a valid FMU: {first}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise FmuFileError(f"{self.path} is not an FMI 2.0 co-simulation FMU "
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise FmuFileError(f"{self.path} is not an FMI 2.0 or 3.0 co-simulation FMU "
                                f"(fmiVersion {md.fmiVersion!r})")
+        self.fmi = 3 if md.fmiVersion == "3.0" else 2
+        if self.fmi == 3:  # in FMI 2.0 terms (module docstring)
+            for v in md.modelVariables:
+                v.type = {"Float64": "Real", "Int32": "Integer"}.get(v.type, v.type)
         check_model_description(md, os.path.basename(self.path))
         self.md = md
         self.model_identifier = md.coSimulation.modelIdentifier
         self.variables = {v.name: v for v in md.modelVariables}
-        self.python_modules = _checked_archive(self.path, self.model_identifier)
+        self.python_modules = _checked_archive(self.path, self.model_identifier, self.fmi)
 
     def names(self, causality):
         """Names of the variables with the given causality, in file order."""
@@ -127,7 +164,7 @@ class FmuFile:
 _CHECKED = {}  # (real path, size, mtime) -> the archive's Python modules, once checked
 
 
-def _checked_archive(path, model_identifier):
+def _checked_archive(path, model_identifier, fmi=2):
     """Check the FMU archive's Linux binary before anything loads it (see
     :mod:`orchestrator.cosim.binaries`) and return its Python modules; cached per file version."""
     st = os.stat(path)
@@ -135,12 +172,13 @@ def _checked_archive(path, model_identifier):
     if key not in _CHECKED:
         try:
             with zipfile.ZipFile(path) as z:
-                binary = f"binaries/linux64/{model_identifier}.so"
+                binary = binary_member(model_identifier, fmi)
                 if binary not in z.namelist():
                     raise FmuFileError(f"{path} has no Linux binary {binary}")
-                libraries = linux_binaries(z, model_identifier)  # + pythonfmu's behind the guard
+                libraries = linux_binaries(z, model_identifier, fmi)  # + pythonfmu's behind the guard
                 for member, data in libraries:
-                    check_linux_binary(data, f"{os.path.basename(path)}: {member}")
+                    check_linux_binary(data, f"{os.path.basename(path)}: {member}",
+                                       *_symbols(fmi))
                 modules = python_modules(z)
                 if modules:  # a pythonfmu FMU: can this Python run it?
                     check_python_host(z.read("modelDescription.xml"), [d for _, d in libraries],
@@ -149,6 +187,12 @@ def _checked_archive(path, model_identifier):
         except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
             raise FmuFileError(f"{path} is not a readable FMU archive: {exc}") from None
     return _CHECKED[key]
+
+
+def _symbols(fmi):
+    """(symbols, what) a library of an FMU of FMI version ``fmi`` must export."""
+    return (FMI3_FUNCTIONS, "the FMI 3.0 functions") if fmi == 3 else \
+        (FMI2_FUNCTIONS, "the FMI 2.0 functions")
 
 
 MAX_FMU_BYTES = 1 << 30  # [bytes] an FMU file read into memory to be hashed and extracted
@@ -199,7 +243,7 @@ class Extraction:
             raise FmuFileError(f"{changed}: GUID {md.guid} instead of {fmu_file.md.guid}")
         if modules != fmu_file.python_modules:
             raise FmuFileError(f"{changed}: its Python code differs")
-        members = [f"binaries/linux64/{fmu_file.model_identifier}.so"]
+        members = [binary_member(fmu_file.model_identifier, fmu_file.fmi)]
         if os.path.exists(os.path.join(self.dir, guarded_binary(fmu_file.model_identifier))):
             members.append(guarded_binary(fmu_file.model_identifier))  # behind the guard
         for member in members:
@@ -208,7 +252,7 @@ class Extraction:
                     so = f.read()
             except OSError:
                 raise FmuFileError(f"{changed}: it has no Linux binary") from None
-            check_linux_binary(so, f"{name}: {member}")
+            check_linux_binary(so, f"{name}: {member}", *_symbols(fmu_file.fmi))
 
     def close(self):
         shutil.rmtree(self.dir, ignore_errors=True)
@@ -278,20 +322,41 @@ class Slave:
             addLoggerProxy(ctypes.byref(self._callbacks))
         md = fmu_file.md
         self.sha256 = extraction.sha256  # of the bytes that were loaded
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extraction.dir,
-                             modelIdentifier=fmu_file.model_identifier, instanceName=name)
+        self.fmi = fmu_file.fmi
+        self._experiment = (None, 0.0, None)  # FMI 3.0: (tolerance, start, stop) of setupExperiment
+        kind = FMU3Slave if self.fmi == 3 else FMU2Slave
+        self.fmu = kind(guid=md.guid, unzipDirectory=extraction.dir,
+                        modelIdentifier=fmu_file.model_identifier, instanceName=name)
         self._instantiated = False
         try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            if self.fmi == 3:
+                self._instantiate3(logging_on)
+            else:
+                self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception:
             # a file its own binary refuses (e.g. a GUID that does not match) is bad input
             why = self.log_text() or "the FMU gave no reason"
+            fn = "fmi3InstantiateCoSimulation" if self.fmi == 3 else "fmi2Instantiate"
             raise FmuFileError(f"component {name}: {os.path.basename(fmu_file.path)} cannot be "
-                               f"instantiated (fmi2Instantiate failed): {why}") from None
+                               f"instantiated ({fn} failed): {why}") from None
         self._instantiated = True
         self.failed = False
         self.fatal = False
         self.initialized = False
+
+    def _instantiate3(self, logging_on):
+        """fmi3InstantiateCoSimulation with this instance's log route as its environment (fmpy's
+        ``instantiate`` passes none), no event mode, no early return, no intermediate update."""
+        from fmpy.fmi3 import fmi3IntermediateUpdateCallback
+        f = self.fmu
+        f.logMessage, f.intermediateUpdate = _LOG3, fmi3IntermediateUpdateCallback()
+        resources = os.path.join(f.unzipDirectory, "resources") + os.path.sep
+        f.component = f.fmi3InstantiateCoSimulation(
+            f.instanceName.encode("utf-8"), f.guid.encode("utf-8"), resources.encode("utf-8"),
+            False, bool(logging_on), False, False, (c_uint * 0)(), 0, c_void_p(self._key),
+            _LOG3, f.intermediateUpdate)
+        if not f.component:
+            raise RuntimeError("fmi3InstantiateCoSimulation returned NULL")
 
     def log_text(self):
         """The FMU's last log line; a logged Python exception is reduced to its message."""
@@ -302,25 +367,42 @@ class Slave:
         return m.group(2) if m else lines[-1].strip()
 
     def call(self, function, *args):
-        """Call ``fmpy`` method ``function`` and raise FmuCallError on a bad status."""
+        """Call ``fmpy`` method ``function`` (its FMI 2.0 name; an FMI 3.0 FMU's equivalent,
+        see the module docstring) and raise FmuCallError on a bad status."""
+        prefix = "fmi2"
+        if self.fmi == 3:
+            prefix = "fmi3"
+            if function == "setupExperiment":  # FMI 3.0: arguments of fmi3EnterInitializationMode
+                self._experiment = args
+                return 0
+            if function == "enterInitializationMode":
+                tolerance, start, stop = self._experiment
+                args = (tolerance, start, stop)
+            function = FMI3_CALLS.get(function, function)
         try:
             status = getattr(self.fmu, function)(*args)
         except Exception as exc:  # fmpy raises FMICallException itself for status > warning
             status = getattr(exc, "status", 3)
             self.failed = True
             self.fatal = status >= 4
-            raise FmuCallError(self.name, "fmi2" + function[0].upper() + function[1:],
+            raise FmuCallError(self.name, prefix + function[0].upper() + function[1:],
                                self.time, status, self.log_text()) from None
         return status
 
     def fast_calls(self):
-        """Raw (setReal, doStep, getReal) function pointers of this instance's library."""
+        """Raw (setReal, doStep, getReal) function pointers of this instance's library; for an
+        FMI 3.0 FMU, Python functions of the same signatures around fmi3SetFloat64, fmi3DoStep
+        and fmi3GetFloat64 (the Python loop only)."""
         dll = self.fmu.dll
+        if self.fmi == 3:
+            return fmi3_calls(dll, self.log)
         return (SET_REAL(("fmi2SetReal", dll)), DO_STEP(("fmi2DoStep", dll)),
                 GET_REAL(("fmi2GetReal", dll)))
 
     def fail(self, function, status):
         """Raise the FmuCallError for a bad status returned by a fast call."""
+        if self.fmi == 3:
+            function = FMI3_NAMES.get(function, function)
         self.failed = True
         self.fatal = status >= 4
         raise FmuCallError(self.name, function, self.time, status, self.log_text())
@@ -355,7 +437,38 @@ class Slave:
             # objects; fmi2FreeInstance would release them again and crash the interpreter.
             if not self.fatal:
                 try:
-                    self.fmu.fmi2FreeInstance(self.fmu.component)
+                    if self.fmi == 3:
+                        self.fmu.fmi3FreeInstance(self.fmu.component)
+                    else:
+                        self.fmu.fmi2FreeInstance(self.fmu.component)
                 except Exception:
                     pass
             _ROUTES.pop(self._key, None)
+
+
+def fmi3_calls(dll, log):
+    """(set, step, get) with the FMI 2.0 fast-call signatures on the FMI 3.0 library ``dll``;
+    a step whose flags ask for what the master did not request (terminate, early return,
+    event handling) returns fmi3Error (3) with a line in ``log``."""
+    set3 = SET_FLOAT64(("fmi3SetFloat64", dll))
+    get3 = GET_FLOAT64(("fmi3GetFloat64", dll))
+    step3 = DO_STEP3(("fmi3DoStep", dll))
+    event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
+    refs = (byref(event), byref(terminate), byref(early), byref(last))
+
+    def set_(comp, vr, n, values):
+        return set3(comp, vr, n, values, n)
+
+    def get_(comp, vr, n, values):
+        return get3(comp, vr, n, values, n)
+
+    def step_(comp, t, h, no_set_prior):
+        status = step3(comp, t, h, bool(no_set_prior), *refs)
+        if status <= 1 and (terminate.value or early.value or event.value):
+            flags = [n for n, f in (("terminateSimulation", terminate), ("earlyReturn", early),
+                                    ("eventHandlingNeeded", event)) if f.value]
+            log.append(f"fmi3DoStep at t = {t:.9g} s set {', '.join(flags)}, which this master "
+                       "does not handle")
+            return 3
+        return status
+    return set_, step_, get_

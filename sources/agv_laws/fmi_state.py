@@ -48,7 +48,8 @@ import math
 
 from agv_laws import control, curves, guidance, plant, sensor
 
-# pythonfmu's Fmi2Slave.__init__ (and pythonfmu3's Fmi3SlaveBase.__init__) attributes, and the caches of agv_laws.fmi_adapter: not state
+# pythonfmu's Fmi2Slave.__init__ attributes (and pythonfmu3's Fmi3SlaveBase.__init__ ones), and
+# the caches of agv_laws.fmi_adapter: not state
 NOT_STATE = frozenset((
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author", "license",
     "version", "copyright", "modelName", "description", "default_experiment",
