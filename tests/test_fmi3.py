@@ -1,0 +1,174 @@
+"""The FMI 3.0 versions of the Python FMUs and the master's FMI 3.0 runs (issue #32).
+
+Built from the same scripts as the FMI 2.0 FMUs (orchestrator/building/fmi3.py): fmpy's
+validation finds no problem, every variable carries the FMI 2.0 declaration, a run on the
+FMI 3.0 set writes the FMI 2.0 run's timeseries.csv byte for byte (also with an FMI 2.0 FMU
+among them), the C kernel is refused for them in one line, and the FMU state restores bitwise
+from the handle and from the data-only bytes.
+"""
+
+import random
+import struct
+import xml.etree.ElementTree as ET
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from orchestrator import simulate
+from orchestrator.building import fmi3
+from orchestrator.cosim.fmi import FmuFile, Slave, extraction_for
+from orchestrator.cosim.fmu_store import PYTHON_FMUS
+from orchestrator.errors import BuildError, ConfigError
+
+NAMES = sorted(PYTHON_FMUS)
+H = 1e-3  # [s] communication step
+STOP = 2.0  # [s] of the compared runs: 2000 steps through every block of Figure 2
+
+
+@pytest.fixture(scope="module")
+def fmi3_dir(fmu_dir):
+    """fmus/fmi3/ of the session's FMU directory, built and up to date (ensure_built)."""
+    assert not fmi3.stale(fmu_dir / "fmi3", fmu_dir)
+    return fmu_dir / "fmi3"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_fmu_validates_without_problems(fmi3_dir, name):
+    assert validate_fmu(str(fmi3_dir / name)) == []
+    md = read_model_description(str(fmi3_dir / name))
+    assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == name[:-4]
+
+
+def _fmi2_rows(path):
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    rows = {}
+    for sv in root.iter("ScalarVariable"):
+        typed = next(iter(sv))
+        rows[sv.get("name")] = ({"Real": "Float64", "Integer": "Int32"}[typed.tag],
+                                *(sv.get(k) for k in ("valueReference", "causality", "variability",
+                                                      "initial", "description")),
+                                *(typed.get(k) for k in ("start", "unit", "displayUnit", "min", "max")))
+    return root, rows
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
+    """Same names, value references, causality, variability, initial, description, start,
+    unit, display unit and range, Float64 for Real and Int32 for Integer; the same output
+    dependencies and capability flags; plus the independent variable time."""
+    root2, want = _fmi2_rows(fmu_dir / name)
+    root3 = ET.fromstring(zipfile.ZipFile(fmi3_dir / name).read("modelDescription.xml"))
+    got = {v.get("name"): (v.tag, *(v.get(k) for k in (
+        "valueReference", "causality", "variability", "initial", "description", "start", "unit",
+        "displayUnit", "min", "max"))) for v in root3.find("ModelVariables")}
+    assert got.pop("time")[:3] == ("Float64", str(len(want)), "independent")
+    assert got == want
+    cs2, cs3 = root2.find("CoSimulation").attrib, root3.find("CoSimulation").attrib
+    for k2, k3 in (("canGetAndSetFMUstate", "canGetAndSetFMUState"),
+                   ("canSerializeFMUstate", "canSerializeFMUState"),
+                   ("canHandleVariableCommunicationStepSize",) * 2, ("needsExecutionTool",) * 2):
+        assert cs3[k3] == cs2[k2], k3
+    assert cs3["canReturnEarlyAfterIntermediateUpdate"] == "false"
+    outputs = [(u.get("valueReference"), u.get("dependencies"))
+               for u in root3.find("ModelStructure").iter("Output")]
+    assert outputs == [(want[n][1], "") for n in want if want[n][2] == "output"]
+
+
+def test_fmi3_script_needs_the_two_pythonfmu_lines():
+    text = "from pythonfmu import Fmi2Slave\n\n\nclass A(Fmi2Slave):\n    pass\n"
+    assert fmi3.fmi3_script(text, "a.py") == \
+        "from pythonfmu3 import Fmi3Slave\n\n\nclass A(Fmi3Slave):\n    pass\n"
+    with pytest.raises(BuildError, match="exactly one line"):
+        fmi3.fmi3_script(text.replace("(Fmi2Slave)", "(Base)"), "a.py")
+
+
+def _csv(run, tmp_path, name):
+    return (run.save(tmp_path / name, plot=False) / "timeseries.csv").read_bytes()
+
+
+@pytest.mark.parametrize("controller", ["lpc", "pid"])
+def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller):
+    two = simulate("lemniscate", controller=controller, stop=STOP)
+    three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3)
+    assert three.completed and three.result.loop == "python"
+    assert all(p.endswith(f"fmi3/{p.rsplit('/', 1)[-1]}") for p, _ in three.result.fmus.values())
+    assert three.system.label == two.system.label + "-fmi3"
+    assert _csv(three, tmp_path, "3") == _csv(two, tmp_path, "2")
+
+
+def test_mixed_fmi2_and_fmi3_runs_give_the_same_bytes(fmu_dir, fmi3_dir, tmp_path):
+    """An FMI 2.0 PI controller among FMI 3.0 blocks, and an FMI 3.0 one among FMI 2.0 blocks."""
+    pure = _csv(simulate("circle", stop=STOP), tmp_path, "pure")
+    a = simulate("circle", stop=STOP, fmi=3, replace={"pi_left": str(fmu_dir / "PiSpeedController.fmu")})
+    b = simulate("circle", stop=STOP, replace={"pi_right": str(fmi3_dir / "PiSpeedController.fmu")})
+    assert _csv(a, tmp_path, "a") == pure and _csv(b, tmp_path, "b") == pure
+
+
+def test_c_kernel_is_refused_for_fmi3_in_one_line(fmi3_dir):
+    with pytest.raises(ConfigError, match="FMI 2.0 functions only") as e:
+        simulate("circle", stop=0.01, fmi=3, loop="c")
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"fmi": 4}, "unknown fmi 4; allowed: 2, 3"),
+    ({"fmi": "3"}, "fmi must be an integer"),
+    ({"fmi": True}, "fmi must be an integer"),
+    ({"fmi": 3, "fmus": "native"}, "native twins are FMI 2.0 only"),
+])
+def test_bad_fmi_setting_is_one_config_error(options, message):
+    with pytest.raises(ConfigError, match=message):
+        simulate("circle", stop=0.01, build=False, **options)
+
+
+def _slave(path, instance):
+    f = FmuFile(str(path))
+    return Slave(instance, f, extraction_for(f))
+
+
+def _run(s, vin, vout, t0, n, seed):
+    rng = random.Random(seed)
+    out = []
+    for k in range(n):
+        if vin:
+            s.call("setReal", vin, [rng.uniform(-1.0, 1.0) for _ in vin])
+        assert s.call("doStep", t0 + k * H, H)[1:3] == (False, False)  # terminate, early return
+        out.append(struct.pack(f"<{len(vout)}d", *s.call("getReal", vout)))  # bitwise
+    return out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_state_round_trip_is_bitwise(fmi3_dir, name):
+    """Save at 0.15 s, run 200 steps of seeded random inputs; restored from the handle (twice)
+    and from the serialised bytes (data only: the JSON format of agv_laws.fmi_state) into a
+    fresh instance, the same inputs give the same bits."""
+    md = read_model_description(str(fmi3_dir / name))
+    vin = [v.valueReference for v in md.modelVariables if v.causality == "input"]
+    vout = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    a, b = _slave(fmi3_dir / name, "a"), None
+    try:
+        a.call("setupExperiment", None, 0.0, None)
+        a.call("enterInitializationMode")
+        a.call("exitInitializationMode")
+        a.initialized = True
+        _run(a, vin, vout, 0.0, 150, seed=1)
+        state = a.fmu.getFMUState()
+        data = a.fmu.serializeFMUState(state)
+        assert data.startswith(b"agv-cosim FMU state 2 (JSON)\n" + name[:-4].encode() + b"\n")
+        first = _run(a, vin, vout, 0.15, 200, seed=2)
+        for _ in range(2):
+            a.fmu.setFMUState(state)
+            assert _run(a, vin, vout, 0.15, 200, seed=2) == first
+        a.fmu.freeFMUState(state)
+        b = _slave(fmi3_dir / name, "b")
+        restored = b.fmu.deserializeFMUState(data)
+        b.fmu.setFMUState(restored)
+        b.fmu.freeFMUState(restored)
+        b.initialized = True
+        assert _run(b, vin, vout, 0.15, 200, seed=2) == first
+    finally:
+        a.free()
+        if b is not None:
+            b.free()
