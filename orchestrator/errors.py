@@ -41,6 +41,8 @@ class FmuCallError(AgvCosimError, RuntimeError):
         self.function = function
         self.time = time
         self.status = self.STATUS.get(status, str(status))
+        if str(function).startswith("fmi3"):  # an FMI 3.0 function: its own status names
+            self.status = self.status.replace("fmi2", "fmi3", 1)
         self.log = log
         text = f"{component}: {function} returned {self.status} at t = {time:.6g} s"
         if log:

@@ -172,3 +172,33 @@ def test_fmi3_state_round_trip_is_bitwise(fmi3_dir, name):
         a.free()
         if b is not None:
             b.free()
+
+
+@pytest.mark.parametrize("name, parameter, value", [
+    ("AgvPlant.fmu", "m", 100.0), ("PiSpeedController.fmu", "Kp", 1.0),
+    ("TrajectoryPlanner.fmu", "curve", 1)])
+def test_fmi3_fixed_parameter_refused_with_fmi3error_after_initialisation(fmi3_dir, name,
+                                                                            parameter, value):
+    """Before initialisation ends the write is taken; after it, fmi3Error (not fmi3Fatal: the
+    guard of orchestrator/building/fmi3.py) with a log line naming the parameter, and the
+    instance runs on with its value."""
+    from orchestrator.errors import FmuCallError
+    s = _slave(fmi3_dir / name, "fixed")
+    v = s.file.variables[parameter]
+    setter, getter = ("setInteger", "getInteger") if v.type == "Integer" else ("setReal", "getReal")
+    try:
+        s.call("setupExperiment", None, 0.0, None)
+        s.call("enterInitializationMode")
+        before = s.call(getter, [v.valueReference])
+        s.call(setter, [v.valueReference], before)  # settable during initialisation
+        s.call("exitInitializationMode")
+        s.initialized = True
+        with pytest.raises(FmuCallError) as e:
+            s.call(setter, [v.valueReference], [value])
+        assert e.value.status == "fmi3Error" and not s.fatal
+        assert f"{parameter} is a fixed parameter" in s.log_text()
+        s.failed = False  # the guard refused the call; the instance is fine
+        assert s.call(getter, [v.valueReference]) == before
+        assert s.call("doStep", 0.0, H)[1:3] == (False, False)
+    finally:
+        s.free()

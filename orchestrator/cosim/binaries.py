@@ -171,10 +171,11 @@ def binary_member(model_identifier, fmi=2):
     return f"binaries/{PLATFORMS[fmi]}/{model_identifier}.so"
 
 
-def guarded_binary(model_identifier):
+def guarded_binary(model_identifier, fmi=2):
     """pythonfmu's linux64 binary in an FMU whose ``<id>.so`` is the fixed-parameter guard
-    (orchestrator.building.guard): ``binaries/linux64/<id>_pythonfmu.so``, loaded by it."""
-    return f"binaries/linux64/{model_identifier}_pythonfmu.so"
+    (orchestrator.building.guard): ``binaries/linux64/<id>_pythonfmu.so``, loaded by it
+    (FMI 3.0, pythonfmu3's behind orchestrator.building.fmi3's guard: ``binaries/x86_64-linux/``)."""
+    return f"binaries/{PLATFORMS[fmi]}/{model_identifier}_pythonfmu.so"
 
 
 def linux_binaries(archive, model_identifier, fmi=2):
@@ -183,8 +184,8 @@ def linux_binaries(archive, model_identifier, fmi=2):
     of a pythonfmu FMU, pythonfmu's binary (``guarded_binary``): what the master checks, and
     whose needs it reads."""
     members = [binary_member(model_identifier, fmi)]
-    if guarded_binary(model_identifier) in archive.namelist():
-        members.append(guarded_binary(model_identifier))
+    if guarded_binary(model_identifier, fmi) in archive.namelist():
+        members.append(guarded_binary(model_identifier, fmi))
     return [(m, archive.read(m)) for m in members]
 
 

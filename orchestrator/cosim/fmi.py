@@ -244,8 +244,9 @@ class Extraction:
         if modules != fmu_file.python_modules:
             raise FmuFileError(f"{changed}: its Python code differs")
         members = [binary_member(fmu_file.model_identifier, fmu_file.fmi)]
-        if os.path.exists(os.path.join(self.dir, guarded_binary(fmu_file.model_identifier))):
-            members.append(guarded_binary(fmu_file.model_identifier))  # behind the guard
+        inner = guarded_binary(fmu_file.model_identifier, fmu_file.fmi)
+        if os.path.exists(os.path.join(self.dir, inner)):
+            members.append(inner)  # behind the guard
         for member in members:
             try:
                 with open(os.path.join(self.dir, *member.split("/")), "rb") as f:
