@@ -45,6 +45,7 @@ nav:
       - Other FMI tools: interop.md
       - Notes for integrators: integrators.md
       - FMI facts: fmi-notes.md
+      - FMI 3.0: fmi3.md
       - Extending: extending.md
   - Development:
       - Layout: layout.md

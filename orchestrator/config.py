@@ -85,8 +85,9 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
     fmu_dir : path, optional
         Where the built-in system's FMUs are (default the project's ``fmus/``).
     fmi : int, optional
-        The FMI version of the built-in system's FMUs: 2 (default) or 3 (their FMI 3.0
-        versions in ``fmu_dir/fmi3``, python set only; the label gets ``-fmi3``).
+        The FMI version of the built-in system's FMUs: ``2`` (default, ``fmu_dir``) or ``3``
+        (their FMI 3.0 versions in ``fmu_dir/fmi3``, python set only, stepped by the Python
+        loop; the label gets ``-fmi3``).
 
     Returns
     -------
