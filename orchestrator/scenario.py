@@ -59,7 +59,8 @@ def load_scenario(path):
     for key in ("parameters", "replace", "every"):
         if key in data and not isinstance(data[key], dict):
             raise ConfigError(f"scenario file {path}: [{key}] must be a table")
-    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items() if o.choices):
+    for key in ("trajectory", "gains") + tuple(k for k, o in OPTION.items()
+                                               if o.choices and isinstance(o.default, str)):
         if key in data and not isinstance(data[key], str):
             raise ConfigError(f"scenario file {path}: {key} must be a string, got {quote(data[key])}")
     if "sensor" in data and not isinstance(data["sensor"], bool):

@@ -202,3 +202,22 @@ def test_fmi3_fixed_parameter_refused_with_fmi3error_after_initialisation(fmi3_d
         assert s.call("doStep", 0.0, H)[1:3] == (False, False)
     finally:
         s.free()
+
+
+def test_fmi3_warm_runs_and_scenario_give_the_cold_bytes(fmi3_dir, tmp_path):
+    """``fmi = 3`` in a scenario file is --fmi 3; warm runs (tune, studies: the pool saves and
+    restores the FMI 3.0 states) give the cold run's numbers bitwise."""
+    import numpy as np
+
+    from orchestrator.config import make_system
+    from orchestrator.cosim.master import simulate as master
+    scenario = tmp_path / "three.toml"
+    scenario.write_text('trajectory = "circle"\nfmi = 3\nstop = 0.5\n')
+    cold = simulate(scenario=str(scenario))
+    assert cold.system.label == "three-fmi3" and cold.result.loop == "python"
+    from orchestrator.cosim import warm
+    runs = [master(make_system(scenario=str(scenario)), warm=True) for _ in range(2)]
+    for r in runs:
+        assert r.completed and np.array_equal(r.data, cold.result.data)
+    pooled = warm.pool()._entries  # every component's initialised FMI 3.0 state was saved
+    assert set(pooled) == set(cold.result.order) and all(e.state for e in pooled.values())

@@ -341,6 +341,9 @@ class Slave:
             raise FmuFileError(f"component {name}: {os.path.basename(fmu_file.path)} cannot be "
                                f"instantiated ({fn} failed): {why}") from None
         self._instantiated = True
+        if self.fmi == 3:  # the FMI 2.0 names the warm pool calls (orchestrator.cosim.warm)
+            f = self.fmu
+            f.getFMUstate, f.setFMUstate, f.freeFMUstate = f.getFMUState, f.setFMUState, f.freeFMUState
         self.failed = False
         self.fatal = False
         self.initialized = False
