@@ -86,8 +86,8 @@ def make_system(trajectory=None, *, controller=None, scenario=None, system=None,
         Where the built-in system's FMUs are (default the project's ``fmus/``).
     fmi : int, optional
         The FMI version of the built-in system's FMUs: ``2`` (default, ``fmu_dir``) or ``3``
-        (their FMI 3.0 versions in ``fmu_dir/fmi3``, python set only, stepped by the Python
-        loop; the label gets ``-fmi3``).
+        (their FMI 3.0 versions in ``fmu_dir/fmi3``, python set only; the label gets
+        ``-fmi3``).
 
     Returns
     -------

@@ -46,8 +46,8 @@ OPTIONS = (
                              "or native (their C twins, the same interfaces and numbers; built "
                              "when a C compiler exists)", ("python", "native")),
     Option("fmi", 2, "the FMI version of the built-in system's FMUs: 2 (fmus/) or 3 (their FMI "
-                     "3.0 versions, fmus/fmi3/: the same blocks and numbers; python set only, "
-                     "stepped by the Python loop)", (2, 3)),
+                     "3.0 versions, fmus/fmi3/: the same blocks and numbers; python set only)",
+           (2, 3)),
     Option("sensor", False, "put the pose sensor (PoseSensor.fmu: Gaussian noise, sample and "
                             "hold) between the plant and the blocks that read the pose; any "
                             "sensor.* parameter puts it in too"),

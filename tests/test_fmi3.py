@@ -3,8 +3,9 @@
 Built from the same scripts as the FMI 2.0 FMUs (orchestrator/building/fmi3.py): fmpy's
 validation finds no problem, every variable carries the FMI 2.0 declaration, a run on the
 FMI 3.0 set writes the FMI 2.0 run's timeseries.csv byte for byte (also with an FMI 2.0 FMU
-among them), the C kernel is refused for them in one line, and the FMU state restores bitwise
-from the handle and from the data-only bytes.
+among them; in the C kernel and the Python loop), fixed parameters are refused with fmi3Error
+after initialisation, and the FMU state restores bitwise from the handle and from the
+data-only bytes (also in the warm pool).
 """
 
 import random
@@ -92,7 +93,7 @@ def _csv(run, tmp_path, name):
 def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller):
     two = simulate("lemniscate", controller=controller, stop=STOP)
     three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3)
-    assert three.completed and three.result.loop == "python"
+    assert three.completed
     assert all(p.endswith(f"fmi3/{p.rsplit('/', 1)[-1]}") for p, _ in three.result.fmus.values())
     assert three.system.label == two.system.label + "-fmi3"
     assert _csv(three, tmp_path, "3") == _csv(two, tmp_path, "2")
@@ -106,10 +107,14 @@ def test_mixed_fmi2_and_fmi3_runs_give_the_same_bytes(fmu_dir, fmi3_dir, tmp_pat
     assert _csv(a, tmp_path, "a") == pure and _csv(b, tmp_path, "b") == pure
 
 
-def test_c_kernel_is_refused_for_fmi3_in_one_line(fmi3_dir):
-    with pytest.raises(ConfigError, match="FMI 2.0 functions only") as e:
-        simulate("circle", stop=0.01, fmi=3, loop="c")
-    assert "\n" not in str(e.value)
+def test_c_kernel_and_python_loop_give_the_same_fmi3_bytes(fmi3_dir, tmp_path):
+    """The C kernel calls the FMI 3.0 functions with their own signatures (agv_kernel.c,
+    fmi = 3): the same bytes as the Python loop and as the FMI 2.0 run."""
+    two = _csv(simulate("ellipse", stop=STOP, loop="c"), tmp_path, "2")
+    c = simulate("ellipse", stop=STOP, fmi=3, loop="c")
+    py = simulate("ellipse", stop=STOP, fmi=3, loop="python")
+    assert (c.result.loop, py.result.loop) == ("c", "python")
+    assert _csv(c, tmp_path, "c") == _csv(py, tmp_path, "py") == two
 
 
 @pytest.mark.parametrize("options, message", [
@@ -214,7 +219,7 @@ def test_fmi3_warm_runs_and_scenario_give_the_cold_bytes(fmi3_dir, tmp_path):
     scenario = tmp_path / "three.toml"
     scenario.write_text('trajectory = "circle"\nfmi = 3\nstop = 0.5\n')
     cold = simulate(scenario=str(scenario))
-    assert cold.system.label == "three-fmi3" and cold.result.loop == "python"
+    assert cold.system.label == "three-fmi3"
     from orchestrator.cosim import warm
     runs = [master(make_system(scenario=str(scenario)), warm=True) for _ in range(2)]
     for r in runs:

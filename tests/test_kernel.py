@@ -134,12 +134,12 @@ def test_kernel_library_name_follows_its_source(tmp_path, monkeypatch):
 
 def test_component_struct_matches_the_c_layout(fmu_dir):
     # kernel.Component mirrors agv_component by hand; load() refuses a library whose layout
-    # differs, and here the two are compared field by field (LP64: 14 fields of 8 bytes)
+    # differs, and here the two are compared field by field (LP64: 15 fields of 8 bytes)
     lib = kernel.load()
     assert lib is not None, kernel.unavailable()
     size, offsets = kernel.layout(lib)
     assert (size, offsets) == kernel.python_layout()
-    assert size == 14 * 8 and offsets == [8 * i for i in range(14)]
+    assert size == 15 * 8 and offsets == [8 * i for i in range(15)]
 
 
 def test_instrumented_pass_times_every_component_inside_the_loop(fmu_dir):

@@ -11,9 +11,8 @@ master sets, reads and connects; any other FMI 3.0 type keeps its own name and i
 where the master would use it), ``Slave.call("setReal", ...)`` calls fmi3SetFloat64, and
 ``fast_calls`` gives fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64 behind the FMI 2.0
 signatures (a step that asks to terminate, returns early or needs event handling, none of
-which the master requested, is reported as fmi3Error). The C stepping kernel calls FMI 2.0
-functions only: a system with an FMI 3.0 FMU steps in the Python loop
-(:func:`orchestrator.cosim.master.simulate`).
+which the master requested, is reported as fmi3Error); the C kernel calls the fmi3 functions
+themselves (``Slave.kernel_calls``), with the same rule.
 """
 
 import atexit
@@ -396,12 +395,19 @@ class Slave:
     def fast_calls(self):
         """Raw (setReal, doStep, getReal) function pointers of this instance's library; for an
         FMI 3.0 FMU, Python functions of the same signatures around fmi3SetFloat64, fmi3DoStep
-        and fmi3GetFloat64 (the Python loop only)."""
+        and fmi3GetFloat64 (for the Python loop; the kernel takes :meth:`kernel_calls`)."""
         dll = self.fmu.dll
         if self.fmi == 3:
             return fmi3_calls(dll, self.log)
         return (SET_REAL(("fmi2SetReal", dll)), DO_STEP(("fmi2DoStep", dll)),
                 GET_REAL(("fmi2GetReal", dll)))
+
+    def kernel_calls(self):
+        """The FMI 3.0 library's raw fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64, for the C
+        kernel (which calls them with their own signatures: agv_kernel.c, ``fmi = 3``)."""
+        dll = self.fmu.dll
+        return (SET_FLOAT64(("fmi3SetFloat64", dll)), DO_STEP3(("fmi3DoStep", dll)),
+                GET_FLOAT64(("fmi3GetFloat64", dll)))
 
     def fail(self, function, status):
         """Raise the FmuCallError for a bad status returned by a fast call."""

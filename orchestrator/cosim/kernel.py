@@ -53,7 +53,7 @@ class Component(ctypes.Structure):
         ("in_vr", POINTER(c_uint)), ("nin", c_long), ("in_ptr", POINTER(c_double)),
         ("gather", POINTER(c_long)), ("in_buf", POINTER(c_double)),
         ("out_vr", POINTER(c_uint)), ("nout", c_long), ("out_ptr", POINTER(c_double)),
-        ("h_i", c_double), ("every", c_long),
+        ("h_i", c_double), ("every", c_long), ("fmi", c_long),
     ]
 
 
@@ -187,14 +187,15 @@ def address(fn):
 
 
 def component(*, comp, set_, step_, get_, in_vr, nin, in_ptr, gather, in_buf, out_vr, nout,
-              out_ptr, h_i, every):
+              out_ptr, h_i, every, fmi=2):
     """A ``Component`` from ctypes objects, every field by name (the fields of
     ``agv_component``): the function prototypes of one FMU, its value reference arrays,
     pointers (or arrays) to its input and output values, and ``gather`` (a numpy intp index
-    array, or None when the inputs are read at ``in_ptr`` directly)."""
+    array, or None when the inputs are read at ``in_ptr`` directly); ``fmi`` 3: the functions
+    are fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64."""
     uint_p, double_p = POINTER(c_uint), POINTER(c_double)
     return Component(comp, address(set_), address(step_), address(get_),
                      ctypes.cast(in_vr, uint_p), nin, ctypes.cast(in_ptr, double_p),
                      None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
                      ctypes.cast(in_buf, double_p), ctypes.cast(out_vr, uint_p), nout,
-                     ctypes.cast(out_ptr, double_p), h_i, every)
+                     ctypes.cast(out_ptr, double_p), h_i, every, fmi)

@@ -140,7 +140,7 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
     stop = StopFlag() if own else stop
     with deferred_signals(stop):  # never raise KeyboardInterrupt inside an FMU call
         result = _simulate(system, progress, record, lock, chunk_rows, instrument, slaves,
-                           stop, lib, _warm.pool() if warm else None, loop)
+                           stop, lib, _warm.pool() if warm else None)
     if own and stop[0] is True and result.reason != "interrupted":
         # a signal after the last step (while the instances were freed): never swallowed;
         # a caller that passes its own flag (the CLI) decides itself
@@ -177,13 +177,11 @@ class Layout:
         return len(self.columns) - 1
 
 
-def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, lib, pool,
-              loop="auto"):
+def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, stop, lib, pool):
     try:
         with (lock() if lock else contextlib.nullcontext()):
             files = validate(system)
             order = topological_order(system)
-            lib = _kernel_for(files, lib, loop, instrument)
             for name in order:
                 f = files[name]
                 extraction = extraction_for(f)
@@ -217,19 +215,6 @@ def _simulate(system, progress, record, lock, chunk_rows, instrument, slaves, st
                 pool.release(s)
             else:
                 s.free()
-
-
-def _kernel_for(files, lib, loop, instrument):
-    """The C kernel ``lib`` unless a component is an FMI 3.0 FMU: the kernel calls FMI 2.0
-    functions only, so such a system steps in the Python loop (the same calls, bitwise the
-    same numbers); ``loop="c"`` or ``instrument`` (which need the kernel) is then refused."""
-    fmi3 = sorted(n for n, f in files.items() if getattr(f, "fmi", 2) == 3)
-    if not fmi3 or lib is None:
-        return lib
-    if loop == "c" or instrument:
-        raise ConfigError(f"the C stepping kernel calls FMI 2.0 functions only and {fmi3[0]} is "
-                          "an FMI 3.0 FMU; run it with loop 'python' or 'auto' (the Python loop)")
-    return None
 
 
 def _set_parameters(slave, f, parameters):

@@ -299,11 +299,13 @@ def _kernel_components(plan, everies):
     which the caller keeps alive)."""
     arr = (_kernel.Component * len(plan))()
     for c, (p, e) in enumerate(zip(plan, everies)):
+        fmi = getattr(p.slave, "fmi", 2)  # FMI 3.0: the raw fmi3 functions, not fast_calls'
+        set_, step_, get_ = p.slave.kernel_calls() if fmi == 3 else (p.set, p.step, p.get)
         arr[c] = _kernel.component(
-            comp=p.comp, set_=p.set, step_=p.step, get_=p.get, in_vr=p.in_vr, nin=p.nin,
+            comp=p.comp, set_=set_, step_=step_, get_=get_, in_vr=p.in_vr, nin=p.nin,
             in_ptr=p.in_ptr, gather=p.idx if p.gather is not None else None,
             in_buf=_ptr(p.in_buf), out_vr=p.out_vr, nout=p.nout, out_ptr=p.out_ptr, h_i=p.h_i,
-            every=e)
+            every=e, fmi=fmi)
     return arr
 
 

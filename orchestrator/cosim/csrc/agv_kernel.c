@@ -11,9 +11,15 @@
  *
  * It is loaded with ctypes.PyDLL, i.e. called with the GIL held; the Python FMUs
  * re-enter the interpreter through PyGILState_Ensure, which is then cheap.
+ *
+ * A component with fmi = 3 is an FMI 3.0 FMU: set, step and get are its fmi3SetFloat64,
+ * fmi3DoStep and fmi3GetFloat64 (the number of values is the number of value references; a
+ * step that sets terminateSimulation, earlyReturn or eventHandlingNeeded, none of which the
+ * master asks for, counts as fmi3Error, as in orchestrator.cosim.fmi.fmi3_calls).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <string.h>
 #include <time.h>
@@ -23,6 +29,11 @@
 typedef int (*agv_set_fn)(void *c, const unsigned int *vr, size_t nvr, const double *v);
 typedef int (*agv_get_fn)(void *c, const unsigned int *vr, size_t nvr, double *v);
 typedef int (*agv_step_fn)(void *c, double t, double h, int no_set_prior);
+/* FMI 3.0 (fmi3Functions.h): fmi3SetFloat64, fmi3GetFloat64, fmi3DoStep */
+typedef int (*agv_set3_fn)(void *c, const unsigned int *vr, size_t nvr, const double *v, size_t nv);
+typedef int (*agv_get3_fn)(void *c, const unsigned int *vr, size_t nvr, double *v, size_t nv);
+typedef int (*agv_step3_fn)(void *c, double t, double h, bool no_set_prior, bool *event,
+                            bool *terminate, bool *early, double *last);
 
 /* One component, in call order; the layout mirrors KernelComponent in kernel.py. */
 typedef struct {
@@ -40,7 +51,34 @@ typedef struct {
     double *out_ptr;          /* this component's slice of y */
     double h_i;               /* [s] its step size, every * h */
     long every;
+    long fmi;                 /* 2, or 3: set, step, get are the FMI 3.0 functions */
 } agv_component;
+
+static int set_of(const agv_component *c)
+{
+    if (c->fmi == 3)
+        return ((agv_set3_fn)c->set)(c->comp, c->in_vr, (size_t)c->nin, c->in_ptr, (size_t)c->nin);
+    return c->set(c->comp, c->in_vr, (size_t)c->nin, c->in_ptr);
+}
+
+static int step_of(const agv_component *c, double t)
+{
+    if (c->fmi == 3) {
+        bool event = false, terminate = false, early = false;
+        double last = 0.0;
+        int st = ((agv_step3_fn)c->step)(c->comp, t, c->h_i, true, &event, &terminate,
+                                                  &early, &last);
+        return st <= 1 && (event || terminate || early) ? 3 : st;
+    }
+    return c->step(c->comp, t, c->h_i, 1);
+}
+
+static int get_of(const agv_component *c)
+{
+    if (c->fmi == 3)
+        return ((agv_get3_fn)c->get)(c->comp, c->out_vr, (size_t)c->nout, c->out_ptr, (size_t)c->nout);
+    return c->get(c->comp, c->out_vr, (size_t)c->nout, c->out_ptr);
+}
 
 enum {
     AGV_END = 0,      /* reached n1 */
@@ -93,20 +131,20 @@ long agv_run(agv_component *cs, long nc, double *y, double *y_prev, long ny, int
                         for (long j = 0; j < c->nin; j++)
                             c->in_buf[j] = src[c->gather[j]];
                     }
-                    int st = c->set(c->comp, c->in_vr, (size_t)c->nin, c->in_ptr);
+                    int st = set_of(c);
                     if (st > 1) {
                         event[0] = AGV_SET; event[1] = k; event[2] = st;
                         return n - n0;
                     }
                 }
-                int st = c->step(c->comp, t, c->h_i, 1);
+                int st = step_of(c, t);
                 if (st > 1) {
                     event[0] = AGV_STEP; event[1] = k; event[2] = st;
                     return n - n0;
                 }
             }
             if (gets && c->nout) {
-                int st = c->get(c->comp, c->out_vr, (size_t)c->nout, c->out_ptr);
+                int st = get_of(c);
                 if (st > 1) {
                     event[0] = AGV_GET; event[1] = k; event[2] = st;
                     return n - n0;
@@ -146,10 +184,10 @@ void agv_floor(agv_component *cs, long nc, double h, long n)
         for (long k = 0; k < nc; k++) {
             agv_component *c = &cs[k];
             if (c->nin)
-                c->set(c->comp, c->in_vr, (size_t)c->nin, c->in_ptr);
-            c->step(c->comp, t, c->h_i, 1);
+                set_of(c);
+            step_of(c, t);
             if (c->nout)
-                c->get(c->comp, c->out_vr, (size_t)c->nout, c->out_ptr);
+                get_of(c);
         }
     }
 }
@@ -171,5 +209,6 @@ long agv_layout(long *offsets)
     offsets[11] = (long)offsetof(agv_component, out_ptr);
     offsets[12] = (long)offsetof(agv_component, h_i);
     offsets[13] = (long)offsetof(agv_component, every);
+    offsets[14] = (long)offsetof(agv_component, fmi);
     return (long)sizeof(agv_component);
 }
