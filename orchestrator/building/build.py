@@ -132,7 +132,7 @@ def python_host():
     return host
 
 
-DOCUMENTATION = "documentation/index.html"
+DOCUMENTATION = documentation.PAGE
 
 
 def add_metadata(fmu, cc=None):

@@ -15,6 +15,8 @@ import xml.etree.ElementTree as ET
 
 from orchestrator.cosim import binaries
 
+PAGE = "documentation/index.html"  # the page's name in an FMU
+
 
 def script_docstring(path):
     """The module docstring of the FMU script ``path`` (the law it implements), or ""."""

@@ -41,7 +41,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from orchestrator.building import build_c, guard
+from orchestrator.building import build_c, documentation, guard
 from orchestrator.cosim.fmu_store import LAWS, PYTHON_FMUS, install, intact, manifest
 from orchestrator.errors import BuildError
 from orchestrator.paths import FMU_DIR, SOURCES_DIR, require_checkout
@@ -251,7 +251,7 @@ def build_one(name, fmi2_fmu, tmp, cc=None):
         raise BuildError(f"building the FMI 3.0 {name} from {script.name} failed: {last[0]}")
     with zipfile.ZipFile(fmi2_fmu) as z2:
         fmi2_xml = z2.read("modelDescription.xml")
-        page = z2.read(documentation_member()).decode("utf-8")
+        page = z2.read(documentation.PAGE).decode("utf-8")
     tmp_out = out.with_name(out.name + ".tmp")
     with zipfile.ZipFile(out) as zin, zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as zout:
         xml = fmi3_description(fmi2_xml, zin.read("modelDescription.xml"))
@@ -265,15 +265,9 @@ def build_one(name, fmi2_fmu, tmp, cc=None):
                 inner.compress_type, inner.external_attr = item.compress_type, item.external_attr
                 item = inner
             zout.writestr(item, data)
-        zout.writestr(documentation_member(), retitled(page, xml))
+        zout.writestr(documentation.PAGE, retitled(page, xml))
     tmp_out.replace(out)
     return out
-
-
-def documentation_member():
-    """The documentation page's name in the FMU (the FMI 2.0 build's)."""
-    from orchestrator.building.build import DOCUMENTATION
-    return DOCUMENTATION
 
 
 def retitled(page, xml):

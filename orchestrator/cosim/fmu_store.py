@@ -52,7 +52,12 @@ def _where(fmu_dir):
 def _adoptable(path):
     """An entry of an unmarked FMU directory (of a version before the marker) that is the
     project's: an empty file (``.lock``, ``.gitkeep``), the build's manifest (a JSON object
-    with its table of checksums), or a file that manifest records."""
+    with its table of checksums), a file that manifest records, or the FMI 3.0 set's ``fmi3``
+    directory of such entries."""
+    if path.name == "fmi3" and path.is_dir() and not path.is_symlink():  # the FMI 3.0 set's
+        m = files._marker_of(path)  # directory (#32): marked as one, or unmarked with only these
+        return m.get("kind") == KIND if m is not None else all(
+            _adoptable(Path(e.path)) for e in os.scandir(path) if not _staging_entry(e.path))
     if path.is_symlink() or not path.is_file():
         return False
     if path.stat().st_size == 0:
