@@ -226,3 +226,22 @@ def test_fmi3_warm_runs_and_scenario_give_the_cold_bytes(fmi3_dir, tmp_path):
         assert r.completed and np.array_equal(r.data, cold.result.data)
     pooled = warm.pool()._entries  # every component's initialised FMI 3.0 state was saved
     assert set(pooled) == set(cold.result.order) and all(e.state for e in pooled.values())
+
+
+def test_fmi3_set_is_built_for_a_run_and_checked_before_loading(fmi3_dir, tmp_path):
+    """A run on the FMI 3.0 set builds it when stale (uses_project_fmus), and a file there that
+    is not the one the build wrote is refused before anything loads it."""
+    import shutil
+
+    from orchestrator.config import make_system
+    from orchestrator.cosim import fmu_store
+    from orchestrator.errors import FmuFileError
+    assert fmu_store.uses_project_fmus(make_system("circle", fmi=3))
+    d = tmp_path / "fmus"
+    shutil.copytree(fmi3_dir.parent, d, ignore=shutil.ignore_patterns(".lock"))
+    fmu_store.check_installed(d / "fmi3" / "AgvPlant.fmu", d)  # intact: passes
+    data = (d / "fmi3" / "AgvPlant.fmu").read_bytes()
+    (d / "fmi3" / "AgvPlant.fmu").write_bytes(data[: len(data) // 2])
+    assert fmi3.stale(d / "fmi3", d) == ["AgvPlant.fmu"]
+    with pytest.raises(FmuFileError, match="fmi3/AgvPlant.fmu is not the file the build wrote"):
+        fmu_store.check_installed(d / "fmi3" / "AgvPlant.fmu", d)

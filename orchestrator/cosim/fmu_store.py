@@ -204,12 +204,13 @@ _CHECKED = {}  # (path, size, mtime) -> checksum verified
 
 
 def check_installed(path, fmu_dir=FMU_DIR):
-    """FmuFileError if ``path`` is a project FMU (in ``fmu_dir`` and in its manifest) whose file
-    differs from what the build wrote; other files pass (they are checked as foreign FMUs)."""
+    """FmuFileError if ``path`` is a project FMU (in ``fmu_dir`` or its FMI 3.0 set's
+    ``fmu_dir/fmi3``, and in that directory's manifest) whose file differs from what the build
+    wrote; other files pass (they are checked as foreign FMUs)."""
     p = Path(os.path.abspath(path))
-    if p.parent != Path(fmu_dir).resolve() or not p.is_file():
+    if p.parent not in _project_dirs(fmu_dir) or not p.is_file():
         return
-    recorded = (manifest(fmu_dir).get(CHECKSUMS) or {}).get(p.name)
+    recorded = (manifest(p.parent).get(CHECKSUMS) or {}).get(p.name)
     if recorded is None:
         return
     st = p.stat()
@@ -223,8 +224,14 @@ def check_installed(path, fmu_dir=FMU_DIR):
         _CHECKED[key] = recorded
 
 
-def uses_project_fmus(system, fmu_dir=FMU_DIR):
-    """True if some component of ``system`` uses an FMU file of ``fmu_dir`` (then it must be
-    built and up to date before the run)."""
+def _project_dirs(fmu_dir):
+    """``fmu_dir`` and the FMI 3.0 set's ``fmu_dir/fmi3`` (orchestrator.building.fmi3), resolved."""
     d = Path(fmu_dir).resolve()
-    return any(Path(c.fmu).resolve().parent == d for c in system.components.values())
+    return (d, d / "fmi3")
+
+
+def uses_project_fmus(system, fmu_dir=FMU_DIR):
+    """True if some component of ``system`` uses an FMU file of ``fmu_dir`` or of its FMI 3.0
+    set ``fmu_dir/fmi3`` (then it must be built and up to date before the run)."""
+    dirs = _project_dirs(fmu_dir)
+    return any(Path(c.fmu).resolve().parent in dirs for c in system.components.values())
