@@ -72,6 +72,11 @@ def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
                    ("canHandleVariableCommunicationStepSize",) * 2, ("needsExecutionTool",) * 2):
         assert cs3[k3] == cs2[k2], k3
     assert cs3["canReturnEarlyAfterIntermediateUpdate"] == "false"
+    bounds = lambda root, path: {v.get("name"): [b.attrib for b in v.iterfind(path)]  # noqa: E731
+                                 for v in root.find("ModelVariables")}
+    b3 = bounds(root3, "Annotations/Annotation[@type='agv-cosim']/Bounds")
+    assert b3.pop("time") == [] and b3 == bounds(root2, "Annotations/Tool[@name='agv-cosim']/Bounds")
+    assert name != "PiSpeedController.fmu" or b3["M_max"]  # the rows' bounds (M_max > 0)
     outputs = [(u.get("valueReference"), u.get("dependencies"))
                for u in root3.find("ModelStructure").iter("Output")]
     assert outputs == [(want[n][1], "") for n in want if want[n][2] == "output"]

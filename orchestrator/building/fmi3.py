@@ -13,7 +13,8 @@ Nothing about a block is written twice. For each FMU of ``sources/`` the build
 3. writes its modelDescription.xml by translating the FMI 2.0 FMU's post-processed one
    (:func:`fmi3_description`): Float64 for Real, Int32 for Integer, the same names, value
    references, units and display units, min/max, causality, variability, initial, start
-   values, descriptions, dependencies, default experiment and Python-host annotation, plus
+   values, descriptions, bounds annotations, dependencies, default experiment and Python-host
+   annotation, plus
    the independent variable ``time`` FMI 3.0 requires; it checks that every value reference
    is the one pythonfmu3's own description (what the Python code registers) gives;
 4. adds the FMI 2.0 FMU's documentation page, retitled.
@@ -22,7 +23,7 @@ The FMI 3.0 FMUs are therefore built after, and from, the FMI 2.0 ones in ``fmus
 source hash covers the FMI 2.0 FMU's and this build's own files and pythonfmu3's version.
 
 With a C compiler, the FMU's x86_64-linux binary is then the fixed-parameter guard
-``sources/c/tools/pythonfmu3_guard.c`` (the FMI 3.0 counterpart of
+``sources/c/hosts/pythonfmu3_guard.c`` (the FMI 3.0 counterpart of
 :mod:`orchestrator.building.guard`: pythonfmu3 0.3.4, like pythonfmu 0.7.0, reports every
 Python exception as fmi3Fatal, so the guard refuses a write to a fixed parameter after
 initialisation with fmi3Error before it reaches Python), with pythonfmu3's binary beside it as
@@ -59,7 +60,7 @@ _CAPABILITIES = {"needsExecutionTool": "needsExecutionTool",
                  "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
                  "canGetAndSetFMUstate": "canGetAndSetFMUState",
                  "canSerializeFMUstate": "canSerializeFMUState"}
-GUARD_SOURCE = build_c.C_SOURCES / "tools" / "pythonfmu3_guard.c"
+GUARD_SOURCE = build_c.C_SOURCES / "hosts" / "pythonfmu3_guard.c"
 GUARD_TYPES = ("Float64", "Int32", "Int64", "UInt64", "Boolean", "String")  # the guard's tables
 ANNOTATION = "agv-cosim"  # <Annotations><Annotation type=...>: the FMI 2.0 VendorAnnotations Tool
 
@@ -84,7 +85,13 @@ def _fmi3_variable(sv):
     for k in ("start", "min", "max", "unit", "displayUnit"):
         if typed.get(k) is not None:
             attrib[k] = typed.get(k)
-    return ET.Element(_TYPES[typed.tag], attrib)
+    var = ET.Element(_TYPES[typed.tag], attrib)
+    tools = sv.findall(f"Annotations/Tool[@name='{ANNOTATION}']")  # the bounds of the rows
+    if tools:
+        annotations = ET.SubElement(var, "Annotations")
+        for tool in tools:
+            ET.SubElement(annotations, "Annotation", type=ANNOTATION).extend(list(tool))
+    return var
 
 
 def fmi3_description(fmi2_xml, pythonfmu3_xml):

@@ -31,8 +31,8 @@ SOURCE = Path(__file__).resolve().parent / "csrc" / "agv_kernel.c"
 CSV_SOURCE = SOURCE.with_name("agv_csv.c")
 
 
-# the step-visibility rule, one header shared with the plain C host (sources/c/tools/)
-COUPLING_HEADER = SOURCES_DIR / "c" / "tools" / "agv_coupling.h"
+# the step-visibility rule, one header shared with the plain C host (sources/c/hosts/)
+COUPLING_HEADER = SOURCES_DIR / "c" / "hosts" / "agv_coupling.h"
 
 
 def _sources():
@@ -69,7 +69,7 @@ def _library_path(cc):
     from orchestrator.errors import BuildError
     from orchestrator.toolchain import compiler_version
     if not COUPLING_HEADER.is_file():  # the package copied without the project's files
-        raise BuildError("the C stepping kernel needs sources/c/tools/agv_coupling.h (the "
+        raise BuildError("the C stepping kernel needs sources/c/hosts/agv_coupling.h (the "
                          "step rule it shares with the C host), which is not installed here "
                          "(pip install <clone> carries it)")
     h = hashlib.sha256()
@@ -194,8 +194,8 @@ def component(*, comp, set_, step_, get_, in_vr, nin, in_ptr, gather, in_buf, ou
     array, or None when the inputs are read at ``in_ptr`` directly); ``fmi`` 3: the functions
     are fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64."""
     uint_p, double_p = POINTER(c_uint), POINTER(c_double)
-    return Component(comp, address(set_), address(step_), address(get_),
-                     ctypes.cast(in_vr, uint_p), nin, ctypes.cast(in_ptr, double_p),
-                     None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
-                     ctypes.cast(in_buf, double_p), ctypes.cast(out_vr, uint_p), nout,
-                     ctypes.cast(out_ptr, double_p), h_i, every, fmi)
+    return Component(comp=comp, set=address(set_), step=address(step_), get=address(get_),
+                     in_vr=ctypes.cast(in_vr, uint_p), nin=nin, in_ptr=ctypes.cast(in_ptr, double_p),
+                     gather=None if gather is None else ctypes.cast(gather.ctypes.data, POINTER(c_long)),
+                     in_buf=ctypes.cast(in_buf, double_p), out_vr=ctypes.cast(out_vr, uint_p), nout=nout,
+                     out_ptr=ctypes.cast(out_ptr, double_p), h_i=h_i, every=every, fmi=fmi)

@@ -10,9 +10,10 @@ class here (they tell the two apart by the base, :func:`agv_laws.fmi_adapter.is_
   variables with the same causality, variability and ``initial``, in the same order (the
   same value references), then the independent variable ``time`` (FMI 3.0 requires one),
   whose value is the end of the last step;
-- :func:`fmi3_slave`: what ``fmi2_slave`` gives an FMI 2.0 class: the whole FMU state
-  (:mod:`agv_laws.fmi_state`, the same data-only bytes), fast fmi3GetFloat64/fmi3SetFloat64
-  on the attributes, and the refusal of fixed parameters after initialisation. (pythonfmu3
+- :func:`fmi3_slave`: what ``fmi2_slave`` gives an FMI 2.0 class beyond what both share
+  (start values, parameter checks, ``RANGES``): the whole FMU state (:mod:`agv_laws.fmi_state`,
+  the same data-only bytes), fast fmi3GetFloat64/fmi3SetFloat64 on the attributes, and the
+  refusal of fixed parameters after initialisation. (pythonfmu3
   0.3.4 reports every Python exception as fmi3Fatal, as pythonfmu 0.7.0 does for FMI 2.0;
   orchestrator/building/fmi3.py says what the build does about it.)
 
@@ -134,16 +135,12 @@ def _set_int32(self, vrs, values):
 
 
 def fmi3_slave(cls):
-    """Class decorator (through :func:`agv_laws.fmi_adapter.fmi2_slave`) of an FMU class on
-    pythonfmu3's Fmi3Slave: the whole FMU state, the fast Float64 access, the fixed-parameter
-    refusal and the clock of ``time`` (see the module docstring)."""
-    exit_init = cls.exit_initialization_mode
+    """What :func:`agv_laws.fmi_adapter.fmi2_slave` gives an FMU class on pythonfmu3's
+    Fmi3Slave beyond what both versions share (start values, parameter checks, the
+    end-of-initialisation mark, ``INTERFACE``, ``RANGES``): the whole FMU state, the fast
+    Float64 access, the fixed-parameter refusal and the clock of ``time`` (module docstring)."""
     do_step = cls.do_step
-
-    def exit_initialization_mode(self):
-        result = exit_init(self)
-        self._initialised = True
-        return result
+    setup = cls.setup_experiment
 
     def step(self, current_time, step_size):
         result = do_step(self, current_time, step_size)
@@ -154,11 +151,7 @@ def fmi3_slave(cls):
         self.__dict__[_CLOCK] = start_time
         return setup(self, start_time, *args)
 
-    setup = cls.setup_experiment
-    for f, original in ((exit_initialization_mode, exit_init), (step, do_step),
-                        (setup_experiment, setup)):
-        f.__doc__ = original.__doc__
-    cls.exit_initialization_mode = exit_initialization_mode
+    step.__doc__, setup_experiment.__doc__ = do_step.__doc__, setup.__doc__
     cls.do_step = step
     cls.setup_experiment = setup_experiment
     if "get_real" in vars(cls) or "set_real" in vars(cls):  # the FMI 2.0 fast access asked for
