@@ -135,7 +135,10 @@ def test_sizes():
 
 
 # Calls that cannot name their arguments: ctypes foreign functions take positional ones only.
-POSITIONAL_CALLS = {("orchestrator/cosim/stepping.py", "run"): "lib.agv_run, the C kernel's entry point"}
+POSITIONAL_CALLS = {("orchestrator/cosim/stepping.py", "run"): "lib.agv_run, the C kernel's entry point",
+                    ("orchestrator/cosim/fmi.py", "ctypes.PYFUNCTYPE"): "fmi3DoStep's prototype",
+                    ("orchestrator/cosim/fmi.py", "f.fmi3InstantiateCoSimulation"):
+                        "fmpy's fmi3InstantiateCoSimulation, a C function"}
 
 
 def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules=15,

@@ -45,7 +45,7 @@ def source_hash(fmu_name, cc=False):
     or none: :func:`orchestrator.building.guard.identity`). ``cc``: the C compiler (None:
     none; default: look it up)."""
     script = SOURCES / PYTHON_FMUS[fmu_name]
-    laws = sorted(p for p in LAWS.glob("*.py"))
+    laws = sorted(p for p in LAWS.rglob("*.py"))  # agv_laws/fmi3/ too: the FMU carries it
     made_by = [Path(__file__), Path(model_description.__file__),  # the build, post-processing
                Path(documentation.__file__), Path(documentation.binaries.__file__),
                Path(guard.__file__)]

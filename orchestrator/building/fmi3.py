@@ -226,7 +226,7 @@ def source_hash(fmu_name, fmi2_dir=FMU_DIR, cc=False):
     module, the FMI 3.0 adapter, pythonfmu3's version and the guard (``cc``: the C compiler,
     None: none; default: look it up)."""
     h = hashlib.sha256((manifest(fmi2_dir).get(fmu_name) or "none").encode())
-    for p in (Path(__file__), LAWS / "fmi3.py"):
+    for p in (Path(__file__), LAWS / "fmi3" / "__init__.py"):
         h.update(p.read_bytes())
     h.update(pythonfmu3_version().encode())
     h.update(guard_identity(guard.cc_or_none() if cc is False else cc).encode())

@@ -1,5 +1,8 @@
 """The FMI 3.0 side of the FMU adapters: the same scripts on pythonfmu3's ``Fmi3Slave``.
 
+(A package of its own, agv_laws/fmi3/, so that agv_laws/ keeps to the folder size of #31; only
+an FMI 3.0 FMU imports it, and only it imports pythonfmu3.)
+
 Every FMU script of ``sources/`` is written once, on pythonfmu's ``Fmi2Slave``. The FMI 3.0
 build (orchestrator/building/fmi3.py) derives from it a script whose class is the same class
 on pythonfmu3's ``Fmi3Slave`` (the import line and the base, nothing else), and
