@@ -18,20 +18,24 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from orchestrator import simulate
-from orchestrator.building import fmi3
+from orchestrator.building import build_c, fmi3, native3
 from orchestrator.cosim.fmi import FmuFile, Slave, extraction_for
 from orchestrator.cosim.fmu_store import PYTHON_FMUS
 from orchestrator.errors import BuildError, ConfigError
 
-NAMES = sorted(PYTHON_FMUS)
+PYTHON = sorted(PYTHON_FMUS)
+NATIVE = sorted(build_c.available())  # their C twins: FMI 3.0 entry points on the same runtime
+NAMES = PYTHON + NATIVE
 H = 1e-3  # [s] communication step
 STOP = 2.0  # [s] of the compared runs: 2000 steps through every block of Figure 2
 
 
 @pytest.fixture(scope="module")
 def fmi3_dir(fmu_dir):
-    """fmus/fmi3/ of the session's FMU directory, built and up to date (ensure_built)."""
-    assert not fmi3.stale(fmu_dir / "fmi3", fmu_dir)
+    """fmus/fmi3/ of the session's FMU directory, built and up to date (ensure_built): the
+    Python FMUs and, with a C compiler (the test machines'), the native twins."""
+    assert not fmi3.stale(fmu_dir / "fmi3", fmu_dir) and not native3.stale(fmu_dir / "fmi3", fmu_dir)
+    assert all((fmu_dir / "fmi3" / n).is_file() for n in NAMES)
     return fmu_dir / "fmi3"
 
 
@@ -94,10 +98,11 @@ def _csv(run, tmp_path, name):
     return (run.save(tmp_path / name, plot=False) / "timeseries.csv").read_bytes()
 
 
-@pytest.mark.parametrize("controller", ["lpc", "pid"])
-def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller):
-    two = simulate("lemniscate", controller=controller, stop=STOP)
-    three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3)
+@pytest.mark.parametrize("controller, fmus", [("lpc", "python"), ("pid", "python"),
+                                              ("lpc", "native"), ("pid", "native")])
+def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller, fmus):
+    two = simulate("lemniscate", controller=controller, stop=STOP, fmus=fmus)
+    three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3, fmus=fmus)
     assert three.completed
     assert all(p.endswith(f"fmi3/{p.rsplit('/', 1)[-1]}") for p, _ in three.result.fmus.values())
     assert three.system.label == two.system.label + "-fmi3"
@@ -126,7 +131,6 @@ def test_c_kernel_and_python_loop_give_the_same_fmi3_bytes(fmi3_dir, tmp_path):
     ({"fmi": 4}, "unknown fmi 4; allowed: 2, 3"),
     ({"fmi": "3"}, "fmi must be an integer"),
     ({"fmi": True}, "fmi must be an integer"),
-    ({"fmi": 3, "fmus": "native"}, "native twins are FMI 2.0 only"),
 ])
 def test_bad_fmi_setting_is_one_config_error(options, message):
     with pytest.raises(ConfigError, match=message):
@@ -166,7 +170,8 @@ def test_fmi3_state_round_trip_is_bitwise(fmi3_dir, name):
         _run(a, vin, vout, 0.0, 150, seed=1)
         state = a.fmu.getFMUState()
         data = a.fmu.serializeFMUState(state)
-        assert data.startswith(b"agv-cosim FMU state 2 (JSON)\n" + name[:-4].encode() + b"\n")
+        assert name in NATIVE or data.startswith(b"agv-cosim FMU state 2 (JSON)\n"
+                                                 + name[:-4].encode() + b"\n")
         first = _run(a, vin, vout, 0.15, 200, seed=2)
         for _ in range(2):
             a.fmu.setFMUState(state)
@@ -186,12 +191,13 @@ def test_fmi3_state_round_trip_is_bitwise(fmi3_dir, name):
 
 @pytest.mark.parametrize("name, parameter, value", [
     ("AgvPlant.fmu", "m", 100.0), ("PiSpeedController.fmu", "Kp", 1.0),
-    ("TrajectoryPlanner.fmu", "curve", 1)])
+    ("TrajectoryPlanner.fmu", "curve", 1), ("AgvPlantC.fmu", "m", 100.0),
+    ("TrajectoryPlannerC.fmu", "curve", 1)])
 def test_fmi3_fixed_parameter_refused_with_fmi3error_after_initialisation(fmi3_dir, name,
                                                                             parameter, value):
     """Before initialisation ends the write is taken; after it, fmi3Error (not fmi3Fatal: the
-    guard of orchestrator/building/fmi3.py) with a log line naming the parameter, and the
-    instance runs on with its value."""
+    guard of orchestrator/building/fmi3.py; the native twins' runtime) with a log line naming
+    the fmi3 function and the parameter, and the instance runs on with its value."""
     from orchestrator.errors import FmuCallError
     s = _slave(fmi3_dir / name, "fixed")
     v = s.file.variables[parameter]
@@ -206,6 +212,7 @@ def test_fmi3_fixed_parameter_refused_with_fmi3error_after_initialisation(fmi3_d
         with pytest.raises(FmuCallError) as e:
             s.call(setter, [v.valueReference], [value])
         assert e.value.status == "fmi3Error" and not s.fatal
+        assert s.log_text().startswith(f"fmi3Set{'Int32' if v.type == 'Integer' else 'Float64'}: ")
         assert f"{parameter} is a fixed parameter" in s.log_text()
         s.failed = False  # the guard refused the call; the instance is fine
         assert s.call(getter, [v.valueReference]) == before

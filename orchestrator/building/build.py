@@ -112,9 +112,10 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     if not full:
         return list(built)
     native = build_c.build(fmu_dir=fmu_dir, log=log)
-    from orchestrator.building import fmi3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
-    return list(built) + native + [f"fmi3/{n}" for n in fmi3.build(
-        fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)]
+    from orchestrator.building import fmi3, native3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
+    three = fmi3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log) + \
+        native3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)
+    return list(built) + native + [f"fmi3/{n}" for n in three]
 
 
 def python_host():
@@ -170,5 +171,7 @@ def ensure_built(fmu_dir=FMU_DIR, log=None):
     require_checkout("building the FMUs")
     todo = stale(fmu_dir)
     built = (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
-    from orchestrator.building import fmi3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
-    return built + [f"fmi3/{n}" for n in fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)]
+    from orchestrator.building import fmi3, native3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
+    three = fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log) + \
+        native3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)
+    return built + [f"fmi3/{n}" for n in three]

@@ -29,7 +29,7 @@ Python exception as fmi3Fatal, so the guard refuses a write to a fixed parameter
 initialisation with fmi3Error before it reaches Python), with pythonfmu3's binary beside it as
 ``<id>_pythonfmu.so``; its table is generated from the FMI 3.0 model description
 (:func:`guard_table`). Without a compiler, or for the x86_64-windows binary, the refusal is
-fmi3Fatal. Not done for FMI 3.0: native C twins (the C runtime has fmi2 entry points only).
+fmi3Fatal. The native twins' FMI 3.0 versions: :mod:`orchestrator.building.native3`.
 docs/fmi3.md says what a host sees.
 """
 
@@ -98,17 +98,30 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
     """The FMI 3.0 model description (bytes) of a block, from its FMI 2.0 one (post-processed,
     bytes) and pythonfmu3's (bytes: the instantiation token, the log categories and the value
     references its Python code registers, which must be the FMI 2.0 ones)."""
-    old, py3 = ET.fromstring(fmi2_xml), ET.fromstring(pythonfmu3_xml)
-    name = old.get("modelName")
+    py3 = ET.fromstring(pythonfmu3_xml)
     registered = {v.get("name"): v.get("valueReference") for v in py3.find("ModelVariables")}
-    attrib = {"fmiVersion": "3.0", "modelName": name,
-              "instantiationToken": py3.get("instantiationToken")}
+    return translate(fmi2_xml, token=py3.get("instantiationToken"),
+                     tool=py3.get("generationTool"),  # "PythonFMU3 <version>": read by the master
+                     date=py3.get("generationDateAndTime"), categories=py3.find("LogCategories"),
+                     registered=registered)
+
+
+def translate(fmi2_xml, *, token, tool, date=None, categories=None, registered=None):
+    """The FMI 3.0 model description (bytes) translated from the FMI 2.0 one ``fmi2_xml`` (see
+    the module docstring), with the instantiation ``token``, the generation ``tool`` and
+    ``date``, the ``LogCategories`` element ``categories`` and, ``registered`` (name -> value
+    reference, ``time`` included), the value references the FMU's code registers (BuildError
+    where one differs); without it ``time`` takes the reference after the others."""
+    old = ET.fromstring(fmi2_xml)
+    name = old.get("modelName")
+    attrib = {"fmiVersion": "3.0", "modelName": name, "instantiationToken": token}
     for k in ("description", "author", "version", "copyright", "license"):
         if old.get(k) is not None:
             attrib[k] = old.get(k)
-    attrib.update(generationTool=py3.get("generationTool"),  # "PythonFMU3 <version>": read
-                  generationDateAndTime=py3.get("generationDateAndTime"),  # by the master
-                  variableNamingConvention=old.get("variableNamingConvention", "flat"))
+    attrib["generationTool"] = tool
+    if date is not None:
+        attrib["generationDateAndTime"] = date
+    attrib["variableNamingConvention"] = old.get("variableNamingConvention", "flat")
     root = ET.Element("fmiModelDescription", attrib)
     cs2 = old.find("CoSimulation")
     cs = {"modelIdentifier": cs2.get("modelIdentifier")}
@@ -123,21 +136,24 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
         ET.SubElement(ET.SubElement(units, "Unit", name="s"), "BaseUnit", s="1")
         units[:] = sorted(units, key=lambda u: u.get("name"))
     root.append(units)  # <Unit name><BaseUnit .../><DisplayUnit name factor/>: as in FMI 2.0
-    cats = py3.find("LogCategories")
-    if cats is not None:
-        root.append(cats)
+    if categories is not None:
+        root.append(categories)
     if old.find("DefaultExperiment") is not None:
         root.append(old.find("DefaultExperiment"))
     variables = ET.SubElement(root, "ModelVariables")
     index = {}  # FMI 2.0 index (1-based) -> value reference
-    for i, sv in enumerate(old.find("ModelVariables"), start=1):
+    svs = list(old.find("ModelVariables"))
+    if registered is None:
+        registered = {sv.get("name"): sv.get("valueReference") for sv in svs}
+        registered["time"] = str(1 + max((int(v) for v in registered.values()), default=-1))
+    for i, sv in enumerate(svs, start=1):
         if registered.get(sv.get("name")) != sv.get("valueReference"):
             raise BuildError(f"{name}: variable {sv.get('name')!r} has value reference "
                              f"{registered.get(sv.get('name'))} in the FMI 3.0 code, "
                              f"{sv.get('valueReference')} in the FMI 2.0 FMU")
         index[str(i)] = sv.get("valueReference")
         variables.append(_fmi3_variable(sv))
-    extra = set(registered) - {sv.get("name") for sv in old.find("ModelVariables")}
+    extra = set(registered) - {sv.get("name") for sv in svs}
     if extra != {"time"}:
         raise BuildError(f"{name}: the FMI 3.0 code registers {sorted(extra)} beyond the FMI 2.0 "
                          "variables; expected only 'time'")
