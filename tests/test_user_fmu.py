@@ -74,6 +74,7 @@ def test_the_rename_touches_import_statements_only():
         "s = 'agv_laws'  # agv_laws stays here\nimport agv_lawsuit\n")
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("fmus", ["python", "native"])
 def test_a_user_fmu_on_a_changed_helper_package_runs_beside_the_projects(fmu_dir, tmp_path, script, fmus):
     fmu = build_user_fmu(script, tmp_path, helpers=_changed_helpers(tmp_path))
@@ -84,6 +85,7 @@ def test_a_user_fmu_on_a_changed_helper_package_runs_beside_the_projects(fmu_dir
     assert run.errors["guidance"]["MAE"] == pytest.approx(lpc.errors["guidance"]["MAE"], rel=1e-12)
 
 
+@pytest.mark.subprocess
 def test_the_old_recipe_clashes_once_the_helpers_change(fmu_dir, tmp_path, script):
     """Bundling the changed package under its own name agv_laws (the recipe before 0.2.0)."""
     laws = _changed_helpers(tmp_path)
