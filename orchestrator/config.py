@@ -94,11 +94,13 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
         trajectory, data, base, settings = _scenario_settings(
             trajectory, scenario, given, parameters=parameters, replace=replace, every=every)
         from orchestrator.cosim import figure2
-        sysm = figure2.figure2_system(trajectory, settings["controller"], fmu_dir,
+        sysm = figure2.figure2_system(trajectory, settings["controller"],
+                                      Path(fmu_dir) / "fmi3" if settings["fmi"] == 3 else fmu_dir,
                                       start=settings["start"], error=settings["error"],
                                       fmus=settings["fmus"], sensor=settings["sensor"])
         label = sysm.label if scenario is None else _scenario_label(
             Path(scenario).stem, data, trajectory, given["controller"])
+        label += "-fmi3" if settings["fmi"] == 3 else ""  # FMI 3.0 set: fmu_dir/fmi3 (#32)
     sysm.stop, sysm.step, sysm.coupling = settings["stop"], settings["step"], settings["coupling"]
     sysm.step_timeout = settings["step_timeout"]
     sysm.monitor = (sysm.monitor[0], sysm.monitor[1], check_setting("e_max", settings["e_max"]))
@@ -124,6 +126,8 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
     if system is None:  # the gains file fills what is still unset
         gains_files.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])
     sysm.label = _label(label)
+    if settings.get("fmi") == DEFAULTS["fmi"]:  # recorded only when chosen: the records of FMI
+        settings = {k: v for k, v in settings.items() if k != "fmi"}  # 2.0 runs stay as they were
     sysm.settings = dict(settings, trajectory=trajectory,
                          scenario=scenario and relative(scenario),
                          system=system and relative(system))

@@ -45,7 +45,7 @@ def source_hash(fmu_name, cc=False):
     or none: :func:`orchestrator.building.guard.identity`). ``cc``: the C compiler (None:
     none; default: look it up)."""
     script = SOURCES / PYTHON_FMUS[fmu_name]
-    laws = sorted(p for p in LAWS.glob("*.py"))
+    laws = sorted(p for p in LAWS.rglob("*.py"))  # agv_laws/fmi3/ too: the FMU carries it
     made_by = [Path(__file__), Path(model_description.__file__),  # the build, post-processing
                Path(documentation.__file__), Path(documentation.binaries.__file__),
                Path(guard.__file__)]
@@ -109,7 +109,13 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
             if log:
                 log(f"built {name}")
         install(built, tmp, fmu_dir)
-    return list(built) + (build_c.build(fmu_dir=fmu_dir, log=log) if full else [])
+    if not full:
+        return list(built)
+    native = build_c.build(fmu_dir=fmu_dir, log=log)
+    from orchestrator.building import fmi3, native3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
+    three = fmi3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log) + \
+        native3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)
+    return list(built) + native + [f"fmi3/{n}" for n in three]
 
 
 def python_host():
@@ -127,7 +133,7 @@ def python_host():
     return host
 
 
-DOCUMENTATION = "documentation/index.html"
+DOCUMENTATION = documentation.PAGE
 
 
 def add_metadata(fmu, cc=None):
@@ -164,4 +170,8 @@ def ensure_built(fmu_dir=FMU_DIR, log=None):
     """Build whatever is missing or stale; return the list built."""
     require_checkout("building the FMUs")
     todo = stale(fmu_dir)
-    return (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
+    built = (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
+    from orchestrator.building import fmi3, native3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
+    three = fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log) + \
+        native3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)
+    return built + [f"fmi3/{n}" for n in three]

@@ -11,7 +11,10 @@ gives the class its start values, its parameter checks and its ``RANGES``.
 import operator
 from xml.etree.ElementTree import SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+try:  # an FMI 3.0 FMU carries pythonfmu3, not pythonfmu (agv_laws.fmi3); its host may lack it
+    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+except ImportError:  # pragma: no cover - only inside an FMI 3.0 FMU on a host without pythonfmu
+    Fmi2Slave = Real = None
 
 from agv_laws import fmi_state
 from agv_laws.interface import (ANNOTATION, ANNOTATION_TOOL, INPUT, LOCAL, OUTPUT, PARAMETER,  # noqa: F401
@@ -20,7 +23,7 @@ from agv_laws.interface import (ANNOTATION, ANNOTATION_TOOL, INPUT, LOCAL, OUTPU
 _XSD_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
 
 
-class XsdReal(Real):
+class XsdReal(Real or object):
     """Real whose start value reads back as exactly the double it is.
 
     pythonfmu writes 16 significant digits, which for some doubles is another double, and
@@ -47,7 +50,12 @@ def register(slave, interface):
 
     An output the class lists in ``INITIAL_OUTPUTS`` (computed by exit_initialization_mode
     from parameters) is ``initial="calculated"``, every other output ``"exact"`` (it keeps its
-    start value until the first fmi2DoStep)."""
+    start value until the first fmi2DoStep). A slave of pythonfmu3's Fmi3Slave (the FMI 3.0
+    build of the same script) registers the same rows as FMI 3.0 variables
+    (:func:`agv_laws.fmi3.register`)."""
+    if is_fmi3(type(slave)):
+        from agv_laws import fmi3
+        return fmi3.register(slave, interface)
     calculated = getattr(type(slave), "INITIAL_OUTPUTS", {})
     for v in interface:
         desc = f"{v.text} [{v.unit}]"
@@ -265,8 +273,10 @@ def fmi2_slave(interface):
       ``canSerializeFMUstate``;
     - the refusal of fixed parameters after initialisation (``checked_set``).
 
-    (The class itself must stay ``class X(Fmi2Slave):``: pythonfmu finds the slave class of
-    a script by that text.)"""
+    (The class itself must stay ``class X(Fmi2Slave):``: the FMI 3.0 build derives its
+    script from this one by that text, orchestrator/building/fmi3.py.) A class on pythonfmu3's
+    Fmi3Slave gets the same rows, start values, checks and mark, and the FMI 3.0 equivalents
+    of the rest (:func:`agv_laws.fmi3.fmi3_slave`)."""
     interface = tuple(interface)
 
     def decorate(cls):
@@ -290,6 +300,9 @@ def fmi2_slave(interface):
         cls.exit_initialization_mode = exit_initialization_mode
         cls.INTERFACE = interface
         cls.RANGES = ranges(interface)
+        if is_fmi3(cls):
+            from agv_laws import fmi3
+            return fmi3.fmi3_slave(cls)
         if cls.set_integer is Fmi2Slave.set_integer:
             cls.set_integer = _checked_set_integer
         if cls.set_real is Fmi2Slave.set_real:
@@ -298,6 +311,13 @@ def fmi2_slave(interface):
         cls.to_xml = _to_xml
         return cls
     return decorate
+
+
+def is_fmi3(cls):
+    """True if ``cls`` derives from pythonfmu3's slave base (an FMI 3.0 FMU), told by name so
+    that an FMI 2.0 FMU never imports pythonfmu3."""
+    return any(b.__name__ == "Fmi3SlaveBase" and b.__module__.startswith("pythonfmu3")
+               for b in cls.__mro__)
 
 
 def _to_xml(self, model_options=None):
