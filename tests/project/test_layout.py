@@ -227,7 +227,7 @@ def test_test_folders_are_small_named_once_and_described():
                  if len(paths) > 1]
     folders = {p.parent.relative_to(tests).as_posix() for p in tests.rglob("test_*.py")}
     page = (PACKAGE.parent / "docs" / "testing.md").read_text()
-    described = set(re.findall(r"^\| `tests/([a-z_]+)/` \|", page, re.M))
+    described = set(re.findall(r"^\| `tests/([a-z0-9_]+)/` \|", page, re.M))
     problems += [f"tests/{f}/: not in docs/testing.md's table of test folders" if f != "." else
                  "tests/: holds a test module; each belongs in the folder of its concern"
                  for f in sorted(folders - described)]
