@@ -6,7 +6,8 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   fmi2_slave, tuple_outputs)
-from agv_laws.plant import OUTPUT_NAMES, PlantParams, fast_plant, initial_state, output_values
+from agv_laws.plant import (OUTPUT_NAMES, PlantParams, fast_plant, initial_state, me_derivatives,
+                            output_values, stop_indicators, stop_reset)
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1", params.L_H, gt=0.0),
@@ -101,4 +102,34 @@ class AgvPlant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         self._x = self._fast(self._x, self.M_L, self.M_R, step_size, self.dt_max)
         self._y = output_values(self._p, self._x)
+        return True
+
+    # Model Exchange, in the FMI 3.0 AgvPlant only (agv_laws.fmi3.model_exchange declares it):
+    # the state x is these outputs, in its order; its derivatives and the steering stop's
+    # state events are agv_laws.plant's (docs/fmi3.md, "Model Exchange")
+    CONTINUOUS_STATES = ("V_h", "phi_h_dot", "x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b")
+    EVENT_INDICATORS = (("z_gamma_max", "rad", "gamma_max - gamma, shifted past the stop"),
+                        ("z_gamma_min", "rad", "gamma - gamma_min, shifted past the stop"))
+
+    def me_set_state(self, x):
+        """Model Exchange: the continuous state ``x`` (CONTINUOUS_STATES) and its outputs."""
+        self._x = list(x)
+        self._y = output_values(self._p, self._x)
+
+    def me_rates(self):
+        """Model Exchange: d x / dt at the held torques (agv_laws.plant.me_derivatives; the
+        relaxation of limited speeds has the time constant dt_max)."""
+        return me_derivatives(self._p, self._x, self.M_L, self.M_R, self.dt_max)
+
+    def me_indicators(self):
+        """Model Exchange: the steering stop's indicators (agv_laws.plant.stop_indicators)."""
+        return stop_indicators(self._p, self._x)
+
+    def me_event(self):
+        """Model Exchange, in Event Mode: the stop's reset (agv_laws.plant.stop_reset); True
+        if it changed the state."""
+        x = stop_reset(self._p, self._x)
+        if x == self._x:
+            return False
+        self.me_set_state(x)
         return True

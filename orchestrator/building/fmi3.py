@@ -115,6 +115,12 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
     cs.update({new: cs2.get(k) for k, new in _CAPABILITIES.items() if cs2.get(k) is not None})
     cs.update(providesIntermediateUpdate="false", canReturnEarlyAfterIntermediateUpdate="false",
               hasEventMode="false")
+    me = py3.find("ModelExchange") is not None  # the class declares it (agv_laws.fmi3.model_exchange)
+    if me:
+        common = ("modelIdentifier", "needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess",
+                  "canGetAndSetFMUState", "canSerializeFMUState")
+        ET.SubElement(root, "ModelExchange", {k: cs[k] for k in common if k in cs},
+                      needsCompletedIntegratorStep="false")
     ET.SubElement(root, "CoSimulation", cs)
     units = old.find("UnitDefinitions")
     if units is None:
@@ -138,12 +144,14 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
         index[str(i)] = sv.get("valueReference")
         variables.append(_fmi3_variable(sv))
     extra = set(registered) - {sv.get("name") for sv in old.find("ModelVariables")}
-    if extra != {"time"}:
+    me_vars = _me_variables(py3) if me else []
+    if extra != {"time", *(v.get("name") for v in me_vars)}:
         raise BuildError(f"{name}: the FMI 3.0 code registers {sorted(extra)} beyond the FMI 2.0 "
-                         "variables; expected only 'time'")
+                         "variables; expected only 'time' (and Model Exchange's)")
     ET.SubElement(variables, "Float64", name="time", valueReference=registered["time"],
                   causality="independent", variability="continuous",
                   description="simulation time [s]", unit="s")
+    variables.extend(me_vars)
     structure = ET.SubElement(root, "ModelStructure")
     ms = old.find("ModelStructure")
     for tag, new in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
@@ -154,12 +162,39 @@ def fmi3_description(fmi2_xml, pythonfmu3_xml):
             if deps is not None:
                 a["dependencies"] = " ".join(index[d] for d in deps.split())
             ET.SubElement(structure, new, a)
+        if me and new == "Output":
+            _me_structure(structure, py3, me_vars, "ContinuousStateDerivative")
+    if me:
+        _me_structure(structure, py3, me_vars, "InitialUnknown")
+        _me_structure(structure, py3, me_vars, "EventIndicator")
     host = old.find(f"VendorAnnotations/Tool[@name='{ANNOTATION}']")
     if host is not None:
         ann = ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type=ANNOTATION)
         ann.extend(list(host))
     ET.indent(root, space="\t")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def _me_variables(py3):
+    """The Model Exchange variables of pythonfmu3's description ``py3`` (Elements): the
+    derivatives (``derivative=``) and the event indicators, as pythonfmu3 registered them."""
+    indicators = {u.get("valueReference") for u in py3.find("ModelStructure").iter("EventIndicator")}
+    out = []
+    for v in py3.find("ModelVariables"):
+        if v.get("derivative") is not None or v.get("valueReference") in indicators:
+            attrib = {k: v.get(k) for k in ("name", "valueReference", "description", "causality",
+                                            "variability", "derivative") if v.get(k) is not None}
+            out.append(ET.Element("Float64", attrib))
+    return out
+
+
+def _me_structure(structure, py3, me_vars, tag):
+    """Append pythonfmu3's ModelStructure elements ``tag`` of the Model Exchange variables
+    ``me_vars`` (ContinuousStateDerivative, InitialUnknown or EventIndicator) to ``structure``."""
+    refs = {v.get("valueReference") for v in me_vars}
+    for u in py3.find("ModelStructure").iter(tag):
+        if u.get("valueReference") in refs:
+            ET.SubElement(structure, tag, valueReference=u.get("valueReference"))
 
 
 def guard_table(xml_bytes):
@@ -226,7 +261,7 @@ def source_hash(fmu_name, fmi2_dir=FMU_DIR, cc=False):
     module, the FMI 3.0 adapter, pythonfmu3's version and the guard (``cc``: the C compiler,
     None: none; default: look it up)."""
     h = hashlib.sha256((manifest(fmi2_dir).get(fmu_name) or "none").encode())
-    for p in (Path(__file__), LAWS / "fmi3" / "__init__.py"):
+    for p in (Path(__file__), *sorted((LAWS / "fmi3").glob("*.py"))):
         h.update(p.read_bytes())
     h.update(pythonfmu3_version().encode())
     h.update(guard_identity(guard.cc_or_none() if cc is False else cc).encode())

@@ -304,6 +304,8 @@ def extraction_for(fmu_file):
 class Slave:
     """One FMU instance with checked FMI calls and captured log messages."""
 
+    FMU3 = FMU3Slave  # fmpy's class of an FMI 3.0 instance (orchestrator.cosim.model_exchange: FMU3Model)
+
     def __init__(self, name, fmu_file, extraction, logging_on=True):
         self.name = name
         self.file = fmu_file
@@ -324,7 +326,7 @@ class Slave:
         self.sha256 = extraction.sha256  # of the bytes that were loaded
         self.fmi = fmu_file.fmi
         self._experiment = (None, 0.0, None)  # FMI 3.0: (tolerance, start, stop) of setupExperiment
-        kind = FMU3Slave if self.fmi == 3 else FMU2Slave
+        kind = self.FMU3 if self.fmi == 3 else FMU2Slave
         self.fmu = kind(guid=md.guid, unzipDirectory=extraction.dir,
                         modelIdentifier=fmu_file.model_identifier, instanceName=name)
         self._instantiated = False

@@ -42,6 +42,7 @@ import numpy as np
 from orchestrator.cosim import kernel as _kernel
 from orchestrator.cosim import warm as _warm
 from orchestrator.cosim.fmi import Slave, extraction_for
+from orchestrator.cosim.model_exchange import MeSlave
 from orchestrator.cosim.recording import CHUNK_ROWS
 from orchestrator.cosim.stepping import context, run_loop
 from orchestrator.cosim.system import split_name, start_values, topological_order, validate
@@ -129,6 +130,11 @@ def simulate(system, progress=None, record=True, lock=None, chunk_rows=CHUNK_ROW
         raise ConfigError("instrument=True times the calls inside the C kernel; loop must be "
                           "'c' or 'auto', got 'python'")
     lib = None
+    if any(c.interface == "me" for c in system.components.values()):  # the Python loop steps it
+        if loop == "c" or instrument:
+            raise ConfigError("a Model Exchange component (plant = \"me\") is stepped by the "
+                              "Python loop only: loop must be 'python' or 'auto'")
+        loop, warm = "python", False  # (the warm pool keeps co-simulation instances)
     if loop != "python":
         lib = _kernel.load()
         if lib is None and (loop == "c" or instrument):
@@ -204,7 +210,7 @@ def _simulate(system, run, slaves):
                 f = files[name]
                 extraction = extraction_for(f)
                 if pool is None:  # (warm: instantiated in _initialise unless pooled)
-                    slaves[name] = Slave(name, f, extraction)
+                    slaves[name] = _slave_class(system.components[name])(name, f, extraction)
         layout = Layout.of(order, files)
         y = np.zeros(layout.size)
         params = _initialise(system, files, slaves, y, layout, pool)
@@ -234,6 +240,12 @@ def _simulate(system, run, slaves):
                 pool.release(s)
             else:
                 s.free()
+
+
+def _slave_class(comp):
+    """The class of the instance of ``comp``: a co-simulation :class:`Slave`, or for
+    ``interface = "me"`` a :class:`orchestrator.cosim.model_exchange.MeSlave`."""
+    return MeSlave if comp.interface == "me" else Slave
 
 
 def _set_parameters(slave, f, parameters):

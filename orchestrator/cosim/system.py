@@ -111,6 +111,7 @@ class Component:
     parameters: dict = field(default_factory=dict)  # name -> value set before initialisation
     every: int = 1  # steps of this component, in base communication steps
     readings: dict = field(default_factory=dict)  # parameters a reading implies, unless set
+    interface: str = "cs"  # "me": an FMI 3.0 Model Exchange instance (orchestrator.cosim.model_exchange)
 
 
 @dataclass

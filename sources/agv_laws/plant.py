@@ -380,6 +380,43 @@ def fast_plant(p):
     return namespace["make"](constants(p), substeps, (math.tanh, math.cos, math.sin), STOP_TOL)
 
 
+# Model Exchange (issue #32): the same law for a host's solver (the FMI 3.0 AgvPlant's
+# ModelExchange interface, agv_laws.fmi3.model_exchange; docs/fmi3.md, "Model Exchange").
+STOP_EVENT = 0.5 * STOP_TOL  # [rad] the stop's state event: this far beyond it (inside the window)
+
+
+def me_derivatives(p, x, M_L, M_R, tau):
+    """The continuous right-hand side of the state ``x``: :func:`derivatives` (its limits are
+    saturations of the speeds the vehicle moves at, :func:`effective`), and, with a limit set,
+    the state's speeds relaxed towards those with the time constant ``tau`` [s] (the
+    continuous counterpart of :func:`constrain`, which the RK4 applies after every sub-step of
+    at most ``dt_max``: without it a saturated speed state would wind up)."""
+    d = derivatives(p, x, M_L, M_R)
+    if not constrained(p):
+        return list(d)
+    V, w = effective(p, x[0], x[1], x[4], x[7])
+    return [d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau, *d[2:]]
+
+
+def stop_indicators(p, x):
+    """The event indicators of the steering stop (9): ``gamma_max - gamma`` and ``gamma -
+    gamma_min``, each shifted by :data:`STOP_EVENT` beyond the stop; they change sign when
+    ``phi_h`` passes the stop, and stay positive at it (the reset puts it there) and without
+    a limit (1.0)."""
+    phi_h, phi_b = x[4], x[7]
+    lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
+    z_hi = phi_b + (hi + STOP_EVENT) - phi_h if hi != math.inf else 1.0
+    z_lo = phi_h - (phi_b + (lo - STOP_EVENT)) if lo != -math.inf else 1.0
+    return [z_hi, z_lo]
+
+
+def stop_reset(p, x):
+    """The state after the stop's event: what the RK4 does after a sub-step that passed it,
+    :func:`clamp_steering` then :func:`constrain` (``phi_h`` on the stop, the inelastic
+    impact of ``w``); a new list."""
+    return constrain(p, clamp_steering(p, list(x)))
+
+
 OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",
                 "gamma", "a_lat", "res_10", "res_11", "hitch")
 

@@ -16,7 +16,8 @@ class here (they tell the two apart by the base, :func:`agv_laws.fmi_adapter.is_
 - :func:`fmi3_slave`: what ``fmi2_slave`` gives an FMI 2.0 class beyond what both share
   (start values, parameter checks, ``RANGES``): the whole FMU state (:mod:`agv_laws.fmi_state`,
   the same data-only bytes), fast fmi3GetFloat64/fmi3SetFloat64 on the attributes, and the
-  refusal of fixed parameters after initialisation. (pythonfmu3
+  refusal of fixed parameters after initialisation, and Model Exchange for a class that
+  declares it (:mod:`agv_laws.fmi3.model_exchange`: the AgvPlant). (pythonfmu3
   0.3.4 reports every Python exception as fmi3Fatal, as pythonfmu 0.7.0 does for FMI 2.0;
   orchestrator/building/fmi3.py says what the build does about it.)
 
@@ -31,9 +32,10 @@ from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, F
 
 from agv_laws import fmi_state
 from agv_laws.fmi_adapter import INPUT, LOCAL, OUTPUT, PARAMETER, _is_output_tuple, _remember
+from agv_laws.fmi3 import model_exchange
 
 TIME = "time"  # the independent variable, registered after the interface
-_CLOCK = "_time"  # [s] the attribute behind it: the end of the last step (part of the state)
+_CLOCK = model_exchange.CLOCK  # [s] the attribute behind it: the end of the last step (state)
 
 
 def register(slave, interface):
@@ -67,6 +69,7 @@ def register(slave, interface):
         slave.register_variable(Float64(
             TIME, causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous,
             description="simulation time [s]", getter=lambda: d[_CLOCK]))
+        model_exchange.register_variables(slave)  # a class that declares it: after time
 
 
 def _names(slave, vrs, setting):
@@ -165,4 +168,4 @@ def fmi3_slave(cls):
                                                                 Fmi3Slave.set_float64)
     cls.set_int32 = _set_int32
     fmi_state.install(cls)
-    return cls
+    return model_exchange.install(cls)  # Model Exchange too, if the class declares it

@@ -45,7 +45,7 @@ __asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
 
 /* the functions the guard defines itself (the rest: GUARD_FORWARD) */
 #define GUARD_OWN(X) \
-    X(GetVersion) X(InstantiateCoSimulation) X(FreeInstance) X(ExitInitializationMode) X(Reset) \
+    X(GetVersion) X(InstantiateCoSimulation) X(InstantiateModelExchange) X(FreeInstance) X(ExitInitializationMode) X(Reset) \
     X(GetFMUState) X(SetFMUState) X(FreeFMUState) X(SerializedFMUStateSize) \
     X(SerializeFMUState) X(DeserializeFMUState) X(GetFloat64) X(SetFloat64) X(GetInt32) \
     X(SetInt32) X(GetInt64) X(SetInt64) X(GetUInt64) X(SetUInt64) X(GetBoolean) X(SetBoolean) \
@@ -60,7 +60,7 @@ __asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
     X(GetNumberOfContinuousStates) X(GetNumberOfEventIndicators) \
     X(GetNumberOfVariableDependencies) X(GetOutputDerivatives) X(GetShiftDecimal) \
     X(GetShiftFraction) X(GetUInt16) X(GetUInt32) X(GetUInt8) X(GetVariableDependencies) \
-    X(InstantiateModelExchange) X(InstantiateScheduledExecution) X(SetBinary) X(SetClock) \
+    X(InstantiateScheduledExecution) X(SetBinary) X(SetClock) \
     X(SetContinuousStates) X(SetDebugLogging) X(SetFloat32) X(SetInt16) X(SetInt8) \
     X(SetIntervalDecimal) X(SetIntervalFraction) X(SetShiftDecimal) X(SetShiftFraction) \
     X(SetTime) X(SetUInt16) X(SetUInt32) X(SetUInt8) X(Terminate) X(UpdateDiscreteStates)
@@ -199,22 +199,10 @@ static void say(record *r, const char *text) {
 
 const char *fmi3GetVersion(void) { return loaded > 0 ? inner.GetVersion() : fmi3Version; }
 
-fmi3Instance fmi3InstantiateCoSimulation(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-    fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
-    fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
-    size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
-    fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    fmi3Instance c;
+/* the instance c (NULL: none) recorded with its logger; NULL if it cannot be */
+static fmi3Instance registered(fmi3Instance c, fmi3LogMessageCallback logMessage,
+                               fmi3InstanceEnvironment instanceEnvironment) {
     record *r;
-    if (loaded <= 0) {
-        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", load_error);
-        return NULL;
-    }
-    c = inner.InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
-                                      loggingOn, eventModeUsed, earlyReturnAllowed,
-                                      requiredIntermediateVariables, nRequiredIntermediateVariables,
-                                      instanceEnvironment, logMessage, intermediateUpdate);
     if (!c) return NULL;
     if (!(r = (record *)calloc(1, sizeof *r))) {
         inner.FreeInstance(c);
@@ -225,6 +213,39 @@ fmi3Instance fmi3InstantiateCoSimulation(
     r->env = instanceEnvironment;
     add(&instances, r);
     return c;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(
+    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+    fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+    fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
+    size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
+    fmi3Instance c;
+    if (loaded <= 0) {
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", load_error);
+        return NULL;
+    }
+    c = inner.InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
+                                      loggingOn, eventModeUsed, earlyReturnAllowed,
+                                      requiredIntermediateVariables, nRequiredIntermediateVariables,
+                                      instanceEnvironment, logMessage, intermediateUpdate);
+    return registered(c, logMessage, instanceEnvironment);
+}
+
+/* a Model Exchange instance (the AgvPlant): registered, so refused as a co-simulation one */
+fmi3Instance fmi3InstantiateModelExchange(
+    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+    fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage) {
+    if (loaded <= 0) {
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", load_error);
+        return NULL;
+    }
+    return registered(inner.InstantiateModelExchange(instanceName, instantiationToken, resourcePath,
+                                                     visible, loggingOn, instanceEnvironment,
+                                                     logMessage),
+                      logMessage, instanceEnvironment);
 }
 
 void fmi3FreeInstance(fmi3Instance c) {
