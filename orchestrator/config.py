@@ -117,6 +117,9 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
     if replace:
         label = _replaced_label(label, replace, None if system is not None or scenario is not None
                                 else f"{trajectory}-{settings['controller']}")
+    if settings["plant"] == "me":  # Model Exchange (orchestrator.cosim.model_exchange, #32)
+        system_model.component(sysm, "plant").interface = "me"
+        label += "-me"
     # multi-rate: keyword > scenario [every]
     for comp, n in {**(data.get("every") or {}), **(every or {})}.items():
         system_model.component(sysm, comp).every = n
@@ -129,8 +132,9 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
     if system is None:  # the gains file fills what is still unset
         gains_files.apply_gains(sysm, settings["gains"], trajectory, settings["controller"])
     sysm.label = _label(label)
-    if settings.get("fmi") == DEFAULTS["fmi"]:  # recorded only when chosen: the records of FMI
-        settings = {k: v for k, v in settings.items() if k != "fmi"}  # 2.0 runs stay as they were
+    for name in ("fmi", "plant"):  # recorded only when chosen: the records of FMI 2.0
+        if settings.get(name) == DEFAULTS[name]:  # co-simulation runs stay as they were
+            settings = {k: v for k, v in settings.items() if k != name}
     sysm.settings = dict(settings, trajectory=trajectory,
                          scenario=scenario and relative(scenario),
                          system=system and relative(system))

@@ -150,6 +150,10 @@ OPTIONS = (
     Option("fmi", 2, "the FMI version of the built-in system's FMUs: 2 (fmus/) or 3 (their FMI "
                      "3.0 versions, fmus/fmi3/: the same blocks and numbers; python set only)",
            (2, 3), kind=INTEGER, metavar="2|3"),
+    Option("plant", "cs", "how the plant is integrated: cs (co-simulation: its own RK4) or me "
+                          "(Model Exchange: the FMI 3.0 plant's equations, integrated by fmpy's "
+                          "CVODE between communication points; fmi 3 or an FMI 3.0 plant FMU)",
+           ("cs", "me")),
     Option("sensor", False, "put the pose sensor (PoseSensor.fmu: Gaussian noise, sample and "
                             "hold) between the plant and the blocks that read the pose; any "
                             "sensor.* parameter puts it in too", kind=FLAG),

@@ -7,7 +7,7 @@ from agv_laws import params
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   fmi2_slave, tuple_outputs)
 from agv_laws.plant import (OUTPUT_NAMES, PlantParams, fast_plant, initial_state, me_derivatives,
-                            output_values, stop_indicators, stop_reset)
+                            me_refusal, output_values)
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1", params.L_H, gt=0.0),
@@ -105,11 +105,10 @@ class AgvPlant(Fmi2Slave):
         return True
 
     # Model Exchange, in the FMI 3.0 AgvPlant only (agv_laws.fmi3.model_exchange declares it):
-    # the state x is these outputs, in its order; its derivatives and the steering stop's
-    # state events are agv_laws.plant's (docs/fmi3.md, "Model Exchange")
+    # the state x is these outputs, in its order; its derivatives are agv_laws.plant's
+    # (docs/fmi3.md, "Model Exchange"); no event indicator: a finite steering stop is refused
     CONTINUOUS_STATES = ("V_h", "phi_h_dot", "x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b")
-    EVENT_INDICATORS = (("z_gamma_max", "rad", "gamma_max - gamma, shifted past the stop"),
-                        ("z_gamma_min", "rad", "gamma - gamma_min, shifted past the stop"))
+    EVENT_INDICATORS = ()
 
     def me_set_state(self, x):
         """Model Exchange: the continuous state ``x`` (CONTINUOUS_STATES) and its outputs."""
@@ -122,14 +121,14 @@ class AgvPlant(Fmi2Slave):
         return me_derivatives(self._p, self._x, self.M_L, self.M_R, self.dt_max)
 
     def me_indicators(self):
-        """Model Exchange: the steering stop's indicators (agv_laws.plant.stop_indicators)."""
-        return stop_indicators(self._p, self._x)
+        """Model Exchange: no event indicator."""
+        return []
 
     def me_event(self):
-        """Model Exchange, in Event Mode: the stop's reset (agv_laws.plant.stop_reset); True
-        if it changed the state."""
-        x = stop_reset(self._p, self._x)
-        if x == self._x:
-            return False
-        self.me_set_state(x)
-        return True
+        """Model Exchange, in Event Mode (first at the initial event iteration, which only a
+        Model Exchange host runs): ValueError for a finite steering stop
+        (agv_laws.plant.me_refusal); else nothing changes (False)."""
+        why = me_refusal(self._p)
+        if why:
+            raise ValueError(why)
+        return False

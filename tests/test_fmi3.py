@@ -65,6 +65,8 @@ def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
         "valueReference", "causality", "variability", "initial", "description", "start", "unit",
         "displayUnit", "min", "max"))) for v in root3.find("ModelVariables")}
     assert got.pop("time")[:3] == ("Float64", str(len(want)), "independent")
+    me = [n for n in got if n.startswith("der(")]  # Model Exchange's (tests/test_fmi3_me.py)
+    assert bool(me) == (name == "AgvPlant.fmu") and all(got.pop(n)[2] == "local" for n in me)
     assert got == want
     cs2, cs3 = root2.find("CoSimulation").attrib, root3.find("CoSimulation").attrib
     for k2, k3 in (("canGetAndSetFMUstate", "canGetAndSetFMUState"),
@@ -75,7 +77,8 @@ def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
     bounds = lambda root, path: {v.get("name"): [b.attrib for b in v.iterfind(path)]  # noqa: E731
                                  for v in root.find("ModelVariables")}
     b3 = bounds(root3, "Annotations/Annotation[@type='agv-cosim']/Bounds")
-    assert b3.pop("time") == [] and b3 == bounds(root2, "Annotations/Tool[@name='agv-cosim']/Bounds")
+    assert all(b3.pop(n) == [] for n in ["time", *me])
+    assert b3 == bounds(root2, "Annotations/Tool[@name='agv-cosim']/Bounds")
     assert name != "PiSpeedController.fmu" or b3["M_max"]  # the rows' bounds (M_max > 0)
     outputs = [(u.get("valueReference"), u.get("dependencies"))
                for u in root3.find("ModelStructure").iter("Output")]

@@ -28,7 +28,7 @@ from fmpy.fmi3 import FMU3Model
 from orchestrator.cosim.fmi import _LOG3, Slave, fmi3_calls
 from orchestrator.errors import ConfigError
 
-RTOL = 1e-8  # [-] CVODE's relative tolerance (and absolute, per unit of nominal) in the master
+RTOL = 1e-10  # [-] CVODE's relative tolerance (and absolute, per unit of nominal) in the master
 INTERFACES = ("cs", "me")  # a component's interface: co-simulation, Model Exchange
 
 
@@ -85,7 +85,7 @@ class MeSlave(Slave):
         continuous states changed."""
         changed = False
         while True:
-            need, terminate, _, values_changed, _, _ = self.fmu.updateDiscreteStates()
+            need, terminate, _, values_changed, _, _ = self.call("updateDiscreteStates")
             changed = changed or values_changed
             if terminate:
                 raise RuntimeError("the FMU requested termination at an event")

@@ -382,7 +382,6 @@ def fast_plant(p):
 
 # Model Exchange (issue #32): the same law for a host's solver (the FMI 3.0 AgvPlant's
 # ModelExchange interface, agv_laws.fmi3.model_exchange; docs/fmi3.md, "Model Exchange").
-STOP_EVENT = 0.5 * STOP_TOL  # [rad] the stop's state event: this far beyond it (inside the window)
 
 
 def me_derivatives(p, x, M_L, M_R, tau):
@@ -398,23 +397,17 @@ def me_derivatives(p, x, M_L, M_R, tau):
     return [d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau, *d[2:]]
 
 
-def stop_indicators(p, x):
-    """The event indicators of the steering stop (9): ``gamma_max - gamma`` and ``gamma -
-    gamma_min``, each shifted by :data:`STOP_EVENT` beyond the stop; they change sign when
-    ``phi_h`` passes the stop, and stay positive at it (the reset puts it there) and without
-    a limit (1.0)."""
-    phi_h, phi_b = x[4], x[7]
-    lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
-    z_hi = phi_b + (hi + STOP_EVENT) - phi_h if hi != math.inf else 1.0
-    z_lo = phi_h - (phi_b + (lo - STOP_EVENT)) if lo != -math.inf else 1.0
-    return [z_hi, z_lo]
-
-
-def stop_reset(p, x):
-    """The state after the stop's event: what the RK4 does after a sub-step that passed it,
-    :func:`clamp_steering` then :func:`constrain` (``phi_h`` on the stop, the inelastic
-    impact of ``w``); a new list."""
-    return constrain(p, clamp_steering(p, list(x)))
+def me_refusal(p):
+    """Why Model Exchange cannot integrate the parameters ``p`` (None: it can). The steering
+    stop (9) is not continuous: :func:`effective` holds ``phi_h`` within STOP_TOL of it and
+    :func:`clamp_steering` moves it back after a sub-step; a variable-step solver's corrector
+    moves ``phi_h - phi_b`` by more than that window while it sits at the stop, and then
+    runs past it. A state event with a discrete "at the stop" mode is the way (not built)."""
+    if params.as_limit(p.gamma_max) != math.inf or params.as_limit(p.gamma_min) != -math.inf:
+        return (f"the steering stop gamma_min = {p.gamma_min!r}, gamma_max = {p.gamma_max!r} has "
+                "no Model Exchange form yet: use the co-simulation plant, or no stop "
+                "(+-1.7976931348623157e+308); the rate and wheel-speed limits are supported")
+    return None
 
 
 OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",
