@@ -148,7 +148,7 @@ OPTIONS = (
                              "or native (their C twins, the same interfaces and numbers; built "
                              "when a C compiler exists)", ("python", "native")),
     Option("fmi", 2, "the FMI version of the built-in system's FMUs: 2 (fmus/) or 3 (their FMI "
-                     "3.0 versions, fmus/fmi3/: the same blocks and numbers; python set only)",
+                     "3.0 versions, fmus/fmi3/: the same blocks and numbers, both sets)",
            (2, 3), kind=INTEGER, metavar="2|3"),
     Option("plant", "cs", "how the plant is integrated: cs (co-simulation: its own RK4) or me "
                           "(Model Exchange: the FMI 3.0 plant's equations, integrated by fmpy's "

@@ -49,6 +49,7 @@ def mm(x):
     return f"{x * 1e3:.3g}"
 
 
+@pytest.mark.subprocess
 def test_extending_numbers_are_what_the_example_gives(my_tracker):
     """The sentence quoting the example's MAEs and the LPC's, recomputed (40 s lemniscate; the
     native set for the rest of the system: bitwise the pythonfmu set's run)."""
@@ -66,6 +67,7 @@ def test_extending_numbers_are_what_the_example_gives(my_tracker):
     assert expected in text, f"docs/extending.md should say: {expected!r}"
 
 
+@pytest.mark.subprocess
 def test_extending_example_builds_and_runs(my_tracker, tmp_path):
     fmu = my_tracker
     assert validate_fmu(str(fmu)) == []
@@ -111,6 +113,32 @@ def test_readme_is_a_start_page_with_the_set_up_commands_first():
             assert (ROOT / target).exists(), f"README links to {target}, which does not exist"
 
 
+def test_ci_runs_the_readme_test_command_then_the_other_tiers():
+    """.ci/run runs the README's test command (the fast tier) and then ``--tier rest`` (the
+    marked tests), each once: so CI runs every test once (docs/testing.md)."""
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
+    pytest_lines = [ln for ln in lines if "-m pytest" in ln and not ln.startswith("#")
+                    and "$TWIN_SYSTEM_API" not in ln]
+    assert pytest_lines == [SETUP[1], "python -m pytest --tier rest"], pytest_lines
+
+
+@pytest.mark.subprocess
+def test_the_readme_test_command_and_the_other_tiers_are_the_whole_suite_once():
+    """The README's test command (no paths) collects the fast tier, ``--tier rest`` the
+    marked tests: no test in both, none in neither (``--tier all``)."""
+    def collected(*args):
+        proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                               "-p", "no:cacheprovider", *args], cwd=ROOT, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return {ln for ln in proc.stdout.splitlines() if "::" in ln}
+    fast, rest, every = collected(), collected("--tier", "rest"), collected("--tier", "all")
+    assert fast and rest, "both tiers hold tests"
+    assert not fast & rest, sorted(fast & rest)[:5]
+    assert fast | rest == every, sorted(every - fast - rest)[:5]
+
+
+@pytest.mark.subprocess
 def test_readme_first_run_prints_what_it_shows(fmu_dir, tmp_path):
     """The README's first command, run (into a scratch directory): its printed summary is the
     README's text block, number for number."""
@@ -123,6 +151,7 @@ def test_readme_first_run_prints_what_it_shows(fmu_dir, tmp_path):
     assert "results in" in printed[len(shown)]
 
 
+@pytest.mark.subprocess
 def test_readme_python_example_runs(fmu_dir, tmp_path):
     code = next(c for c in blocks(README, "python") if "def test_" not in c)
     script = tmp_path / "example.py"
@@ -181,6 +210,7 @@ def test_every_documented_command_parses():
     assert not bad, "commands the CLI refuses:\n" + "\n".join(bad)
 
 
+@pytest.mark.subprocess
 def test_animate_example_reads_what_its_runs_write(fmu_dir, tmp_path):
     """docs/animate.md's first block, run in order (each run cut to 1 s of simulated time and
     written to a scratch results/): every directory an ``animate`` line reads is one that a
@@ -221,6 +251,7 @@ def test_docs_state_the_native_label(fmu_dir):
         assert f"results/{label}/" in text, path.name
 
 
+@pytest.mark.subprocess
 def test_readme_scenario_example_runs_as_printed(fmu_dir, tmp_path):
     """docs/running.md's scenario file, saved beside a fmus/ folder that holds the C PI: it
     starts 1 m off the path with the track-loss stop off, and runs its 40 s."""
@@ -256,6 +287,7 @@ def test_api_page_names_every_simulate_keyword():
     assert not missing, f"docs/api.md does not name: {missing}"
 
 
+@pytest.mark.subprocess
 def test_api_sweep_example_runs_and_its_numbers_hold(fmu_dir, tmp_path):
     """docs/api.md's sweep example, run as a script; the numbers in its comment are the
     table's (millimetres, 3 significant digits)."""

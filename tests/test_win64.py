@@ -91,6 +91,7 @@ def test_win64_dll_exports_every_fmi2_function(fmu_dir, mingw, native):
     assert {i.lower() for i in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 
 
+@pytest.mark.subprocess
 def test_pe_reader_agrees_with_objdump(fmu_dir, mingw, tmp_path):
     """The export table read above is the one binutils reads."""
     objdump = shutil.which(OBJDUMP)
@@ -112,6 +113,7 @@ def wine():
     return None
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factory):
     """The C host and the FMUs' win64 DLLs under Wine, 40 s of the lemniscate, against the
@@ -147,6 +149,7 @@ def test_native_system_runs_under_wine(fmu_dir, mingw, tmp_path, tmp_path_factor
     assert lin[:, x].max() - lin[:, x].min() > 4.0  # it went round the lemniscate
 
 
+@pytest.mark.subprocess
 def test_without_mingw_the_native_fmus_are_linux64_only_with_a_note(fmu_dir, tmp_path, monkeypatch):
     """No cross compiler (here: $AGV_MINGW_CC names none): the build says so and makes the
     linux64 FMU, which validates; its hash differs, so installing MinGW later rebuilds it."""
