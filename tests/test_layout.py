@@ -138,7 +138,9 @@ def test_sizes():
 POSITIONAL_CALLS = {("orchestrator/cosim/stepping.py", "run"): "lib.agv_run, the C kernel's entry point",
                     ("orchestrator/cosim/fmi.py", "ctypes.PYFUNCTYPE"): "fmi3DoStep's prototype",
                     ("orchestrator/cosim/fmi.py", "f.fmi3InstantiateCoSimulation"):
-                        "fmpy's fmi3InstantiateCoSimulation, a C function"}
+                        "fmpy's fmi3InstantiateCoSimulation, a C function",
+                    ("orchestrator/cosim/model_exchange.py", "f.fmi3InstantiateModelExchange"):
+                        "fmpy's fmi3InstantiateModelExchange, a C function"}
 
 
 def size_problems(roots, base=None, max_lines=100, max_positional=6, max_modules=15,

@@ -76,7 +76,11 @@ def test_every_row_is_a_keyword_with_its_default_and_a_given_value(o):
     """The row's name is a keyword of make_system (and simulate); not given, the resolved
     setting is the row's default; given, it is the value given."""
     assert o.name in KEYWORDS
-    assert make_system("circle").settings[o.name] == o.default
+    settings = make_system("circle").settings
+    if o.name in ("fmi", "plant"):  # recorded only when chosen (the FMI 2.0 CS records unchanged)
+        assert o.name not in settings
+    else:
+        assert settings[o.name] == o.default
     value = good_value(o)
     assert make_system("circle", **{o.name: value}).settings[o.name] == value
 
@@ -157,7 +161,7 @@ def refused(call):
 args = make_parser().parse_args(["run", "circle", "--fmi", "3"])
 assert system_options(args)["fmi"] == 3
 assert make_system("circle", **system_options(args)).settings["fmi"] == 3
-assert make_system("circle").settings["fmi"] == 2
+assert "fmi" not in make_system("circle").settings  # recorded only when chosen
 assert refused(lambda: make_system("circle", fmi=4)) == "unknown fmi 4; allowed: 2, 3"
 assert refused(lambda: make_system("circle", fmi="3")).startswith("fmi must be an integer")
 assert "invalid choice" in refused(lambda: make_parser().parse_args(["run", "circle", "--fmi", "4"]))

@@ -209,7 +209,7 @@ def _me_variables(py3):
     return out
 
 
-def _me_structure(structure, model_exchange, me_vars, tag):
+def _me_structure(structure, py3, me_vars, tag):
     """Append pythonfmu3's ModelStructure elements ``tag`` of the Model Exchange variables
     ``me_vars`` (ContinuousStateDerivative, InitialUnknown or EventIndicator) to ``structure``."""
     refs = {v.get("valueReference") for v in me_vars}
