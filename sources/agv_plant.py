@@ -6,7 +6,8 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   fmi2_slave, tuple_outputs)
-from agv_laws.plant import OUTPUT_NAMES, PlantParams, fast_plant, initial_state, output_values
+from agv_laws.plant import (OUTPUT_NAMES, PlantParams, fast_plant, initial_state, me_derivatives,
+                            me_refusal, output_values)
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1", params.L_H, gt=0.0),
@@ -102,3 +103,32 @@ class AgvPlant(Fmi2Slave):
         self._x = self._fast(self._x, self.M_L, self.M_R, step_size, self.dt_max)
         self._y = output_values(self._p, self._x)
         return True
+
+    # Model Exchange, in the FMI 3.0 AgvPlant only (agv_laws.fmi3.model_exchange declares it):
+    # the state x is these outputs, in its order; its derivatives are agv_laws.plant's
+    # (docs/fmi3.md, "Model Exchange"); no event indicator: a finite steering stop is refused
+    CONTINUOUS_STATES = ("V_h", "phi_h_dot", "x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b")
+    EVENT_INDICATORS = ()
+
+    def me_set_state(self, x):
+        """Model Exchange: the continuous state ``x`` (CONTINUOUS_STATES) and its outputs."""
+        self._x = list(x)
+        self._y = output_values(self._p, self._x)
+
+    def me_rates(self):
+        """Model Exchange: d x / dt at the held torques (agv_laws.plant.me_derivatives; the
+        relaxation of limited speeds has the time constant dt_max)."""
+        return me_derivatives(self._p, self._x, self.M_L, self.M_R, self.dt_max)
+
+    def me_indicators(self):
+        """Model Exchange: no event indicator."""
+        return []
+
+    def me_event(self):
+        """Model Exchange, in Event Mode (first at the initial event iteration, which only a
+        Model Exchange host runs): ValueError for a finite steering stop
+        (agv_laws.plant.me_refusal); else nothing changes (False)."""
+        why = me_refusal(self._p)
+        if why:
+            raise ValueError(why)
+        return False

@@ -380,6 +380,36 @@ def fast_plant(p):
     return namespace["make"](constants(p), substeps, (math.tanh, math.cos, math.sin), STOP_TOL)
 
 
+# Model Exchange (issue #32): the same law for a host's solver (the FMI 3.0 AgvPlant's
+# ModelExchange interface, agv_laws.fmi3.model_exchange; docs/fmi3.md, "Model Exchange").
+
+
+def me_derivatives(p, x, M_L, M_R, tau):
+    """The continuous right-hand side of the state ``x``: :func:`derivatives` (its limits are
+    saturations of the speeds the vehicle moves at, :func:`effective`), and, with a limit set,
+    the state's speeds relaxed towards those with the time constant ``tau`` [s] (the
+    continuous counterpart of :func:`constrain`, which the RK4 applies after every sub-step of
+    at most ``dt_max``: without it a saturated speed state would wind up)."""
+    d = derivatives(p, x, M_L, M_R)
+    if not constrained(p):
+        return list(d)
+    V, w = effective(p, x[0], x[1], x[4], x[7])
+    return [d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau, *d[2:]]
+
+
+def me_refusal(p):
+    """Why Model Exchange cannot integrate the parameters ``p`` (None: it can). The steering
+    stop (9) is not continuous: :func:`effective` holds ``phi_h`` within STOP_TOL of it and
+    :func:`clamp_steering` moves it back after a sub-step; a variable-step solver's corrector
+    moves ``phi_h - phi_b`` by more than that window while it sits at the stop, and then
+    runs past it. A state event with a discrete "at the stop" mode is the way (not built)."""
+    if params.as_limit(p.gamma_max) != math.inf or params.as_limit(p.gamma_min) != -math.inf:
+        return (f"the steering stop gamma_min = {p.gamma_min!r}, gamma_max = {p.gamma_max!r} has "
+                "no Model Exchange form yet: use the co-simulation plant, or no stop "
+                "(+-1.7976931348623157e+308); the rate and wheel-speed limits are supported")
+    return None
+
+
 OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",
                 "gamma", "a_lat", "res_10", "res_11", "hitch")
 
