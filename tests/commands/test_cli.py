@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -327,9 +328,13 @@ def test_fmu_whose_guid_does_not_match_its_binary(fmu_dir, tmp_path):
 
 @pytest.mark.subprocess
 def test_without_a_c_compiler_run_uses_the_python_loop_and_says_so(fmu_dir, tmp_path):
-    # PATH without gcc/cc (and no $CC): the kernel cannot be compiled; the FMUs are built
+    # PATH without gcc/cc (and no $CC): the kernel cannot be compiled; the FMUs are built.
+    # On a copy of the session's FMUs: without a compiler the run rebuilds them without
+    # the C guards, which would leave the session's FMUs unguarded for later tests.
     env = {k: v for k, v in os.environ.items() if k != "CC"}
     env["PATH"] = str(tmp_path / "empty")
+    env["AGV_COSIM_FMU_DIR"] = str(tmp_path / "fmus")
+    shutil.copytree(fmu_dir, tmp_path / "fmus")
     run = lambda *a: subprocess.run([sys.executable, "-m", "orchestrator", "run", "circle",  # noqa: E731
                                      "--stop", "0.2", "--no-plot", *a], cwd=ROOT,
                                     capture_output=True, text=True, timeout=120, env=env)
