@@ -114,7 +114,8 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
     if replace:
         label = _replaced_label(label, replace, None if system is not None or scenario is not None
                                 else f"{trajectory}-{settings['controller']}")
-    if settings["plant"] == "me":  # Model Exchange (orchestrator.cosim.model_exchange, #32)
+    # Model Exchange (orchestrator.cosim.model_exchange, #32); an SSD system has no plant setting
+    if settings.get("plant") == "me":
         system_model.component(sysm, "plant").interface = "me"
         label += "-me"
     # multi-rate: keyword > scenario [every]
