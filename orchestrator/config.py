@@ -94,9 +94,6 @@ def make_system(trajectory=None, *, scenario=None, system=None, parameters=None,
         trajectory, data, base, settings = _scenario_settings(
             trajectory, scenario, given, parameters=parameters, replace=replace, every=every)
         from orchestrator.cosim import figure2
-        if settings["fmi"] == 3 and settings["fmus"] != "python":
-            raise ConfigError("fmi 3: the FMI 3.0 FMUs are the python set's; the native twins "
-                              "are FMI 2.0 only")
         sysm = figure2.figure2_system(trajectory, settings["controller"],
                                       Path(fmu_dir) / "fmi3" if settings["fmi"] == 3 else fmu_dir,
                                       start=settings["start"], error=settings["error"],

@@ -148,7 +148,7 @@ OPTIONS = (
                              "or native (their C twins, the same interfaces and numbers; built "
                              "when a C compiler exists)", ("python", "native")),
     Option("fmi", 2, "the FMI version of the built-in system's FMUs: 2 (fmus/) or 3 (their FMI "
-                     "3.0 versions, fmus/fmi3/: the same blocks and numbers; python set only)",
+                     "3.0 versions, fmus/fmi3/: the same blocks and numbers, either set)",
            (2, 3), kind=INTEGER, metavar="2|3"),
     Option("sensor", False, "put the pose sensor (PoseSensor.fmu: Gaussian noise, sample and "
                             "hold) between the plant and the blocks that read the pose; any "

@@ -11,7 +11,8 @@ modelDescription.xml is rewritten before it is installed
 (:func:`orchestrator.building.model_description.add_metadata`: UnitDefinitions, ``unit`` on every
 Real variable from its description's "[unit]", DefaultExperiment). A full build then
 compiles the native twins (:mod:`orchestrator.building.build_c`), whose interfaces are generated
-from these model descriptions.
+from these model descriptions, then the FMI 3.0 versions of both sets into ``fmus/fmi3/``
+(:mod:`orchestrator.building.fmi3`, :mod:`orchestrator.building.build_c3`).
 """
 
 import functools
@@ -112,9 +113,10 @@ def build(names=None, fmu_dir=FMU_DIR, log=None):
     if not full:
         return list(built)
     native = build_c.build(fmu_dir=fmu_dir, log=log)
-    from orchestrator.building import fmi3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
-    return list(built) + native + [f"fmi3/{n}" for n in fmi3.build(
-        fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)]
+    from orchestrator.building import build_c3, fmi3  # the FMI 3.0 versions, from the FMI 2.0 FMUs
+    built3 = fmi3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)
+    built3 += build_c3.build(fmu_dir=Path(fmu_dir) / "fmi3", fmi2_dir=fmu_dir, log=log)
+    return list(built) + native + [f"fmi3/{n}" for n in built3]
 
 
 def python_host():
@@ -170,5 +172,7 @@ def ensure_built(fmu_dir=FMU_DIR, log=None):
     require_checkout("building the FMUs")
     todo = stale(fmu_dir)
     built = (build(todo, fmu_dir, log) if todo else []) + build_c.ensure_built(fmu_dir, log)
-    from orchestrator.building import fmi3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
-    return built + [f"fmi3/{n}" for n in fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)]
+    from orchestrator.building import build_c3, fmi3  # the FMI 3.0 versions follow the FMI 2.0 FMUs
+    built3 = fmi3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)
+    built3 += build_c3.ensure_built(Path(fmu_dir) / "fmi3", fmu_dir, log)
+    return built + [f"fmi3/{n}" for n in built3]

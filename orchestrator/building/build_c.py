@@ -2,8 +2,10 @@
 
 Every Python FMU has a native twin (``NATIVE_TWINS``): ``<Name>C.fmu``, modelIdentifier
 ``<Name>C``, the same interface and law, no Python at run time. A twin is one model file
-``sources/c/<Name>C.c`` plus the common runtime (``agv_fmu.c``: every FMI 2.0 function,
-``agv_pymath.c``: the laws' hypot, CPython's repr). Its interface is generated, never written by
+``sources/c/<Name>C.c`` plus the common runtime (``agv_fmu.c``: the instance, values and
+state, ``agv_fmi2.c``: every FMI 2.0 function, ``agv_pymath.c``: the laws' hypot, CPython's
+repr); its FMI 3.0 version, the same model file on ``agv_fmi3.c``, is
+:mod:`orchestrator.building.build_c3`'s. Its interface is generated, never written by
 hand: the model description is the Python FMU's (built first), renamed
 (``orchestrator.building.model_description.native_description``), and the C header ``fmu_vars.h``
 with the GUID, value references and start values is generated from that
@@ -42,8 +44,9 @@ C_SOURCES = ROOT / "sources" / "c"
 # Python FMU file name -> its native twin (same interface, value references and law). The
 # native set of a system is this table applied to each component's FMU file name.
 PYTHON_TWINS = {native: python for python, native in NATIVE_TWINS.items()}
-# the common runtime, compiled into every native FMU (headers are shipped in sources/ too)
-RUNTIME = ("agv_fmu.c", "agv_pymath.c")
+# the common runtime, compiled into every native FMU (headers are shipped in sources/ too): the
+# version-neutral core, the FMI 2.0 entry points (FMI 3.0: agv_fmi3.c, build_c3) and the math
+RUNTIME = ("agv_fmu.c", "agv_fmi2.c", "agv_pymath.c")
 RUNTIME_HEADERS = ("agv_fmu.h", "agv_pymath.h")
 # -ffp-contract=off: no fused multiply-add, so the C arithmetic rounds exactly like the
 # Python FMU's (same IEEE double operations in the same order). -fvisibility=hidden: only

@@ -10,7 +10,12 @@
   native (C) twin: the Python FMU's, with its own modelName, modelIdentifier and GUID and
   ``needsExecutionTool="false"``; variables, units, structure and experiment are copied,
   so the twin's interface is the Python FMU's by construction.
-- ``c_header(xml)``: ``fmu_vars.h`` for the native runtime (sources/c/agv_fmu.h): the GUID,
+- ``native_fmi3_description(xml3, native_xml2, model_identifier, sources)``: the model
+  description of a native twin's FMI 3.0 version: the Python FMU's FMI 3.0 one
+  (orchestrator.building.fmi3) with the native twin's identity and the FMI 2.0 native twin's
+  capability flags, so its variables are the Python FMU's in both versions.
+- ``c_header(xml)``: ``fmu_vars.h`` for the native runtime (sources/c/agv_fmu.h), from an FMI
+  2.0 or 3.0 model description: the FMI version, the GUID (instantiation token),
   one ``VR_<name>`` per value reference, the variable table with the start values and the
   range checks ``AGV_CHECKS``: one row per parameter with a ``<Bounds>`` annotation (its
   ``min``/``max``, the annotation's ``finite``, ``minExclusive``, ``maxExclusive`` and
@@ -161,12 +166,13 @@ def _serialise(root):
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
 
 
-_IDENTITY = re.compile(rb'\s(?:guid|generationDateAndTime)="[^"]*"')
+_IDENTITY = re.compile(rb'\s(?:guid|instantiationToken|generationDateAndTime)="[^"]*"')
 
 
 def interface_key(xml_bytes):
-    """The model description without what changes at every pythonfmu build (its GUID and
-    generation date): what a native twin is generated from, so its GUID and build hash."""
+    """The model description without what changes at every pythonfmu build (its GUID or
+    instantiation token and generation date): what a native twin is generated from, so its
+    GUID and build hash."""
     head, sep, rest = xml_bytes.partition(b">")  # the XML declaration ...
     head2, sep2, rest2 = rest.partition(b">")   # ... and the root element's start tag
     return (head + sep + _IDENTITY.sub(b"", head2) + sep2 + rest2).decode("utf-8")
@@ -200,9 +206,63 @@ def native_description(xml_bytes, model_identifier, sources):
     return _serialise(root)
 
 
+# FMI 2.0 CoSimulation attributes of a native twin -> their FMI 3.0 names (the same meaning)
+_FMI3_CAPABILITIES = {"needsExecutionTool": "needsExecutionTool",
+                      "canHandleVariableCommunicationStepSize": "canHandleVariableCommunicationStepSize",
+                      "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
+                      "canGetAndSetFMUstate": "canGetAndSetFMUState",
+                      "canSerializeFMUstate": "canSerializeFMUState"}
+
+
+def native_fmi3_description(xml3_bytes, native_xml2_bytes, model_identifier):
+    """The FMI 3.0 model description (bytes) of the native twin ``model_identifier``, from the
+    Python FMU's FMI 3.0 model description ``xml3_bytes`` (orchestrator.building.fmi3: the
+    same variables, value references, units, bounds, dependencies and experiment as its FMI
+    2.0 one, and ``time``) and the twin's FMI 2.0 one ``native_xml2_bytes`` (its capability
+    flags, and its description): the twin's name, an instantiation token of its interface
+    (name-based, like the FMI 2.0 GUID), no generation date, no Python host; co-simulation
+    without event mode, early return or intermediate update. The C sources are listed in
+    ``sources/buildDescription.xml`` (:func:`build_description`), FMI 3.0's place for them."""
+    root, native2 = ET.fromstring(xml3_bytes), ET.fromstring(native_xml2_bytes)
+    token = str(uuid.uuid5(_GUID_NAMESPACE, model_identifier + "\nFMI 3.0\n" + interface_key(xml3_bytes)))
+    attrib = dict(root.attrib)
+    attrib.pop("generationDateAndTime", None)  # same sources, same bytes
+    attrib.update(modelName=model_identifier, instantiationToken=token,
+                  generationTool=native2.get("generationTool"), description=native2.get("description"))
+    root.attrib.clear()
+    root.attrib.update(attrib)
+    cs2 = native2.find("CoSimulation")
+    cs = root.find("CoSimulation")
+    cs.attrib.clear()
+    cs.set("modelIdentifier", model_identifier)
+    cs.attrib.update({new: cs2.get(old) for old, new in _FMI3_CAPABILITIES.items() if cs2.get(old) is not None})
+    cs.attrib.update(providesIntermediateUpdate="false", canReturnEarlyAfterIntermediateUpdate="false",
+                     hasEventMode="false")
+    for annotations in root.findall("Annotations"):  # the model's (not the variables'): Python host
+        for host in annotations.findall("Annotation[@type='agv-cosim']"):
+            if host.find("PythonHost") is not None:
+                annotations.remove(host)
+        if not len(annotations):
+            root.remove(annotations)
+    return _serialise(root)
+
+
+def build_description(model_identifier, sources):
+    """``sources/buildDescription.xml`` (bytes) of an FMI 3.0 native twin: the C files
+    ``sources`` (in ``sources/`` with the headers, C99, no definitions needed)."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in sources:
+        ET.SubElement(files, "SourceFile", name=name)
+    ET.SubElement(files, "IncludeDirectory", name=".")
+    return _serialise(root)
+
+
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _CAUSALITY = {"parameter": "AGV_PARAMETER", "input": "AGV_INPUT", "output": "AGV_OUTPUT",
-              "local": "AGV_LOCAL", "calculated": "AGV_CALCULATED"}
+              "local": "AGV_LOCAL", "calculated": "AGV_CALCULATED", "independent": "AGV_INDEPENDENT"}
+_FMI3_KINDS = {"Float64": "Real", "Int32": "Integer"}  # the runtime's two types, FMI 3.0's names
 
 
 def _c_double(text):
@@ -215,6 +275,21 @@ def _c_double(text):
 
 
 BOUNDS_PATH = "Annotations/Tool[@name='agv-cosim']/Bounds"  # agv_laws.interface.ANNOTATION
+BOUNDS3_PATH = "Annotations/Annotation[@type='agv-cosim']/Bounds"  # the same, FMI 3.0 (fmi3.py)
+
+
+def _variables(root):
+    """``(variable, kind, typed, bounds)`` of every variable of the FMI 2.0 or 3.0 model
+    description ``root``: the element with name, value reference and causality, "Real",
+    "Integer" or None (another type), the element with start, min and max, and the
+    ``<Bounds>`` annotation or None."""
+    if root.get("fmiVersion", "").startswith("3."):
+        for v in root.find("ModelVariables"):
+            yield v, _FMI3_KINDS.get(v.tag), v, v.find(BOUNDS3_PATH)
+        return
+    for sv in root.iter("ScalarVariable"):
+        typed = next((sv.find(t) for t in ("Real", "Integer") if sv.find(t) is not None), None)
+        yield sv, None if typed is None else typed.tag, typed, sv.find(BOUNDS_PATH)
 
 
 def _c_string(text):
@@ -229,13 +304,11 @@ def c_checks(root, source_name):
     per variable with a ``<Bounds>`` annotation, in value-reference order (the order of the
     Python FMU's checks: its rows)."""
     rows = []
-    for sv in root.iter("ScalarVariable"):
-        bounds = sv.find(BOUNDS_PATH)
+    for sv, kind, typed, bounds in _variables(root):
         if bounds is None:
             continue
         name = sv.get("name")
-        typed = next((sv.find(t) for t in ("Real", "Integer") if sv.find(t) is not None), None)
-        if typed is None or sv.get("causality") != "parameter":
+        if kind is None or sv.get("causality") != "parameter":
             raise BuildError(f"{source_name}: variable {name!r} has bounds but is no Real or "
                              "Integer parameter")
         flags = []
@@ -249,7 +322,7 @@ def c_checks(root, source_name):
             elif bounds.get(attr + "Exclusive") == "true":
                 raise BuildError(f"{source_name}: variable {name!r} has an exclusive {attr} "
                                  f"but no {attr}")
-        t = "AGV_REAL" if typed.tag == "Real" else "AGV_INTEGER"
+        t = "AGV_REAL" if kind == "Real" else "AGV_INTEGER"
         lo, hi = (_c_double(typed.get(a, "0")) for a in ("min", "max"))
         rows.append(f"    {{VR_{name}, {t}, {' | '.join(flags) or '0'}, {lo}, {hi}, "
                     f"{_c_string(bounds.get('refusal', ''))}}}, \\")
@@ -258,33 +331,44 @@ def c_checks(root, source_name):
 
 def c_header(xml_bytes, source_name):
     """``fmu_vars.h`` (text) for the native runtime, from the model description ``xml_bytes``
-    (the native one: its GUID is the one the binary checks)."""
+    (the native one, FMI 2.0 or 3.0: its GUID or instantiation token is the one the binary
+    checks; FMI 3.0's ``time`` becomes ``AGV_VR_TIME``)."""
     root = ET.fromstring(xml_bytes)
+    fmi3 = root.get("fmiVersion", "").startswith("3.")
     rows = {}
-    for sv in root.iter("ScalarVariable"):
+    for sv, kind, typed, _ in _variables(root):
         name, vr = sv.get("name"), int(sv.get("valueReference"))
-        kind = next((t for t in ("Real", "Integer") if sv.find(t) is not None), None)
         if kind is None or not _C_NAME.fullmatch(name) or vr in rows:
             raise BuildError(f"{source_name}: variable {name!r} (value reference {vr}) cannot be "
-                             "mapped to C (only Real and Integer variables with C names and "
-                             "distinct value references are supported)")
+                             "mapped to C (only Real and Integer (Float64 and Int32) variables "
+                             "with C names and distinct value references are supported)")
         causality = sv.get("causality", "local")
         if causality not in _CAUSALITY:
             raise BuildError(f"{source_name}: variable {name!r} has causality {causality!r}")
         if causality == "output" and sv.get("initial") == "calculated":
             causality = "calculated"  # computed at initialisation: no start value to set
-        start = sv.find(kind).get("start", "0")
-        rows[vr] = (name, kind, causality, start, sv.get("description", ""))
+        if causality == "independent" and not (fmi3 and kind == "Real"):
+            raise BuildError(f"{source_name}: variable {name!r}: an independent variable is FMI "
+                             "3.0's Float64 time only")
+        rows[vr] = (name, kind, causality, typed.get("start", "0"), sv.get("description", ""))
     n = max(rows) + 1 if rows else 1
     lines = [
         f"/* fmu_vars.h of {root.get('modelName')}: generated from {source_name} by",
         " * orchestrator/building/model_description.py at build time. Do not edit. */",
         "#ifndef AGV_FMU_VARS_H", "#define AGV_FMU_VARS_H", "#include <math.h>", "",
-        f'#define AGV_GUID "{root.get("guid")}"',
+        f"#define AGV_FMI_VERSION {3 if fmi3 else 2}",
+        f"/* the {'instantiation token' if fmi3 else 'GUID'}: the binary's own model description's */",
+        f'#define AGV_GUID "{root.get("instantiationToken" if fmi3 else "guid")}"',
         f'#define AGV_MODEL_IDENTIFIER "{root.find("CoSimulation").get("modelIdentifier")}"',
         f"#define AGV_N_VARS {n}", "",
-        "enum agv_value_reference {",
     ]
+    independent = [vr for vr in rows if rows[vr][2] == "independent"]
+    if fmi3 and len(independent) != 1:
+        raise BuildError(f"{source_name}: an FMI 3.0 model description needs one independent "
+                         f"variable (time), found {len(independent)}")
+    if independent:  # time: the end of the last step (agv_fmu.c)
+        lines += [f"#define AGV_VR_TIME {independent[0]}", ""]
+    lines += ["enum agv_value_reference {"]
     for vr in sorted(rows):
         name, kind, causality, start, desc = rows[vr]
         lines.append(f"    VR_{name} = {vr}, /* {kind} {causality}: {desc.replace('*/', '* /')} */")

@@ -1,8 +1,11 @@
-/* agv_fmu: the common runtime of this project's native FMI 2.0 co-simulation FMUs.
+/* agv_fmu: the common runtime of this project's native co-simulation FMUs, FMI 2.0 and 3.0.
  *
- * The runtime (agv_fmu.c) implements every FMI 2.0 function once: the instance, the state
- * machine, logging, fmi2Get/Set{Real,Integer} through the value-reference table, and the
- * refusals of what the FMUs do not support. A model file supplies only its law:
+ * The runtime is one version-neutral core (agv_fmu.c: the instance, the values through the
+ * value-reference table, the range checks, the FMU state and its bytes, logging) and the
+ * entry points of each FMI version on it: agv_fmi2.c (every FMI 2.0 function) or agv_fmi3.c
+ * (every FMI 3.0 function of co-simulation); a binary links the core with one of them. The
+ * entry points hold the version's state machine and refuse what the FMUs do not support.
+ * A model file supplies only its law, the same file for both versions:
  *
  *     #include "fmu_vars.h"    generated from the Python twin's modelDescription.xml by
  *                              orchestrator/building/model_description.py: AGV_GUID, AGV_N_VARS,
@@ -25,7 +28,9 @@
  * the Python twin ("<refusal>, got <repr of the value>").
  *
  * The three functions return 0, or agv_fail(...) (which logs one line with fmi2Error and
- * returns -1); after initialize or step the instance is then in the error state.
+ * returns -1); after initialize or step the instance is then in the error state. (The FMI 2.0
+ * names here stand for both versions: fmi3ExitInitializationMode, fmi3DoStep, fmi3Error,
+ * fmi3SetFMUState, fmi3DeserializeFMUState, fmi3Reset in an FMI 3.0 binary.)
  *
  * restored is the one place where a model states which values of its fields a state can
  * hold (the bytes of fmi2DeSerializeFMUstate come from outside). The runtime calls it on
@@ -47,8 +52,6 @@
 
 #include <stddef.h>
 
-#include "fmi2Functions.h"
-
 #ifndef AGV_N_VARS
 #error "include the generated fmu_vars.h before agv_fmu.h"
 #endif
@@ -60,13 +63,19 @@
 #endif
 
 enum { AGV_REAL = 0, AGV_INTEGER = 1 };
-enum { AGV_UNUSED = 0, AGV_PARAMETER, AGV_INPUT, AGV_OUTPUT, AGV_LOCAL, AGV_CALCULATED };
+/* AGV_INDEPENDENT: FMI 3.0's independent variable time (fmu_vars.h of an FMI 3.0 binary: its
+ * value reference is AGV_VR_TIME), the end of the last step, read-only */
+enum { AGV_UNUSED = 0, AGV_PARAMETER, AGV_INPUT, AGV_OUTPUT, AGV_LOCAL, AGV_CALCULATED, AGV_INDEPENDENT };
+
+/* the statuses the core returns: fmi2Status's and fmi3Status's numbers (fmi2OK = fmi3OK = 0,
+ * fmi2Error = fmi3Error = 3; agv_fmi2.c and agv_fmi3.c check it at compile time) */
+enum { AGV_OK = 0, AGV_FAILED = 3 };
 
 typedef struct {
     const char *name;  /* NULL: no variable has this value reference */
     int type;          /* AGV_REAL or AGV_INTEGER */
     int causality;     /* AGV_PARAMETER (fixed), AGV_INPUT, AGV_OUTPUT (initial exact), AGV_LOCAL,
-                          AGV_CALCULATED (an output with initial calculated) */
+                          AGV_CALCULATED (an output with initial calculated), AGV_INDEPENDENT */
     double start;      /* start value (an Integer's too) */
 } agv_variable;
 
@@ -85,15 +94,21 @@ typedef struct {
 
 typedef enum { AGV_INSTANTIATED, AGV_INITIALIZATION, AGV_STEPPING, AGV_TERMINATED, AGV_ERROR } agv_state;
 
+struct agv_instance;
+/* how an instance logs: the version's entry points call the host's callback with the
+ * message (one line, already formatted), the status (AGV_OK, AGV_FAILED) and the category */
+typedef void (*agv_emit)(const struct agv_instance *c, int status, const char *category, const char *message);
+
 typedef struct agv_instance {
     double r[AGV_N_VARS]; /* Real values by value reference */
     int i[AGV_N_VARS];    /* Integer values by value reference */
-    void *model;          /* the model's State, zeroed at fmi2Instantiate and fmi2Reset */
-    double start_time;    /* [s] of fmi2SetupExperiment (0 if it was not called) */
+    void *model;          /* the model's State, zeroed at instantiation and reset */
+    double start_time;    /* [s] of fmi2SetupExperiment, fmi3EnterInitializationMode (else 0) */
     agv_state state;
     int logging;
     char *name;
-    fmi2CallbackFunctions cb;
+    agv_emit emit;        /* the version's logger (agv_fmi2.c, agv_fmi3.c) */
+    void *host;           /* what emit needs of the host (its callbacks), owned by the instance */
 } agv_instance;
 
 typedef struct {
@@ -108,11 +123,57 @@ typedef struct {
 
 AGV_INTERNAL extern const agv_model agv_this_model;
 
-/* Log a one-line fmi2Error message (printf format) and return -1. */
+/* Log a one-line fmi2Error/fmi3Error message (printf format) and return -1. */
 AGV_INTERNAL int agv_fail(agv_instance *c, const char *fmt, ...)
 #ifdef __GNUC__
     __attribute__((format(printf, 2, 3)))
 #endif
     ;
+
+/* ---- the core, for the entry points (agv_fmu.c) ----------------------------------------
+ * Each returns AGV_OK or AGV_FAILED (after one logged line naming fn, the version's function);
+ * the entry points check the version's state machine before they call it. */
+
+/* the version's names of AGV_REAL and AGV_INTEGER ("Real", "Integer"; "Float64", "Int32"),
+ * defined by the entry points */
+AGV_INTERNAL extern const char *const agv_type_name[2];
+
+/* Log a one-line error (category logStatusError) and return AGV_FAILED. */
+AGV_INTERNAL int agv_error(agv_instance *c, const char *fmt, ...)
+#ifdef __GNUC__
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+/* A new instance at its start values with a copy of the host_size bytes at host (NULL if out
+ * of memory); agv_free frees it. */
+AGV_INTERNAL agv_instance *agv_new(const char *name, int logging, agv_emit emit, const void *host,
+                                   size_t host_size);
+AGV_INTERNAL void agv_free(agv_instance *c);
+/* the start values, a zero State, start time 0, phase AGV_INSTANTIATED */
+AGV_INTERNAL void agv_reset(agv_instance *c);
+/* the start of the experiment: a finite start time (also time's value in FMI 3.0) */
+AGV_INTERNAL int agv_start(agv_instance *c, const char *fn, double start_time);
+/* the end of initialisation: the parameters' ranges, the model's initialize, AGV_STEPPING
+ * (AGV_ERROR if either refuses) */
+AGV_INTERNAL int agv_initialize(agv_instance *c);
+/* one step of the model from t to t + h (AGV_ERROR if it fails; in FMI 3.0 time becomes t + h) */
+AGV_INTERNAL int agv_step(agv_instance *c, double t, double h);
+AGV_INTERNAL int agv_get_real(agv_instance *c, const char *fn, const unsigned int vr[], size_t nvr, double value[]);
+AGV_INTERNAL int agv_set_real(agv_instance *c, const char *fn, const unsigned int vr[], size_t nvr,
+                              const double value[]);
+AGV_INTERNAL int agv_get_integer(agv_instance *c, const char *fn, const unsigned int vr[], size_t nvr, int value[]);
+AGV_INTERNAL int agv_set_integer(agv_instance *c, const char *fn, const unsigned int vr[], size_t nvr,
+                                 const int value[]);
+/* AGV_OK for no values, else the refusal of a type the FMU has no variable of */
+AGV_INTERNAL int agv_no_such(agv_instance *c, const char *fn, size_t nvr);
+/* "<fn> is not supported" */
+AGV_INTERNAL int agv_unsupported(agv_instance *c, const char *fn);
+/* FMU state: the whole state (agv_fmu.c), restored only after every field is checked */
+AGV_INTERNAL int agv_get_state(agv_instance *c, const char *fn, void **state);
+AGV_INTERNAL int agv_set_state(agv_instance *c, const char *fn, const void *state);
+AGV_INTERNAL void agv_free_state(void **state);
+AGV_INTERNAL int agv_state_size(agv_instance *c, const char *fn, const void *state, size_t *n);
+AGV_INTERNAL int agv_serialize(agv_instance *c, const char *fn, const void *state, unsigned char b[], size_t n);
+AGV_INTERNAL int agv_deserialize(agv_instance *c, const char *fn, const unsigned char b[], size_t n, void **state);
 
 #endif

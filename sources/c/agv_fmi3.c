@@ -1,0 +1,460 @@
+/* agv_fmi3: the FMI 3.0 co-simulation functions of every native FMU, on the runtime's core
+ * (agv_fmu.c, agv_fmu.h): the same model file, the same values, checks and state bytes as
+ * the FMI 2.0 entry points (agv_fmi2.c).
+ *
+ * Written against the FMI 3.0 headers that fmpy ships (fmpy/c-code). The model description
+ * (orchestrator/building/build_c.py) declares co-simulation only, Float64 reals and Int32
+ * integer parameters, time as the independent variable (AGV_VR_TIME: the end of the last
+ * step), no event mode, no early return, no intermediate update, FMU state and its
+ * serialisation. The rules, as in FMI 3.0's state machine (the values' rules are the core's,
+ * agv_fmu.c):
+ *   - fmi3EnterInitializationMode once after fmi3InstantiateCoSimulation or fmi3Reset, with a
+ *     finite start time (time's value until the first step); fmi3ExitInitializationMode
+ *     enters step mode (eventModeUsed is ignored: hasEventMode="false");
+ *   - fmi3DoStep only in step mode, never after an fmi3Error (then only fmi3Reset and
+ *     fmi3FreeInstance make sense); it never asks for event handling, never terminates the
+ *     simulation and never returns early (earlyReturnAllowed is ignored), so its
+ *     lastSuccessfulTime is the end of the step;
+ *   - every variable is a scalar: a get or set with a count of values other than the count
+ *     of value references is refused;
+ *   - the other types (Float32, Int8 ... UInt64, Boolean, String, Binary, Clock) have no
+ *     variables: a call with none is fmi3OK, with some fmi3Error;
+ *   - what the model description does not declare is refused with fmi3Error and a line:
+ *     model exchange, scheduled execution, event mode, configuration mode, clocks,
+ *     directional and adjoint derivatives, output derivatives, variable dependencies.
+ * Every fmi3Error is logged as one line with category logStatusError, with logging on or off.
+ *
+ * Model exchange: the ME functions here refuse (no ME model); a model file that provides
+ * them defines AGV_FMI3_MODEL_EXCHANGE and its own, beside these.
+ */
+#include <stddef.h>
+#include <string.h>
+
+#include "fmu_vars.h"
+#include "agv_fmu.h"
+#include "fmi3Functions.h"
+
+#if AGV_FMI_VERSION != 3 || !defined(AGV_VR_TIME)
+#error "agv_fmi3.c needs the fmu_vars.h of an FMI 3.0 model description"
+#endif
+
+/* the core's statuses are fmi3Status's (agv_fmu.h) */
+typedef char agv_ok_is_fmi3OK[(int)fmi3OK == AGV_OK ? 1 : -1];
+typedef char agv_failed_is_fmi3Error[(int)fmi3Error == AGV_FAILED ? 1 : -1];
+
+const char *const agv_type_name[2] = {"Float64", "Int32"};
+
+/* what an FMI 3.0 instance keeps of its host: the instance environment and the logger */
+typedef struct {
+    fmi3InstanceEnvironment env;
+    fmi3LogMessageCallback log;
+} host3;
+
+static void emit3(const agv_instance *c, int status, const char *category, const char *message) {
+    const host3 *h = (const host3 *)c->host;
+    if (h->log) h->log(h->env, (fmi3Status)status, category, message);
+}
+
+#define INSTANCE(comp) agv_instance *c = (agv_instance *)(comp)
+#define STATUS(x) ((fmi3Status)(x))
+
+/* ---- common functions ---------------------------------------------------- */
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    INSTANCE(instance);
+    (void)nCategories;
+    (void)categories;
+    if (!c) return fmi3Error;
+    c->logging = loggingOn ? 1 : 0;
+    return fmi3OK;
+}
+
+static void refuse_instance(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, const char *why) {
+    if (log) log(env, fmi3Error, "logStatusError", why);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    host3 h;
+    (void)resourcePath; (void)visible;
+    /* hasEventMode, canReturnEarlyAfterIntermediateUpdate and providesIntermediateUpdate are
+     * "false": FMI 3.0 says the FMU ignores these */
+    (void)eventModeUsed; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    if (!instantiationToken || strcmp(instantiationToken, AGV_GUID) != 0) {
+        refuse_instance(instanceEnvironment, logMessage, "instantiation token does not match " AGV_GUID);
+        return NULL;
+    }
+    h.env = instanceEnvironment;
+    h.log = logMessage;
+    return agv_new(instanceName, loggingOn, emit3, &h, sizeof h);
+}
+
+#ifndef AGV_FMI3_MODEL_EXCHANGE
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
+    return NULL;
+}
+#endif
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) { agv_free((agv_instance *)instance); }
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    INSTANCE(instance);
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!c) return fmi3Error;
+    if (c->state != AGV_INSTANTIATED)
+        return STATUS(agv_error(c, "fmi3EnterInitializationMode is allowed only once, after "
+                                   "fmi3InstantiateCoSimulation or fmi3Reset"));
+    if (agv_start(c, "fmi3EnterInitializationMode", startTime) != AGV_OK) return fmi3Error;
+    c->state = AGV_INITIALIZATION;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    if (c->state != AGV_INITIALIZATION)
+        return STATUS(agv_error(c, "fmi3ExitInitializationMode outside initialization mode"));
+    return STATUS(agv_initialize(c));
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    c->state = AGV_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    agv_reset(c);
+    return fmi3OK;
+}
+
+/* ---- values -------------------------------------------------------------- */
+
+/* fmi3OK if every variable asked for gets one value (all are scalars) */
+static int scalars(agv_instance *c, const char *fn, size_t nvr, size_t nValues) {
+    if (!c) return AGV_FAILED;
+    if (nValues != nvr)
+        return agv_error(c, "%s: %lu values for %lu value references (every variable is a scalar)", fn,
+                         (unsigned long)nValues, (unsigned long)nvr);
+    return AGV_OK;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
+                          size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3GetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_get_real(c, "fmi3GetFloat64", vr, nvr, values));
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Float64 values[], size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3SetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_set_real(c, "fmi3SetFloat64", vr, nvr, values));
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
+                        size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3GetInt32", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_get_integer(c, "fmi3GetInt32", vr, nvr, values));
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
+                        size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3SetInt32", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_set_integer(c, "fmi3SetInt32", vr, nvr, values));
+}
+
+/* the types without variables: fmi3OK for none, else fmi3Error */
+#define NO_SUCH_GET(fn, T)                                                                              \
+    fmi3Status fn(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[], size_t nValues) { \
+        (void)vr; (void)values; (void)nValues;                                                          \
+        return STATUS(agv_no_such((agv_instance *)instance, #fn, nvr));                                 \
+    }
+#define NO_SUCH_SET(fn, T)                                                                              \
+    fmi3Status fn(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const T values[],   \
+                  size_t nValues) {                                                                     \
+        (void)vr; (void)values; (void)nValues;                                                          \
+        return STATUS(agv_no_such((agv_instance *)instance, #fn, nvr));                                 \
+    }
+
+NO_SUCH_GET(fmi3GetFloat32, fmi3Float32)
+NO_SUCH_GET(fmi3GetInt8, fmi3Int8)
+NO_SUCH_GET(fmi3GetUInt8, fmi3UInt8)
+NO_SUCH_GET(fmi3GetInt16, fmi3Int16)
+NO_SUCH_GET(fmi3GetUInt16, fmi3UInt16)
+NO_SUCH_GET(fmi3GetUInt32, fmi3UInt32)
+NO_SUCH_GET(fmi3GetInt64, fmi3Int64)
+NO_SUCH_GET(fmi3GetUInt64, fmi3UInt64)
+NO_SUCH_GET(fmi3GetBoolean, fmi3Boolean)
+NO_SUCH_GET(fmi3GetString, fmi3String)
+NO_SUCH_SET(fmi3SetFloat32, fmi3Float32)
+NO_SUCH_SET(fmi3SetInt8, fmi3Int8)
+NO_SUCH_SET(fmi3SetUInt8, fmi3UInt8)
+NO_SUCH_SET(fmi3SetInt16, fmi3Int16)
+NO_SUCH_SET(fmi3SetUInt16, fmi3UInt16)
+NO_SUCH_SET(fmi3SetUInt32, fmi3UInt32)
+NO_SUCH_SET(fmi3SetInt64, fmi3Int64)
+NO_SUCH_SET(fmi3SetUInt64, fmi3UInt64)
+NO_SUCH_SET(fmi3SetBoolean, fmi3Boolean)
+NO_SUCH_SET(fmi3SetString, fmi3String)
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
+                         fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3GetBinary", nvr));
+}
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
+                         const fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3SetBinary", nvr));
+}
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
+    (void)vr; (void)values;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3GetClock", nvr));
+}
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
+    (void)vr; (void)values;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3SetClock", nvr));
+}
+
+/* ---- FMU state: the FMI 2.0 runtime's, the same bytes ----------------------------- */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state) {
+    return STATUS(agv_get_state((agv_instance *)instance, "fmi3GetFMUState", state));
+}
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
+    return STATUS(agv_set_state((agv_instance *)instance, "fmi3SetFMUState", state));
+}
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
+    if (!instance) return fmi3Error;
+    agv_free_state(state);
+    return fmi3OK;
+}
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state, size_t *size) {
+    return STATUS(agv_state_size((agv_instance *)instance, "fmi3SerializedFMUStateSize", state, size));
+}
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state, fmi3Byte b[], size_t size) {
+    return STATUS(agv_serialize((agv_instance *)instance, "fmi3SerializeFMUState", state, b, size));
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte b[], size_t size, fmi3FMUState *state) {
+    return STATUS(agv_deserialize((agv_instance *)instance, "fmi3DeserializeFMUState", b, size, state));
+}
+
+/* ---- not supported (the model description declares none of it) ------------------- */
+
+#define UNSUPPORTED(instance, fn) STATUS(agv_unsupported((agv_instance *)(instance), fn))
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return UNSUPPORTED(instance, "fmi3EnterEventMode"); }
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference; (void)nDependencies;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfVariableDependencies");
+}
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
+    (void)dependencyKinds; (void)nDependencies;
+    return UNSUPPORTED(instance, "fmi3GetVariableDependencies");
+}
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return UNSUPPORTED(instance, "fmi3GetDirectionalDerivative");
+}
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return UNSUPPORTED(instance, "fmi3GetAdjointDerivative");
+}
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EnterConfigurationMode");
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3ExitConfigurationMode");
+}
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                  fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
+    return UNSUPPORTED(instance, "fmi3GetIntervalDecimal");
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                   fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
+    return UNSUPPORTED(instance, "fmi3GetIntervalFraction");
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    return UNSUPPORTED(instance, "fmi3GetShiftDecimal");
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3GetShiftFraction");
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                  const fmi3Float64 intervals[]) {
+    (void)vr; (void)nvr; (void)intervals;
+    return UNSUPPORTED(instance, "fmi3SetIntervalDecimal");
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3SetIntervalFraction");
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               const fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    return UNSUPPORTED(instance, "fmi3SetShiftDecimal");
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3SetShiftFraction");
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EvaluateDiscreteStates");
+}
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
+    return UNSUPPORTED(instance, "fmi3UpdateDiscreteStates");
+}
+
+#ifndef AGV_FMI3_MODEL_EXCHANGE
+/* model exchange: no instance of this binary is a model-exchange one */
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EnterContinuousTimeMode");
+}
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    return UNSUPPORTED(instance, "fmi3CompletedIntegratorStep");
+}
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    (void)time;
+    return UNSUPPORTED(instance, "fmi3SetTime");
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3SetContinuousStates");
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+    (void)derivatives; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetContinuousStateDerivatives");
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators; (void)nEventIndicators;
+    return UNSUPPORTED(instance, "fmi3GetEventIndicators");
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetContinuousStates");
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
+                                             size_t nContinuousStates) {
+    (void)nominals; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetNominalsOfContinuousStates");
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+    (void)nEventIndicators;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfEventIndicators");
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+    (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfContinuousStates");
+}
+#endif
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference; (void)activationTime;
+    return UNSUPPORTED(instance, "fmi3ActivateModelPartition");
+}
+
+/* ---- co-simulation ------------------------------------------------------- */
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    /* step mode follows fmi3ExitInitializationMode directly: there is no event mode to leave */
+    return UNSUPPORTED(instance, "fmi3EnterStepMode");
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
+    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+    return UNSUPPORTED(instance, "fmi3GetOutputDerivatives");
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    INSTANCE(instance);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!c) return fmi3Error;
+    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
+        return STATUS(agv_error(c, "fmi3DoStep: NULL argument"));
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = c->r[AGV_VR_TIME];
+    if (c->state != AGV_STEPPING)
+        return STATUS(agv_error(c, "fmi3DoStep before initialization ended, after fmi3Terminate or after "
+                                   "an error"));
+#ifdef AGV_FAULT_ERROR_AT
+    /* Test builds only (tests/test_faults.py): fail with fmi3Error from this time on. */
+    if (currentCommunicationPoint >= AGV_FAULT_ERROR_AT) {
+        c->state = AGV_ERROR;
+        return STATUS(agv_error(c, "injected fmi3Error at t = %g s", currentCommunicationPoint));
+    }
+#endif
+    if (agv_step(c, currentCommunicationPoint, communicationStepSize) != AGV_OK) return fmi3Error;
+    *lastSuccessfulTime = c->r[AGV_VR_TIME]; /* the end of the step: no early return */
+    return fmi3OK;
+}
