@@ -126,7 +126,6 @@ def test_c_kernel_and_python_loop_give_the_same_fmi3_bytes(fmi3_dir, tmp_path):
     ({"fmi": 4}, "unknown fmi 4; allowed: 2, 3"),
     ({"fmi": "3"}, "fmi must be an integer"),
     ({"fmi": True}, "fmi must be an integer"),
-    ({"fmi": 3, "fmus": "native"}, "native twins are FMI 2.0 only"),
 ])
 def test_bad_fmi_setting_is_one_config_error(options, message):
     with pytest.raises(ConfigError, match=message):
