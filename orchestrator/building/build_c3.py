@@ -88,7 +88,7 @@ def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, fmu_dir=FMI3_DIR, win=None)
     return h.hexdigest()
 
 
-def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, fmu_dir=FMI3_DIR, win=None, defines=()):
+def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, fmu_dir=FMI3_DIR, *, win=None, defines=()):
     """Generate and compile the FMI 3.0 twin ``fmu_name`` into ``out_dir``; return its path.
     ``fmi2_dir``: where the FMI 2.0 twin is, ``fmu_dir``: where the Python FMU's FMI 3.0
     version is; ``win``, ``defines``: as :func:`build_c.build_one`."""
@@ -160,7 +160,7 @@ def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     with private_temporary("buildc3") as tmp:
         built = {}
         for name in names:
-            build_one(name, tmp, cc, fmi2_dir, fmu_dir, win)
+            build_one(name, tmp, cc, fmi2_dir, fmu_dir, win=win)
             built[name] = source_hash(name, cc, fmi2_dir, fmu_dir, win)
             if log:
                 log(f"built fmi3/{name} (native C, {LINUX}" + (f" + {WINDOWS})" if win else ")"))
