@@ -339,3 +339,39 @@ def test_native_fmi3_reset_starts_over(fmi3_dir):
         assert fmu.getFloat64(vout) == start and fmu.getFloat64([variables["time"].valueReference]) == [0.0]
         _initialised(fmu)
         assert _run(fmu, vin, vout, 0.0, 100, seed=4) == first
+
+
+def _fmi3_functions():
+    """Every function fmi3Functions.h declares (common, model exchange, co-simulation,
+    scheduled execution): a host may look up any of them."""
+    import re
+    text = (build_c.fmi_headers() / "fmi3Functions.h").read_text()
+    names = set(re.findall(r"FMI3_Export\s+fmi3\w+TYPE\s+(fmi3\w+);", text))
+    assert len(names) == 75
+    return names
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_native_fmi3_binaries_export_every_fmi3_function_and_nothing_else(fmi3_dir, name):
+    """x86_64-linux: stripped, only the fmi3 functions (all of them), glibc <= 2.17, libc and
+    libm only (as the FMI 2.0 twins, tests/test_binaries.py); x86_64-windows (built when
+    MinGW-w64 is installed): the same exports, system DLLs only."""
+    import io
+
+    from elftools.elf.elffile import ELFFile
+    from test_binaries import GLIBC_FLOOR, highest_glibc, needed_versions
+    with zipfile.ZipFile(fmi3_dir / name) as z:
+        elf = ELFFile(io.BytesIO(z.read(f"binaries/x86_64-linux/{name[:-4]}.so")))
+        dll = f"binaries/x86_64-windows/{name[:-4]}.dll"
+        pe = z.read(dll) if dll in z.namelist() else None
+    assert elf.get_section_by_name(".symtab") is None
+    defined = {s.name for s in elf.get_section_by_name(".dynsym").iter_symbols()
+               if s["st_shndx"] != "SHN_UNDEF" and s.name and s["st_info"]["bind"] in ("STB_GLOBAL", "STB_WEAK")}
+    assert defined == _fmi3_functions()
+    assert highest_glibc(elf) <= GLIBC_FLOOR and set(needed_versions(elf)) <= {"libc.so.6", "libm.so.6"}
+    if pe is None:
+        assert build_c.mingw() is None  # built without MinGW-w64: linux only, as the FMI 2.0 twin
+        return
+    from test_win64 import pe_tables
+    exports, imports = pe_tables(pe)
+    assert exports == _fmi3_functions() and {i.lower() for i in imports} <= {"kernel32.dll", "msvcrt.dll"}
