@@ -29,7 +29,7 @@ Python exception as fmi3Fatal, so the guard refuses a write to a fixed parameter
 initialisation with fmi3Error before it reaches Python), with pythonfmu3's binary beside it as
 ``<id>_pythonfmu.so``; its table is generated from the FMI 3.0 model description
 (:func:`guard_table`). Without a compiler, or for the x86_64-windows binary, the refusal is
-fmi3Fatal. Not done for FMI 3.0: native C twins (the C runtime has fmi2 entry points only).
+fmi3Fatal. The native C twins' FMI 3.0 versions are :mod:`orchestrator.building.build_c3`'s.
 docs/fmi3.md says what a host sees.
 """
 
