@@ -5,26 +5,26 @@ The same model file ``sources/c/<Name>C.c`` and the same runtime core (``agv_fmu
 FMI 3.0 entry points ``agv_fmi3.c`` instead of ``agv_fmi2.c``; nothing about a block is
 written twice. Its interface is generated like the FMI 2.0 twin's:
 
-- the model description is the Python FMU's FMI 3.0 one (``fmus/fmi3/<Name>.fmu``, built by
-  :mod:`orchestrator.building.fmi3` from the FMI 2.0 one, itself from the block's ``Var``
-  rows) with the twin's identity and the FMI 2.0 twin's capability flags
-  (:func:`orchestrator.building.model_description.native_fmi3_description`): Float64 reals,
+- the model description is the FMI 2.0 twin's (itself from the Python FMU's, from the
+  block's ``Var`` rows) translated as the Python FMUs' are
+  (:func:`description`): Float64 reals,
   Int32 integer parameters, the same names, value references, units, bounds, dependencies,
   documentation and experiment, plus ``time``;
 - ``fmu_vars.h`` is generated from that model description
   (:func:`orchestrator.building.model_description.c_header`: its instantiation token, which
   the binary checks, and ``AGV_VR_TIME``).
 
-So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation) and
-after the Python FMU's FMI 3.0 version. Binaries: ``binaries/x86_64-linux/<Name>C.so`` and,
-with MinGW-w64 (:func:`orchestrator.building.build_c.mingw`), ``binaries/x86_64-windows/
-<Name>C.dll``, with build_c's flags; the C sources are in ``sources/`` with FMI 3.0's
+So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation).
+Binaries: ``binaries/x86_64-linux/<Name>C.so`` and, with MinGW-w64
+(:func:`orchestrator.building.build_c.mingw`), ``binaries/x86_64-windows/<Name>C.dll``, with
+build_c's flags; the C sources are in ``sources/`` with FMI 3.0's
 ``sources/buildDescription.xml``. The source hash covers the model file, the runtime, the
-Python FMU's FMI 3.0 interface, the FMI 2.0 twin's recorded hash, the generators, the FMI
-3.0 header, the flags and the compilers.
+FMI 2.0 twin's recorded hash, the generators, the FMI 3.0 header, the flags and the compilers.
 """
 
 import hashlib
+import uuid
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -46,6 +46,27 @@ def available():
     return build_c.available()
 
 
+def description(native_xml2_bytes, model_identifier):
+    """The FMI 3.0 model description (bytes) of the native twin ``model_identifier``: its FMI 2.0
+    model description ``native_xml2_bytes`` (from the Python FMU's, from the block's ``Var``
+    rows) translated as the Python FMUs' are (:func:`orchestrator.building.fmi3.translate`: the
+    same variables, value references, units, bounds, dependencies, experiment and capability
+    flags, plus ``time``), co-simulation only, with an instantiation token of its interface
+    (name-based, like the FMI 2.0 GUID), no generation date and the one log category the
+    runtime uses. The C sources are listed in ``sources/buildDescription.xml``
+    (:func:`orchestrator.building.model_description.build_description`), FMI 3.0's place for
+    them."""
+    root = ET.fromstring(native_xml2_bytes)
+    if root.find("CoSimulation").get("modelIdentifier") != model_identifier:
+        raise BuildError(f"{model_identifier}: the FMI 2.0 model description is "
+                         f"{root.find('CoSimulation').get('modelIdentifier')}'s")
+    interface = model_description.interface_key(native_xml2_bytes)
+    token = str(uuid.uuid5(model_description._GUID_NAMESPACE, f"{model_identifier}\nFMI 3.0\n{interface}"))
+    categories = ET.Element("LogCategories")
+    ET.SubElement(categories, "Category", name="logStatusError", description="Log messages with fmi3Error status.")
+    return fmi3.translate(native_xml2_bytes, token=token, tool=root.get("generationTool"), categories=categories)
+
+
 def _member(fmu, member, why):
     """``member`` (bytes) of the FMU zip ``fmu``; BuildError saying ``why`` it is needed."""
     try:
@@ -56,48 +77,42 @@ def _member(fmu, member, why):
                          f"{Path(fmu).parent}: run `python -m orchestrator build`") from None
 
 
-def _inputs(fmu_name, fmi2_dir, fmu_dir):
-    """The Python FMU's FMI 3.0 model description and the FMI 2.0 twin's model description
-    and documentation page (bytes) the FMI 3.0 twin ``fmu_name`` is made from."""
-    python = Path(fmu_dir) / build_c.PYTHON_TWINS[fmu_name]
+def _inputs(fmu_name, fmi2_dir):
+    """The FMI 2.0 twin's model description and documentation page (bytes), what the FMI 3.0
+    twin ``fmu_name`` is made from."""
     twin2 = Path(fmi2_dir) / fmu_name
-    xml3 = _member(python, "modelDescription.xml", f"what the FMI 3.0 {fmu_name} is generated from")
-    xml2 = _member(twin2, "modelDescription.xml", f"what the FMI 3.0 {fmu_name} takes its flags from")
-    page = _member(twin2, documentation.PAGE, f"what the FMI 3.0 {fmu_name} takes its page from")
-    return xml3, xml2, page
+    why = f"what the FMI 3.0 {fmu_name} is generated from"
+    return _member(twin2, "modelDescription.xml", why), _member(twin2, documentation.PAGE, why)
 
 
-def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, fmu_dir=FMI3_DIR, win=None):
+def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, win=None):
     """Hash of everything the FMI 3.0 twin ``fmu_name`` is made of (module docstring)."""
     cc = cc or build_c.compiler()
     win = build_c.mingw() if win is None else win
     h = hashlib.sha256()
     files = [build_c.model_source(fmu_name)]
     files += [build_c.C_SOURCES / f for f in RUNTIME + build_c.RUNTIME_HEADERS]
-    files += [Path(__file__), Path(model_description.__file__), build_c.fmi_headers() / "fmi3Functions.h"]
+    files += [Path(__file__), Path(model_description.__file__), Path(fmi3.__file__),
+              build_c.fmi_headers() / "fmi3Functions.h"]
     for p in files:
         h.update(p.name.encode())
         h.update(p.read_bytes())
-    xml3 = _member(Path(fmu_dir) / build_c.PYTHON_TWINS[fmu_name], "modelDescription.xml",
-                   f"what the FMI 3.0 {fmu_name} is generated from")
-    h.update(model_description.interface_key(xml3).encode())
-    h.update((manifest(fmi2_dir).get(fmu_name) or "none").encode())  # the FMI 2.0 twin: its page
+    h.update((manifest(fmi2_dir).get(fmu_name) or "none").encode())  # the FMI 2.0 twin it translates
     h.update(" ".join(build_c.CFLAGS + build_c.WIN64_CFLAGS).encode())
     h.update(compiler_version(cc).encode())
     h.update(build_c._file_identity(win).encode() if win else b"no win64")
     return h.hexdigest()
 
 
-def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, fmu_dir=FMI3_DIR, *, win=None, defines=()):
+def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, *, win=None, defines=()):
     """Generate and compile the FMI 3.0 twin ``fmu_name`` into ``out_dir``; return its path.
-    ``fmi2_dir``: where the FMI 2.0 twin is, ``fmu_dir``: where the Python FMU's FMI 3.0
-    version is; ``win``, ``defines``: as :func:`build_c.build_one`."""
+    ``fmi2_dir``: where the FMI 2.0 twin is; ``win``, ``defines``: as :func:`build_c.build_one`."""
     model_id = Path(fmu_name).stem
     src = build_c.model_source(fmu_name)
     if not src.is_file():
         raise BuildError(f"{fmu_name}: no model file {src.name} in sources/c")
-    xml3, xml2, page = _inputs(fmu_name, fmi2_dir, fmu_dir)
-    xml = model_description.native_fmi3_description(xml3, xml2, model_id)
+    xml2, page = _inputs(fmu_name, fmi2_dir)
+    xml = description(xml2, model_id)
     sources = (src.name,) + RUNTIME
     gen = Path(out_dir) / f"{model_id}-generated3"
     gen.mkdir(parents=True, exist_ok=True)
@@ -136,7 +151,7 @@ def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     out = []
     for n in available():
         try:
-            fresh = recorded.get(n) == source_hash(n, cc, fmi2_dir, fmu_dir, win)
+            fresh = recorded.get(n) == source_hash(n, cc, fmi2_dir, win)
         except BuildError:  # a twin it is made from is missing: building will say so
             fresh = False
         if not fresh or not intact(n, fmu_dir, recorded):
@@ -146,7 +161,7 @@ def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
 
 def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     """Build ``names`` (default: every FMI 3.0 twin) into ``fmu_dir`` from the FMI 2.0 twins in
-    ``fmi2_dir`` and the Python FMUs' FMI 3.0 versions in ``fmu_dir``; return the list built."""
+    ``fmi2_dir``; return the list built."""
     names = available() if names is None else [n for n in names if n in available()]
     if not names:
         return []
@@ -160,8 +175,8 @@ def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     with private_temporary("buildc3") as tmp:
         built = {}
         for name in names:
-            build_one(name, tmp, cc, fmi2_dir, fmu_dir, win=win)
-            built[name] = source_hash(name, cc, fmi2_dir, fmu_dir, win)
+            build_one(name, tmp, cc, fmi2_dir, win=win)
+            built[name] = source_hash(name, cc, fmi2_dir, win)
             if log:
                 log(f"built fmi3/{name} (native C, {LINUX}" + (f" + {WINDOWS})" if win else ")"))
         install(built, tmp, fmu_dir)

@@ -10,10 +10,8 @@
   native (C) twin: the Python FMU's, with its own modelName, modelIdentifier and GUID and
   ``needsExecutionTool="false"``; variables, units, structure and experiment are copied,
   so the twin's interface is the Python FMU's by construction.
-- ``native_fmi3_description(xml3, native_xml2, model_identifier, sources)``: the model
-  description of a native twin's FMI 3.0 version: the Python FMU's FMI 3.0 one
-  (orchestrator.building.fmi3) with the native twin's identity and the FMI 2.0 native twin's
-  capability flags, so its variables are the Python FMU's in both versions.
+- ``build_description(model_identifier, sources)``: FMI 3.0's ``sources/buildDescription.xml``
+  of a native twin (its FMI 3.0 model description: orchestrator.building.build_c3).
 - ``c_header(xml)``: ``fmu_vars.h`` for the native runtime (sources/c/agv_fmu.h), from an FMI
   2.0 or 3.0 model description: the FMI version, the GUID (instantiation token),
   one ``VR_<name>`` per value reference, the variable table with the start values and the
@@ -203,47 +201,6 @@ def native_description(xml_bytes, model_identifier, sources):
     for name in sources:
         ET.SubElement(files, "File", name=name)
     root.insert(0, cs)
-    return _serialise(root)
-
-
-# FMI 2.0 CoSimulation attributes of a native twin -> their FMI 3.0 names (the same meaning)
-_FMI3_CAPABILITIES = {"needsExecutionTool": "needsExecutionTool",
-                      "canHandleVariableCommunicationStepSize": "canHandleVariableCommunicationStepSize",
-                      "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
-                      "canGetAndSetFMUstate": "canGetAndSetFMUState",
-                      "canSerializeFMUstate": "canSerializeFMUState"}
-
-
-def native_fmi3_description(xml3_bytes, native_xml2_bytes, model_identifier):
-    """The FMI 3.0 model description (bytes) of the native twin ``model_identifier``, from the
-    Python FMU's FMI 3.0 model description ``xml3_bytes`` (orchestrator.building.fmi3: the
-    same variables, value references, units, bounds, dependencies and experiment as its FMI
-    2.0 one, and ``time``) and the twin's FMI 2.0 one ``native_xml2_bytes`` (its capability
-    flags, and its description): the twin's name, an instantiation token of its interface
-    (name-based, like the FMI 2.0 GUID), no generation date, no Python host; co-simulation
-    without event mode, early return or intermediate update. The C sources are listed in
-    ``sources/buildDescription.xml`` (:func:`build_description`), FMI 3.0's place for them."""
-    root, native2 = ET.fromstring(xml3_bytes), ET.fromstring(native_xml2_bytes)
-    token = str(uuid.uuid5(_GUID_NAMESPACE, model_identifier + "\nFMI 3.0\n" + interface_key(xml3_bytes)))
-    attrib = dict(root.attrib)
-    attrib.pop("generationDateAndTime", None)  # same sources, same bytes
-    attrib.update(modelName=model_identifier, instantiationToken=token,
-                  generationTool=native2.get("generationTool"), description=native2.get("description"))
-    root.attrib.clear()
-    root.attrib.update(attrib)
-    cs2 = native2.find("CoSimulation")
-    cs = root.find("CoSimulation")
-    cs.attrib.clear()
-    cs.set("modelIdentifier", model_identifier)
-    cs.attrib.update({new: cs2.get(old) for old, new in _FMI3_CAPABILITIES.items() if cs2.get(old) is not None})
-    cs.attrib.update(providesIntermediateUpdate="false", canReturnEarlyAfterIntermediateUpdate="false",
-                     hasEventMode="false")
-    for annotations in root.findall("Annotations"):  # the model's (not the variables'): Python host
-        for host in annotations.findall("Annotation[@type='agv-cosim']"):
-            if host.find("PythonHost") is not None:
-                annotations.remove(host)
-        if not len(annotations):
-            root.remove(annotations)
     return _serialise(root)
 
 

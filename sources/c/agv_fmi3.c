@@ -448,7 +448,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return STATUS(agv_error(c, "fmi3DoStep before initialization ended, after fmi3Terminate or after "
                                    "an error"));
 #ifdef AGV_FAULT_ERROR_AT
-    /* Test builds only (tests/test_faults.py): fail with fmi3Error from this time on. */
+    /* Test builds only (tests/robustness/test_faults.py): fail with fmi3Error from this time on. */
     if (currentCommunicationPoint >= AGV_FAULT_ERROR_AT) {
         c->state = AGV_ERROR;
         return STATUS(agv_error(c, "injected fmi3Error at t = %g s", currentCommunicationPoint));
