@@ -29,7 +29,7 @@ Python exception as fmi3Fatal, so the guard refuses a write to a fixed parameter
 initialisation with fmi3Error before it reaches Python), with pythonfmu3's binary beside it as
 ``<id>_pythonfmu.so``; its table is generated from the FMI 3.0 model description
 (:func:`guard_table`). Without a compiler, or for the x86_64-windows binary, the refusal is
-fmi3Fatal. The native twins' FMI 3.0 versions: :mod:`orchestrator.building.native3`.
+fmi3Fatal. The native twins' FMI 3.0 versions: :mod:`orchestrator.building.build_c3`.
 docs/fmi3.md says what a host sees.
 """
 

@@ -1,347 +1,460 @@
-/* agv_fmi3: the FMI 3.0 co-simulation entry points of the native twins, on the FMI 2.0 runtime.
+/* agv_fmi3: the FMI 3.0 co-simulation functions of every native FMU, on the runtime's core
+ * (agv_fmu.c, agv_fmu.h): the same model file, the same values, checks and state bytes as
+ * the FMI 2.0 entry points (agv_fmi2.c).
  *
- * A native FMI 3.0 twin is the same model file (sources/c/<Name>C.c) and the same runtime
- * (agv_fmu.c, agv_pymath.c) as the FMI 2.0 twin: orchestrator/building/native3.py compiles
- * agv_fmu.c through agv_fmu2_hidden.c, which gives every fmi2 function the prefix agv2_ and
- * hides it, and this file implements the fmi3 functions on those: fmi3SetFloat64 is
- * fmi2SetReal, fmi3GetInt32 fmi2GetInteger, fmi3DoStep fmi2DoStep, the FMU state functions
- * the FMI 2.0 ones, and so on, so every value, check, refusal and state byte is the FMI 2.0
- * twin's. What FMI 3.0 adds:
- *   - fmi3EnterInitializationMode carries the experiment (fmi2SetupExperiment, then
- *     fmi2EnterInitializationMode);
- *   - nValues must equal nValueReferences (these FMUs have no arrays);
- *   - fmi3DoStep never sets eventHandlingNeeded, terminateSimulation or earlyReturn, and
- *     lastSuccessfulTime is the end of the step when it succeeded;
- *   - log messages are formatted here (the FMI 2.0 logger takes printf arguments), name the
- *     fmi3 function the host called (NAMES) and go to logMessage with the instance environment;
- *   - the other variable types (this FMU has none), Model Exchange, Scheduled Execution,
- *     clocks, configuration and event mode, derivatives and intermediate updates are refused
- *     with fmi3Error and a log line (NULL for the other instantiate functions).
+ * Written against the FMI 3.0 headers that fmpy ships (fmpy/c-code). The model description
+ * (orchestrator/building/build_c.py) declares co-simulation only, Float64 reals and Int32
+ * integer parameters, time as the independent variable (AGV_VR_TIME: the end of the last
+ * step), no event mode, no early return, no intermediate update, FMU state and its
+ * serialisation. The rules, as in FMI 3.0's state machine (the values' rules are the core's,
+ * agv_fmu.c):
+ *   - fmi3EnterInitializationMode once after fmi3InstantiateCoSimulation or fmi3Reset, with a
+ *     finite start time (time's value until the first step); fmi3ExitInitializationMode
+ *     enters step mode (eventModeUsed is ignored: hasEventMode="false");
+ *   - fmi3DoStep only in step mode, never after an fmi3Error (then only fmi3Reset and
+ *     fmi3FreeInstance make sense); it never asks for event handling, never terminates the
+ *     simulation and never returns early (earlyReturnAllowed is ignored), so its
+ *     lastSuccessfulTime is the end of the step;
+ *   - every variable is a scalar: a get or set with a count of values other than the count
+ *     of value references is refused;
+ *   - the other types (Float32, Int8 ... UInt64, Boolean, String, Binary, Clock) have no
+ *     variables: a call with none is fmi3OK, with some fmi3Error;
+ *   - what the model description does not declare is refused with fmi3Error and a line:
+ *     model exchange, scheduled execution, event mode, configuration mode, clocks,
+ *     directional and adjoint derivatives, output derivatives, variable dependencies.
+ * Every fmi3Error is logged as one line with category logStatusError, with logging on or off.
+ *
+ * Model exchange: the ME functions here refuse (no ME model); a model file that provides
+ * them defines AGV_FMI3_MODEL_EXCHANGE and its own, beside these.
  */
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
+#include <stddef.h>
 #include <string.h>
 
-#include "fmi2FunctionTypes.h"
+#include "fmu_vars.h"
+#include "agv_fmu.h"
 #include "fmi3Functions.h"
 
-/* the FMI 2.0 runtime, prefixed and hidden (agv_fmu2_hidden.c) */
-#define AGV2(f) extern fmi2##f##TYPE agv2_fmi2##f;
-AGV2(Instantiate) AGV2(FreeInstance) AGV2(SetDebugLogging) AGV2(SetupExperiment)
-AGV2(EnterInitializationMode) AGV2(ExitInitializationMode) AGV2(Terminate) AGV2(Reset)
-AGV2(GetReal) AGV2(SetReal) AGV2(GetInteger) AGV2(SetInteger) AGV2(GetFMUstate)
-AGV2(SetFMUstate) AGV2(FreeFMUstate) AGV2(SerializedFMUstateSize) AGV2(SerializeFMUstate)
-AGV2(DeSerializeFMUstate) AGV2(DoStep)
-#undef AGV2
+#if AGV_FMI_VERSION != 3 || !defined(AGV_VR_TIME)
+#error "agv_fmi3.c needs the fmu_vars.h of an FMI 3.0 model description"
+#endif
 
+/* the core's statuses are fmi3Status's (agv_fmu.h) */
+typedef char agv_ok_is_fmi3OK[(int)fmi3OK == AGV_OK ? 1 : -1];
+typedef char agv_failed_is_fmi3Error[(int)fmi3Error == AGV_FAILED ? 1 : -1];
+
+const char *const agv_type_name[2] = {"Float64", "Int32"};
+
+/* what an FMI 3.0 instance keeps of its host: the instance environment and the logger */
 typedef struct {
-    fmi2Component c;                /* the FMI 2.0 instance */
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
-    char name[64];
-} agv3_instance;
+} host3;
 
-#define INNER(inst) (((agv3_instance *)(inst))->c)
-#define NEED(inst) if (!(inst)) return fmi3Error;
-
-/* the FMI 2.0 runtime's function names in its messages, as the FMI 3.0 host called them */
-static const char *const NAMES[][2] = {
-    {"fmi2SetReal", "fmi3SetFloat64"}, {"fmi2GetReal", "fmi3GetFloat64"},
-    {"fmi2SetInteger", "fmi3SetInt32"}, {"fmi2GetInteger", "fmi3GetInt32"},
-    {"fmi2SetupExperiment", "fmi3EnterInitializationMode"},
-    {"fmi2EnterInitializationMode", "fmi3EnterInitializationMode"},
-    {"fmi2ExitInitializationMode", "fmi3ExitInitializationMode"}, {"fmi2Instantiate", "fmi3InstantiateCoSimulation"},
-    {"fmi2Reset", "fmi3Reset"}, {"fmi2DoStep", "fmi3DoStep"}, {"fmi2GetFMUstate", "fmi3GetFMUState"},
-    {"fmi2SetFMUstate", "fmi3SetFMUState"}, {"fmi2SerializedFMUstateSize", "fmi3SerializedFMUStateSize"},
-    {"fmi2SerializeFMUstate", "fmi3SerializeFMUState"}, {"fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"},
-    {NULL, NULL}};
-
-/* ``text`` with each whole name of NAMES replaced, into ``out`` (``size`` bytes) */
-static void renamed(const char *text, char *out, size_t size) {
-    size_t o = 0;
-    while (*text && o + 1 < size) {
-        int k, done = 0;
-        for (k = 0; NAMES[k][0] && !done; k++) {
-            size_t n = strlen(NAMES[k][0]);
-            char next = text[n];
-            if (strncmp(text, NAMES[k][0], n) == 0 && !((next >= 'A' && next <= 'Z') || (next >= 'a' && next <= 'z'))) {
-                int w = snprintf(out + o, size - o, "%s", NAMES[k][1]);
-                o += w > 0 ? (size_t)w : 0;
-                if (o >= size) o = size - 1;
-                text += n;
-                done = 1;
-            }
-        }
-        if (!done) out[o++] = *text++;
-    }
-    out[o < size ? o : size - 1] = '\0';
+static void emit3(const agv_instance *c, int status, const char *category, const char *message) {
+    const host3 *h = (const host3 *)c->host;
+    if (h->log) h->log(h->env, (fmi3Status)status, category, message);
 }
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    agv3_instance *w = (agv3_instance *)env;
-    char buf[1024], out[1280];
-    va_list ap;
-    (void)name;
-    if (!w || !w->log) return;
-    va_start(ap, message);
-    vsnprintf(buf, sizeof buf, message, ap);
-    va_end(ap);
-    renamed(buf, out, sizeof out);
-    w->log(w->env, (fmi3Status)status, category, out);
-}
+#define INSTANCE(comp) agv_instance *c = (agv_instance *)(comp)
+#define STATUS(x) ((fmi3Status)(x))
 
-static fmi3Status refuse(fmi3Instance inst, const char *fn, const char *why) {
-    agv3_instance *w = (agv3_instance *)inst;
-    char buf[256];
-    if (w && w->log) {
-        snprintf(buf, sizeof buf, "%s: %s", fn, why);
-        w->log(w->env, fmi3Error, "logStatusError", buf);
-    }
-    return fmi3Error;
-}
-
-/* ---- instance ------------------------------------------------------------------ */
+/* ---- common functions ---------------------------------------------------- */
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
-fmi3Instance fmi3InstantiateCoSimulation(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-    fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
-    fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
-    size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
-    fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    agv3_instance *w = (agv3_instance *)calloc(1, sizeof *w);
-    fmi2CallbackFunctions cb;
-    (void)resourcePath; (void)eventModeUsed; (void)earlyReturnAllowed;
-    (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
-    if (!w) return NULL;
-    w->env = instanceEnvironment;
-    w->log = logMessage;
-    snprintf(w->name, sizeof w->name, "%s", instanceName ? instanceName : "");
-    memset(&cb, 0, sizeof cb);
-    cb.logger = logger;
-    cb.allocateMemory = calloc;
-    cb.freeMemory = free;
-    cb.componentEnvironment = w;
-    w->c = agv2_fmi2Instantiate(instanceName, fmi2CoSimulation, instantiationToken, "", &cb,
-                                visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
-    if (!w->c) {
-        free(w);
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    INSTANCE(instance);
+    (void)nCategories;
+    (void)categories;
+    if (!c) return fmi3Error;
+    c->logging = loggingOn ? 1 : 0;
+    return fmi3OK;
+}
+
+static void refuse_instance(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, const char *why) {
+    if (log) log(env, fmi3Error, "logStatusError", why);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    host3 h;
+    (void)resourcePath; (void)visible;
+    /* hasEventMode, canReturnEarlyAfterIntermediateUpdate and providesIntermediateUpdate are
+     * "false": FMI 3.0 says the FMU ignores these */
+    (void)eventModeUsed; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    if (!instantiationToken || strcmp(instantiationToken, AGV_GUID) != 0) {
+        refuse_instance(instanceEnvironment, logMessage, "instantiation token does not match " AGV_GUID);
         return NULL;
     }
-    return w;
+    h.env = instanceEnvironment;
+    h.log = logMessage;
+    return agv_new(instanceName, loggingOn, emit3, &h, sizeof h);
 }
 
-void fmi3FreeInstance(fmi3Instance inst) {
-    if (!inst) return;
-    agv2_fmi2FreeInstance(INNER(inst));
-    free(inst);
-}
-
-fmi3Status fmi3SetDebugLogging(fmi3Instance inst, fmi3Boolean loggingOn, size_t nCategories,
-                               const fmi3String categories[]) {
-    NEED(inst)
-    return (fmi3Status)agv2_fmi2SetDebugLogging(INNER(inst), loggingOn ? fmi2True : fmi2False,
-                                                nCategories, categories);
-}
-
-fmi3Status fmi3EnterInitializationMode(fmi3Instance inst, fmi3Boolean toleranceDefined,
-                                       fmi3Float64 tolerance, fmi3Float64 startTime,
-                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    fmi2Status st;
-    NEED(inst)
-    st = agv2_fmi2SetupExperiment(INNER(inst), toleranceDefined ? fmi2True : fmi2False, tolerance,
-                                  startTime, stopTimeDefined ? fmi2True : fmi2False, stopTime);
-    if (st > fmi2Warning) return (fmi3Status)st;
-    return (fmi3Status)agv2_fmi2EnterInitializationMode(INNER(inst));
-}
-
-fmi3Status fmi3ExitInitializationMode(fmi3Instance inst) {
-    NEED(inst) return (fmi3Status)agv2_fmi2ExitInitializationMode(INNER(inst));
-}
-fmi3Status fmi3Terminate(fmi3Instance inst) { NEED(inst) return (fmi3Status)agv2_fmi2Terminate(INNER(inst)); }
-fmi3Status fmi3Reset(fmi3Instance inst) { NEED(inst) return (fmi3Status)agv2_fmi2Reset(INNER(inst)); }
-
-/* ---- values: Float64 is Real, Int32 is Integer ---------------------------------- */
-
-#define AGV_VALUES(T3, C3, T2)                                                                    \
-    fmi3Status fmi3Get##T3(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,          \
-                           C3 values[], size_t nValues) {                                         \
-        NEED(inst)                                                                                \
-        if (nValues != nvr) return refuse(inst, "fmi3Get" #T3, "nValues differs from the number " \
-                                          "of value references (this FMU has no arrays)");        \
-        return (fmi3Status)agv2_fmi2Get##T2(INNER(inst), vr, nvr, values);                        \
-    }                                                                                             \
-    fmi3Status fmi3Set##T3(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,          \
-                           const C3 values[], size_t nValues) {                                   \
-        NEED(inst)                                                                                \
-        if (nValues != nvr) return refuse(inst, "fmi3Set" #T3, "nValues differs from the number " \
-                                          "of value references (this FMU has no arrays)");        \
-        return (fmi3Status)agv2_fmi2Set##T2(INNER(inst), vr, nvr, values);                        \
-    }
-AGV_VALUES(Float64, fmi3Float64, Real)
-AGV_VALUES(Int32, fmi3Int32, Integer)
-
-/* the types this FMU has no variables of */
-#define AGV_NONE(T3, C3)                                                                          \
-    fmi3Status fmi3Get##T3(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,          \
-                           C3 values[], size_t nValues) {                                         \
-        (void)vr; (void)values; (void)nValues;                                                    \
-        NEED(inst)                                                                                \
-        return nvr ? refuse(inst, "fmi3Get" #T3, "this FMU has no variables of that type") : fmi3OK; \
-    }                                                                                             \
-    fmi3Status fmi3Set##T3(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,          \
-                           const C3 values[], size_t nValues) {                                   \
-        (void)vr; (void)values; (void)nValues;                                                    \
-        NEED(inst)                                                                                \
-        return nvr ? refuse(inst, "fmi3Set" #T3, "this FMU has no variables of that type") : fmi3OK; \
-    }
-AGV_NONE(Float32, fmi3Float32)
-AGV_NONE(Int8, fmi3Int8)
-AGV_NONE(UInt8, fmi3UInt8)
-AGV_NONE(Int16, fmi3Int16)
-AGV_NONE(UInt16, fmi3UInt16)
-AGV_NONE(UInt32, fmi3UInt32)
-AGV_NONE(Int64, fmi3Int64)
-AGV_NONE(UInt64, fmi3UInt64)
-AGV_NONE(Boolean, fmi3Boolean)
-AGV_NONE(String, fmi3String)
-
-fmi3Status fmi3GetBinary(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,
-                         size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-    (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    NEED(inst)
-    return nvr ? refuse(inst, "fmi3GetBinary", "this FMU has no variables of that type") : fmi3OK;
-}
-fmi3Status fmi3SetBinary(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr,
-                         const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-    (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    NEED(inst)
-    return nvr ? refuse(inst, "fmi3SetBinary", "this FMU has no variables of that type") : fmi3OK;
-}
-fmi3Status fmi3GetClock(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
-    (void)vr; (void)values;
-    NEED(inst)
-    return nvr ? refuse(inst, "fmi3GetClock", "this FMU has no clocks") : fmi3OK;
-}
-fmi3Status fmi3SetClock(fmi3Instance inst, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
-    (void)vr; (void)values;
-    NEED(inst)
-    return nvr ? refuse(inst, "fmi3SetClock", "this FMU has no clocks") : fmi3OK;
-}
-
-/* ---- stepping and the FMU state --------------------------------------------------- */
-
-fmi3Status fmi3DoStep(fmi3Instance inst, fmi3Float64 currentCommunicationPoint,
-                      fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
-                      fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
-    fmi2Status st;
-    NEED(inst)
-    st = agv2_fmi2DoStep(INNER(inst), currentCommunicationPoint, communicationStepSize,
-                         noSetFMUStatePriorToCurrentPoint ? fmi2True : fmi2False);
-    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime)
-        *lastSuccessfulTime = st <= fmi2Warning ? currentCommunicationPoint + communicationStepSize
-                                                : currentCommunicationPoint;
-    return (fmi3Status)st;
-}
-
-fmi3Status fmi3GetFMUState(fmi3Instance inst, fmi3FMUState *state) {
-    NEED(inst) return (fmi3Status)agv2_fmi2GetFMUstate(INNER(inst), (fmi2FMUstate *)state);
-}
-fmi3Status fmi3SetFMUState(fmi3Instance inst, fmi3FMUState state) {
-    NEED(inst) return (fmi3Status)agv2_fmi2SetFMUstate(INNER(inst), (fmi2FMUstate)state);
-}
-fmi3Status fmi3FreeFMUState(fmi3Instance inst, fmi3FMUState *state) {
-    NEED(inst) return (fmi3Status)agv2_fmi2FreeFMUstate(INNER(inst), (fmi2FMUstate *)state);
-}
-fmi3Status fmi3SerializedFMUStateSize(fmi3Instance inst, fmi3FMUState state, size_t *size) {
-    NEED(inst) return (fmi3Status)agv2_fmi2SerializedFMUstateSize(INNER(inst), (fmi2FMUstate)state, size);
-}
-fmi3Status fmi3SerializeFMUState(fmi3Instance inst, fmi3FMUState state, fmi3Byte b[], size_t size) {
-    NEED(inst) return (fmi3Status)agv2_fmi2SerializeFMUstate(INNER(inst), (fmi2FMUstate)state, (fmi2Byte *)b, size);
-}
-fmi3Status fmi3DeserializeFMUState(fmi3Instance inst, const fmi3Byte b[], size_t size, fmi3FMUState *state) {
-    NEED(inst)
-    return (fmi3Status)agv2_fmi2DeSerializeFMUstate(INNER(inst), (const fmi2Byte *)b, size, (fmi2FMUstate *)state);
-}
-
-/* ---- what these co-simulation FMUs do not do --------------------------------------- */
-
+#ifndef AGV_FMI3_MODEL_EXCHANGE
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
-                                          fmi3String resourcePath, fmi3Boolean visible,
-                                          fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage) logMessage(env, fmi3Error, "logStatusError", "only co-simulation is supported");
+    refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
     return NULL;
 }
-fmi3Instance fmi3InstantiateScheduledExecution(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-    fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
-    fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
-    fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption) {
+#endif
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
     (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    if (logMessage) logMessage(env, fmi3Error, "logStatusError", "only co-simulation is supported");
+    refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
     return NULL;
 }
 
-#define AGV_UNSUPPORTED(name, ...) \
-    fmi3Status fmi3##name(fmi3Instance inst, __VA_ARGS__) { return refuse(inst, "fmi3" #name, "not supported by this FMU"); }
-#define AGV_UNSUPPORTED0(name) \
-    fmi3Status fmi3##name(fmi3Instance inst) { return refuse(inst, "fmi3" #name, "not supported by this FMU"); }
+void fmi3FreeInstance(fmi3Instance instance) { agv_free((agv_instance *)instance); }
 
-#if defined(__GNUC__)
-#pragma GCC diagnostic ignored "-Wunused-parameter"
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    INSTANCE(instance);
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!c) return fmi3Error;
+    if (c->state != AGV_INSTANTIATED)
+        return STATUS(agv_error(c, "fmi3EnterInitializationMode is allowed only once, after "
+                                   "fmi3InstantiateCoSimulation or fmi3Reset"));
+    if (agv_start(c, "fmi3EnterInitializationMode", startTime) != AGV_OK) return fmi3Error;
+    c->state = AGV_INITIALIZATION;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    if (c->state != AGV_INITIALIZATION)
+        return STATUS(agv_error(c, "fmi3ExitInitializationMode outside initialization mode"));
+    return STATUS(agv_initialize(c));
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    c->state = AGV_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (!c) return fmi3Error;
+    agv_reset(c);
+    return fmi3OK;
+}
+
+/* ---- values -------------------------------------------------------------- */
+
+/* fmi3OK if every variable asked for gets one value (all are scalars) */
+static int scalars(agv_instance *c, const char *fn, size_t nvr, size_t nValues) {
+    if (!c) return AGV_FAILED;
+    if (nValues != nvr)
+        return agv_error(c, "%s: %lu values for %lu value references (every variable is a scalar)", fn,
+                         (unsigned long)nValues, (unsigned long)nvr);
+    return AGV_OK;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
+                          size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3GetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_get_real(c, "fmi3GetFloat64", vr, nvr, values));
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Float64 values[], size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3SetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_set_real(c, "fmi3SetFloat64", vr, nvr, values));
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
+                        size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3GetInt32", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_get_integer(c, "fmi3GetInt32", vr, nvr, values));
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
+                        size_t nValues) {
+    INSTANCE(instance);
+    if (scalars(c, "fmi3SetInt32", nvr, nValues) != AGV_OK) return fmi3Error;
+    return STATUS(agv_set_integer(c, "fmi3SetInt32", vr, nvr, values));
+}
+
+/* the types without variables: fmi3OK for none, else fmi3Error */
+#define NO_SUCH_GET(fn, T)                                                                              \
+    fmi3Status fn(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[], size_t nValues) { \
+        (void)vr; (void)values; (void)nValues;                                                          \
+        return STATUS(agv_no_such((agv_instance *)instance, #fn, nvr));                                 \
+    }
+#define NO_SUCH_SET(fn, T)                                                                              \
+    fmi3Status fn(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const T values[],   \
+                  size_t nValues) {                                                                     \
+        (void)vr; (void)values; (void)nValues;                                                          \
+        return STATUS(agv_no_such((agv_instance *)instance, #fn, nvr));                                 \
+    }
+
+NO_SUCH_GET(fmi3GetFloat32, fmi3Float32)
+NO_SUCH_GET(fmi3GetInt8, fmi3Int8)
+NO_SUCH_GET(fmi3GetUInt8, fmi3UInt8)
+NO_SUCH_GET(fmi3GetInt16, fmi3Int16)
+NO_SUCH_GET(fmi3GetUInt16, fmi3UInt16)
+NO_SUCH_GET(fmi3GetUInt32, fmi3UInt32)
+NO_SUCH_GET(fmi3GetInt64, fmi3Int64)
+NO_SUCH_GET(fmi3GetUInt64, fmi3UInt64)
+NO_SUCH_GET(fmi3GetBoolean, fmi3Boolean)
+NO_SUCH_GET(fmi3GetString, fmi3String)
+NO_SUCH_SET(fmi3SetFloat32, fmi3Float32)
+NO_SUCH_SET(fmi3SetInt8, fmi3Int8)
+NO_SUCH_SET(fmi3SetUInt8, fmi3UInt8)
+NO_SUCH_SET(fmi3SetInt16, fmi3Int16)
+NO_SUCH_SET(fmi3SetUInt16, fmi3UInt16)
+NO_SUCH_SET(fmi3SetUInt32, fmi3UInt32)
+NO_SUCH_SET(fmi3SetInt64, fmi3Int64)
+NO_SUCH_SET(fmi3SetUInt64, fmi3UInt64)
+NO_SUCH_SET(fmi3SetBoolean, fmi3Boolean)
+NO_SUCH_SET(fmi3SetString, fmi3String)
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
+                         fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3GetBinary", nvr));
+}
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
+                         const fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3SetBinary", nvr));
+}
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
+    (void)vr; (void)values;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3GetClock", nvr));
+}
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
+    (void)vr; (void)values;
+    return STATUS(agv_no_such((agv_instance *)instance, "fmi3SetClock", nvr));
+}
+
+/* ---- FMU state: the FMI 2.0 runtime's, the same bytes ----------------------------- */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state) {
+    return STATUS(agv_get_state((agv_instance *)instance, "fmi3GetFMUState", state));
+}
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
+    return STATUS(agv_set_state((agv_instance *)instance, "fmi3SetFMUState", state));
+}
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
+    if (!instance) return fmi3Error;
+    agv_free_state(state);
+    return fmi3OK;
+}
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state, size_t *size) {
+    return STATUS(agv_state_size((agv_instance *)instance, "fmi3SerializedFMUStateSize", state, size));
+}
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state, fmi3Byte b[], size_t size) {
+    return STATUS(agv_serialize((agv_instance *)instance, "fmi3SerializeFMUState", state, b, size));
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte b[], size_t size, fmi3FMUState *state) {
+    return STATUS(agv_deserialize((agv_instance *)instance, "fmi3DeserializeFMUState", b, size, state));
+}
+
+/* ---- not supported (the model description declares none of it) ------------------- */
+
+#define UNSUPPORTED(instance, fn) STATUS(agv_unsupported((agv_instance *)(instance), fn))
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return UNSUPPORTED(instance, "fmi3EnterEventMode"); }
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference; (void)nDependencies;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfVariableDependencies");
+}
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
+    (void)dependencyKinds; (void)nDependencies;
+    return UNSUPPORTED(instance, "fmi3GetVariableDependencies");
+}
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return UNSUPPORTED(instance, "fmi3GetDirectionalDerivative");
+}
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    return UNSUPPORTED(instance, "fmi3GetAdjointDerivative");
+}
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EnterConfigurationMode");
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3ExitConfigurationMode");
+}
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                  fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
+    return UNSUPPORTED(instance, "fmi3GetIntervalDecimal");
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                   fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
+    return UNSUPPORTED(instance, "fmi3GetIntervalFraction");
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    return UNSUPPORTED(instance, "fmi3GetShiftDecimal");
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3GetShiftFraction");
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                  const fmi3Float64 intervals[]) {
+    (void)vr; (void)nvr; (void)intervals;
+    return UNSUPPORTED(instance, "fmi3SetIntervalDecimal");
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3SetIntervalFraction");
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               const fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    return UNSUPPORTED(instance, "fmi3SetShiftDecimal");
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    return UNSUPPORTED(instance, "fmi3SetShiftFraction");
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EvaluateDiscreteStates");
+}
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
+    return UNSUPPORTED(instance, "fmi3UpdateDiscreteStates");
+}
+
+#ifndef AGV_FMI3_MODEL_EXCHANGE
+/* model exchange: no instance of this binary is a model-exchange one */
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    return UNSUPPORTED(instance, "fmi3EnterContinuousTimeMode");
+}
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    return UNSUPPORTED(instance, "fmi3CompletedIntegratorStep");
+}
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    (void)time;
+    return UNSUPPORTED(instance, "fmi3SetTime");
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3SetContinuousStates");
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+    (void)derivatives; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetContinuousStateDerivatives");
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators; (void)nEventIndicators;
+    return UNSUPPORTED(instance, "fmi3GetEventIndicators");
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetContinuousStates");
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
+                                             size_t nContinuousStates) {
+    (void)nominals; (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetNominalsOfContinuousStates");
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+    (void)nEventIndicators;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfEventIndicators");
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+    (void)nContinuousStates;
+    return UNSUPPORTED(instance, "fmi3GetNumberOfContinuousStates");
+}
 #endif
-AGV_UNSUPPORTED0(EnterEventMode)
-AGV_UNSUPPORTED0(EnterConfigurationMode)
-AGV_UNSUPPORTED0(ExitConfigurationMode)
-AGV_UNSUPPORTED0(EnterContinuousTimeMode)
-AGV_UNSUPPORTED0(EnterStepMode)
-AGV_UNSUPPORTED0(EvaluateDiscreteStates)
-AGV_UNSUPPORTED(GetNumberOfVariableDependencies, fmi3ValueReference vr, size_t *n)
-AGV_UNSUPPORTED(GetVariableDependencies, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
-                fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
-                fmi3DependencyKind dependencyKinds[], size_t nDependencies)
-AGV_UNSUPPORTED(GetDirectionalDerivative, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                fmi3Float64 sensitivity[], size_t nSensitivity)
-AGV_UNSUPPORTED(GetAdjointDerivative, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                fmi3Float64 sensitivity[], size_t nSensitivity)
-AGV_UNSUPPORTED(GetIntervalDecimal, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[],
-                fmi3IntervalQualifier qualifiers[])
-AGV_UNSUPPORTED(GetIntervalFraction, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
-                fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[])
-AGV_UNSUPPORTED(GetShiftDecimal, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[])
-AGV_UNSUPPORTED(GetShiftFraction, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
-                fmi3UInt64 resolutions[])
-AGV_UNSUPPORTED(SetIntervalDecimal, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 intervals[])
-AGV_UNSUPPORTED(SetIntervalFraction, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[],
-                const fmi3UInt64 resolutions[])
-AGV_UNSUPPORTED(SetShiftDecimal, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[])
-AGV_UNSUPPORTED(SetShiftFraction, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[],
-                const fmi3UInt64 resolutions[])
-AGV_UNSUPPORTED(UpdateDiscreteStates, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
-                fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
-                fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
-AGV_UNSUPPORTED(CompletedIntegratorStep, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
-AGV_UNSUPPORTED(SetTime, fmi3Float64 time)
-AGV_UNSUPPORTED(SetContinuousStates, const fmi3Float64 continuousStates[], size_t nContinuousStates)
-AGV_UNSUPPORTED(GetContinuousStateDerivatives, fmi3Float64 derivatives[], size_t nContinuousStates)
-AGV_UNSUPPORTED(GetEventIndicators, fmi3Float64 eventIndicators[], size_t nEventIndicators)
-AGV_UNSUPPORTED(GetContinuousStates, fmi3Float64 continuousStates[], size_t nContinuousStates)
-AGV_UNSUPPORTED(GetNominalsOfContinuousStates, fmi3Float64 nominals[], size_t nContinuousStates)
-AGV_UNSUPPORTED(GetNumberOfEventIndicators, size_t *nEventIndicators)
-AGV_UNSUPPORTED(GetNumberOfContinuousStates, size_t *nContinuousStates)
-AGV_UNSUPPORTED(GetOutputDerivatives, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[],
-                fmi3Float64 values[], size_t nValues)
-AGV_UNSUPPORTED(ActivateModelPartition, fmi3ValueReference clockReference, fmi3Float64 activationTime)
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference; (void)activationTime;
+    return UNSUPPORTED(instance, "fmi3ActivateModelPartition");
+}
+
+/* ---- co-simulation ------------------------------------------------------- */
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    /* step mode follows fmi3ExitInitializationMode directly: there is no event mode to leave */
+    return UNSUPPORTED(instance, "fmi3EnterStepMode");
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
+    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+    return UNSUPPORTED(instance, "fmi3GetOutputDerivatives");
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    INSTANCE(instance);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!c) return fmi3Error;
+    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
+        return STATUS(agv_error(c, "fmi3DoStep: NULL argument"));
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = c->r[AGV_VR_TIME];
+    if (c->state != AGV_STEPPING)
+        return STATUS(agv_error(c, "fmi3DoStep before initialization ended, after fmi3Terminate or after "
+                                   "an error"));
+#ifdef AGV_FAULT_ERROR_AT
+    /* Test builds only (tests/robustness/test_faults.py): fail with fmi3Error from this time on. */
+    if (currentCommunicationPoint >= AGV_FAULT_ERROR_AT) {
+        c->state = AGV_ERROR;
+        return STATUS(agv_error(c, "injected fmi3Error at t = %g s", currentCommunicationPoint));
+    }
+#endif
+    if (agv_step(c, currentCommunicationPoint, communicationStepSize) != AGV_OK) return fmi3Error;
+    *lastSuccessfulTime = c->r[AGV_VR_TIME]; /* the end of the step: no early return */
+    return fmi3OK;
+}

@@ -18,7 +18,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from orchestrator import simulate
-from orchestrator.building import build_c, fmi3, native3
+from orchestrator.building import build_c, build_c3, fmi3
 from orchestrator.cosim.fmi import FmuFile, Slave, extraction_for
 from orchestrator.cosim.fmu_store import PYTHON_FMUS
 from orchestrator.errors import BuildError, ConfigError
@@ -34,7 +34,7 @@ STOP = 2.0  # [s] of the compared runs: 2000 steps through every block of Figure
 def fmi3_dir(fmu_dir):
     """fmus/fmi3/ of the session's FMU directory, built and up to date (ensure_built): the
     Python FMUs and, with a C compiler (the test machines'), the native twins."""
-    assert not fmi3.stale(fmu_dir / "fmi3", fmu_dir) and not native3.stale(fmu_dir / "fmi3", fmu_dir)
+    assert not fmi3.stale(fmu_dir / "fmi3", fmu_dir) and not build_c3.stale(fmu_dir / "fmi3", fmu_dir)
     assert all((fmu_dir / "fmi3" / n).is_file() for n in NAMES)
     return fmu_dir / "fmi3"
 

@@ -1,0 +1,189 @@
+"""The FMI 3.0 versions of the native twins (issue #32): ``fmus/fmi3/<Name>C.fmu``.
+
+The same model file ``sources/c/<Name>C.c`` and the same runtime core (``agv_fmu.c``,
+``agv_pymath.c``) as the FMI 2.0 twin built by :mod:`orchestrator.building.build_c`, on the
+FMI 3.0 entry points ``agv_fmi3.c`` instead of ``agv_fmi2.c``; nothing about a block is
+written twice. Its interface is generated like the FMI 2.0 twin's:
+
+- the model description is the FMI 2.0 twin's (itself from the Python FMU's, from the
+  block's ``Var`` rows) translated as the Python FMUs' are
+  (:func:`description`): Float64 reals,
+  Int32 integer parameters, the same names, value references, units, bounds, dependencies,
+  documentation and experiment, plus ``time``;
+- ``fmu_vars.h`` is generated from that model description
+  (:func:`orchestrator.building.model_description.c_header`: its instantiation token, which
+  the binary checks, and ``AGV_VR_TIME``).
+
+So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation).
+Binaries: ``binaries/x86_64-linux/<Name>C.so`` and, with MinGW-w64
+(:func:`orchestrator.building.build_c.mingw`), ``binaries/x86_64-windows/<Name>C.dll``, with
+build_c's flags; the C sources are in ``sources/`` with FMI 3.0's
+``sources/buildDescription.xml``. The source hash covers the model file, the runtime, the
+FMI 2.0 twin's recorded hash, the generators, the FMI 3.0 header, the flags and the compilers.
+"""
+
+import hashlib
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from orchestrator.building import build_c, documentation, fmi3, model_description
+from orchestrator.cosim.fmu_store import install, intact, manifest
+from orchestrator.errors import BuildError
+from orchestrator.paths import FMU_DIR
+from orchestrator.toolchain import compiler_version
+
+FMI3_DIR = fmi3.FMI3_DIR
+# the core and the math of build_c.RUNTIME, with the FMI 3.0 entry points
+RUNTIME = tuple("agv_fmi3.c" if f == "agv_fmi2.c" else f for f in build_c.RUNTIME)
+LINUX, WINDOWS = "x86_64-linux", "x86_64-windows"  # FMI 3.0's platform names of linux64, win64
+BUILD_DESCRIPTION = "sources/buildDescription.xml"
+
+
+def available():
+    """The FMI 3.0 native twins the build makes: those of :func:`build_c.available`."""
+    return build_c.available()
+
+
+def description(native_xml2_bytes, model_identifier):
+    """The FMI 3.0 model description (bytes) of the native twin ``model_identifier``: its FMI 2.0
+    model description ``native_xml2_bytes`` (from the Python FMU's, from the block's ``Var``
+    rows) translated as the Python FMUs' are (:func:`orchestrator.building.fmi3.translate`: the
+    same variables, value references, units, bounds, dependencies, experiment and capability
+    flags, plus ``time``), co-simulation only, with an instantiation token of its interface
+    (name-based, like the FMI 2.0 GUID), no generation date and the one log category the
+    runtime uses. The C sources are listed in ``sources/buildDescription.xml``
+    (:func:`orchestrator.building.model_description.build_description`), FMI 3.0's place for
+    them."""
+    root = ET.fromstring(native_xml2_bytes)
+    if root.find("CoSimulation").get("modelIdentifier") != model_identifier:
+        raise BuildError(f"{model_identifier}: the FMI 2.0 model description is "
+                         f"{root.find('CoSimulation').get('modelIdentifier')}'s")
+    interface = model_description.interface_key(native_xml2_bytes)
+    token = str(uuid.uuid5(model_description._GUID_NAMESPACE, f"{model_identifier}\nFMI 3.0\n{interface}"))
+    categories = ET.Element("LogCategories")
+    ET.SubElement(categories, "Category", name="logStatusError", description="Log messages with fmi3Error status.")
+    return fmi3.translate(native_xml2_bytes, token=token, tool=root.get("generationTool"), categories=categories)
+
+
+def _member(fmu, member, why):
+    """``member`` (bytes) of the FMU zip ``fmu``; BuildError saying ``why`` it is needed."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return z.read(member)
+    except (OSError, KeyError, zipfile.BadZipFile):
+        raise BuildError(f"{Path(fmu).name} is {why}, and is missing or unreadable in "
+                         f"{Path(fmu).parent}: run `python -m orchestrator build`") from None
+
+
+def _inputs(fmu_name, fmi2_dir):
+    """The FMI 2.0 twin's model description and documentation page (bytes), what the FMI 3.0
+    twin ``fmu_name`` is made from."""
+    twin2 = Path(fmi2_dir) / fmu_name
+    why = f"what the FMI 3.0 {fmu_name} is generated from"
+    return _member(twin2, "modelDescription.xml", why), _member(twin2, documentation.PAGE, why)
+
+
+def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, win=None):
+    """Hash of everything the FMI 3.0 twin ``fmu_name`` is made of (module docstring)."""
+    cc = cc or build_c.compiler()
+    win = build_c.mingw() if win is None else win
+    h = hashlib.sha256()
+    files = [build_c.model_source(fmu_name)]
+    files += [build_c.C_SOURCES / f for f in RUNTIME + build_c.RUNTIME_HEADERS]
+    files += [Path(__file__), Path(model_description.__file__), Path(fmi3.__file__),
+              build_c.fmi_headers() / "fmi3Functions.h"]
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    h.update((manifest(fmi2_dir).get(fmu_name) or "none").encode())  # the FMI 2.0 twin it translates
+    h.update(" ".join(build_c.CFLAGS + build_c.WIN64_CFLAGS).encode())
+    h.update(compiler_version(cc).encode())
+    h.update(build_c._file_identity(win).encode() if win else b"no win64")
+    return h.hexdigest()
+
+
+def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, *, win=None, defines=()):
+    """Generate and compile the FMI 3.0 twin ``fmu_name`` into ``out_dir``; return its path.
+    ``fmi2_dir``: where the FMI 2.0 twin is; ``win``, ``defines``: as :func:`build_c.build_one`."""
+    model_id = Path(fmu_name).stem
+    src = build_c.model_source(fmu_name)
+    if not src.is_file():
+        raise BuildError(f"{fmu_name}: no model file {src.name} in sources/c")
+    xml2, page = _inputs(fmu_name, fmi2_dir)
+    xml = description(xml2, model_id)
+    sources = (src.name,) + RUNTIME
+    gen = Path(out_dir) / f"{model_id}-generated3"
+    gen.mkdir(parents=True, exist_ok=True)
+    (gen / "fmu_vars.h").write_text(model_description.c_header(xml, build_c.PYTHON_TWINS[fmu_name]))
+    paths = [str(build_c.C_SOURCES / s) for s in sources]
+    macros = [f"-D{d}" for d in defines]
+    includes = [f"-I{gen}", f"-I{build_c.C_SOURCES}", f"-I{build_c.fmi_headers()}"]
+    so = gen / f"{model_id}.so"
+    build_c._compile([cc, *build_c.CFLAGS, *macros, *includes, *paths, "-o", str(so), "-lm"],
+                     fmu_name, f"FMI 3.0 {LINUX}")
+    dll = None
+    if win:
+        dll = gen / f"{model_id}.dll"
+        build_c._compile([win, *build_c.WIN64_CFLAGS, *macros, *includes, *paths, "-o", str(dll)],
+                         fmu_name, f"FMI 3.0 {WINDOWS}")
+    fmu = Path(out_dir) / fmu_name
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", xml)
+        z.write(so, f"binaries/{LINUX}/{model_id}.so")
+        if dll is not None:
+            z.write(dll, f"binaries/{WINDOWS}/{model_id}.dll")
+        for s in sources + build_c.RUNTIME_HEADERS:
+            z.write(build_c.C_SOURCES / s, f"sources/{s}")
+        z.write(gen / "fmu_vars.h", "sources/fmu_vars.h")
+        z.writestr(BUILD_DESCRIPTION, model_description.build_description(model_id, sources))
+        z.writestr(documentation.PAGE, fmi3.retitled(page.decode("utf-8"), xml))
+    return fmu
+
+
+def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
+    """Names of the FMI 3.0 twins missing or older than their sources ([] without a compiler)."""
+    cc = build_c._compiler_or_none(log)
+    if cc is None:
+        return []
+    recorded, win = manifest(fmu_dir), build_c.mingw()
+    out = []
+    for n in available():
+        try:
+            fresh = recorded.get(n) == source_hash(n, cc, fmi2_dir, win)
+        except BuildError:  # a twin it is made from is missing: building will say so
+            fresh = False
+        if not fresh or not intact(n, fmu_dir, recorded):
+            out.append(n)
+    return out
+
+
+def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
+    """Build ``names`` (default: every FMI 3.0 twin) into ``fmu_dir`` from the FMI 2.0 twins in
+    ``fmi2_dir``; return the list built."""
+    names = available() if names is None else [n for n in names if n in available()]
+    if not names:
+        return []
+    cc = build_c._compiler_or_none(None)  # build_c has said why there are no native FMUs
+    if cc is None:
+        return []
+    win = build_c.mingw()
+    from orchestrator.cosim import fmu_store
+    from orchestrator.files import private_temporary
+    fmu_dir = fmu_store.claim(fmu_dir, names)
+    with private_temporary("buildc3") as tmp:
+        built = {}
+        for name in names:
+            build_one(name, tmp, cc, fmi2_dir, win=win)
+            built[name] = source_hash(name, cc, fmi2_dir, win)
+            if log:
+                log(f"built fmi3/{name} (native C, {LINUX}" + (f" + {WINDOWS})" if win else ")"))
+        install(built, tmp, fmu_dir)
+    return list(built)
+
+
+def ensure_built(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
+    """Build whichever FMI 3.0 twin is missing or stale; return the list built."""
+    todo = stale(fmu_dir, fmi2_dir)
+    return build(todo, fmu_dir, fmi2_dir, log) if todo else []
