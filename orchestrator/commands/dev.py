@@ -2,13 +2,15 @@
 
 ``bench`` (speed and memory against the FMI floor), ``tune-bench`` (fitness evaluations per
 minute), ``bench-warm`` (evaluations restored from saved FMU states), ``sweep-bench`` (sweep
-points per second) and ``fmi-check`` (the FMUs in external FMI tools). Their old top-level
+points per second), ``fmi-bench`` (the loop on FMI 2.0 against FMI 3.0 FMUs) and
+``fmi-check`` (the FMUs in external FMI tools). Their old top-level
 names (``python -m orchestrator bench``, ...) stay as aliases, hidden from the help.
 """
 
 import argparse
 
 from orchestrator.benchmarking.bench import run_bench
+from orchestrator.benchmarking.bench_fmi import fmi_bench
 from orchestrator.benchmarking.bench_warm import bench_warm
 from orchestrator.tuning.sweep_bench import sweep_bench
 from orchestrator.commands import fmi_check
@@ -73,6 +75,19 @@ def _bench_warm(p):
     p.set_defaults(func=cmd_bench_warm)
 
 
+def cmd_fmi_bench(args):
+    return fmi_bench(args.fmus, args.repeat, args.stop)
+
+
+def _fmi_bench(p):
+    p.add_argument("--fmus", choices=("both", "python", "native"), default="both",
+                   help="the FMU sets to measure (default both)")
+    p.add_argument("--repeat", type=integer, default=3, help="timed runs per version and loop (default 3)")
+    p.add_argument("--stop", type=float, default=40.0, metavar="SECONDS",
+                   help="simulated time of each run (default 40)")
+    p.set_defaults(func=cmd_fmi_bench)
+
+
 def cmd_sweep_bench(args):
     sweep_bench(points=args.points, workers=args.workers, fmus=args.fmus)
     return EXIT_OK
@@ -101,6 +116,10 @@ TOOLS = {
     "sweep-bench": ("points per second of a 100-point native sweep",
                     "Time a sweep of lemniscate points (tracker.K) and print points per second "
                     "against the goal of 20 (2 workers, native FMUs, 100 points).", _sweep_bench),
+    "fmi-bench": ("the stepping loop on the FMI 2.0 and FMI 3.0 FMUs side by side",
+                  "Time the 40 s lemniscate run on both FMI versions of each FMU set, per loop and "
+                  "per FMU, and check both give the same bytes (orchestrator/benchmarking/bench_fmi.py).",
+                  _fmi_bench),
     "fmi-check": (fmi_check.HELP, fmi_check.DESCRIPTION, fmi_check.add_arguments),
 }
 
@@ -109,7 +128,7 @@ def register(sub):
     """Add ``dev`` with one sub-command per tool, and each tool's old top-level name as an
     alias that the help does not list (a parser added without ``help`` is not listed)."""
     d = sub.add_parser("dev", help="developer tools: bench, tune-bench, bench-warm, "
-                                   "sweep-bench, fmi-check",
+                                   "sweep-bench, fmi-bench, fmi-check",
                        description="The developer's tools: benchmarks and external FMI checks.")
     tools = d.add_subparsers(dest="tool", metavar="TOOL", parser_class=type(d))
     tools.required = True

@@ -132,3 +132,33 @@ def test_bench_fmus_picks_the_set_it_measures(fmu_dir, tmp_path, expected_mae_mm
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "native FMUs" not in proc.stdout and "FMU default gains" in proc.stdout
+
+
+def test_fmi_bench_runs_both_versions_and_decides_from_the_digests(fmu_dir):
+    """`dev fmi-bench` (#32) on the native set over 0.5 s: both loops and every FMU appear
+    with positive times, and the verdict is computed from the bytes of every run: yes here
+    (the FMI 3.0 run is the FMI 2.0 run byte for byte), NO and exit 1 when the figures hold
+    two different digests."""
+    from orchestrator.benchmarking import bench_fmi
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "dev", "fmi-bench", "--fmus",
+                           "native", "--repeat", "1", "--stop", "0.5"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "native FMUs, 500 steps" in out and "python FMUs" not in out
+    for loop in ("C kernel", "Python loop"):
+        a, b = (float(x) for x in re.search(loop + r" *: FMI 2.0 +([\d.]+) s, FMI 3.0 +([\d.]+) s",
+                                            out).groups())
+        assert a > 0 and b > 0
+    rows = re.findall(r"^    (\w+) +([\d.]+) +([\d.]+) +([\d.]+)$", out, re.M)
+    assert {r[0] for r in rows} == {"planner", "tracker", "ik", "pi_left", "pi_right", "plant"}
+    assert "the same bytes: yes (1 + 1 digests" in out
+    figures = {"steps": 10, "2": {"c": [1.0], "python": [2.0], "digests": ["a" * 64],
+                                  "components_us": {"plant": 1.0}},
+               "3": {"c": [1.5], "python": [2.5], "digests": ["b" * 64],
+                     "components_us": {"plant": 2.0}}}
+    lines, same = bench_fmi.report("native", figures)
+    assert not same and "the same bytes: NO" in lines[-1]
+    assert "1.50" in lines[1] and "    plant          1.00     2.00   2.00" in lines
+    figures["3"]["digests"] = ["a" * 64]
+    assert bench_fmi.report("native", figures)[1]

@@ -364,7 +364,7 @@ def test_paper_with_gains_lacking_a_curve_is_refused_before_any_run(fmu_dir, tmp
     assert not out.exists() and not (tmp_path / "p.partial").exists()
 
 
-DEV_TOOLS = ("bench", "tune-bench", "bench-warm", "sweep-bench", "fmi-check")
+DEV_TOOLS = ("bench", "tune-bench", "bench-warm", "sweep-bench", "fmi-bench", "fmi-check")
 
 
 @pytest.mark.subprocess
