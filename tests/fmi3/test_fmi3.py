@@ -101,11 +101,19 @@ def _csv(run, tmp_path, name):
     return (run.save(tmp_path / name, plot=False) / "timeseries.csv").read_bytes()
 
 
-@pytest.mark.parametrize("controller, fmus", [("lpc", "python"), ("pid", "python"),
-                                              ("lpc", "native"), ("pid", "native")])
-def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller, fmus):
-    two = simulate("lemniscate", controller=controller, stop=STOP, fmus=fmus)
-    three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3, fmus=fmus)
+# every tracker, and the pose sensor in the loop: each of the 10 blocks of each set runs
+CLOSED_LOOPS = [(c, False) for c in ("lpc", "pid", "lpc-tricycle", "pure-pursuit", "stanley")] + \
+    [("lpc", True)]
+
+
+@pytest.mark.parametrize("fmus", ["python", "native"])
+@pytest.mark.parametrize("controller, sensor", CLOSED_LOOPS)
+def test_fmi3_run_writes_the_fmi2_timeseries_byte_for_byte(fmi3_dir, tmp_path, controller, sensor,
+                                                           fmus):
+    two = simulate("lemniscate", controller=controller, stop=STOP, fmus=fmus, sensor=sensor)
+    three = simulate("lemniscate", controller=controller, stop=STOP, fmi=3, fmus=fmus,
+                     sensor=sensor)
+    assert two.completed and len(two.result.data) == round(STOP / two.system.step)
     assert three.completed
     assert all(p.endswith(f"fmi3/{p.rsplit('/', 1)[-1]}") for p, _ in three.result.fmus.values())
     assert three.system.label == two.system.label + "-fmi3"
