@@ -12,14 +12,21 @@ written twice. Its interface is generated like the FMI 2.0 twin's:
   documentation and experiment, plus ``time``;
 - ``fmu_vars.h`` is generated from that model description
   (:func:`orchestrator.building.model_description.c_header`: its instantiation token, which
-  the binary checks, and ``AGV_VR_TIME``).
+  the binary checks, ``AGV_VR_TIME`` and, with Model Exchange, the states and derivatives);
+- Model Exchange: a twin whose Python twin's FMI 3.0 FMU declares ``<ModelExchange>`` (the
+  AgvPlant) declares it too, with the same derivatives, value references and structure,
+  taken from that FMU's model description by the same code
+  (:func:`orchestrator.building.fmi3.translate`); its model file provides the states and the
+  right-hand side to the runtime (``AGV_MODEL_CONTINUOUS``, ``agv_fmu.h``).
 
-So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation).
+So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation) and
+the Python FMI 3.0 FMUs.
 Binaries: ``binaries/x86_64-linux/<Name>C.so`` and, with MinGW-w64
 (:func:`orchestrator.building.build_c.mingw`), ``binaries/x86_64-windows/<Name>C.dll``, with
 build_c's flags; the C sources are in ``sources/`` with FMI 3.0's
 ``sources/buildDescription.xml``. The source hash covers the model file, the runtime, the
-FMI 2.0 twin's recorded hash, the generators, the FMI 3.0 header, the flags and the compilers.
+FMI 2.0 and Python FMI 3.0 twins' recorded hashes, the generators, the FMI 3.0 header, the
+flags and the compilers.
 """
 
 import hashlib
@@ -46,12 +53,14 @@ def available():
     return build_c.available()
 
 
-def description(native_xml2_bytes, model_identifier):
+def description(native_xml2_bytes, model_identifier, model_exchange=None):
     """The FMI 3.0 model description (bytes) of the native twin ``model_identifier``: its FMI 2.0
     model description ``native_xml2_bytes`` (from the Python FMU's, from the block's ``Var``
     rows) translated as the Python FMUs' are (:func:`orchestrator.building.fmi3.translate`: the
     same variables, value references, units, bounds, dependencies, experiment and capability
-    flags, plus ``time``), co-simulation only, with an instantiation token of its interface
+    flags, plus ``time``), co-simulation and, with ``model_exchange`` (the Python twin's FMI
+    3.0 model description, an Element, when it declares Model Exchange), Model Exchange with
+    its derivatives (:func:`python_model_exchange`), with an instantiation token of its interface
     (name-based, like the FMI 2.0 GUID), no generation date and the one log category the
     runtime uses. The C sources are listed in ``sources/buildDescription.xml``
     (:func:`orchestrator.building.model_description.build_description`), FMI 3.0's place for
@@ -64,7 +73,18 @@ def description(native_xml2_bytes, model_identifier):
     token = str(uuid.uuid5(model_description._GUID_NAMESPACE, f"{model_identifier}\nFMI 3.0\n{interface}"))
     categories = ET.Element("LogCategories")
     ET.SubElement(categories, "Category", name="logStatusError", description="Log messages with fmi3Error status.")
-    return fmi3.translate(native_xml2_bytes, token=token, tool=root.get("generationTool"), categories=categories)
+    return fmi3.translate(native_xml2_bytes, token=token, tool=root.get("generationTool"), categories=categories,
+                          model_exchange=model_exchange)
+
+
+def python_model_exchange(fmu_name, fmi3_dir=FMI3_DIR):
+    """The Python twin's FMI 3.0 model description (an Element) if it declares Model Exchange,
+    else None: what the FMI 3.0 twin ``fmu_name`` declares beside co-simulation."""
+    python = build_c.PYTHON_TWINS[fmu_name]
+    xml = _member(Path(fmi3_dir) / python, "modelDescription.xml",
+                  f"the Python twin whose Model Exchange the FMI 3.0 {fmu_name} declares")
+    root = ET.fromstring(xml)
+    return root if root.find("ModelExchange") is not None else None
 
 
 def _member(fmu, member, why):
@@ -85,7 +105,7 @@ def _inputs(fmu_name, fmi2_dir):
     return _member(twin2, "modelDescription.xml", why), _member(twin2, documentation.PAGE, why)
 
 
-def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, win=None):
+def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, win=None, fmi3_dir=FMI3_DIR):
     """Hash of everything the FMI 3.0 twin ``fmu_name`` is made of (module docstring)."""
     cc = cc or build_c.compiler()
     win = build_c.mingw() if win is None else win
@@ -98,21 +118,23 @@ def source_hash(fmu_name, cc=None, fmi2_dir=FMU_DIR, win=None):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     h.update((manifest(fmi2_dir).get(fmu_name) or "none").encode())  # the FMI 2.0 twin it translates
+    h.update((manifest(fmi3_dir).get(build_c.PYTHON_TWINS[fmu_name]) or "none").encode())  # its ME
     h.update(" ".join(build_c.CFLAGS + build_c.WIN64_CFLAGS).encode())
     h.update(compiler_version(cc).encode())
     h.update(build_c._file_identity(win).encode() if win else b"no win64")
     return h.hexdigest()
 
 
-def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, *, win=None, defines=()):
+def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, *, win=None, defines=(), fmi3_dir=FMI3_DIR):
     """Generate and compile the FMI 3.0 twin ``fmu_name`` into ``out_dir``; return its path.
-    ``fmi2_dir``: where the FMI 2.0 twin is; ``win``, ``defines``: as :func:`build_c.build_one`."""
+    ``fmi2_dir``: where the FMI 2.0 twin is; ``fmi3_dir``: the Python FMI 3.0 twin; ``win``,
+    ``defines``: as :func:`build_c.build_one`."""
     model_id = Path(fmu_name).stem
     src = build_c.model_source(fmu_name)
     if not src.is_file():
         raise BuildError(f"{fmu_name}: no model file {src.name} in sources/c")
     xml2, page = _inputs(fmu_name, fmi2_dir)
-    xml = description(xml2, model_id)
+    xml = description(xml2, model_id, python_model_exchange(fmu_name, fmi3_dir))
     sources = (src.name,) + RUNTIME
     gen = Path(out_dir) / f"{model_id}-generated3"
     gen.mkdir(parents=True, exist_ok=True)
@@ -151,7 +173,7 @@ def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     out = []
     for n in available():
         try:
-            fresh = recorded.get(n) == source_hash(n, cc, fmi2_dir, win)
+            fresh = recorded.get(n) == source_hash(n, cc, fmi2_dir, win, fmu_dir)
         except BuildError:  # a twin it is made from is missing: building will say so
             fresh = False
         if not fresh or not intact(n, fmu_dir, recorded):
@@ -175,8 +197,8 @@ def build(names=None, fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
     with private_temporary("buildc3") as tmp:
         built = {}
         for name in names:
-            build_one(name, tmp, cc, fmi2_dir, win=win)
-            built[name] = source_hash(name, cc, fmi2_dir, win)
+            build_one(name, tmp, cc, fmi2_dir, win=win, fmi3_dir=fmu_dir)
+            built[name] = source_hash(name, cc, fmi2_dir, win, fmu_dir)
             if log:
                 log(f"built fmi3/{name} (native C, {LINUX}" + (f" + {WINDOWS})" if win else ")"))
         install(built, tmp, fmu_dir)

@@ -115,8 +115,9 @@ def translate(fmi2_xml, *, token, tool, date=None, categories=None, registered=N
     reference, ``time`` included), the value references the FMU's code registers (BuildError
     where one differs); without it ``time`` takes the reference after the others. With
     ``model_exchange`` (pythonfmu3's description of a class that declares Model Exchange,
-    :mod:`agv_laws.fmi3.model_exchange`), also the ``<ModelExchange>`` element, its
-    derivatives and event indicators and their ModelStructure elements."""
+    :mod:`agv_laws.fmi3.model_exchange`; for a native twin its Python twin's FMI 3.0 model
+    description, which has them), also the ``<ModelExchange>`` element, its derivatives and
+    event indicators (with the value references there) and their ModelStructure elements."""
     old = ET.fromstring(fmi2_xml)
     name = old.get("modelName")
     attrib = {"fmiVersion": "3.0", "modelName": name, "instantiationToken": token}
@@ -154,7 +155,8 @@ def translate(fmi2_xml, *, token, tool, date=None, categories=None, registered=N
     variables = ET.SubElement(root, "ModelVariables")
     index = {}  # FMI 2.0 index (1-based) -> value reference
     svs = list(old.find("ModelVariables"))
-    if registered is None:
+    computed = registered is None
+    if computed:
         registered = {sv.get("name"): sv.get("valueReference") for sv in svs}
         registered["time"] = str(1 + max((int(v) for v in registered.values()), default=-1))
     for i, sv in enumerate(svs, start=1):
@@ -164,8 +166,10 @@ def translate(fmi2_xml, *, token, tool, date=None, categories=None, registered=N
                              f"{sv.get('valueReference')} in the FMI 2.0 FMU")
         index[str(i)] = sv.get("valueReference")
         variables.append(_fmi3_variable(sv))
-    extra = set(registered) - {sv.get("name") for sv in svs}
     me_vars = _me_variables(model_exchange) if me else []
+    if computed:  # the derivatives keep the value references the Python FMU registers
+        registered.update((v.get("name"), v.get("valueReference")) for v in me_vars)
+    extra = set(registered) - {sv.get("name") for sv in svs}
     if extra != {"time", *(v.get("name") for v in me_vars)}:
         raise BuildError(f"{name}: the FMI 3.0 code registers {sorted(extra)} beyond the FMI 2.0 "
                          "variables; expected only 'time' (and Model Exchange's)")

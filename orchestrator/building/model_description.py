@@ -286,6 +286,40 @@ def c_checks(root, source_name):
     return rows
 
 
+_DERIVATIVE = re.compile(r"der\(([A-Za-z_][A-Za-z0-9_]*)\)")
+
+
+def _c_name(name):
+    """The C name of the variable ``name`` in ``fmu_vars.h``: ``der(<x>)``, a state's
+    derivative, is ``der_<x>``; any other name is its own."""
+    m = _DERIVATIVE.fullmatch(name)
+    return f"der_{m.group(1)}" if m else name
+
+
+def _continuous_states(root, rows, source_name):
+    """The value references of the continuous states of the model description ``root`` and
+    of their derivatives, in its order (its ModelStructure's ContinuousStateDerivative
+    elements; empty without Model Exchange); BuildError for an event indicator (the runtime
+    has none) or a derivative that is not a Float64 local of a Float64 variable."""
+    structure = root.find("ModelStructure")
+    if structure is None or root.find("ModelExchange") is None:
+        return [], []
+    if structure.find("EventIndicator") is not None:
+        raise BuildError(f"{source_name}: the native runtime has no event indicators")
+    derivative_of = {int(v.get("valueReference")): v.get("derivative") for v in root.find("ModelVariables")}
+    states, derivatives = [], []
+    for d in structure.iter("ContinuousStateDerivative"):
+        vr = int(d.get("valueReference"))
+        of = derivative_of.get(vr)
+        if vr not in rows or rows[vr][1] != "Real" or rows[vr][2] != "local" or of is None \
+                or int(of) not in rows or rows[int(of)][1] != "Real":
+            raise BuildError(f"{source_name}: ContinuousStateDerivative {vr} is not the Float64 "
+                             "local derivative of a Float64 variable")
+        states.append(int(of))
+        derivatives.append(vr)
+    return states, derivatives
+
+
 def c_header(xml_bytes, source_name):
     """``fmu_vars.h`` (text) for the native runtime, from the model description ``xml_bytes``
     (the native one, FMI 2.0 or 3.0: its GUID or instantiation token is the one the binary
@@ -295,7 +329,7 @@ def c_header(xml_bytes, source_name):
     rows = {}
     for sv, kind, typed, _ in _variables(root):
         name, vr = sv.get("name"), int(sv.get("valueReference"))
-        if kind is None or not _C_NAME.fullmatch(name) or vr in rows:
+        if kind is None or not _C_NAME.fullmatch(_c_name(name)) or vr in rows:
             raise BuildError(f"{source_name}: variable {name!r} (value reference {vr}) cannot be "
                              "mapped to C (only Real and Integer (Float64 and Int32) variables "
                              "with C names and distinct value references are supported)")
@@ -308,6 +342,7 @@ def c_header(xml_bytes, source_name):
             raise BuildError(f"{source_name}: variable {name!r}: an independent variable is FMI "
                              "3.0's Float64 time only")
         rows[vr] = (name, kind, causality, typed.get("start", "0"), sv.get("description", ""))
+    states, derivatives = _continuous_states(root, rows, source_name)
     n = max(rows) + 1 if rows else 1
     lines = [
         f"/* fmu_vars.h of {root.get('modelName')}: generated from {source_name} by",
@@ -328,10 +363,18 @@ def c_header(xml_bytes, source_name):
     lines += ["enum agv_value_reference {"]
     for vr in sorted(rows):
         name, kind, causality, start, desc = rows[vr]
-        lines.append(f"    VR_{name} = {vr}, /* {kind} {causality}: {desc.replace('*/', '* /')} */")
+        lines.append(f"    VR_{_c_name(name)} = {vr}, /* {kind} {causality}: {desc.replace('*/', '* /')} */")
     lines += ["};", "", "/* AGV_HAS_<name>: which variables this interface has (a model file may serve",
               " * interfaces with and without a variable: #ifdef AGV_HAS_<name>) */"]
-    lines += [f"#define AGV_HAS_{rows[vr][0]} 1" for vr in sorted(rows)]
+    lines += [f"#define AGV_HAS_{_c_name(rows[vr][0])} 1" for vr in sorted(rows)]
+    lines += ["", "/* Model Exchange (FMI 3.0): the continuous states, in the model description's order",
+              " * (its ContinuousStateDerivative elements), and their derivatives; none: 0 */",
+              f"#define AGV_N_STATES {len(states)}"]
+    if states:
+        lines += [f"#define AGV_STATES {{{', '.join(f'VR_{_c_name(rows[v][0])}' for v in states)}}}",
+                  f"#define AGV_DERIVATIVES {{{', '.join(f'VR_{_c_name(rows[v][0])}' for v in derivatives)}}}",
+                  f"#define AGV_FIRST_DERIVATIVE {min(derivatives)}",
+                  f"#define AGV_LAST_DERIVATIVE {max(derivatives)}"]
     lines += ["", "#define AGV_VARIABLES { \\"]
     for vr in range(n):
         if vr in rows:

@@ -9,6 +9,13 @@
  * communication step of length h is integrated by classical RK4 in
  * n = max(1, ceil(h/dt_max - 1e-9)) equal sub-steps with the torques held (a step that
  * needs more than 10^6 is refused, as agv_laws.plant.substeps does).
+ *
+ * Model Exchange (the FMI 3.0 binary; AGV_MODEL_CONTINUOUS, agv_fmu.h): the states are x, in
+ * its order (the outputs V_h, phi_h_dot, x_h, y_h, phi_h, x_b, y_b, phi_b of the model
+ * description), and their derivatives are agv_laws.plant.me_derivatives: the RK4's stage
+ * (one STAGE, below, for both) at the state's effective speeds, with a limit set the speed
+ * states relaxed towards those with the time constant dt_max; a finite steering stop is
+ * refused in event mode with agv_laws.plant.me_refusal's text.
  */
 #include <math.h>
 
@@ -171,12 +178,16 @@ static void effective(const State *st, double *V, double *w, double ph, double p
     }
 }
 
+/* the constants STAGE reads, from the State st, and the torques [N m] (held over a step) */
+#define STAGE_CONSTANTS(st, c)                                                                            \
+    const double half = (st)->half, F_sw = (st)->F_sw, F_vw = (st)->F_vw, R_h = (st)->R_h, v_eps = (st)->v_eps; \
+    const double k_aero = (st)->k_aero, k_roll = (st)->k_roll, F_vh = (st)->F_vh, F_sh = (st)->F_sh;     \
+    const double two_R_h = (st)->two_R_h, L_h = (st)->L_h, m = (st)->m, I_h = (st)->I_h, L_b = (st)->L_b; \
+    const double M_L = (c)->r[VR_M_L], M_R = (c)->r[VR_M_R]
+
 static int step(agv_instance *c, double t, double h) {
     State *st = (State *)c->model;
-    const double half = st->half, F_sw = st->F_sw, F_vw = st->F_vw, R_h = st->R_h, v_eps = st->v_eps;
-    const double k_aero = st->k_aero, k_roll = st->k_roll, F_vh = st->F_vh, F_sh = st->F_sh;
-    const double two_R_h = st->two_R_h, L_h = st->L_h, m = st->m, I_h = st->I_h, L_b = st->L_b;
-    const double M_L = c->r[VR_M_L], M_R = c->r[VR_M_R]; /* [N m] held over the step */
+    STAGE_CONSTANTS(st, c);
     double V = st->x[0], w = st->x[1], xh = st->x[2], yh = st->x[3];
     double ph = st->x[4], xb = st->x[5], yb = st->x[6], pb = st->x[7];
     double dt_max = c->r[VR_dt_max], n_real = h / dt_max, dt, hdt, c6;
@@ -246,6 +257,51 @@ static int step(agv_instance *c, double t, double h) {
     return 0;
 }
 
+/* ---- Model Exchange (agv_fmu.h: AGV_MODEL_CONTINUOUS) ---------------------------------- */
+
+static void get_states(const agv_instance *c, double x[]) {
+    const State *st = (const State *)c->model;
+    int k;
+    for (k = 0; k < 8; k++) x[k] = st->x[k];
+}
+
+/* the Python twin's me_set_state: the state and its outputs */
+static void set_states(agv_instance *c, const double x[]) {
+    State *st = (State *)c->model;
+    int k;
+    for (k = 0; k < 8; k++) st->x[k] = x[k];
+    outputs(c);
+}
+
+/* agv_laws.plant.me_derivatives(p, x, M_L, M_R, tau = dt_max): derivatives() -- STAGE at the
+ * effective speeds, d phi_h / dt the effective w -- and, with a limit set, the speed states
+ * relaxed towards the effective speeds: d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau */
+static void derivatives(agv_instance *c, double dx[]) {
+    const State *st = (const State *)c->model;
+    STAGE_CONSTANTS(st, c);
+    const double *x = st->x, tau = c->r[VR_dt_max];
+    double V = x[0], w = x[1];
+    if (st->constrained) effective(st, &V, &w, x[4], x[7]);
+    STAGE(V, w, x[4], x[7], dx[0], dx[1], dx[2], dx[3], dx[5], dx[6], dx[7]);
+    dx[4] = w;
+    if (st->constrained) {
+        dx[0] = dx[0] + (V - x[0]) / tau;
+        dx[1] = dx[1] + (w - x[1]) / tau;
+    }
+}
+
+/* Event Mode: agv_laws.plant.me_refusal, the same text */
+static int event(agv_instance *c) {
+    const State *st = (const State *)c->model;
+    char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
+    if (st->limited)
+        return agv_fail(c, "the steering stop gamma_min = %s, gamma_max = %s has no Model Exchange form yet: "
+                           "use the co-simulation plant, or no stop (+-1.7976931348623157e+308); the rate and "
+                           "wheel-speed limits are supported",
+                        agv_repr(c->r[VR_gamma_min], b1), agv_repr(c->r[VR_gamma_max], b2));
+    return 0;
+}
+
 /* a restored state: the parameters, and every field derived from them equal to what they
  * give (constants); the state x follows the inputs (any double) */
 static int restored(agv_instance *c) {
@@ -269,4 +325,4 @@ static int restored(agv_instance *c) {
     return 0;
 }
 
-AGV_MODEL(State, initialize, step, restored)
+AGV_MODEL_CONTINUOUS(State, initialize, step, restored, 8, get_states, set_states, derivatives, event)

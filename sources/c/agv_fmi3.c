@@ -1,16 +1,19 @@
-/* agv_fmi3: the FMI 3.0 co-simulation functions of every native FMU, on the runtime's core
- * (agv_fmu.c, agv_fmu.h): the same model file, the same values, checks and state bytes as
- * the FMI 2.0 entry points (agv_fmi2.c).
+/* agv_fmi3: the FMI 3.0 functions of every native FMU, on the runtime's core (agv_fmu.c,
+ * agv_fmu.h): the same model file, the same values, checks and state bytes as the FMI 2.0
+ * entry points (agv_fmi2.c); co-simulation, and Model Exchange for a model with continuous
+ * states (AGV_MODEL_CONTINUOUS, agv_fmu.h).
  *
  * Written against the FMI 3.0 headers that fmpy ships (fmpy/c-code). The model description
- * (orchestrator/building/build_c.py) declares co-simulation only, Float64 reals and Int32
- * integer parameters, time as the independent variable (AGV_VR_TIME: the end of the last
- * step), no event mode, no early return, no intermediate update, FMU state and its
- * serialisation. The rules, as in FMI 3.0's state machine (the values' rules are the core's,
- * agv_fmu.c):
- *   - fmi3EnterInitializationMode once after fmi3InstantiateCoSimulation or fmi3Reset, with a
+ * (orchestrator/building/build_c3.py) declares co-simulation (and, for a model with
+ * continuous states, Model Exchange), Float64 reals and Int32 integer parameters, time as
+ * the independent variable (AGV_VR_TIME: the end of the last step, or in Model Exchange the
+ * last fmi3SetTime), no event mode in co-simulation, no early return, no intermediate update,
+ * FMU state and its serialisation. The rules, as in FMI 3.0's state machine (the values'
+ * rules are the core's, agv_fmu.c):
+ *   - fmi3EnterInitializationMode once after fmi3Instantiate... or fmi3Reset, with a
  *     finite start time (time's value until the first step); fmi3ExitInitializationMode
- *     enters step mode (eventModeUsed is ignored: hasEventMode="false");
+ *     enters step mode (eventModeUsed is ignored: hasEventMode="false"), or in Model
+ *     Exchange event mode;
  *   - fmi3DoStep only in step mode, never after an fmi3Error (then only fmi3Reset and
  *     fmi3FreeInstance make sense); it never asks for event handling, never terminates the
  *     simulation and never returns early (earlyReturnAllowed is ignored), so its
@@ -20,13 +23,26 @@
  *   - the other types (Float32, Int8 ... UInt64, Boolean, String, Binary, Clock) have no
  *     variables: a call with none is fmi3OK, with some fmi3Error;
  *   - what the model description does not declare is refused with fmi3Error and a line:
- *     model exchange, scheduled execution, event mode, configuration mode, clocks,
- *     directional and adjoint derivatives, output derivatives, variable dependencies.
+ *     model exchange for a model without continuous states, scheduled execution, event mode
+ *     in co-simulation, configuration mode, clocks, directional and adjoint derivatives,
+ *     output derivatives, variable dependencies.
+ * Model Exchange (fmi3InstantiateModelExchange, for a model with continuous states):
+ *   - fmi3ExitInitializationMode enters event mode; fmi3UpdateDiscreteStates (event mode:
+ *     the model's event hook, which may refuse the parameters: then fmi3Error and the error
+ *     state) never needs another iteration, never changes the states or their nominals, and
+ *     defines no time event; fmi3EnterContinuousTimeMode (event mode) and fmi3EnterEventMode
+ *     (continuous-time mode) switch; fmi3CompletedIntegratorStep (continuous-time mode) never
+ *     asks for an event or a termination;
+ *   - fmi3SetContinuousStates only in continuous-time mode; fmi3SetTime (a finite time: the
+ *     FMU state must stay restorable) in event and continuous-time mode; the states, their
+ *     derivatives, nominals (1.0) and the event indicators (none) can be read in both; the
+ *     counts in any phase; a count other than the model's is refused;
+ *   - the derivatives' variables der(<state>) read the model's right-hand side at the
+ *     current states and inputs, after initialisation, in either interface;
+ *   - fmi3DoStep is refused, and the Model Exchange functions on a co-simulation instance.
  * Every fmi3Error is logged as one line with category logStatusError, with logging on or off.
- *
- * Model exchange: the ME functions here refuse (no ME model); a model file that provides
- * them defines AGV_FMI3_MODEL_EXCHANGE and its own, beside these.
  */
+#include <math.h>
 #include <stddef.h>
 #include <string.h>
 
@@ -43,6 +59,19 @@ typedef char agv_ok_is_fmi3OK[(int)fmi3OK == AGV_OK ? 1 : -1];
 typedef char agv_failed_is_fmi3Error[(int)fmi3Error == AGV_FAILED ? 1 : -1];
 
 const char *const agv_type_name[2] = {"Float64", "Int32"};
+
+#if AGV_N_STATES > 0
+static const unsigned int DERIVATIVES[AGV_N_STATES] = AGV_DERIVATIVES;
+#endif
+
+/* the model's continuous states, if its interface declares them (else NULL) */
+static const agv_continuous *continuous(void) {
+#if AGV_N_STATES > 0
+    return agv_this_model.continuous;
+#else
+    return NULL;
+#endif
+}
 
 /* what an FMI 3.0 instance keeps of its host: the instance environment and the logger */
 typedef struct {
@@ -99,16 +128,27 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     return agv_new(instanceName, loggingOn, emit3, &h, sizeof h);
 }
 
-#ifndef AGV_FMI3_MODEL_EXCHANGE
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
-    return NULL;
+    host3 h;
+    agv_instance *c;
+    (void)resourcePath; (void)visible;
+    if (!continuous()) { /* a model without continuous states */
+        refuse_instance(instanceEnvironment, logMessage, "only co-simulation is supported");
+        return NULL;
+    }
+    if (!instantiationToken || strcmp(instantiationToken, AGV_GUID) != 0) {
+        refuse_instance(instanceEnvironment, logMessage, "instantiation token does not match " AGV_GUID);
+        return NULL;
+    }
+    h.env = instanceEnvironment;
+    h.log = logMessage;
+    c = agv_new(instanceName, loggingOn, emit3, &h, sizeof h);
+    if (c) c->model_exchange = 1;
+    return c;
 }
-#endif
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
                                                fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
@@ -131,7 +171,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     if (!c) return fmi3Error;
     if (c->state != AGV_INSTANTIATED)
         return STATUS(agv_error(c, "fmi3EnterInitializationMode is allowed only once, after "
-                                   "fmi3InstantiateCoSimulation or fmi3Reset"));
+                                   "fmi3InstantiateCoSimulation, fmi3InstantiateModelExchange or fmi3Reset"));
     if (agv_start(c, "fmi3EnterInitializationMode", startTime) != AGV_OK) return fmi3Error;
     c->state = AGV_INITIALIZATION;
     return fmi3OK;
@@ -142,7 +182,9 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     if (!c) return fmi3Error;
     if (c->state != AGV_INITIALIZATION)
         return STATUS(agv_error(c, "fmi3ExitInitializationMode outside initialization mode"));
-    return STATUS(agv_initialize(c));
+    if (agv_initialize(c) != AGV_OK) return fmi3Error;
+    if (c->model_exchange) c->state = AGV_EVENT_MODE; /* the initial event iteration follows */
+    return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
@@ -170,10 +212,29 @@ static int scalars(agv_instance *c, const char *fn, size_t nvr, size_t nValues) 
     return AGV_OK;
 }
 
+#if AGV_N_STATES > 0
+/* the derivatives' values, the model's right-hand side now, if vr asks for one of them after
+ * initialisation (before it they read their start value, 0) */
+static void refresh_derivatives(agv_instance *c, const fmi3ValueReference vr[], size_t nvr) {
+    double dx[AGV_N_STATES];
+    size_t k;
+    if (!vr || (c->state != AGV_STEPPING && c->state != AGV_EVENT_MODE && c->state != AGV_CONTINUOUS_TIME))
+        return;
+    for (k = 0; k < nvr; k++)
+        if (vr[k] >= AGV_FIRST_DERIVATIVE && vr[k] <= AGV_LAST_DERIVATIVE) break;
+    if (k == nvr) return;
+    agv_this_model.continuous->derivatives(c, dx);
+    for (k = 0; k < AGV_N_STATES; k++) c->r[DERIVATIVES[k]] = dx[k];
+}
+#endif
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     INSTANCE(instance);
     if (scalars(c, "fmi3GetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
+#if AGV_N_STATES > 0
+    refresh_derivatives(c, vr, nvr);
+#endif
     return STATUS(agv_get_real(c, "fmi3GetFloat64", vr, nvr, values));
 }
 
@@ -278,8 +339,6 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte b[], si
 
 #define UNSUPPORTED(instance, fn) STATUS(agv_unsupported((agv_instance *)(instance), fn))
 
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return UNSUPPORTED(instance, "fmi3EnterEventMode"); }
-
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
     (void)valueReference; (void)nDependencies;
@@ -357,61 +416,169 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
     return UNSUPPORTED(instance, "fmi3EvaluateDiscreteStates");
 }
+/* ---- Model Exchange ------------------------------------------------------------- */
+
+/* bit masks of the phases a Model Exchange function is allowed in */
+#define IN(phase) (1u << (phase))
+#define EVENT_OR_CONTINUOUS (IN(AGV_EVENT_MODE) | IN(AGV_CONTINUOUS_TIME))
+#define ANY_PHASE 0xffffu
+
+static const char *phase_name(agv_state s) {
+    switch (s) {
+    case AGV_INSTANTIATED: return "the instantiated phase";
+    case AGV_INITIALIZATION: return "initialization mode";
+    case AGV_STEPPING: return "step mode";
+    case AGV_TERMINATED: return "the terminated phase";
+    case AGV_EVENT_MODE: return "event mode";
+    case AGV_CONTINUOUS_TIME: return "continuous-time mode";
+    default: return "the error state";
+    }
+}
+
+/* AGV_OK if c is a Model Exchange instance in one of the phases `allowed`, else AGV_FAILED
+ * after a logged line (a co-simulation instance: the function is not supported) */
+static int me_call(agv_instance *c, const char *fn, unsigned allowed) {
+    if (!c) return AGV_FAILED;
+    if (!c->model_exchange) return agv_error(c, "%s is not supported by a co-simulation instance", fn);
+    if (!(allowed & IN(c->state))) return agv_error(c, "%s is not allowed in %s", fn, phase_name(c->state));
+    return AGV_OK;
+}
+
+/* AGV_OK if n, the count a host gives, is the model's count `want` and values is not NULL */
+static int me_count(agv_instance *c, const char *fn, const void *values, size_t n, size_t want, const char *what) {
+    if (n != want)
+        return agv_error(c, "%s: %lu %s given, the model has %lu", fn, (unsigned long)n, what, (unsigned long)want);
+    if (n > 0 && !values) return agv_error(c, "%s: NULL argument", fn);
+    return AGV_OK;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    INSTANCE(instance);
+    if (c && !c->model_exchange) return UNSUPPORTED(c, "fmi3EnterEventMode");
+    if (me_call(c, "fmi3EnterEventMode", IN(AGV_CONTINUOUS_TIME)) != AGV_OK) return fmi3Error;
+    c->state = AGV_EVENT_MODE;
+    return fmi3OK;
+}
+
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return UNSUPPORTED(instance, "fmi3UpdateDiscreteStates");
+    INSTANCE(instance);
+    if (c && !c->model_exchange) return UNSUPPORTED(c, "fmi3UpdateDiscreteStates");
+    if (me_call(c, "fmi3UpdateDiscreteStates", IN(AGV_EVENT_MODE)) != AGV_OK) return fmi3Error;
+    if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
+        !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
+        return STATUS(agv_error(c, "fmi3UpdateDiscreteStates: NULL argument"));
+    *discreteStatesNeedUpdate = fmi3False;
+    *terminateSimulation = fmi3False;
+    *nominalsOfContinuousStatesChanged = fmi3False;
+    *valuesOfContinuousStatesChanged = fmi3False;
+    *nextEventTimeDefined = fmi3False;
+    *nextEventTime = 0.0;
+    if (continuous()->event(c) != 0) { /* the model refuses its parameters (logged) */
+        c->state = AGV_ERROR;
+        return fmi3Error;
+    }
+    return fmi3OK;
 }
 
-#ifndef AGV_FMI3_MODEL_EXCHANGE
-/* model exchange: no instance of this binary is a model-exchange one */
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    return UNSUPPORTED(instance, "fmi3EnterContinuousTimeMode");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3EnterContinuousTimeMode", IN(AGV_EVENT_MODE)) != AGV_OK) return fmi3Error;
+    c->state = AGV_CONTINUOUS_TIME;
+    return fmi3OK;
 }
+
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return UNSUPPORTED(instance, "fmi3CompletedIntegratorStep");
+    INSTANCE(instance);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (me_call(c, "fmi3CompletedIntegratorStep", IN(AGV_CONTINUOUS_TIME)) != AGV_OK) return fmi3Error;
+    if (!enterEventMode || !terminateSimulation)
+        return STATUS(agv_error(c, "fmi3CompletedIntegratorStep: NULL argument"));
+    *enterEventMode = fmi3False; /* no step events */
+    *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
+
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    return UNSUPPORTED(instance, "fmi3SetTime");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3SetTime", EVENT_OR_CONTINUOUS) != AGV_OK) return fmi3Error;
+    if (!isfinite(time)) /* a state with it could not be restored (agv_fmu.c) */
+        return STATUS(agv_error(c, "fmi3SetTime: the time must be finite"));
+    c->r[AGV_VR_TIME] = time;
+    return fmi3OK;
 }
+
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return UNSUPPORTED(instance, "fmi3SetContinuousStates");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3SetContinuousStates", IN(AGV_CONTINUOUS_TIME)) != AGV_OK ||
+        me_count(c, "fmi3SetContinuousStates", continuousStates, nContinuousStates, AGV_N_STATES,
+                 "continuous states") != AGV_OK)
+        return fmi3Error;
+    continuous()->set_states(c, continuousStates);
+    return fmi3OK;
 }
+
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
-    return UNSUPPORTED(instance, "fmi3GetContinuousStateDerivatives");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3GetContinuousStateDerivatives", EVENT_OR_CONTINUOUS) != AGV_OK ||
+        me_count(c, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates, AGV_N_STATES,
+                 "derivatives") != AGV_OK)
+        return fmi3Error;
+    continuous()->derivatives(c, derivatives);
+    return fmi3OK;
 }
+
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    return UNSUPPORTED(instance, "fmi3GetEventIndicators");
+    INSTANCE(instance);
+    (void)eventIndicators;
+    if (me_call(c, "fmi3GetEventIndicators", EVENT_OR_CONTINUOUS) != AGV_OK ||
+        me_count(c, "fmi3GetEventIndicators", eventIndicators, nEventIndicators, 0, "event indicators") != AGV_OK)
+        return fmi3Error;
+    return fmi3OK; /* none */
 }
+
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return UNSUPPORTED(instance, "fmi3GetContinuousStates");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3GetContinuousStates", EVENT_OR_CONTINUOUS) != AGV_OK ||
+        me_count(c, "fmi3GetContinuousStates", continuousStates, nContinuousStates, AGV_N_STATES,
+                 "continuous states") != AGV_OK)
+        return fmi3Error;
+    continuous()->get_states(c, continuousStates);
+    return fmi3OK;
 }
+
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
-    return UNSUPPORTED(instance, "fmi3GetNominalsOfContinuousStates");
+    INSTANCE(instance);
+    size_t k;
+    if (me_call(c, "fmi3GetNominalsOfContinuousStates", EVENT_OR_CONTINUOUS) != AGV_OK ||
+        me_count(c, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates, AGV_N_STATES,
+                 "continuous states") != AGV_OK)
+        return fmi3Error;
+    for (k = 0; k < nContinuousStates; k++) nominals[k] = 1.0; /* the Python twin's, pythonfmu3's default */
+    return fmi3OK;
 }
+
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return UNSUPPORTED(instance, "fmi3GetNumberOfEventIndicators");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3GetNumberOfEventIndicators", ANY_PHASE) != AGV_OK) return fmi3Error;
+    if (!nEventIndicators) return STATUS(agv_error(c, "fmi3GetNumberOfEventIndicators: NULL argument"));
+    *nEventIndicators = 0;
+    return fmi3OK;
 }
+
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return UNSUPPORTED(instance, "fmi3GetNumberOfContinuousStates");
+    INSTANCE(instance);
+    if (me_call(c, "fmi3GetNumberOfContinuousStates", ANY_PHASE) != AGV_OK) return fmi3Error;
+    if (!nContinuousStates) return STATUS(agv_error(c, "fmi3GetNumberOfContinuousStates: NULL argument"));
+    *nContinuousStates = AGV_N_STATES;
+    return fmi3OK;
 }
-#endif
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime) {
@@ -438,6 +605,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     INSTANCE(instance);
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi3Error;
+    if (c->model_exchange) return STATUS(agv_error(c, "fmi3DoStep: a Model Exchange instance does not step"));
     if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
         return STATUS(agv_error(c, "fmi3DoStep: NULL argument"));
     *eventHandlingNeeded = fmi3False;

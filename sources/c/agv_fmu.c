@@ -312,9 +312,15 @@ static int check_snapshot(agv_instance *c, const char *fn, const agv_snapshot *s
     size_t k;
     if (s->model_size != agv_this_model.state_size)
         return agv_error(c, "%s: not a state of this FMU", fn);
-    if ((int)s->state < (int)AGV_INSTANTIATED || (int)s->state > (int)AGV_ERROR)
+    if ((int)s->state < (int)AGV_INSTANTIATED || (int)s->state > (int)AGV_CONTINUOUS_TIME)
         return agv_error(c, "%s: refused, the state's phase is %d (must be %d to %d)", fn, (int)s->state,
-                         (int)AGV_INSTANTIATED, (int)AGV_ERROR);
+                         (int)AGV_INSTANTIATED, (int)AGV_CONTINUOUS_TIME);
+    if (s->state == AGV_STEPPING && c->model_exchange)
+        return agv_error(c, "%s: refused, the state is a co-simulation instance's (step mode), this "
+                            "instance is Model Exchange", fn);
+    if ((s->state == AGV_EVENT_MODE || s->state == AGV_CONTINUOUS_TIME) && !c->model_exchange)
+        return agv_error(c, "%s: refused, the state is a Model Exchange instance's (%s), this instance "
+                            "is co-simulation", fn, s->state == AGV_EVENT_MODE ? "event mode" : "continuous-time mode");
     if (!isfinite(s->start_time))
         return agv_error(c, "%s: refused, the state's start time is not finite", fn);
 #ifdef AGV_VR_TIME
@@ -329,7 +335,7 @@ static int check_snapshot(agv_instance *c, const char *fn, const agv_snapshot *s
                                     "ended (byte %lu is not 0)", fn, (unsigned long)k);
         return AGV_OK;
     }
-    if (s->state != AGV_STEPPING) /* terminated or failed: the model is never used again */
+    if (s->state == AGV_TERMINATED || s->state == AGV_ERROR) /* the model is never used again */
         return AGV_OK;
     memcpy(scratch.r, s->r, sizeof scratch.r);
     memcpy(scratch.i, s->i, sizeof scratch.i);
@@ -340,6 +346,7 @@ static int check_snapshot(agv_instance *c, const char *fn, const agv_snapshot *s
     scratch.name = c->name;
     scratch.emit = capture;
     scratch.host = why;
+    scratch.model_exchange = c->model_exchange;
     if (check_ranges(&scratch) != 0 || agv_this_model.restored(&scratch) != 0)
         return agv_error(c, "%s: refused, the state's %s", fn, why[0] ? why : "fields are out of range");
     return AGV_OK;

@@ -92,7 +92,13 @@ typedef struct {
     const char *text; /* the refusal: "k_soft must be finite and > 0 m/s" */
 } agv_check;
 
-typedef enum { AGV_INSTANTIATED, AGV_INITIALIZATION, AGV_STEPPING, AGV_TERMINATED, AGV_ERROR } agv_state;
+/* the phase of an instance; AGV_STEPPING: co-simulation's step mode; AGV_EVENT_MODE and
+ * AGV_CONTINUOUS_TIME: Model Exchange's (FMI 3.0), after AGV_ERROR so that the others keep
+ * their numbers in the state bytes */
+typedef enum {
+    AGV_INSTANTIATED, AGV_INITIALIZATION, AGV_STEPPING, AGV_TERMINATED, AGV_ERROR, AGV_EVENT_MODE,
+    AGV_CONTINUOUS_TIME
+} agv_state;
 
 struct agv_instance;
 /* how an instance logs: the version's entry points call the host's callback with the
@@ -109,17 +115,61 @@ typedef struct agv_instance {
     char *name;
     agv_emit emit;        /* the version's logger (agv_fmi2.c, agv_fmi3.c) */
     void *host;           /* what emit needs of the host (its callbacks), owned by the instance */
+    int model_exchange;   /* a Model Exchange instance (FMI 3.0), else co-simulation */
 } agv_instance;
+
+/* Model Exchange (FMI 3.0): a model whose interface declares continuous states (AGV_N_STATES
+ * of fmu_vars.h, generated from the model description: the states AGV_STATES and their
+ * derivatives AGV_DERIVATIVES, in its order) gives the runtime its state vector in that
+ * order, through these hooks, called only after initialize succeeded:
+ *
+ *     static void get_states(const agv_instance *c, double x[])   the states
+ *     static void set_states(agv_instance *c, const double x[])   new states: the model's
+ *                                                 State and every output that follows from them
+ *     static void derivatives(agv_instance *c, double dx[])       d x / dt at the states and
+ *                                                 the inputs (the right-hand side the model's
+ *                                                 step integrates: one function for both)
+ *     static int event(agv_instance *c)           Event Mode (fmi3UpdateDiscreteStates, first
+ *                                                 in the initial event iteration): 0, or
+ *                                                 agv_fail(...) refusing the parameters
+ *     AGV_MODEL_CONTINUOUS(State, initialize, step, restored, 8, get_states, set_states,
+ *                          derivatives, event)
+ *
+ * The state vector must be in the model's State (the FMU state then restores it) or in its
+ * values. A model without continuous states (AGV_MODEL) gives no Model Exchange instance. */
+typedef struct {
+    size_t n_states;
+    void (*get_states)(const agv_instance *c, double x[]);
+    void (*set_states)(agv_instance *c, const double x[]);
+    void (*derivatives)(agv_instance *c, double dx[]);
+    int (*event)(agv_instance *c);
+} agv_continuous;
 
 typedef struct {
     size_t state_size;
     int (*initialize)(agv_instance *c);
     int (*step)(agv_instance *c, double t, double h);
     int (*restored)(agv_instance *c);
+    const agv_continuous *continuous; /* NULL: co-simulation only */
 } agv_model;
 
-#define AGV_MODEL(State, initialize, step, restored) \
-    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored};
+#ifndef AGV_N_STATES
+#define AGV_N_STATES 0
+#endif
+
+/* a model without continuous states: its model description declares none */
+#define AGV_MODEL(State, initialize, step, restored)                                               \
+    typedef char agv_model_declares_no_states[AGV_N_STATES == 0 ? 1 : -1];                          \
+    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored, NULL};
+
+/* a model with n continuous states: those its FMI 3.0 model description declares (an FMI 2.0
+ * one declares none: the hooks are then unused) */
+#define AGV_MODEL_CONTINUOUS(State, initialize, step, restored, n, get_states, set_states, derivatives, \
+                             event)                                                                   \
+    typedef char agv_model_declares_its_states[AGV_N_STATES == 0 || AGV_N_STATES == (n) ? 1 : -1];    \
+    static const agv_continuous agv_this_continuous = {n, get_states, set_states, derivatives, event}; \
+    AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored,          \
+                                                   &agv_this_continuous};
 
 AGV_INTERNAL extern const agv_model agv_this_model;
 
