@@ -35,14 +35,14 @@ def plant3(fmu_dir):
 def test_the_plant_declares_model_exchange_and_validates(plant3, fmu_dir):
     """ModelExchange beside CoSimulation, 8 states (the outputs of the RK4's state, in its
     order, each with its der()), no event indicator; fmpy finds no problem; no other FMI 3.0
-    FMU declares it."""
+    FMU declares it but its native twin (tests/fmi3/test_fmi3_me_native.py)."""
     assert validate_fmu(plant3) == []
     md = read_model_description(plant3)
     assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == "AgvPlant"
     assert md.numberOfContinuousStates == 8 and md.numberOfEventIndicators == 0
     assert [d.variable.derivative.name for d in md.derivatives] == list(STATES)
     assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in STATES]
-    others = [p for p in (fmu_dir / "fmi3").glob("*.fmu") if p.name != "AgvPlant.fmu"]
+    others = [p for p in (fmu_dir / "fmi3").glob("*.fmu") if p.name not in ("AgvPlant.fmu", "AgvPlantC.fmu")]
     assert others and all(ET.fromstring(zipfile.ZipFile(p).read("modelDescription.xml"))
                           .find("ModelExchange") is None for p in others)
 

@@ -193,6 +193,7 @@ def _closed_loop(stop, **kw):
     return simulate("lemniscate", fmi=3, stop=stop, **kw)
 
 
+@pytest.mark.slow  # 8 s: the Python ME plant's run
 def test_the_closed_loop_is_the_python_me_plants_and_near_the_cs_run(plants):
     """The lemniscate with the LPC, 2 s, on the native set with the plant as Model Exchange
     (the master's CVODE at RTOL = 1e-10): the Python ME plant's run bit for bit (the same

@@ -80,17 +80,18 @@ def test_native_fmi3_description_is_the_fmi2_twins(fmu_dir, fmi3_dir, name):
     """Each variable as the FMI 2.0 twin declares it (Float64 for Real, Int32 for Integer, the
     same value reference, causality, variability, initial, description, start, unit, display
     unit, min/max and bounds), plus time; the same units, experiment, output dependencies and
-    capability flags; the Python FMU's FMI 3.0 variables (but the Model Exchange plant's
-    derivatives: the native twins are co-simulation only); fmu_vars.h in the FMU
+    capability flags; the Python FMU's FMI 3.0 variables, its Model Exchange derivatives
+    included (the plant's: tests/fmi3/test_fmi3_me_native.py); fmu_vars.h in the FMU
     checks this description's instantiation token."""
     root2, root3 = _root(fmu_dir / name), _root(fmi3_dir / name)
     want, got = _declarations(root2), _declarations(root3)
     time = got.pop("time")
     assert time[:4] == ("Float64", str(len(want)), "independent", "continuous")
-    assert got == want
+    derivatives = {k for k in got if k.startswith("der(")}
+    assert bool(derivatives) == (name == "AgvPlantC.fmu")
+    assert {k: v for k, v in got.items() if k not in derivatives} == want
     python3 = _declarations(_root(fmi3_dir / build_c.PYTHON_TWINS[name]))
-    assert {k: python3[k] for k in _declarations(root3)} == _declarations(root3)  # the Python FMU's
-    assert all(k.startswith("der(") for k in set(python3) - set(_declarations(root3)))  # its ME derivatives
+    assert python3 == _declarations(root3)  # the Python FMU's
     units = lambda root: {u.get("name"): ET.tostring(u) for u in root.iter("Unit")}  # noqa: E731
     assert units(root3) == {**units(root2), **units(root3)} and set(units(root3)) - set(units(root2)) <= {"s"}
     assert root3.find("DefaultExperiment").attrib == root2.find("DefaultExperiment").attrib
@@ -214,8 +215,10 @@ def _snapshot(data, n):
 def test_native_fmi3_state_bytes_are_the_fmi2_twins_plus_time(fmu_dir, fmi3_dir, name):
     """The same model code in both versions: after the same 120 steps, the FMI 3.0 twin's
     serialised state holds the FMI 2.0 twin's values, start time, phase and model bytes
-    bitwise, and time (the end of the last step); only data, no addresses."""
+    bitwise, and time (the end of the last step), and the Model Exchange derivatives' values
+    (the plant's, never read here: 0); only data, no addresses."""
     md2 = read_model_description(str(fmu_dir / name))
+    n3 = len(read_model_description(str(fmi3_dir / name)).modelVariables)
     with _fmu3(fmi3_dir / name) as (three, variables):
         vin, vout = _io(variables)
         _initialised(three)
@@ -239,9 +242,10 @@ def test_native_fmi3_state_bytes_are_the_fmi2_twins_plus_time(fmu_dir, fmi3_dir,
         two.fmi2FreeInstance(two.component)
     n = len(md2.modelVariables)
     r2, i2, rest2, model2 = _snapshot(data2, n)
-    r3, i3, rest3, model3 = _snapshot(data3, n + 1)
+    r3, i3, rest3, model3 = _snapshot(data3, n3)
     assert (r3[:8 * n], i3[:4 * n], rest3, model3) == (r2, i2, rest2, model2)
-    assert r3[8 * n:] == struct.pack("d", 119 * H + H) and i3[4 * n:] == bytes(4)
+    assert r3[8 * n:8 * n + 8] == struct.pack("d", 119 * H + H) and i3[4 * n:] == bytes(4 * (n3 - n))
+    assert r3[8 * n + 8:] == bytes(8 * (n3 - n - 1))
 
 
 def _status_of(call):
