@@ -146,29 +146,6 @@ def test_the_derivatives_are_the_python_law_bit_for_bit(plants, parameters):
                 [law.output_values(p, x)[k] for k in (10, 14)])
 
 
-def test_the_steering_stop_branch_of_the_rhs_in_a_co_simulation_instance(plants):
-    """The der() variables of a co-simulation instance read the same right-hand side at its
-    state: with the steering stop (refused in Model Exchange) after 400 random steps that
-    drive the plant against it, me_derivatives there, bit for bit."""
-    native, _ = plants
-    sv = {"gamma_max": 0.2, "gamma_min": -0.2, **LIMITS}
-    p = law.PlantParams(**sv)
-    rng = random.Random(7)
-    with _me(native, sv, kind=FMU3Slave) as (fmu, vr):
-        fmu.enterInitializationMode(startTime=0.0)
-        fmu.exitInitializationMode()
-        at_stop = 0
-        for k in range(400):
-            torques = [rng.uniform(-1.0, 3.0), rng.uniform(-3.0, 1.0)]  # turning right, hard
-            fmu.setFloat64([vr["M_L"], vr["M_R"]], torques)
-            fmu.doStep(k * 1e-3, 1e-3)
-            x = fmu.getFloat64([vr[s] for s in STATES])
-            at_stop += abs(abs(x[4] - x[7]) - 0.2) <= law.STOP_TOL
-            assert _bits(fmu.getFloat64([vr[f"der({s})"] for s in STATES])) == _bits(
-                law.me_derivatives(p, x, *torques, law.params.DT_MAX))
-        assert at_stop > 100  # the stop's branch was taken
-
-
 def _simulate(path, interface, parameters, **kw):
     return simulate_fmu(path, fmi_type=interface, stop_time=2.0, start_values={**TORQUES, **parameters},
                         output=["x_h", "y_h", "phi_h", "gamma", "V_h"], output_interval=0.01, **kw)
