@@ -93,8 +93,9 @@ def _run_and_save(system, args, out, stop):
     result = simulate(system, lock=lambda: fmu_store.fmu_lock(shared=True), progress=progress,
                       loop=args.loop, stop=stop)
     if result.loop == "python" and args.loop == "auto":
-        print(f"note: stepped with the Python loop (same results, slower): {unavailable()}",
-              file=sys.stderr)
+        me = any(c.interface == "me" for c in system.components.values())  # the kernel may be there
+        why = "a Model Exchange plant is stepped by the Python loop only" if me else unavailable()
+        print(f"note: stepped with the Python loop (same results, slower): {why}", file=sys.stderr)
     result.label = system.label
     run = Run(system, result)
     with shielded(stop):  # signals, a second one too, wait until the results are written

@@ -1,4 +1,5 @@
-"""A Model Exchange FMU inside the co-simulation master (issue #32: the FMI 3.0 AgvPlant).
+"""A Model Exchange FMU inside the co-simulation master (issue #32: the FMI 3.0 AgvPlant and
+its native twin AgvPlantC).
 
 :class:`MeSlave` is a :class:`orchestrator.cosim.fmi.Slave` whose instance is an FMI 3.0
 Model Exchange one (fmi3InstantiateModelExchange) and whose "step" integrates it with fmpy's
@@ -49,7 +50,7 @@ class MeSlave(Slave):
         md = fmu_file.md
         if fmu_file.fmi != 3 or md.modelExchange is None:
             raise ConfigError(f"component {name}: {fmu_file.path} has no FMI 3.0 Model Exchange "
-                              "interface (plant = \"me\" needs the FMI 3.0 AgvPlant, fmus/fmi3/)")
+                              "interface (plant = \"me\" needs the FMI 3.0 AgvPlant or AgvPlantC, fmus/fmi3/)")
         if md.modelExchange.modelIdentifier != fmu_file.model_identifier:
             raise ConfigError(f"component {name}: its Model Exchange and co-simulation model "
                               "identifiers differ; this master loads one binary")
