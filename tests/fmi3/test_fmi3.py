@@ -69,8 +69,8 @@ def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
         "valueReference", "causality", "variability", "initial", "description", "start", "unit",
         "displayUnit", "min", "max"))) for v in root3.find("ModelVariables")}
     assert got.pop("time")[:3] == ("Float64", str(len(want)), "independent")
-    me = [n for n in got if n.startswith("der(")]  # Model Exchange's (tests/fmi3/test_fmi3_me.py)
-    assert bool(me) == (name == "AgvPlant.fmu") and all(got.pop(n)[2] == "local" for n in me)
+    me = [n for n in got if n.startswith("der(")]  # Model Exchange's (tests/fmi3/test_fmi3_me*.py)
+    assert bool(me) == (name in ("AgvPlant.fmu", "AgvPlantC.fmu")) and all(got.pop(n)[2] == "local" for n in me)
     assert got == want
     cs2, cs3 = root2.find("CoSimulation").attrib, root3.find("CoSimulation").attrib
     for k2, k3 in (("canGetAndSetFMUstate", "canGetAndSetFMUState"),
