@@ -146,6 +146,25 @@ def test_the_derivatives_are_the_python_law_bit_for_bit(plants, parameters):
                 [law.output_values(p, x)[k] for k in (10, 14)])
 
 
+def test_a_co_simulation_instance_reads_the_derivatives_too(plants):
+    """The der() variables are the model description's in both interfaces: after 100 steps
+    with random torques, a co-simulation instance's read me_derivatives at its state, bit
+    for bit (the limits' relaxation is 0 there: the RK4 projects the state's speeds)."""
+    native, _ = plants
+    p = law.PlantParams(**LIMITS)
+    rng = random.Random(7)
+    with _me(native, LIMITS, kind=FMU3Slave) as (fmu, vr):
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        for k in range(100):
+            torques = [rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0)]
+            fmu.setFloat64([vr["M_L"], vr["M_R"]], torques)
+            fmu.doStep(k * 1e-3, 1e-3)
+            x = fmu.getFloat64([vr[s] for s in STATES])
+            assert _bits(fmu.getFloat64([vr[f"der({s})"] for s in STATES])) == _bits(
+                law.me_derivatives(p, x, *torques, law.params.DT_MAX))
+
+
 def _simulate(path, interface, parameters, **kw):
     return simulate_fmu(path, fmi_type=interface, stop_time=2.0, start_values={**TORQUES, **parameters},
                         output=["x_h", "y_h", "phi_h", "gamma", "V_h"], output_interval=0.01, **kw)
