@@ -3,7 +3,8 @@
  * The runtime is one version-neutral core (agv_fmu.c: the instance, the values through the
  * value-reference table, the range checks, the FMU state and its bytes, logging) and the
  * entry points of each FMI version on it: agv_fmi2.c (every FMI 2.0 function) or agv_fmi3.c
- * (every FMI 3.0 function of co-simulation); a binary links the core with one of them. The
+ * (every FMI 3.0 function: co-simulation, and Model Exchange for a model with continuous
+ * states, AGV_MODEL_CONTINUOUS below); a binary links the core with one of them. The
  * entry points hold the version's state machine and refuse what the FMUs do not support.
  * A model file supplies only its law, the same file for both versions:
  *
