@@ -12,6 +12,7 @@ docs/fmi3.md, "The native twins" and "Model Exchange", has the figures.
 """
 
 import ctypes
+import json
 import random
 import struct
 import xml.etree.ElementTree as ET
@@ -26,6 +27,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 
 from agv_laws import plant as law
+from conftest import cli
 from orchestrator import simulate
 from orchestrator.building import build_c3
 from orchestrator.cosim import model_exchange
@@ -206,6 +208,20 @@ def test_the_closed_loop_is_the_python_me_plants_and_near_the_cs_run(plants):
     cs = _closed_loop(2.0, fmus="native")
     dxy = max(float(np.max(np.abs(me.result.column(c) - cs.result.column(c)))) for c in ("plant.x_h", "plant.y_h"))
     assert dxy < 1e4 * model_exchange.RTOL and abs(me.metrics["MAE"] - cs.metrics["MAE"]) < 1e-6
+
+
+@pytest.mark.subprocess
+def test_the_command_runs_it_and_says_why_the_python_loop(plants, tmp_path):
+    """``run lemniscate --fmus native --fmi 3 --plant me`` (0.2 s) runs on the native ME plant
+    and says the Python loop steps it because of the Model Exchange plant (not a missing
+    kernel)."""
+    proc = cli("run", "lemniscate", "--fmus", "native", "--fmi", "3", "--plant", "me", "--stop", "0.2",
+               "--no-plot", "--out", str(tmp_path / "me"))
+    assert proc.returncode == 0, proc.stderr
+    assert ("note: stepped with the Python loop (same results, slower): a Model Exchange plant is "
+            "stepped by the Python loop only") in proc.stderr
+    metrics = json.loads((tmp_path / "me" / "metrics.json").read_text())
+    assert metrics["loop"] == "python" and metrics["fmus"]["plant"]["path"].endswith("fmi3/AgvPlantC.fmu")
 
 
 def _refused(call, log, text):
