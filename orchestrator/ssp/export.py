@@ -8,6 +8,11 @@ OMSimulator) load as it is::
     OUT/resources/<comp>.ssv    one parameter set per component that has parameters
     OUT/<label>.ssp             the same as one zip archive
 
+The FMUs are the system's own, either FMI version (``export-ssp --fmi 3``: fmus/fmi3/); an
+FMI 3.0 variable is an SSP 1.0 connector of its FMI 2.0 type (Float64 as ``ssc:Real``, Int32
+as ``ssc:Integer``), and a Model Exchange plant (``--plant me``) is a component with
+``implementation="ModelExchange"``.
+
 What the master resolves once before the first step is written as plain values: the
 plant's start pose (the planner FMU is instantiated and initialised through FMI and its
 first point read, exactly what the master does) and the linked parameters. Each component
@@ -105,7 +110,8 @@ def system_to_ssd(system, files, fmu_sources, parameter_files):
     elements = _el(sysel, "ssd", "Elements")
     for name, comp in system.components.items():
         f = files[name]
-        c = _el(elements, "ssd", "Component", name=name, type=FMU_MIME, source=fmu_sources[name])
+        c = _el(elements, "ssd", "Component", name=name, type=FMU_MIME, source=fmu_sources[name],
+                **({"implementation": "ModelExchange"} if comp.interface == "me" else {}))
         conns = _el(c, "ssd", "Connectors")
         for v in f.md.modelVariables:
             if v.causality in KINDS:

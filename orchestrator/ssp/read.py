@@ -28,7 +28,8 @@ from orchestrator.cosim.system import Component, Connection, System, split_name
 from orchestrator.cosim.figure2 import FEEDERS
 from orchestrator.errors import ConfigError, FmuFileError
 from orchestrator.files import private_tmpdir
-from orchestrator.ssp.vocabulary import AGV_TYPE, FMU_MIME, KINDS, NS, OSP_TYPE, SSD_NAME, TYPES, q
+from orchestrator.ssp.vocabulary import (AGV_TYPE, FMU_MIME, IMPLEMENTATIONS, KINDS, NS, OSP_TYPE,
+                                         SSD_NAME, TYPES, q)
 
 MAX_MEMBERS = 1000  # files in a .ssp archive
 MAX_EXTRACTED = 2 << 30  # [bytes] extracted from one .ssp (2 GiB)
@@ -264,7 +265,8 @@ def _read_components(sysel, ssd_path, system):
         fmu = src if os.path.isabs(src) else str(base / src)
         if not os.path.isfile(fmu):
             raise FmuFileError(f"component {name}: FMU {e.get('source')} not found ({fmu})")
-        comp = Component(name, fmu)
+        # the schema allows only the three values; ModelExchange: orchestrator.cosim.model_exchange
+        comp = Component(name, fmu, interface=IMPLEMENTATIONS[e.get("implementation", "any")])
         for pb in e.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             comp.parameters.update(_read_parameters(pb, base, name))
         hint = e.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_TYPE}']/osp:StepSizeHint", NS)

@@ -35,6 +35,10 @@ OMS_TOLERANCE = 1e-4  # OMSimulator's default relative tolerance (unused by fixe
 IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")  # names OMSimulator accepts
 SSD_NAME = "SystemStructure.ssd"
 FMU_MIME = "application/x-fmu-sharedlibrary"
+# ssd:Component implementation -> the component's interface (orchestrator.cosim.system):
+# a Model Exchange component is written as such; "any" (the default) and "CoSimulation" run
+# as co-simulation
+IMPLEMENTATIONS = {"any": "cs", "CoSimulation": "cs", "ModelExchange": "me"}
 # FMI 2.0 causality -> SSP connector kind (locals and the independent variable are not connectors)
 KINDS = {"input": "input", "output": "output", "parameter": "parameter",
          "calculatedParameter": "calculatedParameter"}

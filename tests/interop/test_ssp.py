@@ -386,3 +386,55 @@ def test_an_ssd_run_records_only_the_settings_it_takes(exported):
     assert set(sysm.settings) == {"stop", "step", "coupling", "e_max", "step_timeout",
                                   "trajectory", "scenario", "system"}
     assert sysm.settings["stop"] == 0.5 and sysm.settings["system"] == relative(paths["ssd"])
+
+
+def _export_and_run(tmp_path, name, options, stop):
+    """``export-ssp`` then ``run --system`` on its .ssp (CLI); the export's folder and the
+    run's timeseries.csv bytes."""
+    out = tmp_path / f"ssp-{name}"
+    assert main(["export-ssp", "lemniscate", "--stop", str(stop), *options, "--out", str(out)]) == 0
+    archive = next(out.glob("*.ssp"))
+    assert main(["run", "--system", str(archive), "--no-plot", "--out", str(tmp_path / f"run-{name}")]) == 0
+    return out, (tmp_path / f"run-{name}" / "timeseries.csv").read_bytes()
+
+
+@pytest.mark.slow  # 2 s runs through the CLI: 2-6 s
+@pytest.mark.parametrize("fmus", ["python", "native"])
+def test_fmi3_export_references_the_fmi3_fmus_and_runs_to_the_fmi2_bytes(fmu_dir, tmp_path, capsys, fmus):
+    """``export-ssp --fmi 3`` (issue #32 point 5): the archive holds the FMI 3.0 FMUs of
+    fmus/fmi3/ as they are, their Float64 connectors as ssc:Real, and the SSP reader runs it
+    to the FMI 2.0 export's timeseries.csv, byte for byte (the two sets compute the same
+    doubles, docs/fmi3.md). 2 s: 2000 steps through every block."""
+    two, csv2 = _export_and_run(tmp_path, "2", ["--fmus", fmus], 2.0)
+    three, csv3 = _export_and_run(tmp_path, "3", ["--fmus", fmus, "--fmi", "3"], 2.0)
+    capsys.readouterr()
+    resources = sorted((three / "resources").glob("*.fmu"))
+    assert [p.name for p in resources] == sorted(p.name for p in (two / "resources").glob("*.fmu"))
+    for p in resources:
+        assert p.read_bytes() == (fmu_dir / "fmi3" / p.name).read_bytes(), p.name
+        with zipfile.ZipFile(p) as z:
+            assert 'fmiVersion="3.0"' in z.read("modelDescription.xml").decode(), p.name
+    ssd = _ssd({"ssd": three / "SystemStructure.ssd"})
+    kinds = {c.find("ssc:*", NS).tag.rpartition("}")[2] for c in ssd.iterfind(".//ssd:Connector", NS)}
+    assert kinds <= {"Real", "Integer"}  # SSP 1.0's types: no ssc:Float64
+    assert read_system(three).label == "lemniscate-lpc" + ("-native" if fmus == "native" else "") + "-fmi3"
+    assert csv3 == csv2
+
+
+@pytest.mark.slow  # the Model Exchange plant's runs: 4 s
+def test_a_model_exchange_plant_is_exported_as_one(fmu_dir, tmp_path, capsys):
+    """``export-ssp --fmi 3 --plant me``: the plant is ``implementation="ModelExchange"``, and
+    the SSP run integrates it as the direct run does (the same bytes), not as co-simulation.
+    0.2 s: the Model Exchange run steps in the Python loop."""
+    out, csv = _export_and_run(tmp_path, "me", ["--fmi", "3", "--plant", "me"], 0.2)
+    ssd = _ssd({"ssd": out / "SystemStructure.ssd"})
+    assert {c.get("name"): c.get("implementation") for c in ssd.iterfind(".//ssd:Component", NS)
+            if c.get("implementation")} == {"plant": "ModelExchange"}
+    assert {n: c.interface for n, c in read_system(out).components.items()} == {
+        "planner": "cs", "tracker": "cs", "ik": "cs", "pi_left": "cs", "pi_right": "cs", "plant": "me"}
+    assert main(["run", "lemniscate", "--fmi", "3", "--plant", "me", "--stop", "0.2", "--no-plot",
+                 "--out", str(tmp_path / "direct")]) == 0
+    assert csv == (tmp_path / "direct" / "timeseries.csv").read_bytes()
+    _, cs = _export_and_run(tmp_path, "cs", ["--fmi", "3"], 0.2)
+    capsys.readouterr()
+    assert csv != cs  # the integration differs from the plant's RK4: the comparison can fail
