@@ -156,27 +156,60 @@ def build_one(fmu_name, out_dir, cc, fmu_dir=FMU_DIR, win=None, defines=()):
     gen.mkdir(parents=True, exist_ok=True)
     (gen / "modelDescription.xml").write_bytes(xml)
     (gen / "fmu_vars.h").write_text(model_description.c_header(xml, PYTHON_TWINS[fmu_name]))
+    law = documentation.script_docstring(SOURCES_DIR / PYTHON_FMUS[PYTHON_TWINS[fmu_name]])
+    return _package(Path(out_dir) / fmu_name, xml, gen, sources, cc=cc, win=win, defines=defines,
+                    platforms=("linux64", "win64"), version="",
+                    extra=lambda so: [("documentation/index.html", documentation.index_html(
+                        xml, law, documentation.requirement(xml, so.read_bytes())))])
+
+
+def _package(fmu, xml, gen, sources, *, cc, win, defines, platforms, version, extra):
+    """Compile a native FMU and zip it; return ``fmu``, its path.
+
+    Parameters
+    ----------
+    fmu : Path
+        The FMU to write; its stem is the model identifier.
+    xml : bytes
+        Its modelDescription.xml.
+    gen : Path
+        The folder of the generated ``fmu_vars.h``, where the binaries are compiled to.
+    sources : tuple of str
+        The C files of ``sources/c`` to compile: the model file, then the runtime.
+    cc, win : str
+        The C compiler and the MinGW-w64 one (None: no Windows binary).
+    defines : sequence of str
+        Extra -D macros (test builds).
+    platforms : (str, str)
+        The FMI version's folder names under ``binaries/``: Linux, Windows.
+    version : str
+        Named in a compiler error before the platform (``"FMI 3.0 "`` or ``""``).
+    extra : callable
+        ``extra(so)``: the (name, text) members written after the sources, given the Linux
+        binary's path.
+    """
+    model_id = fmu.stem
     paths = [str(C_SOURCES / s) for s in sources]
     macros = [f"-D{d}" for d in defines]
     includes = [f"-I{gen}", f"-I{C_SOURCES}", f"-I{fmi_headers()}"]
+    linux, windows = platforms
     so = gen / f"{model_id}.so"
-    _compile([cc, *CFLAGS, *macros, *includes, *paths, "-o", str(so), "-lm"], fmu_name, "linux64")
+    _compile([cc, *CFLAGS, *macros, *includes, *paths, "-o", str(so), "-lm"], fmu.name, version + linux)
     dll = None
     if win:
         dll = gen / f"{model_id}.dll"
-        _compile([win, *WIN64_CFLAGS, *macros, *includes, *paths, "-o", str(dll)], fmu_name, "win64")
-    fmu = Path(out_dir) / fmu_name
+        _compile([win, *WIN64_CFLAGS, *macros, *includes, *paths, "-o", str(dll)], fmu.name,
+                 version + windows)
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml)
-        z.write(so, f"binaries/linux64/{model_id}.so")
+        z.write(so, f"binaries/{linux}/{model_id}.so")
         if dll is not None:
-            z.write(dll, f"binaries/win64/{model_id}.dll")
+            z.write(dll, f"binaries/{windows}/{model_id}.dll")
         for s in sources + RUNTIME_HEADERS:
             z.write(C_SOURCES / s, f"sources/{s}")
         z.write(gen / "fmu_vars.h", "sources/fmu_vars.h")
-        law = documentation.script_docstring(SOURCES_DIR / PYTHON_FMUS[PYTHON_TWINS[fmu_name]])
-        z.writestr("documentation/index.html", documentation.index_html(
-            xml, law, documentation.requirement(xml, so.read_bytes())))
+        for name, text in extra(so):
+            z.writestr(name, text)
     return fmu
 
 

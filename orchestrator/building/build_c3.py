@@ -117,29 +117,10 @@ def build_one(fmu_name, out_dir, cc, fmi2_dir=FMU_DIR, *, win=None, defines=()):
     gen = Path(out_dir) / f"{model_id}-generated3"
     gen.mkdir(parents=True, exist_ok=True)
     (gen / "fmu_vars.h").write_text(model_description.c_header(xml, build_c.PYTHON_TWINS[fmu_name]))
-    paths = [str(build_c.C_SOURCES / s) for s in sources]
-    macros = [f"-D{d}" for d in defines]
-    includes = [f"-I{gen}", f"-I{build_c.C_SOURCES}", f"-I{build_c.fmi_headers()}"]
-    so = gen / f"{model_id}.so"
-    build_c._compile([cc, *build_c.CFLAGS, *macros, *includes, *paths, "-o", str(so), "-lm"],
-                     fmu_name, f"FMI 3.0 {LINUX}")
-    dll = None
-    if win:
-        dll = gen / f"{model_id}.dll"
-        build_c._compile([win, *build_c.WIN64_CFLAGS, *macros, *includes, *paths, "-o", str(dll)],
-                         fmu_name, f"FMI 3.0 {WINDOWS}")
-    fmu = Path(out_dir) / fmu_name
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("modelDescription.xml", xml)
-        z.write(so, f"binaries/{LINUX}/{model_id}.so")
-        if dll is not None:
-            z.write(dll, f"binaries/{WINDOWS}/{model_id}.dll")
-        for s in sources + build_c.RUNTIME_HEADERS:
-            z.write(build_c.C_SOURCES / s, f"sources/{s}")
-        z.write(gen / "fmu_vars.h", "sources/fmu_vars.h")
-        z.writestr(BUILD_DESCRIPTION, model_description.build_description(model_id, sources))
-        z.writestr(documentation.PAGE, fmi3.retitled(page.decode("utf-8"), xml))
-    return fmu
+    members = [(BUILD_DESCRIPTION, model_description.build_description(model_id, sources)),
+               (documentation.PAGE, fmi3.retitled(page.decode("utf-8"), xml))]
+    return build_c._package(Path(out_dir) / fmu_name, xml, gen, sources, cc=cc, win=win, defines=defines,
+                            platforms=(LINUX, WINDOWS), version="FMI 3.0 ", extra=lambda so: members)
 
 
 def stale(fmu_dir=FMI3_DIR, fmi2_dir=FMU_DIR, log=None):
