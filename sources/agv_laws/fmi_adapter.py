@@ -18,7 +18,7 @@ except ImportError:  # pragma: no cover - only inside an FMI 3.0 FMU on a host w
 
 from agv_laws import fmi_state
 from agv_laws.interface import (ANNOTATION, ANNOTATION_TOOL, INPUT, LOCAL, OUTPUT, PARAMETER,  # noqa: F401
-                                Var, annotation, check_parameters, ranges)
+                                Var, annotation, check_parameters, declaration, ranges)
 
 _XSD_SPECIAL = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
 
@@ -58,25 +58,15 @@ def register(slave, interface):
         return fmi3.register(slave, interface)
     calculated = getattr(type(slave), "INITIAL_OUTPUTS", {})
     for v in interface:
-        desc = f"{v.text} [{v.unit}]"
+        causality, variability, initial = declaration(v, calculated)
         if v.kind == PARAMETER:
             cls = Integer if isinstance(getattr(slave, v.name), int) else XsdReal
-            var = cls(v.name, causality=Fmi2Causality.parameter,
-                      variability=Fmi2Variability.fixed, description=desc)
-        elif v.kind == INPUT:
-            var = Real(v.name, causality=Fmi2Causality.input,
-                       variability=Fmi2Variability.continuous, description=desc)
-        elif v.kind == OUTPUT:
-            initial = Fmi2Initial.calculated if v.name in calculated else Fmi2Initial.exact
-            var = Real(v.name, causality=Fmi2Causality.output,
-                       variability=Fmi2Variability.continuous, initial=initial,
-                       description=desc)
-        elif v.kind == LOCAL:
-            var = Real(v.name, causality=Fmi2Causality.local,
-                       variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                       description=desc)
         else:
-            raise ValueError(f"unknown variable kind {v.kind!r} for {v.name}")
+            cls = Real
+        extra = {"initial": getattr(Fmi2Initial, initial)} if initial else {}
+        var = cls(v.name, causality=getattr(Fmi2Causality, causality),
+                  variability=getattr(Fmi2Variability, variability), description=f"{v.text} [{v.unit}]",
+                  **extra)
         slave.register_variable(var)
 
 

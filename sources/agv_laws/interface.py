@@ -63,6 +63,17 @@ LOCAL = "local"
 
 Number = Union[int, float]
 
+# Each kind as both FMI versions declare it: (causality, variability, initial), the names of
+# their enum members (pythonfmu's Fmi2Causality, ..., pythonfmu3's Fmi3Causality, ...); initial
+# None: not declared (the causality's default). An output the class lists in
+# ``INITIAL_OUTPUTS`` is "calculated" instead (:func:`declaration`).
+DECLARATIONS = {
+    PARAMETER: ("parameter", "fixed", None),
+    INPUT: ("input", "continuous", None),
+    OUTPUT: ("output", "continuous", "exact"),
+    LOCAL: ("local", "continuous", "exact"),
+}
+
 # the tool name of the per-variable annotation (model description, ScalarVariable/Annotations)
 ANNOTATION_TOOL = "agv-cosim"
 ANNOTATION = "Bounds"
@@ -85,6 +96,19 @@ class Var(NamedTuple):
     le: Optional[Number] = None
     lt: Optional[Number] = None
     finite: Optional[bool] = None
+
+
+def declaration(v, calculated=()):
+    """``(causality, variability, initial)`` of ``Var`` ``v`` (:data:`DECLARATIONS`): an output
+    named in ``calculated`` (the class's ``INITIAL_OUTPUTS``) is ``initial="calculated"``.
+    ValueError for a kind that is none of the four."""
+    try:
+        causality, variability, initial = DECLARATIONS[v.kind]
+    except KeyError:
+        raise ValueError(f"unknown variable kind {v.kind!r} for {v.name}") from None
+    if v.kind == OUTPUT and v.name in calculated:
+        initial = "calculated"
+    return causality, variability, initial
 
 
 def lower(v):

@@ -1,4 +1,5 @@
-"""The FMU adapters' fast fmi2GetReal/fmi2SetReal (sources/agv_laws/fmi_adapter.py).
+"""The FMU adapters' fast fmi2GetReal/fmi2SetReal (sources/agv_laws/fmi_adapter.py), and
+the declaration of each ``Var`` kind in both FMI versions (agv_laws.interface.DECLARATIONS).
 
 A unit test on the adapter in-process (the FMUs run the same code through pythonfmu's C++
 wrapper, tested end to end everywhere else). Every answer of the fast path is compared with
@@ -9,8 +10,9 @@ pythonfmu's own ``Fmi2Slave.get_real`` on the same instance: the independent rou
 import pytest
 from pythonfmu import Fmi2Slave
 
-from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register,
+from agv_laws.fmi_adapter import (INPUT, LOCAL, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real, register,
                                   tuple_outputs)
+from agv_laws.interface import declaration
 
 
 class Probe(Fmi2Slave):
@@ -126,3 +128,48 @@ def test_tuple_output_start_values_can_be_set_before_initialisation(tprobe):
     p, vr = tprobe, tprobe.vr
     p.set_real([vr["y2"]], [7.0])
     assert p._y == (0.0, 7.0) and p.get_real([vr["y1"], vr["y2"]]) == [0.0, 7.0]
+
+
+# The declarations both versions must write (the FMI 2.0 and 3.0 model descriptions of every
+# FMU before the table agv_laws.interface.DECLARATIONS replaced the two adapters' own chains):
+# name -> (causality, variability, initial; None: not declared)
+DECLARED = {"k": ("parameter", "fixed", None), "n": ("parameter", "fixed", None),
+            "a": ("input", "continuous", None), "y1": ("output", "continuous", "exact"),
+            "y2": ("output", "continuous", "calculated"), "s": ("local", "continuous", "exact")}
+KINDS = (Var("k", PARAMETER, "1", "gain"), Var("n", PARAMETER, "1", "count"), Var("a", INPUT, "m", "a"),
+         Var("y1", OUTPUT, "m", "y1"), Var("y2", OUTPUT, "m", "y2"), Var("s", LOCAL, "m", "s"))
+
+
+def _declared(base):
+    class Kinds(base):
+        INITIAL_OUTPUTS = {"y2": None}
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.k, self.n, self.a, self.y1, self.y2, self.s = 2.0, 3, 0.0, 0.0, 0.0, 0.0
+            register(self, KINDS)
+
+        def do_step(self, t, h):
+            return True
+    p = Kinds(instance_name="kinds", resources=".", logger=None)
+    return {v.name: (type(v).__name__, v.causality.name, v.variability.name,
+                     v.initial.name if v.initial is not None else None)
+            for v in p.vars.values() if v.name != "time"}
+
+
+def test_both_versions_declare_each_kind_from_the_one_table():
+    """FMI 2.0 (pythonfmu) and FMI 3.0 (pythonfmu3, through the same ``register``) give
+    every kind the same causality, variability and initial, and the types of their version."""
+    from pythonfmu3 import Fmi3Slave
+    two, three = _declared(Fmi2Slave), _declared(Fmi3Slave)
+    assert {n: d[1:] for n, d in two.items()} == DECLARED
+    assert {n: d[1:] for n, d in three.items()} == DECLARED
+    assert {n: d[0] for n, d in two.items()} == {"k": "XsdReal", "n": "Integer", "a": "Real",
+                                                 "y1": "Real", "y2": "Real", "s": "Real"}
+    assert {n: d[0] for n, d in three.items()} == {"k": "Float64", "n": "Int32", "a": "Float64",
+                                                   "y1": "Float64", "y2": "Float64", "s": "Float64"}
+
+
+def test_an_unknown_kind_is_refused():
+    with pytest.raises(ValueError, match="unknown variable kind 'state' for x"):
+        declaration(Var("x", "state", "m", "x"))

@@ -31,7 +31,8 @@ import operator
 from pythonfmu3 import Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, Int32
 
 from agv_laws import fmi_state
-from agv_laws.fmi_adapter import INPUT, LOCAL, OUTPUT, PARAMETER, _is_output_tuple, _remember
+from agv_laws.fmi_adapter import PARAMETER, _is_output_tuple, _remember
+from agv_laws.interface import declaration
 from agv_laws.fmi3 import model_exchange
 
 TIME = "time"  # the independent variable, registered after the interface
@@ -43,25 +44,13 @@ def register(slave, interface):
     docstring); the start value is the attribute, as for FMI 2.0."""
     calculated = getattr(type(slave), "INITIAL_OUTPUTS", {})
     for v in interface:
-        desc = f"{v.text} [{v.unit}]"
-        if v.kind == PARAMETER:
-            cls = Int32 if isinstance(getattr(slave, v.name), int) else Float64
-            var = cls(v.name, causality=Fmi3Causality.parameter,
-                      variability=Fmi3Variability.fixed, description=desc)
-        elif v.kind == INPUT:
-            var = Float64(v.name, causality=Fmi3Causality.input,
-                          variability=Fmi3Variability.continuous, description=desc)
-        elif v.kind == OUTPUT:
-            initial = Fmi3Initial.calculated if v.name in calculated else Fmi3Initial.exact
-            var = Float64(v.name, causality=Fmi3Causality.output,
-                          variability=Fmi3Variability.continuous, initial=initial,
-                          description=desc)
-        elif v.kind == LOCAL:
-            var = Float64(v.name, causality=Fmi3Causality.local,
-                          variability=Fmi3Variability.continuous, initial=Fmi3Initial.exact,
-                          description=desc)
-        else:
-            raise ValueError(f"unknown variable kind {v.kind!r} for {v.name}")
+        causality, variability, initial = declaration(v, calculated)
+        int32 = v.kind == PARAMETER and isinstance(getattr(slave, v.name), int)
+        extra = {"initial": getattr(Fmi3Initial, initial)} if initial else {}
+        var = (Int32 if int32 else Float64)(
+            v.name, causality=getattr(Fmi3Causality, causality),
+            variability=getattr(Fmi3Variability, variability), description=f"{v.text} [{v.unit}]",
+            **extra)
         slave.register_variable(var)
     if slave.__dict__.get(_CLOCK) is None:
         slave.__dict__[_CLOCK] = 0.0
