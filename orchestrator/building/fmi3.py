@@ -260,10 +260,10 @@ def compile_guard(xml_bytes, out_dir, cc):
 
 
 def guard_identity(cc):
-    """What the FMI 3.0 guard of a build is made of (source, flags, header, compiler)."""
+    """What the FMI 3.0 guard of a build is made of (sources, flags, header, compiler)."""
     if cc is None:
         return "no guard: no C compiler"
-    return "\0".join([GUARD_SOURCE.read_text(), " ".join(build_c.CFLAGS),
+    return "\0".join([GUARD_SOURCE.read_text(), guard.CORE.read_text(), " ".join(build_c.CFLAGS),
                       (build_c.fmi_headers() / "fmi3Functions.h").read_text(), compiler_version(cc)])
 
 

@@ -28,6 +28,7 @@ from orchestrator.errors import BuildError
 from orchestrator.toolchain import compile_bounded, compiler, compiler_version, first_error
 
 SOURCE = build_c.C_SOURCES / "hosts" / "pythonfmu_guard.c"
+CORE = build_c.C_SOURCES / "hosts" / "pythonfmu_guard_core.h"  # shared with the FMI 3.0 guard
 TYPES = ("Real", "Integer", "Boolean", "String")
 CFLAGS = build_c.CFLAGS
 
@@ -120,10 +121,10 @@ def cc_or_none():
 
 
 def identity(cc):
-    """What the guard of a build is made of, for the manifest hash: its source, the flags,
+    """What the guard of a build is made of, for the manifest hash: its sources, the flags,
     the FMI header and the compiler's version (or its absence: then no guard)."""
     if cc is None:
         return "no guard: no C compiler"
-    return "\0".join([SOURCE.read_text(), " ".join(CFLAGS),
+    return "\0".join([SOURCE.read_text(), CORE.read_text(), " ".join(CFLAGS),
                       (build_c.fmi_headers() / "fmi2Functions.h").read_text(),
                       compiler_version(cc)])

@@ -17,31 +17,25 @@
  * states as in pythonfmu_guard.c (states taken before initialisation ended are remembered,
  * and serialised bytes carry a trailer with the phase). Every other FMI 3.0 function is a
  * jump to pythonfmu3's (GUARD_FORWARD: no argument touched, whatever its signature).
+ * What both guards share is pythonfmu_guard_core.h; this file is FMI 3.0's entry points on it.
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
+#define _GNU_SOURCE /* dladdr, in pythonfmu_guard_core.h */
 #include "fmi3Functions.h"
 
-typedef enum {
-    GUARD_NONE, GUARD_FIXED, GUARD_TUNABLE, GUARD_INPUT, GUARD_OUTPUT, GUARD_CALCULATED,
-    GUARD_LOCAL, GUARD_CONSTANT
-} guard_kind;
+#define GUARD_STATUS fmi3Status
+#define GUARD_OK fmi3OK
+#define GUARD_WARNING fmi3Warning
+#define GUARD_ERROR fmi3Error
+#define GUARD_LOGGER fmi3LogMessageCallback
+#define GUARD_ENV fmi3InstanceEnvironment
+#define GUARD_VR fmi3ValueReference
+#define GUARD_LOCAL_TEXT "a local or the independent variable, not settable"
+#define GUARD_NO_VARIABLES(type) 1
+#include "pythonfmu_guard_core.h"
 
-typedef struct {
-    const char *name;
-    guard_kind kind;
-} guard_var;
-
-#include "guard_table.h"
-
-__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
-__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
-__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
-__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+static void say(record *r, const char *text) {
+    if (r && r->logger) r->logger(r->env, fmi3Error, "logStatusError", text);
+}
 
 /* the functions the guard defines itself (the rest: GUARD_FORWARD) */
 #define GUARD_OWN(X) \
@@ -84,34 +78,15 @@ static fmi3Status not_loaded(void) { return fmi3Error; }
 GUARD_FORWARDED(X)
 #undef X
 
-static int loaded; /* 1: every function bound; -1: loading failed */
-static char load_error[1024];
-static volatile char lock;
-
-static void take(void) { while (__atomic_test_and_set(&lock, __ATOMIC_ACQUIRE)) {} }
-static void give(void) { __atomic_clear(&lock, __ATOMIC_RELEASE); }
-
 /* at load: pythonfmu3's binary from this library's directory, every function bound (else
  * each forwarded function answers fmi3Error and instantiation logs load_error) */
 __attribute__((constructor)) static void load(void) {
-    Dl_info me;
-    char path[4096];
-    const char *slash;
-    void *h = NULL;
+    void *h;
     int done = 0;
 #define X(f) guard_to_##f = (void *)not_loaded;
     GUARD_FORWARDED(X)
 #undef X
-    if (!dladdr((const void *)&loaded, &me) || !me.dli_fname || !(slash = strrchr(me.dli_fname, '/'))) {
-        snprintf(load_error, sizeof load_error, "cannot locate %s", GUARD_BINARY);
-    } else if ((size_t)snprintf(path, sizeof path, "%.*s/%s", (int)(slash - me.dli_fname),
-                                me.dli_fname, GUARD_BINARY) >= sizeof path) {
-        snprintf(load_error, sizeof load_error, "path of %s too long", GUARD_BINARY);
-    } else if (!dlopen(me.dli_fname, RTLD_LAZY | RTLD_NOLOAD | RTLD_NODELETE)) {
-        snprintf(load_error, sizeof load_error, "cannot pin %s: %s", me.dli_fname, dlerror());
-    } else if (!(h = dlopen(path, RTLD_NOW | RTLD_LOCAL))) {
-        snprintf(load_error, sizeof load_error, "cannot load pythonfmu3's binary: %s", dlerror());
-    } else {
+    if ((h = guard_open("pythonfmu3's binary")) != NULL) {
         done = 1;
 #define X(f) if (!(inner.f = (fmi3##f##TYPE *)dlsym(h, "fmi3" #f))) done = 0;
         GUARD_OWN(X)
@@ -123,77 +98,6 @@ __attribute__((constructor)) static void load(void) {
     }
     __atomic_store_n(&loaded, done ? 1 : -1, __ATOMIC_RELEASE);
 }
-
-/* ---- instances and states -------------------------------------------------- */
-
-typedef struct record {
-    struct record *next;
-    void *key;          /* the instance (instances) or the FMU state (states) */
-    void *owner;        /* states: the instance that saved it */
-    int initialized;    /* 1 after fmi3ExitInitializationMode (until fmi3Reset) */
-    fmi3LogMessageCallback logger;
-    fmi3InstanceEnvironment env;
-} record;
-
-#define READY(fail) if (__atomic_load_n(&loaded, __ATOMIC_ACQUIRE) <= 0) return fail;
-
-static record *instances, *early_states;
-
-static record *find(record *list, void *key) {
-    for (; list; list = list->next)
-        if (list->key == key) return list;
-    return NULL;
-}
-
-static void add(record **list, record *r) {
-    take();
-    r->next = *list;
-    *list = r;
-    give();
-}
-
-static void drop(record **list, void *key) {
-    record **p, *r = NULL;
-    take();
-    for (p = list; *p; p = &(*p)->next)
-        if ((*p)->key == key) {
-            r = *p;
-            *p = r->next;
-            break;
-        }
-    give();
-    free(r);
-}
-
-static record *instance(void *c) {
-    record *r;
-    take();
-    r = find(instances, c);
-    give();
-    return r;
-}
-
-static int is_early(fmi3FMUState s) {
-    int early;
-    take();
-    early = find(early_states, s) != NULL;
-    give();
-    return early;
-}
-
-static void remember_early(fmi3Instance c, fmi3FMUState s) {
-    record *e;
-    if (!s || is_early(s) || !(e = (record *)calloc(1, sizeof *e))) return;
-    e->key = s;
-    e->owner = c;
-    add(&early_states, e);
-}
-
-static void say(record *r, const char *text) {
-    if (r && r->logger) r->logger(r->env, fmi3Error, "logStatusError", text);
-}
-
-#define OK(st) ((st) == fmi3OK || (st) == fmi3Warning)
 
 /* ---- the functions the guard defines -------------------------------------------- */
 
@@ -249,62 +153,36 @@ fmi3Instance fmi3InstantiateModelExchange(
 }
 
 void fmi3FreeInstance(fmi3Instance c) {
-    record **p, *gone = NULL;
     if (loaded <= 0) return;
-    drop(&instances, c);
-    take();
-    for (p = &early_states; *p;)
-        if ((*p)->owner == c) {
-            record *r = *p;
-            *p = r->next;
-            r->next = gone;
-            gone = r;
-        } else {
-            p = &(*p)->next;
-        }
-    give();
-    while (gone) {
-        record *r = gone;
-        gone = r->next;
-        free(r);
-    }
+    forget(c);
     inner.FreeInstance(c);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     READY(fmi3Error)
     fmi3Status st = inner.ExitInitializationMode(c);
-    record *r = instance(c);
-    if (r && OK(st)) r->initialized = 1;
+    set_phase(c, st, 1);
     return st;
 }
 
 fmi3Status fmi3Reset(fmi3Instance c) {
     READY(fmi3Error)
     fmi3Status st = inner.Reset(c);
-    record *r = instance(c);
-    if (r && OK(st)) r->initialized = 0;
+    set_phase(c, st, 0);
     return st;
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
     READY(fmi3Error)
     fmi3Status st = inner.GetFMUState(c, state);
-    record *r = instance(c);
-    if (r && OK(st) && state && *state) {
-        if (!r->initialized)
-            remember_early(c, *state);
-        else if (is_early(*state))
-            drop(&early_states, *state);
-    }
+    got_state(c, st, state);
     return st;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     READY(fmi3Error)
     fmi3Status st = inner.SetFMUState(c, state);
-    record *r = instance(c);
-    if (r && OK(st)) r->initialized = !is_early(state);
+    set_state(c, st, state);
     return st;
 }
 
@@ -315,9 +193,6 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
     if (key) drop(&early_states, key);
     return st;
 }
-
-#define GUARD_TRAILER "\nagv-cosim guard phase "
-#define GUARD_TRAILER_SIZE (sizeof GUARD_TRAILER - 1 + 1)
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState s, size_t *size) {
     READY(fmi3Error)
@@ -335,88 +210,20 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState s, fmi3Byte b[], s
         return fmi3Error;
     }
     st = inner.SerializeFMUState(c, s, b, size - GUARD_TRAILER_SIZE);
-    if (OK(st)) {
-        memcpy(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1);
-        b[size - 1] = is_early(s) ? 'I' : 'S';
-    }
+    if (OK(st)) seal(s, b, size);
     return st;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte b[], size_t size, fmi3FMUState *s) {
     READY(fmi3Error)
-    fmi3Status st;
-    int early = 0;
-    if (b && size >= GUARD_TRAILER_SIZE &&
-        memcmp(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1) == 0 &&
-        (b[size - 1] == 'I' || b[size - 1] == 'S')) {
-        early = b[size - 1] == 'I';
-        size -= GUARD_TRAILER_SIZE;
-    }
-    st = inner.DeserializeFMUState(c, b, size, s);
-    if (OK(st) && s && *s) {
-        if (early)
-            remember_early(c, *s);
-        else if (is_early(*s))
-            drop(&early_states, *s);
-    }
+    int early = unseal(b, &size);
+    fmi3Status st = inner.DeserializeFMUState(c, b, size, s);
+    deserialized(c, st, s, early);
     return st;
 }
 
-/* ---- values: refused as the native twins refuse them ---------------------------- */
+/* ---- values: refused as the native twins refuse them (check) ------------------------ */
 
-static const char *not_settable(guard_kind k, int initialized) {
-    switch (k) {
-    case GUARD_FIXED:
-        return initialized ? "a fixed parameter, settable only before initialization ends" : NULL;
-    case GUARD_OUTPUT:
-        return initialized ? "an output; its start value is settable only before initialization ends" : NULL;
-    case GUARD_TUNABLE:
-    case GUARD_INPUT:
-        return NULL;
-    case GUARD_CALCULATED:
-        return "an output calculated at initialization (initial=\"calculated\"), not settable";
-    case GUARD_CONSTANT:
-        return "a constant, not settable";
-    default:
-        return "a local or the independent variable, not settable";
-    }
-}
-
-static fmi3Status check(fmi3Instance c, const char *fn, const char *type, const fmi3ValueReference vr[],
-                        size_t nvr, const void *value, size_t nValues, const guard_var *vars, size_t n,
-                        int set) {
-    record *r = instance(c);
-    const char *why = NULL;
-    char text[512];
-    size_t k;
-    if (!c) return fmi3Error;
-    if (nvr == 0) return fmi3OK;
-    if (!vr || !value) {
-        snprintf(text, sizeof text, "%s: NULL argument", fn);
-    } else if (nValues != nvr) {
-        snprintf(text, sizeof text, "%s: %zu values for %zu value references (no arrays here)",
-                 fn, nValues, nvr);
-    } else {
-        for (k = 0; k < nvr; k++) {
-            if (vr[k] >= n || vars[vr[k]].kind == GUARD_NONE) {
-                if (n == 0)
-                    snprintf(text, sizeof text, "%s: this FMU has no variables of that type", fn);
-                else
-                    snprintf(text, sizeof text, "%s: no %s variable with value reference %u", fn, type, vr[k]);
-                break;
-            }
-            if (set && (why = not_settable(vars[vr[k]].kind, r && r->initialized)) != NULL) {
-                snprintf(text, sizeof text, "%s: %s is %s", fn, vars[vr[k]].name, why);
-                break;
-            }
-        }
-        if (k == nvr) return fmi3OK;
-    }
-    say(r, text);
-    return fmi3Error;
-}
-
-#define GUARD_COUNT(a) (sizeof(a) / sizeof((a)[0]) - 1)
 #define GUARD_VALUES(T, CT)                                                                        \
     fmi3Status fmi3Set##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,              \
                           const CT value[], size_t nValues) {                                      \

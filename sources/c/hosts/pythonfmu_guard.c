@@ -25,40 +25,28 @@
  * Ecos closes and reopens an FMU's library between two of its instances, which reset the
  * records of the first).
  *
- * The dl functions are bound to their original symbol versions (glibc 2.34 gave them new
- * ones in libc), so this library needs no newer glibc than pythonfmu's binary does.
+ * What both guards share (the kinds and their refusal, the instance registry, the phase
+ * trailer, loading the inner binary) is pythonfmu_guard_core.h; this file is FMI 2.0's entry
+ * points on it, as pythonfmu3_guard.c is FMI 3.0's.
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
+#define _GNU_SOURCE /* dladdr, in pythonfmu_guard_core.h */
 #include "fmi2Functions.h"
 
-/* what a write to a variable is allowed (guard_table.h is generated with these names) */
-typedef enum {
-    GUARD_NONE,       /* no variable of the type has this value reference */
-    GUARD_FIXED,      /* fixed parameter: until initialisation ends */
-    GUARD_TUNABLE,    /* tunable parameter: at any time */
-    GUARD_INPUT,      /* input: at any time */
-    GUARD_OUTPUT,     /* output with a start value (initial exact): until initialisation ends */
-    GUARD_CALCULATED, /* output computed at initialisation, calculated parameter: never */
-    GUARD_LOCAL,      /* local or independent: never */
-    GUARD_CONSTANT    /* never */
-} guard_kind;
+#define GUARD_STATUS fmi2Status
+#define GUARD_OK fmi2OK
+#define GUARD_WARNING fmi2Warning
+#define GUARD_ERROR fmi2Error
+#define GUARD_LOGGER fmi2CallbackLogger
+#define GUARD_ENV fmi2ComponentEnvironment
+#define GUARD_VR fmi2ValueReference
+#define GUARD_LOCAL_TEXT "a local variable, not settable"
+#define GUARD_NO_VARIABLES(type) ((type)[0] == 'B' || (type)[0] == 'S')
+#include "pythonfmu_guard_core.h"
 
-typedef struct {
-    const char *name;
-    guard_kind kind;
-} guard_var;
-
-#include "guard_table.h"
-
-__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
-__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
-__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
-__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+/* the host formats the message printf-style: pass it as an argument, never as format */
+static void say(record *r, const char *text) {
+    if (r && r->logger) r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s", text);
+}
 
 /* every FMI 2.0 function: X(name) */
 #define GUARD_FUNCTIONS(X) \
@@ -76,18 +64,9 @@ static struct {
     GUARD_FUNCTIONS(X)
 #undef X
 } inner;
-static int loaded; /* 1: every function bound; -1: loading failed */
-static char load_error[1024];
-static volatile char lock; /* a spin lock: the tables below (no pthread: no newer glibc) */
-
-static void take(void) { while (__atomic_test_and_set(&lock, __ATOMIC_ACQUIRE)) {} }
-static void give(void) { __atomic_clear(&lock, __ATOMIC_RELEASE); }
 
 /* Load pythonfmu's binary from this library's directory (once); 1 if loaded. */
 static int load(void) {
-    Dl_info me;
-    char path[4096];
-    const char *slash;
     void *h;
     int done;
     take();
@@ -96,18 +75,7 @@ static int load(void) {
         give();
         return done > 0;
     }
-    if (!dladdr((const void *)&loaded, &me) || !me.dli_fname || !(slash = strrchr(me.dli_fname, '/'))) {
-        snprintf(load_error, sizeof load_error, "cannot locate %s", GUARD_BINARY);
-    } else if ((size_t)snprintf(path, sizeof path, "%.*s/%s", (int)(slash - me.dli_fname),
-                                me.dli_fname, GUARD_BINARY) >= sizeof path) {
-        snprintf(load_error, sizeof load_error, "path of %s too long", GUARD_BINARY);
-    } else if (!dlopen(me.dli_fname, RTLD_LAZY | RTLD_NOLOAD | RTLD_NODELETE)) {
-        /* pinned like pythonfmu's binary: a host that closes and reopens the library (Ecos
-         * does, between two instances of one FMU) keeps the records of its instances */
-        snprintf(load_error, sizeof load_error, "cannot pin %s: %s", me.dli_fname, dlerror());
-    } else if (!(h = dlopen(path, RTLD_NOW | RTLD_LOCAL))) {
-        snprintf(load_error, sizeof load_error, "cannot load pythonfmu's binary: %s", dlerror());
-    } else {
+    if ((h = guard_open("pythonfmu's binary")) != NULL) {
         done = 1;
 #define X(f) if (!(inner.f = (fmi2##f##TYPE *)dlsym(h, "fmi2" #f))) done = 0;
         GUARD_FUNCTIONS(X)
@@ -118,64 +86,6 @@ static int load(void) {
     give();
     return done;
 }
-
-/* ---- instances and states -------------------------------------------------- */
-
-typedef struct record {
-    struct record *next;
-    void *key;          /* the component (instances) or the FMU state (states) */
-    void *owner;        /* states: the component that saved it */
-    int initialized;    /* 1 after fmi2ExitInitializationMode (until fmi2Reset) */
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment env;
-    char *name;
-} record;
-
-/* every function but these three is called with an instance, so after a successful load;
- * without one it answers fmi2Error instead of calling through a NULL pointer */
-#define READY(fail) if (__atomic_load_n(&loaded, __ATOMIC_ACQUIRE) <= 0) return fail;
-
-static record *instances, *early_states; /* early_states: taken before initialisation ended */
-
-static record *find(record *list, void *key) {
-    for (; list; list = list->next)
-        if (list->key == key) return list;
-    return NULL;
-}
-
-static void add(record **list, record *r) {
-    take();
-    r->next = *list;
-    *list = r;
-    give();
-}
-
-static void drop(record **list, void *key) {
-    record **p, *r = NULL;
-    take();
-    for (p = list; *p; p = &(*p)->next)
-        if ((*p)->key == key) {
-            r = *p;
-            *p = r->next;
-            break;
-        }
-    give();
-    if (r) {
-        free(r->name);
-        free(r);
-    }
-}
-
-static record *instance(void *c) {
-    record *r;
-    take();
-    r = find(instances, c);
-    give();
-    return r;
-}
-
-static int is_early(fmi2FMUstate s);
-static void remember_early(fmi2Component c, fmi2FMUstate s);
 
 /* ---- the exported functions ------------------------------------------------- */
 
@@ -213,62 +123,36 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 }
 
 void fmi2FreeInstance(fmi2Component c) {
-    record **p, *gone = NULL;
     READY()
-    drop(&instances, c);
-    take(); /* its states that were never freed: their addresses may come back */
-    for (p = &early_states; *p;)
-        if ((*p)->owner == c) {
-            record *r = *p;
-            *p = r->next;
-            r->next = gone;
-            gone = r;
-        } else {
-            p = &(*p)->next;
-        }
-    give();
-    while (gone) {
-        record *r = gone;
-        gone = r->next;
-        free(r);
-    }
+    forget(c);
     inner.FreeInstance(c);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     READY(fmi2Error)
     fmi2Status st = inner.ExitInitializationMode(c);
-    record *r = instance(c);
-    if (r && (st == fmi2OK || st == fmi2Warning)) r->initialized = 1;
+    set_phase(c, st, 1);
     return st;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     READY(fmi2Error)
     fmi2Status st = inner.Reset(c);
-    record *r = instance(c);
-    if (r && (st == fmi2OK || st == fmi2Warning)) r->initialized = 0;
+    set_phase(c, st, 0);
     return st;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     READY(fmi2Error)
     fmi2Status st = inner.GetFMUstate(c, state);
-    record *r = instance(c);
-    if (r && (st == fmi2OK || st == fmi2Warning) && state && *state) {
-        if (!r->initialized)
-            remember_early(c, *state);
-        else if (is_early(*state))
-            drop(&early_states, *state); /* a given state overwritten after initialisation */
-    }
+    got_state(c, st, state);
     return st;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     READY(fmi2Error)
     fmi2Status st = inner.SetFMUstate(c, state);
-    record *r = instance(c);
-    if (r && (st == fmi2OK || st == fmi2Warning)) r->initialized = !is_early(state);
+    set_state(c, st, state);
     return st;
 }
 
@@ -280,75 +164,21 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     return st;
 }
 
-/* ---- values: refused as the native twins refuse them ---------------------------- */
+/* ---- values: refused as the native twins refuse them (check) ------------------------ */
 
-/* Why a write to a variable of kind k cannot be made now (NULL: it can); the native
- * runtime's texts (agv_fmu.c, not_settable). */
-static const char *not_settable(guard_kind k, int initialized) {
-    switch (k) {
-    case GUARD_FIXED:
-        return initialized ? "a fixed parameter, settable only before initialization ends" : NULL;
-    case GUARD_OUTPUT:
-        return initialized ? "an output; its start value is settable only before initialization ends" : NULL;
-    case GUARD_TUNABLE:
-    case GUARD_INPUT:
-        return NULL;
-    case GUARD_CALCULATED:
-        return "an output calculated at initialization (initial=\"calculated\"), not settable";
-    case GUARD_CONSTANT:
-        return "a constant, not settable";
-    default:
-        return "a local variable, not settable";
-    }
-}
-
-/* fmi2OK if the call may be forwarded: an instance, the arrays given, every value
- * reference one of a variable of the type (table vars, n entries) and, for a write
- * (set = 1), settable now; else fmi2Error with one logged line (nothing forwarded). */
-static fmi2Status check(fmi2Component c, const char *fn, const char *type, const fmi2ValueReference vr[],
-                        size_t nvr, const void *value, const guard_var *vars, size_t n, int set) {
-    record *r = instance(c);
-    const char *why = NULL;
-    char text[512];
-    size_t k;
-    if (!c) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !value) {
-        snprintf(text, sizeof text, "%s: NULL argument", fn);
-    } else {
-        for (k = 0; k < nvr; k++) {
-            if (vr[k] >= n || vars[vr[k]].kind == GUARD_NONE) {
-                if (n == 0 && (type[0] == 'B' || type[0] == 'S'))
-                    snprintf(text, sizeof text, "%s: this FMU has no variables of that type", fn);
-                else
-                    snprintf(text, sizeof text, "%s: no %s variable with value reference %u", fn, type, vr[k]);
-                break;
-            }
-            /* an instance without a record (none should be) counts as not yet initialised */
-            if (set && (why = not_settable(vars[vr[k]].kind, r && r->initialized)) != NULL) {
-                snprintf(text, sizeof text, "%s: %s is %s", fn, vars[vr[k]].name, why);
-                break;
-            }
-        }
-        if (k == nvr) return fmi2OK;
-    }
-    /* the host formats the message printf-style: pass it as an argument, never as format */
-    if (r && r->logger) r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s", text);
-    return fmi2Error;
-}
-
-#define GUARD_COUNT(a) (sizeof(a) / sizeof((a)[0]) - 1) /* each table ends with {NULL, GUARD_NONE} */
 #define GUARD_VALUES(T, CT)                                                                       \
     fmi2Status fmi2Set##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,             \
                           const CT value[]) {                                                     \
         READY(fmi2Error)                                                                          \
-        if (check(c, "fmi2Set" #T, #T, vr, nvr, value, GUARD_VARS_##T, GUARD_COUNT(GUARD_VARS_##T), 1)) \
+        if (check(c, "fmi2Set" #T, #T, vr, nvr, value, nvr, GUARD_VARS_##T,                      \
+                  GUARD_COUNT(GUARD_VARS_##T), 1))                                                \
             return fmi2Error;                                                                     \
         return nvr ? inner.Set##T(c, vr, nvr, value) : fmi2OK;                                    \
     }                                                                                             \
     fmi2Status fmi2Get##T(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CT value[]) { \
         READY(fmi2Error)                                                                          \
-        if (check(c, "fmi2Get" #T, #T, vr, nvr, value, GUARD_VARS_##T, GUARD_COUNT(GUARD_VARS_##T), 0)) \
+        if (check(c, "fmi2Get" #T, #T, vr, nvr, value, nvr, GUARD_VARS_##T,                       \
+                  GUARD_COUNT(GUARD_VARS_##T), 0))                                                \
             return fmi2Error;                                                                     \
         return nvr ? inner.Get##T(c, vr, nvr, value) : fmi2OK;                                    \
     }
@@ -357,71 +187,33 @@ GUARD_VALUES(Integer, fmi2Integer)
 GUARD_VALUES(Boolean, fmi2Boolean)
 GUARD_VALUES(String, fmi2String)
 
-/* ---- serialised states: the phase travels with pythonfmu's bytes -------------------- */
-
-/* appended to pythonfmu's bytes, then one byte: 'I' (taken before initialisation ended) or
- * 'S' (after) */
-#define GUARD_TRAILER "\nagv-cosim guard phase "
-#define GUARD_TRAILER_SIZE (sizeof GUARD_TRAILER - 1 + 1)
-
-static int is_early(fmi2FMUstate s) {
-    int early;
-    take();
-    early = find(early_states, s) != NULL;
-    give();
-    return early;
-}
-
-static void remember_early(fmi2Component c, fmi2FMUstate s) {
-    record *e;
-    if (!s || is_early(s) || !(e = (record *)calloc(1, sizeof *e))) return;
-    e->key = s;
-    e->owner = c;
-    add(&early_states, e);
-}
+/* ---- serialised states: the phase travels with pythonfmu's bytes (seal, unseal) ------ */
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
     READY(fmi2Error)
     fmi2Status st = inner.SerializedFMUstateSize(c, s, size);
-    if ((st == fmi2OK || st == fmi2Warning) && size) *size += GUARD_TRAILER_SIZE;
+    if (OK(st) && size) *size += GUARD_TRAILER_SIZE;
     return st;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) {
     READY(fmi2Error)
     fmi2Status st;
-    record *r = instance(c);
     if (!b || size < GUARD_TRAILER_SIZE) {
-        if (r && r->logger)
-            r->logger(r->env, r->name, fmi2Error, "logStatusError", "%s",
-                      "fmi2SerializeFMUstate: NULL argument or a buffer smaller than fmi2SerializedFMUstateSize");
+        say(instance(c), "fmi2SerializeFMUstate: NULL argument or a buffer smaller than "
+                         "fmi2SerializedFMUstateSize");
         return fmi2Error;
     }
     st = inner.SerializeFMUstate(c, s, b, size - GUARD_TRAILER_SIZE);
-    if (st == fmi2OK || st == fmi2Warning) {
-        memcpy(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1);
-        b[size - 1] = is_early(s) ? 'I' : 'S';
-    }
+    if (OK(st)) seal(s, b, size);
     return st;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) {
     READY(fmi2Error)
-    fmi2Status st;
-    int early = 0;
-    if (b && size >= GUARD_TRAILER_SIZE &&
-        memcmp(b + size - GUARD_TRAILER_SIZE, GUARD_TRAILER, sizeof GUARD_TRAILER - 1) == 0 &&
-        (b[size - 1] == 'I' || b[size - 1] == 'S')) {
-        early = b[size - 1] == 'I';
-        size -= GUARD_TRAILER_SIZE;
-    }
-    st = inner.DeSerializeFMUstate(c, b, size, s);
-    if ((st == fmi2OK || st == fmi2Warning) && s && *s) {
-        if (early)
-            remember_early(c, *s);
-        else if (is_early(*s))
-            drop(&early_states, *s); /* a given state overwritten with a later one */
-    }
+    int early = unseal(b, &size);
+    fmi2Status st = inner.DeSerializeFMUstate(c, b, size, s);
+    deserialized(c, st, s, early);
     return st;
 }
 
