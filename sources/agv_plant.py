@@ -6,8 +6,8 @@ from pythonfmu import Fmi2Slave
 from agv_laws import params
 from agv_laws.fmi_adapter import (INPUT, OUTPUT, PARAMETER, Var, fast_get_real, fast_set_real,
                                   fmi2_slave, tuple_outputs)
-from agv_laws.plant import (OUTPUT_NAMES, PlantParams, fast_plant, initial_state, me_derivatives,
-                            me_refusal, output_values)
+from agv_laws.plant import (FREE, OUTPUT_NAMES, PlantParams, fast_plant, initial_state, me_derivatives,
+                            me_event, me_indicators, output_values)
 
 INTERFACE = (
     Var("L_h", PARAMETER, "m", "drive-unit track, Table 1", params.L_H, gt=0.0),
@@ -85,6 +85,7 @@ class AgvPlant(Fmi2Slave):
         self._p = None
         self._fast = None  # fast_plant(self._p): the step's integrator
         self._x = None
+        self._at_stop = FREE  # Model Exchange's discrete state (agv_laws.plant.me_event)
         self._y = output_values(defaults, initial_state(defaults, 0.0, 0.0, 0.0))
 
     def exit_initialization_mode(self):
@@ -93,6 +94,7 @@ class AgvPlant(Fmi2Slave):
         self._p = p
         self.rebuild_derived_state()
         self._x = initial_state(p, self.x0, self.y0, self.phi0)
+        self._at_stop = FREE
         self._y = output_values(p, self._x)
 
     def rebuild_derived_state(self):
@@ -106,9 +108,15 @@ class AgvPlant(Fmi2Slave):
 
     # Model Exchange, in the FMI 3.0 AgvPlant only (agv_laws.fmi3.model_exchange declares it):
     # the state x is these outputs, in its order; its derivatives are agv_laws.plant's
-    # (docs/fmi3.md, "Model Exchange"); no event indicator: a finite steering stop is refused
+    # (docs/fmi3.md, "Model Exchange"); the steering stop is the discrete state _at_stop
+    # (FREE, AT_MAX, AT_MIN), set at events, part of the FMU state like every attribute
     CONTINUOUS_STATES = ("V_h", "phi_h_dot", "x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b")
-    EVENT_INDICATORS = ()
+    EVENT_INDICATORS = (
+        ("z_gamma_max", "1", "free: gamma_max - gamma [rad]; at gamma_max: how hard the free "
+         "motion drives the hitch into the stop [rad/s2]; 1 without that stop"),
+        ("z_gamma_min", "1", "free: gamma - gamma_min [rad]; at gamma_min: how hard the free "
+         "motion drives the hitch into the stop [rad/s2]; 1 without that stop"),
+    )
 
     def me_set_state(self, x):
         """Model Exchange: the continuous state ``x`` (CONTINUOUS_STATES) and its outputs."""
@@ -116,19 +124,21 @@ class AgvPlant(Fmi2Slave):
         self._y = output_values(self._p, self._x)
 
     def me_rates(self):
-        """Model Exchange: d x / dt at the held torques (agv_laws.plant.me_derivatives; the
-        relaxation of limited speeds has the time constant dt_max)."""
-        return me_derivatives(self._p, self._x, self.M_L, self.M_R, self.dt_max)
+        """Model Exchange: d x / dt at the held torques in the mode _at_stop
+        (agv_laws.plant.me_derivatives; the relaxation of limited speeds has the time
+        constant dt_max)."""
+        return me_derivatives(self._p, self._x, self.M_L, self.M_R, self.dt_max, self._at_stop)
 
     def me_indicators(self):
-        """Model Exchange: no event indicator."""
-        return []
+        """Model Exchange: the steering stop's two event indicators
+        (agv_laws.plant.me_indicators)."""
+        return me_indicators(self._p, self._x, self.M_L, self.M_R, self._at_stop)
 
     def me_event(self):
-        """Model Exchange, in Event Mode (first at the initial event iteration, which only a
-        Model Exchange host runs): ValueError for a finite steering stop
-        (agv_laws.plant.me_refusal); else nothing changes (False)."""
-        why = me_refusal(self._p)
-        if why:
-            raise ValueError(why)
-        return False
+        """Model Exchange, in Event Mode (the initial event iteration, a state event, an
+        input event): the mode _at_stop and the impact on the stop
+        (agv_laws.plant.me_event); True if the continuous state changed."""
+        x, self._at_stop, changed = me_event(self._p, self._x, self.M_L, self.M_R, self._at_stop)
+        if changed:
+            self.me_set_state(x)
+        return changed

@@ -9,7 +9,11 @@ communication point to the next, as ``fmpy.simulate_fmu`` does for a Model Excha
   until no update is needed) and fmi3EnterContinuousTimeMode, then the solver on the states;
 - a step from ``t`` to ``t + h``: the inputs the master has just set are held over the step
   (as the co-simulation plant holds them), so the solver restarts at ``t`` (CVodeReInit: the
-  inputs jump at every communication point) and runs to ``t + h``; at a state event (an event
+  inputs jump at every communication point) and runs to ``t + h``; for an FMU with event
+  indicators that jump is an input event first (Event Mode and fmi3UpdateDiscreteStates, as
+  ``fmpy.simulate_fmu`` handles a discontinuous input: a mode that the new inputs end, e.g.
+  the plant's steering stop, ends there, since a sign change at the restart is not a root
+  CVODE reports); at a state event (an event
   indicator changes sign, located by CVODE's root finding) it enters Event Mode, iterates
   fmi3UpdateDiscreteStates, returns to Continuous-Time Mode and restarts at the event;
 - a failure inside the solver, or a requested termination, is the step's fmi3Error with a
@@ -135,7 +139,11 @@ class MeSlave(Slave):
         """Integrate from ``t`` to ``t + h`` with the inputs held; an FMI status (0 or 3)."""
         end, f, solver = t + h, self.fmu, self.solver
         try:
-            solver.reset(t)  # the inputs jumped at t
+            if self.nz:  # the inputs jumped at t: an input event (as fmpy.simulate_fmu's)
+                f.enterEventMode()
+                self._events()
+                f.enterContinuousTimeMode()
+            solver.reset(t)
             time = t
             while time < end and not np.isclose(time, end, rtol=0.0, atol=1e-12 * max(1.0, abs(end))):
                 event, _, time = solver.step(time, end)

@@ -96,6 +96,13 @@ def effective(p, V, w, phi_h, phi_b):
         elif phi_b + (lo - STOP_TOL) <= phi_h <= phi_b + (lo + STOP_TOL):
             if w < pbd:
                 w = pbd
+    return wheel_limited(p, V, w)
+
+
+def wheel_limited(p, V, w):
+    """The speeds ``(V, w)`` scaled by ``v_wheel_max / top`` when the faster wheel ``top =
+    max(|V + w L_h/2|, |V - w L_h/2|)`` exceeds ``v_wheel_max`` (the last stage of
+    :func:`effective` and :func:`me_speeds`); untouched otherwise."""
     vmax = params.as_limit(p.v_wheel_max)
     if vmax != math.inf:
         half = 0.5 * p.L_h
@@ -114,6 +121,13 @@ def derivatives(p, x, M_L, M_R):
     V, w, _xh, _yh, phi_h, _xb, _yb, phi_b = x
     if constrained(p):
         V, w = effective(p, V, w, phi_h, phi_b)
+    return motion(p, V, w, phi_h, phi_b, M_L, M_R)
+
+
+def motion(p, V, w, phi_h, phi_b, M_L, M_R):
+    """Right-hand side of (1)-(8) when the vehicle moves at the speeds ``(V, w)`` with the
+    headings ``phi_h, phi_b``: the one law :func:`derivatives` (the RK4's) and
+    :func:`me_derivatives` (Model Exchange) evaluate, in the state's order."""
     half = 0.5 * p.L_h
     v_R = V + w * half  # (5)-(6)
     v_L = V - w * half
@@ -382,32 +396,127 @@ def fast_plant(p):
 
 # Model Exchange (issue #32): the same law for a host's solver (the FMI 3.0 AgvPlant's
 # ModelExchange interface, agv_laws.fmi3.model_exchange; docs/fmi3.md, "Model Exchange").
+# The steering stop (9) is a hybrid: a discrete mode ``at_stop`` beside the continuous state,
+# set at state events (fmi3UpdateDiscreteStates: :func:`me_event`) located by the event
+# indicators (:func:`me_indicators`).
+
+FREE, AT_MAX, AT_MIN = 0, 1, -1  # the modes at_stop: free, at gamma_max, at gamma_min
+EVENT_INDICATORS = 2  # me_indicators: (at gamma_max, at gamma_min)
 
 
-def me_derivatives(p, x, M_L, M_R, tau):
-    """The continuous right-hand side of the state ``x``: :func:`derivatives` (its limits are
-    saturations of the speeds the vehicle moves at, :func:`effective`), and, with a limit set,
-    the state's speeds relaxed towards those with the time constant ``tau`` [s] (the
-    continuous counterpart of :func:`constrain`, which the RK4 applies after every sub-step of
-    at most ``dt_max``: without it a saturated speed state would wind up)."""
-    d = derivatives(p, x, M_L, M_R)
+def me_speeds(p, V, w, phi_h, phi_b, at_stop):
+    """The speeds ``(V, w)`` the vehicle moves at in Model Exchange, for the state speeds
+    ``(V, w)`` in the mode ``at_stop``: :func:`effective` with its stop stage by mode instead
+    of by the window ``STOP_TOL``. Free: the rate bound ``w`` within ``phi_b_dot +-
+    gamma_rate_max``, then the wheel limit; at a stop: ``w = phi_b_dot = V sin(phi_h -
+    phi_b) / L_b`` (7), the drive unit turns with the body (the hitch moves as one body: the
+    value :func:`effective` gives at the stop when it clamps), then the wheel limit (a common
+    scaling of ``V`` and ``w``, which keeps ``w = phi_b_dot``)."""
+    if at_stop != FREE:
+        w = V * math.sin(phi_h - phi_b) / p.L_b  # (7)
+    else:
+        rate = params.as_limit(p.gamma_rate_max)
+        if rate != math.inf:
+            pbd = V * math.sin(phi_h - phi_b) / p.L_b  # (7)
+            if w > pbd + rate:
+                w = pbd + rate
+            elif w < pbd - rate:
+                w = pbd - rate
+    return wheel_limited(p, V, w)
+
+
+def me_derivatives(p, x, M_L, M_R, tau, at_stop=FREE):
+    """The continuous right-hand side of the state ``x`` in the mode ``at_stop``.
+
+    Without a limit it is :func:`derivatives`. With one, :func:`motion` at the
+    :func:`me_speeds` of the mode (the saturated speeds the vehicle moves at), and the speed
+    states relaxed towards those with the time constant ``tau`` [s] (the continuous
+    counterpart of :func:`constrain`, which the RK4 applies after every sub-step of at most
+    ``dt_max``: without it a saturated speed state would wind up). At a stop the yaw-rate
+    state instead follows the constraint ``w = V sin(gamma) / L_b``: ``dw/dt = (dV/dt)
+    sin(gamma) / L_b`` (``gamma`` is constant there) plus the relaxation of ``w`` towards
+    ``V sin(gamma) / L_b`` (zero on the constraint; it removes the solver's drift), and
+    ``d phi_h/dt`` is ``d phi_b/dt``, the same float, so ``d(phi_h - phi_b)/dt = 0``
+    exactly. The constraint torque acts on the yaw only: ``dV/dt`` is the law's at those
+    speeds (the RK4's projection keeps ``V_h`` too)."""
     if not constrained(p):
-        return list(d)
-    V, w = effective(p, x[0], x[1], x[4], x[7])
-    return [d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau, *d[2:]]
+        return list(derivatives(p, x, M_L, M_R))
+    V, w, phi_h, phi_b = x[0], x[1], x[4], x[7]
+    Ve, we = me_speeds(p, V, w, phi_h, phi_b, at_stop)
+    d = list(motion(p, Ve, we, phi_h, phi_b, M_L, M_R))
+    d[0] = d[0] + (Ve - V) / tau
+    if at_stop == FREE:
+        d[1] = d[1] + (we - w) / tau
+    else:
+        s = math.sin(phi_h - phi_b) / p.L_b
+        d[1] = d[0] * s + (V * s - w) / tau
+        d[4] = d[7]
+    return d
 
 
-def me_refusal(p):
-    """Why Model Exchange cannot integrate the parameters ``p`` (None: it can). The steering
-    stop (9) is not continuous: :func:`effective` holds ``phi_h`` within STOP_TOL of it and
-    :func:`clamp_steering` moves it back after a sub-step; a variable-step solver's corrector
-    moves ``phi_h - phi_b`` by more than that window while it sits at the stop, and then
-    runs past it. A state event with a discrete "at the stop" mode is the way (not built)."""
-    if params.as_limit(p.gamma_max) != math.inf or params.as_limit(p.gamma_min) != -math.inf:
-        return (f"the steering stop gamma_min = {p.gamma_min!r}, gamma_max = {p.gamma_max!r} has "
-                "no Model Exchange form yet: use the co-simulation plant, or no stop "
-                "(+-1.7976931348623157e+308); the rate and wheel-speed limits are supported")
-    return None
+def me_push(p, x, M_L, M_R, at_stop):
+    """At the stop ``at_stop`` (AT_MAX or AT_MIN), how hard the free law drives the hitch
+    into it [rad/s2]: ``d/dt (w - phi_b_dot)`` that :func:`motion` gives at the stop's
+    speeds, ``dw - dV sin(gamma) / L_b``, signed so that it is > 0 while the stop holds
+    (i.e. minus the stop's constraint torque over ``I_h``, outwards). At or below 0 the free
+    motion leaves the stop."""
+    V, w, phi_h, phi_b = x[0], x[1], x[4], x[7]
+    Ve, we = me_speeds(p, V, w, phi_h, phi_b, at_stop)
+    d = motion(p, Ve, we, phi_h, phi_b, M_L, M_R)
+    a = d[1] - d[0] * math.sin(phi_h - phi_b) / p.L_b
+    return a if at_stop == AT_MAX else -a
+
+
+def me_indicators(p, x, M_L, M_R, at_stop):
+    """The two event indicators ``(z_max, z_min)`` of the mode ``at_stop``; an event is a
+    change of sign. Free: ``gamma_max - gamma`` and ``gamma - gamma_min`` [rad] (> 0 inside
+    the stops; 1.0 for a stop that is not set). At a stop, its indicator is
+    :func:`me_push` [rad/s2] (> 0 while it holds: a sign change is the motion leaving it);
+    the other keeps its free form."""
+    lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
+    gamma = x[4] - x[7]
+    z_max = hi - gamma if hi != math.inf else 1.0
+    z_min = gamma - lo if lo != -math.inf else 1.0
+    if at_stop == AT_MAX:
+        z_max = me_push(p, x, M_L, M_R, AT_MAX)
+    elif at_stop == AT_MIN:
+        z_min = me_push(p, x, M_L, M_R, AT_MIN)
+    return [z_max, z_min]
+
+
+def me_event(p, x, M_L, M_R, at_stop):
+    """The discrete update at an event (fmi3UpdateDiscreteStates): ``(x, at_stop,
+    changed)``, the state after it, the new mode and whether ``x`` changed. The same for
+    any event (a state event, the initial event iteration, an input event of the host), and
+    idempotent: a second call changes nothing.
+
+    - at a stop whose :func:`me_push` is <= 0: free (the state is continuous);
+    - at a stop that holds: the state is put on it exactly (``phi_h = phi_b + gamma_stop``,
+      ``w = V sin(gamma) / L_b``: removes the solver's drift, as the RK4's clamp and
+      projection after every sub-step do);
+    - free, at or beyond a stop (within STOP_TOL) and not moving back from it (``w -
+      V sin(gamma) / L_b`` not inwards): the inelastic impact of the RK4 (:func:`clamp_steering`
+      then :func:`constrain`'s stop stage): ``phi_h = phi_b + gamma_stop`` and the relative
+      yaw rate set to 0, ``w = V sin(gamma) / L_b`` (``V`` unchanged); the mode is then that
+      stop if :func:`me_push` > 0, else free (the hitch leaves it from rest).
+
+    No stop set: ``(x, FREE, False)``."""
+    lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
+    y = list(x)
+    if at_stop != FREE and me_push(p, y, M_L, M_R, at_stop) <= 0.0:
+        at_stop = FREE
+    for mode, stop in ((AT_MAX, hi), (AT_MIN, lo)):
+        if at_stop not in (FREE, mode) or abs(stop) == math.inf:
+            continue
+        V, w, phi_h, phi_b = y[0], y[1], y[4], y[7]
+        rel = (w - V * math.sin(phi_h - phi_b) / p.L_b) * mode  # > 0: outwards
+        gamma = phi_h - phi_b
+        reached = gamma >= stop - STOP_TOL if mode == AT_MAX else gamma <= stop + STOP_TOL
+        if at_stop == mode or (reached and rel >= 0.0):
+            y[4] = phi_b + stop
+            y[1] = V * math.sin(y[4] - phi_b) / p.L_b
+            at_stop = mode if me_push(p, y, M_L, M_R, mode) > 0.0 else FREE
+    return y, at_stop, y != list(x)
 
 
 OUTPUT_NAMES = ("v_L", "v_R", "V_h", "x_h", "y_h", "phi_h", "phi_h_dot", "x_b", "y_b", "phi_b",
