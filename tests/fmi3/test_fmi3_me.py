@@ -2,11 +2,14 @@
 
 The plant's FMI 3.0 FMU declares ModelExchange beside CoSimulation: fmpy validates it, its
 derivatives are the law the RK4 integrates (agv_laws.plant), fmpy's simulate_fmu integrates
-it (the steering stop as a state event), and the master runs the closed loop with it
-(``plant="me"``: orchestrator.cosim.model_exchange) within a stated tolerance of the
-co-simulation run. docs/fmi3.md, "Model Exchange", has the figures.
+it, the steering stop is a discrete mode set at state events (hitting, holding and leaving
+it as the co-simulation plant does; the mode is part of the FMU state), and the master runs
+the closed loop with it (``plant="me"``: orchestrator.cosim.model_exchange) within a stated
+tolerance of the co-simulation run, with and without the stop. docs/fmi3.md, "Model
+Exchange", has the figures.
 """
 
+import math
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -34,12 +37,12 @@ def plant3(fmu_dir):
 
 def test_the_plant_declares_model_exchange_and_validates(plant3, fmu_dir):
     """ModelExchange beside CoSimulation, 8 states (the outputs of the RK4's state, in its
-    order, each with its der()), no event indicator; fmpy finds no problem; no other FMI 3.0
-    FMU declares it."""
+    order, each with its der()), the steering stop's two event indicators; fmpy finds no
+    problem; no other FMI 3.0 FMU declares it."""
     assert validate_fmu(plant3) == []
     md = read_model_description(plant3)
     assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == "AgvPlant"
-    assert md.numberOfContinuousStates == 8 and md.numberOfEventIndicators == 0
+    assert md.numberOfContinuousStates == 8 and md.numberOfEventIndicators == 2
     assert [d.variable.derivative.name for d in md.derivatives] == list(STATES)
     assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in STATES]
     others = [p for p in (fmu_dir / "fmi3").glob("*.fmu") if p.name != "AgvPlant.fmu"]
@@ -92,21 +95,111 @@ def test_with_limits_the_speed_states_relax_to_the_saturated_speeds():
     assert law.me_derivatives(free, x, 0.3, 0.1, 1e-3) == list(law.derivatives(free, x, 0.3, 0.1))
 
 
-def test_a_finite_steering_stop_is_refused_in_model_exchange_only(plant3):
-    """The stop has no Model Exchange form (agv_laws.plant.me_refusal): the initial event
-    iteration, which only an ME host runs, fails with the reason; the master says it in one
-    line; the co-simulation plant runs the same parameters."""
-    assert law.me_refusal(law.PlantParams()) is None
-    assert law.me_refusal(law.PlantParams(gamma_rate_max=1.0, v_wheel_max=0.5)) is None
-    assert "steering stop" in law.me_refusal(law.PlantParams(gamma_max=0.3))
-    assert "steering stop" in law.me_refusal(law.PlantParams(gamma_min=-0.3))
-    sv = {**TORQUES, "gamma_max": 0.3}
-    with pytest.raises(Exception, match="fmi3UpdateDiscreteStates failed"):
-        simulate_fmu(plant3, fmi_type="ModelExchange", stop_time=0.1, start_values=sv)
-    cs = simulate_fmu(plant3, fmi_type="CoSimulation", stop_time=0.1, start_values=sv)
-    assert len(cs) > 1
-    with pytest.raises(ConfigError, match="plant rejected its parameters: the steering stop"):
-        _closed_loop(0.01, plant="me", parameters={"plant.gamma_max": 0.3})
+STOPS = {"gamma_max": 0.3, "gamma_min": -0.2}  # [rad] the hitch reaches both within 4 s
+# [N m] a left turn into gamma_max, then (an input event at 1 s) a right turn out of it into
+# gamma_min: hits, holds and leaves a stop, on both sides
+REVERSAL = np.array([(0.0, 0.2, 0.6), (1.0, 0.2, 0.6), (1.0, 0.6, 0.2), (4.0, 0.6, 0.2)],
+                    dtype=[("time", float), ("M_L", float), ("M_R", float)])
+
+
+def test_at_the_stop_the_hitch_moves_as_one_body():
+    """The law of the mode (agv_laws.plant): at a stop d(phi_h - phi_b)/dt is exactly 0 and
+    the other rates are derivatives() where the RK4's effective() clamps at the stop; the
+    impact of me_event is the RK4's clamp_steering then constrain, bit for bit; a stop holds
+    while me_push > 0 and me_event leaves it when the torques pull out; a second me_event
+    changes nothing; no stop: no event, indicators 1."""
+    p = law.PlantParams(**STOPS)
+    x = [0.5, 3.0, 1.0, 2.0, 0.35, 0.6, 1.8, 0.03]  # 0.02 rad beyond gamma_max, turning out
+    y, mode, changed = law.me_event(p, x, 0.2, 0.6, law.FREE)
+    assert changed and mode == law.AT_MAX and law.me_push(p, y, 0.2, 0.6, law.AT_MAX) > 0.0
+    assert y == law.constrain(p, law.clamp_steering(p, list(x)))  # the RK4's impact
+    assert y[4] - y[7] == pytest.approx(0.3, abs=1e-15) and y[:4] == [0.5, y[1], 1.0, 2.0]
+    assert law.me_event(p, y, 0.2, 0.6, mode) == (y, law.AT_MAX, False)  # idempotent
+    d = law.me_derivatives(p, y, 0.2, 0.6, 1e-3, law.AT_MAX)
+    assert d[4] == d[7]  # the same float: gamma stays on the stop
+    assert d[2:4] + d[5:] == list(law.derivatives(p, y, 0.2, 0.6)[2:4] + law.derivatives(p, y, 0.2, 0.6)[5:])
+    assert d[1] == pytest.approx(d[0] * math.sin(0.3) / p.L_b, rel=1e-12)  # w follows V sin/L_b
+    z = law.me_indicators(p, y, 0.2, 0.6, law.AT_MAX)
+    assert z[0] == law.me_push(p, y, 0.2, 0.6, law.AT_MAX) and z[1] == pytest.approx(0.5)
+    assert law.me_push(p, y, 0.6, 0.2, law.AT_MAX) < 0.0  # the reversed torques pull out
+    assert law.me_event(p, y, 0.6, 0.2, law.AT_MAX) == (y, law.FREE, False)  # leaves, continuous
+    assert law.me_indicators(p, y, 0.6, 0.2, law.FREE) == [pytest.approx(0.0, abs=1e-15), pytest.approx(0.5)]
+    inside = [0.5, 3.0, 1.0, 2.0, 0.3, 0.6, 1.8, 0.03]  # 0.03 rad inside: free, no event
+    assert law.me_event(p, inside, 0.2, 0.6, law.FREE) == (inside, law.FREE, False)
+    free = law.PlantParams()
+    assert law.me_event(free, x, 0.2, 0.6, law.FREE) == (x, law.FREE, False)
+    assert law.me_indicators(free, x, 0.2, 0.6, law.FREE) == [1.0, 1.0]
+
+
+def test_simulate_fmu_hits_holds_and_leaves_the_stops_as_the_rk4_does(plant3):
+    """fmpy's simulate_fmu (CVODE, rtol 1e-10, the torque reversal an input event) against the
+    co-simulation plant with 10 us RK4 sub-steps: positions and headings within 1e-8 m / rad
+    (measured 5.3e-10; 7.3e-9 at 0.1 ms sub-steps: the RK4's own error, and the RK4 halts
+    within its STOP_TOL = 1e-9 rad of a stop), the steering never beyond a stop by more than
+    1e-12 rad (measured 2e-16: the event's reset puts it on the stop, the mode keeps it
+    there), and both stops reached and gamma_max left."""
+    out = ["x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b", "gamma"]
+    me = simulate_fmu(plant3, fmi_type="ModelExchange", stop_time=4.0, start_values=STOPS,
+                      input=REVERSAL, output=out, output_interval=0.01, relative_tolerance=1e-10,
+                      record_events=False)
+    cs = simulate_fmu(plant3, fmi_type="CoSimulation", stop_time=4.0, input=REVERSAL,
+                      start_values=dict(STOPS, dt_max=1e-5), output=out, output_interval=0.01)
+    assert len(me) == len(cs) == 401
+    diff = {c: float(np.max(np.abs(me[c] - cs[c]))) for c in out}
+    assert max(diff.values()) < 1e-8, diff
+    gamma, t = me["gamma"], me["time"]
+    assert gamma.max() <= 0.3 + 1e-12 and gamma.min() >= -0.2 - 1e-12
+    assert np.all(np.abs(gamma[(t >= 0.5) & (t <= 1.0)] - 0.3) < 1e-12)  # held at gamma_max
+    assert gamma[t == 1.2] < 0.2 and np.all(np.abs(gamma[t >= 2.5] + 0.2) < 1e-12)  # left; at gamma_min
+
+
+def test_the_stop_mode_is_part_of_the_fmu_state(plant3):
+    """The mode at_stop, set at an event, is restored by fmi3SetFMUState and through
+    fmi3SerializeFMUState / fmi3DeserializeFMUState: the rates are the law's of the mode
+    (agv_laws.plant.me_derivatives: at the stop der(phi_h) == der(phi_b)), free after an
+    event with torques that pull out of the stop, and at the stop again once restored."""
+    from ctypes import c_double
+    p = law.PlantParams(**STOPS)
+    fmu, vr = _me_instance(plant3, STOPS)
+    fmu.enterContinuousTimeMode()
+    fmu.setFloat64([vr["M_L"], vr["M_R"]], [0.2, 0.6])
+    x = [0.5, 3.0, 1.0, 2.0, 0.35, 0.6, 1.8, 0.03]  # beyond gamma_max, turning out
+    fmu.setContinuousStates((c_double * 8)(*x), 8)
+
+    def event(torques):
+        fmu.setFloat64([vr["M_L"], vr["M_R"]], torques)
+        fmu.enterEventMode()
+        while fmu.updateDiscreteStates()[0]:
+            pass
+        fmu.enterContinuousTimeMode()
+        fmu.setFloat64([vr["M_L"], vr["M_R"]], [0.2, 0.6])  # the rates below: these torques
+
+    def rates():
+        d, y = (c_double * 8)(), (c_double * 8)()
+        fmu.getContinuousStateDerivatives(d, 8)
+        fmu.getContinuousStates(y, 8)
+        return list(d), list(y)
+
+    def law_rates(mode, y):
+        return law.me_derivatives(p, y, 0.2, 0.6, law.params.DT_MAX, mode)  # tau = dt_max
+
+    event([0.2, 0.6])
+    at_stop, y = rates()
+    assert at_stop == law_rates(law.AT_MAX, y) and at_stop[4] == at_stop[7]
+    state = fmu.getFMUState()
+    data = fmu.serializeFMUState(state)
+    event([0.6, 0.2])  # pulls out: free
+    free, y_free = rates()
+    assert y_free == y and free == law_rates(law.FREE, y) and free[1] != at_stop[1]
+    fmu.setFMUState(state)
+    assert rates() == (at_stop, y)
+    event([0.6, 0.2])
+    assert rates() == (free, y)
+    fmu.setFMUState(fmu.deserializeFMUState(data))
+    assert rates() == (at_stop, y)
+    fmu.freeFMUState(state)
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 @pytest.mark.parametrize("limits", [{}, {"gamma_rate_max": 1.0, "v_wheel_max": 0.3}])
@@ -156,6 +249,31 @@ def test_the_closed_loop_with_the_me_plant_stays_near_the_cs_run(plant3):
     dxy, dmae = _difference(me, cs)
     assert dxy < 1e4 * model_exchange.RTOL and dmae < 1e-6, (dxy, dmae)
     assert "plant" not in cs.system.settings  # recorded only when chosen
+
+
+@pytest.mark.slow
+def test_the_closed_loop_with_a_steering_stop_stays_near_the_cs_run(plant3):
+    """The lemniscate for 3.5 s with a steering stop of +-0.88 rad: the free run turns to
+    0.906 rad at 2.7 s, so the hitch reaches the stop at 2.28 s, is held 1.03 s and leaves it
+    at 3.315 s. The Model Exchange plant with the mode at_stop (an input event at each
+    communication point ends the mode when the new torques pull out) stays within the
+    tolerance above of the co-simulation plant (measured 5.1e-7 m and 1.5e-7 m; the steering
+    4.3e-6 rad after the leave: while the stop holds, the PI integrators wind up against it
+    and carry the runs' 1e-7 differences into a yaw torque 1.5e-2 N m apart, which the stop
+    absorbs until the hitch leaves; the plant alone with the same torques agrees to 1.3e-7
+    rad), the steering never beyond the stop by more than 1e-12 rad (measured 1e-16), and
+    both runs held on the stop on the same steps within 2, and off it at the end."""
+    stop = {"plant.gamma_max": 0.88, "plant.gamma_min": -0.88}
+    me = _closed_loop(3.5, plant="me", parameters=stop)
+    cs = _closed_loop(3.5, parameters=stop)
+    assert me.completed and cs.completed
+    dxy, dmae = _difference(me, cs)
+    assert dxy < 1e4 * model_exchange.RTOL and dmae < 1e-6, (dxy, dmae)
+    gamma = me.result.column("plant.gamma")
+    assert np.max(np.abs(gamma)) <= 0.88 + 1e-12
+    held = [np.abs(r.result.column("plant.gamma")) >= 0.88 - 1e-9 for r in (me, cs)]
+    assert all(h.sum() > 1000 and not h[-1] for h in held), [h.sum() for h in held]
+    assert abs(int(held[0].sum()) - int(held[1].sum())) <= 2
 
 
 def test_me_needs_an_fmi3_plant_and_the_python_loop(plant3):
