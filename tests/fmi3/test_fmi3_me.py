@@ -117,7 +117,12 @@ def test_at_the_stop_the_hitch_moves_as_one_body():
     assert law.me_event(p, y, 0.2, 0.6, mode) == (y, law.AT_MAX, False)  # idempotent
     d = law.me_derivatives(p, y, 0.2, 0.6, 1e-3, law.AT_MAX)
     assert d[4] == d[7]  # the same float: gamma stays on the stop
-    assert d[2:4] + d[5:] == list(law.derivatives(p, y, 0.2, 0.6)[2:4] + law.derivatives(p, y, 0.2, 0.6)[5:])
+    limited = law.PlantParams(**STOPS, v_wheel_max=0.3)  # V and w scaled: still one float
+    y_lim, _, _ = law.me_event(limited, [0.8, *x[1:]], 0.2, 0.6, law.FREE)  # w*scale would round
+    Ve, _ = law.wheel_limited(limited, y_lim[0], y_lim[1])  # differently from (V*scale) sin/L_b
+    d_lim = law.me_derivatives(limited, y_lim, 0.2, 0.6, 1e-3, law.AT_MAX)
+    assert Ve < 0.8 and d_lim[2] == Ve * math.cos(y_lim[4])
+    assert d_lim[4] == d_lim[7] == Ve * math.sin(y_lim[4] - y_lim[7]) / p.L_b
     assert d[1] == pytest.approx(d[0] * math.sin(0.3) / p.L_b, rel=1e-12)  # w follows V sin/L_b
     z = law.me_indicators(p, y, 0.2, 0.6, law.AT_MAX)
     assert z[0] == law.me_push(p, y, 0.2, 0.6, law.AT_MAX) and z[1] == pytest.approx(0.5)
