@@ -140,10 +140,11 @@ def test_simulate_fmu_hits_holds_and_leaves_the_stops_as_the_rk4_does(plant3):
     """fmpy's simulate_fmu (CVODE, rtol 1e-10, the torque reversal an input event) against the
     co-simulation plant with 10 us RK4 sub-steps: positions and headings within 1e-8 m / rad
     (measured 5.3e-10; 7.3e-9 at 0.1 ms sub-steps: the RK4's own error, and the RK4 halts
-    within its STOP_TOL = 1e-9 rad of a stop), the steering never beyond a stop by more than
-    1e-12 rad (measured 2e-16: the event's reset puts it on the stop, the mode keeps it
-    there), and both stops reached and gamma_max left."""
-    out = ["x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b", "gamma"]
+    within its STOP_TOL = 1e-9 rad of a stop), the speeds V_h, phi_h_dot within 1e-7 (measured
+    1.7e-8: the impact sets phi_h_dot to the body's rate, as the RK4's projection), the
+    steering never beyond a stop by more than 1e-12 rad (measured 2e-16: the event's reset
+    puts it on the stop, the mode keeps it there), and both stops reached and gamma_max left."""
+    out = ["x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b", "gamma", "V_h", "phi_h_dot"]
     me = simulate_fmu(plant3, fmi_type="ModelExchange", stop_time=4.0, start_values=STOPS,
                       input=REVERSAL, output=out, output_interval=0.01, relative_tolerance=1e-10,
                       record_events=False)
@@ -151,7 +152,7 @@ def test_simulate_fmu_hits_holds_and_leaves_the_stops_as_the_rk4_does(plant3):
                       start_values=dict(STOPS, dt_max=1e-5), output=out, output_interval=0.01)
     assert len(me) == len(cs) == 401
     diff = {c: float(np.max(np.abs(me[c] - cs[c]))) for c in out}
-    assert max(diff.values()) < 1e-8, diff
+    assert max(diff[c] for c in out[:7]) < 1e-8 and max(diff["V_h"], diff["phi_h_dot"]) < 1e-7, diff
     gamma, t = me["gamma"], me["time"]
     assert gamma.max() <= 0.3 + 1e-12 and gamma.min() >= -0.2 - 1e-12
     assert np.all(np.abs(gamma[(t >= 0.5) & (t <= 1.0)] - 0.3) < 1e-12)  # held at gamma_max
