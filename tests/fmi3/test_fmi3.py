@@ -69,7 +69,9 @@ def test_fmi3_variables_are_the_fmi2_declarations(fmu_dir, fmi3_dir, name):
         "valueReference", "causality", "variability", "initial", "description", "start", "unit",
         "displayUnit", "min", "max"))) for v in root3.find("ModelVariables")}
     assert got.pop("time")[:3] == ("Float64", str(len(want)), "independent")
-    me = [n for n in got if n.startswith("der(")]  # Model Exchange's (tests/fmi3/test_fmi3_me.py)
+    indicators = {e.get("valueReference") for e in root3.find("ModelStructure").iter("EventIndicator")}
+    # Model Exchange's derivatives and event indicators (tests/fmi3/test_fmi3_me.py)
+    me = [n for n, row in got.items() if n.startswith("der(") or row[1] in indicators]
     assert bool(me) == (name == "AgvPlant.fmu") and all(got.pop(n)[2] == "local" for n in me)
     assert got == want
     cs2, cs3 = root2.find("CoSimulation").attrib, root3.find("CoSimulation").attrib
