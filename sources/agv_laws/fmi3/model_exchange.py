@@ -12,7 +12,8 @@ has the ``<ModelExchange>`` element) and gives it the functions pythonfmu3's bin
   (``me_set_state`` recomputes the outputs); fmi3GetContinuousStateDerivatives: the law's
   right-hand side; fmi3GetNominalsOfContinuousStates: pythonfmu3's (1.0 each);
 - fmi3GetEventIndicators: ``me_indicators()``; fmi3UpdateDiscreteStates: ``me_event()``
-  (True: the continuous states changed; no discrete state, no time event);
+  (True: the continuous states changed; a discrete state, such as the plant's steering-stop
+  mode, is an attribute of the instance, in its FMU state, not a variable; no time event);
 - fmi3SetTime: the value of the independent variable ``time`` (the attribute behind it).
 
 :func:`register_variables` (from :func:`agv_laws.fmi3.register`, after ``time``) registers
