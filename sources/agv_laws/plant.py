@@ -500,12 +500,15 @@ def me_event(p, x, M_L, M_R, at_stop):
       yaw rate set to 0, ``w = V sin(gamma) / L_b`` (``V`` unchanged); the mode is then that
       stop if :func:`me_push` > 0, else free (the hitch leaves it from rest).
 
-    No stop set: ``(x, FREE, False)``."""
+    Both stops at one angle (a locked steering): the mode is the one the free law drives the
+    hitch into. No stop set: ``(x, FREE, False)``."""
     lo, hi = params.as_limit(p.gamma_min), params.as_limit(p.gamma_max)
     y = list(x)
     if at_stop != FREE and me_push(p, y, M_L, M_R, at_stop) <= 0.0:
         at_stop = FREE
-    for mode, stop in ((AT_MAX, hi), (AT_MIN, lo)):
+    # gamma_max again last: a reset onto gamma_min reaches it too when the stops are one
+    # angle (gamma_min = gamma_max, within STOP_TOL)
+    for mode, stop in ((AT_MAX, hi), (AT_MIN, lo), (AT_MAX, hi)):
         if at_stop not in (FREE, mode) or abs(stop) == math.inf:
             continue
         V, w, phi_h, phi_b = y[0], y[1], y[4], y[7]

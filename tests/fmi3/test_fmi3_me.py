@@ -131,6 +131,12 @@ def test_at_the_stop_the_hitch_moves_as_one_body():
     assert law.me_indicators(p, y, 0.6, 0.2, law.FREE) == [pytest.approx(0.0, abs=1e-15), pytest.approx(0.5)]
     inside = [0.5, 3.0, 1.0, 2.0, 0.3, 0.6, 1.8, 0.03]  # 0.03 rad inside: free, no event
     assert law.me_event(p, inside, 0.2, 0.6, law.FREE) == (inside, law.FREE, False)
+    locked = law.PlantParams(gamma_min=0.1, gamma_max=0.1)  # from rest at gamma = 0 < gamma_min
+    rest = law.initial_state(locked, 0.0, 0.0, 0.0)
+    for torques, mode in (((0.2, 0.6), law.AT_MAX), ((0.6, 0.2), law.AT_MIN)):  # turning left, right
+        y, got, changed = law.me_event(locked, rest, *torques, law.FREE)
+        assert (got, changed, y[4] - y[7]) == (mode, True, pytest.approx(0.1, abs=1e-15)), torques
+        assert law.me_event(locked, y, *torques, got) == (y, mode, False)
     free = law.PlantParams()
     assert law.me_event(free, x, 0.2, 0.6, law.FREE) == (x, law.FREE, False)
     assert law.me_indicators(free, x, 0.2, 0.6, law.FREE) == [1.0, 1.0]
