@@ -299,13 +299,11 @@ def _c_name(name):
 def _continuous_states(root, rows, source_name):
     """The value references of the continuous states of the model description ``root`` and
     of their derivatives, in its order (its ModelStructure's ContinuousStateDerivative
-    elements; empty without Model Exchange); BuildError for an event indicator (the runtime
-    has none) or a derivative that is not a Float64 local of a Float64 variable."""
+    elements; empty without Model Exchange); BuildError for a derivative that is not a
+    Float64 local of a Float64 variable."""
     structure = root.find("ModelStructure")
     if structure is None or root.find("ModelExchange") is None:
         return [], []
-    if structure.find("EventIndicator") is not None:
-        raise BuildError(f"{source_name}: the native runtime has no event indicators")
     derivative_of = {int(v.get("valueReference")): v.get("derivative") for v in root.find("ModelVariables")}
     states, derivatives = [], []
     for d in structure.iter("ContinuousStateDerivative"):
@@ -318,6 +316,22 @@ def _continuous_states(root, rows, source_name):
         states.append(int(of))
         derivatives.append(vr)
     return states, derivatives
+
+
+def _event_indicators(root, rows, source_name):
+    """The value references of the event indicators of the model description ``root``, in
+    its order (its ModelStructure's EventIndicator elements; empty without Model Exchange);
+    BuildError for one that is not a Float64 local."""
+    structure = root.find("ModelStructure")
+    if structure is None or root.find("ModelExchange") is None:
+        return []
+    out = []
+    for u in structure.iter("EventIndicator"):
+        vr = int(u.get("valueReference"))
+        if vr not in rows or rows[vr][1] != "Real" or rows[vr][2] != "local":
+            raise BuildError(f"{source_name}: EventIndicator {vr} is not a Float64 local")
+        out.append(vr)
+    return out
 
 
 def c_header(xml_bytes, source_name):
@@ -343,6 +357,7 @@ def c_header(xml_bytes, source_name):
                              "3.0's Float64 time only")
         rows[vr] = (name, kind, causality, typed.get("start", "0"), sv.get("description", ""))
     states, derivatives = _continuous_states(root, rows, source_name)
+    indicators = _event_indicators(root, rows, source_name)
     n = max(rows) + 1 if rows else 1
     lines = [
         f"/* fmu_vars.h of {root.get('modelName')}: generated from {source_name} by",
@@ -375,6 +390,12 @@ def c_header(xml_bytes, source_name):
                   f"#define AGV_DERIVATIVES {{{', '.join(f'VR_{_c_name(rows[v][0])}' for v in derivatives)}}}",
                   f"#define AGV_FIRST_DERIVATIVE {min(derivatives)}",
                   f"#define AGV_LAST_DERIVATIVE {max(derivatives)}"]
+    lines += ["/* its event indicators, in the model description's order (its EventIndicator",
+              " * elements); none: 0 */", f"#define AGV_N_EVENT_INDICATORS {len(indicators)}"]
+    if indicators:
+        lines += [f"#define AGV_EVENT_INDICATORS {{{', '.join(f'VR_{_c_name(rows[v][0])}' for v in indicators)}}}",
+                  f"#define AGV_FIRST_EVENT_INDICATOR {min(indicators)}",
+                  f"#define AGV_LAST_EVENT_INDICATOR {max(indicators)}"]
     lines += ["", "#define AGV_VARIABLES { \\"]
     for vr in range(n):
         if vr in rows:

@@ -12,10 +12,11 @@
  *
  * Model Exchange (the FMI 3.0 binary; AGV_MODEL_CONTINUOUS, agv_fmu.h): the states are x, in
  * its order (the outputs V_h, phi_h_dot, x_h, y_h, phi_h, x_b, y_b, phi_b of the model
- * description), and their derivatives are agv_laws.plant.me_derivatives: the RK4's stage
- * (one STAGE, below, for both) at the state's effective speeds, with a limit set the speed
- * states relaxed towards those with the time constant dt_max; a finite steering stop is
- * refused in event mode with agv_laws.plant.me_refusal's text.
+ * description), the steering stop (9) is the discrete mode at_stop (FREE, AT_MAX, AT_MIN),
+ * and the law is agv_laws.plant's, function for function: me_derivatives (motion, the RK4's
+ * one STAGE, at the mode's me_speeds, with a limit set the speed states relaxed towards those
+ * with the time constant dt_max), me_indicators (z_gamma_max, z_gamma_min), me_push and
+ * me_event (fmi3UpdateDiscreteStates).
  */
 #include <math.h>
 
@@ -25,6 +26,8 @@
 
 #define G 9.8 /* [m/s^2] gravity as printed in (3), agv_laws.params.G */
 #define STOP_TOL 1e-9 /* [rad] agv_laws.plant.STOP_TOL: within this of the steering stop is at it */
+
+enum { FREE = 0, AT_MAX = 1, AT_MIN = -1 }; /* agv_laws.plant's modes at_stop */
 
 typedef struct {
     /* agv_laws.plant.constants: each the leading sub-product of an expression of
@@ -41,6 +44,10 @@ typedef struct {
     int wheel_limited; /* a finite wheel-speed limit */
     double v_wheel_max; /* [m/s] */
     int constrained;  /* any of the limits: agv_laws.plant.constrained */
+    /* Model Exchange's discrete state: FREE, AT_MAX or AT_MIN (agv_laws.plant.me_event); FREE
+     * in co-simulation. In the padding before x: the State's size and every co-simulation
+     * state byte are those of the State without it */
+    int at_stop;
     double x[8];     /* the state */
 } State;
 
@@ -125,6 +132,7 @@ static int initialize(agv_instance *c) {
     st->x[5] = x0 - r[VR_L_b] * cos(phi0);
     st->x[6] = y0 - r[VR_L_b] * sin(phi0);
     st->x[7] = phi0;
+    st->at_stop = FREE;
     outputs(c);
     return 0;
 }
@@ -148,6 +156,20 @@ static int initialize(agv_instance *c) {
         hb = V * sin(g_) / L_b;                                                                \
     } while (0)
 
+/* agv_laws.plant.wheel_limited: (V, w) scaled by v_wheel_max / top, in place, when the faster
+ * wheel top = max(|V + w L_h/2|, |V - w L_h/2|) exceeds v_wheel_max */
+static void wheel_limited(const State *st, double *V, double *w) {
+    if (st->wheel_limited) {
+        const double a = fabs(*V + *w * st->half), b = fabs(*V - *w * st->half); /* (5)-(6) */
+        const double top = a > b ? a : b;
+        if (top > st->v_wheel_max) {
+            const double scale = st->v_wheel_max / top;
+            *V = *V * scale;
+            *w = *w * scale;
+        }
+    }
+}
+
 /* agv_laws.plant.effective (the fast form's _EFFECTIVE): the speeds (V, w) the limits let
  * the vehicle move at, at the steering ph - pb, in place: the steering-rate limit on
  * w - phi_b_dot, the steering stop (9), then the wheel-speed limit (V and w scaled so that
@@ -167,15 +189,7 @@ static void effective(const State *st, double *V, double *w, double ph, double p
             if (*w < pbd) *w = pbd;
         }
     }
-    if (st->wheel_limited) {
-        const double a = fabs(*V + *w * st->half), b = fabs(*V - *w * st->half); /* (5)-(6) */
-        const double top = a > b ? a : b;
-        if (top > st->v_wheel_max) {
-            const double scale = st->v_wheel_max / top;
-            *V = *V * scale;
-            *w = *w * scale;
-        }
-    }
+    wheel_limited(st, V, w);
 }
 
 /* the constants STAGE reads, from the State st, and the torques [N m] (held over a step) */
@@ -273,37 +287,139 @@ static void set_states(agv_instance *c, const double x[]) {
     outputs(c);
 }
 
-/* agv_laws.plant.me_derivatives(p, x, M_L, M_R, tau = dt_max): derivatives() -- STAGE at the
- * effective speeds, d phi_h / dt the effective w -- and, with a limit set, the speed states
- * relaxed towards the effective speeds: d[0] + (V - x[0]) / tau, d[1] + (w - x[1]) / tau */
-static void derivatives(agv_instance *c, double dx[]) {
+/* agv_laws.plant.motion: the right-hand side (1)-(8) when the vehicle moves at the speeds
+ * (V, w) with the headings phi_h, phi_b, in the state's order: the RK4's STAGE, d phi_h / dt
+ * = w. The one law of the step and of Model Exchange. */
+static void motion(const agv_instance *c, double V, double w, double phi_h, double phi_b, double d[8]) {
     const State *st = (const State *)c->model;
     STAGE_CONSTANTS(st, c);
-    const double *x = st->x, tau = c->r[VR_dt_max];
-    double V = x[0], w = x[1];
-    if (st->constrained) effective(st, &V, &w, x[4], x[7]);
-    STAGE(V, w, x[4], x[7], dx[0], dx[1], dx[2], dx[3], dx[5], dx[6], dx[7]);
-    dx[4] = w;
-    if (st->constrained) {
-        dx[0] = dx[0] + (V - x[0]) / tau;
-        dx[1] = dx[1] + (w - x[1]) / tau;
+    STAGE(V, w, phi_h, phi_b, d[0], d[1], d[2], d[3], d[5], d[6], d[7]);
+    d[4] = w;
+}
+
+/* agv_laws.plant.me_speeds: the speeds (V, w) the vehicle moves at in the mode at_stop, in
+ * place: at a stop w = phi_b_dot (7), free the rate bound; then the wheel limit */
+static void me_speeds(const State *st, double *V, double *w, double phi_h, double phi_b, int at_stop) {
+    if (at_stop != FREE) {
+        *w = *V * sin(phi_h - phi_b) / st->L_b; /* (7) */
+    } else if (st->rate_limited) {
+        const double pbd = *V * sin(phi_h - phi_b) / st->L_b; /* (7) */
+        if (*w > pbd + st->gamma_rate_max)
+            *w = pbd + st->gamma_rate_max;
+        else if (*w < pbd - st->gamma_rate_max)
+            *w = pbd - st->gamma_rate_max;
+    }
+    wheel_limited(st, V, w);
+}
+
+/* agv_laws.plant.me_derivatives(p, x, M_L, M_R, tau = dt_max, at_stop): without a limit
+ * motion at the state's speeds; with one, motion at the mode's me_speeds and the speed states
+ * relaxed towards them (free), or at a stop the yaw rate on its constraint and d phi_h / dt =
+ * d phi_b / dt */
+static void me_derivatives(const agv_instance *c, const double x[8], int at_stop, double d[8]) {
+    const State *st = (const State *)c->model;
+    const double tau = c->r[VR_dt_max];
+    const double V = x[0], w = x[1], phi_h = x[4], phi_b = x[7];
+    double Ve = V, we = w;
+    if (!st->constrained) {
+        motion(c, V, w, phi_h, phi_b, d);
+        return;
+    }
+    me_speeds(st, &Ve, &we, phi_h, phi_b, at_stop);
+    motion(c, Ve, we, phi_h, phi_b, d);
+    d[0] = d[0] + (Ve - V) / tau;
+    if (at_stop == FREE) {
+        d[1] = d[1] + (we - w) / tau;
+    } else {
+        const double s = sin(phi_h - phi_b) / st->L_b;
+        d[1] = d[0] * s + (V * s - w) / tau;
+        d[4] = d[7];
     }
 }
 
-/* Event Mode: agv_laws.plant.me_refusal, the same text */
-static int event(agv_instance *c) {
+/* agv_laws.plant.me_push: at the stop at_stop, how hard the free law drives the hitch into it
+ * [rad/s2], > 0 while the stop holds */
+static double me_push(const agv_instance *c, const double x[8], int at_stop) {
     const State *st = (const State *)c->model;
-    char b1[AGV_REPR_SIZE], b2[AGV_REPR_SIZE];
-    if (st->limited)
-        return agv_fail(c, "the steering stop gamma_min = %s, gamma_max = %s has no Model Exchange form yet: "
-                           "use the co-simulation plant, or no stop (+-1.7976931348623157e+308); the rate and "
-                           "wheel-speed limits are supported",
-                        agv_repr(c->r[VR_gamma_min], b1), agv_repr(c->r[VR_gamma_max], b2));
+    const double phi_h = x[4], phi_b = x[7];
+    double Ve = x[0], we = x[1], d[8], a;
+    me_speeds(st, &Ve, &we, phi_h, phi_b, at_stop);
+    motion(c, Ve, we, phi_h, phi_b, d);
+    a = d[1] - d[0] * sin(phi_h - phi_b) / st->L_b;
+    return at_stop == AT_MAX ? a : -a;
+}
+
+/* agv_laws.plant.me_indicators: (z_max, z_min) of the mode at_stop */
+static void me_indicators(const agv_instance *c, const double x[8], int at_stop, double z[2]) {
+    const State *st = (const State *)c->model;
+    const double lo = st->gamma_min, hi = st->gamma_max, gamma = x[4] - x[7];
+    z[0] = hi != INFINITY ? hi - gamma : 1.0;
+    z[1] = lo != -INFINITY ? gamma - lo : 1.0;
+    if (at_stop == AT_MAX)
+        z[0] = me_push(c, x, AT_MAX);
+    else if (at_stop == AT_MIN)
+        z[1] = me_push(c, x, AT_MIN);
+}
+
+/* agv_laws.plant.me_event: the discrete update, y from x and the new mode *at_stop; 1 if y
+ * differs from x (Python's y != list(x): an element it never assigns is x's own object, equal
+ * even if NaN; an assigned one is compared with ==) */
+static int me_event(const agv_instance *c, const double x[8], double y[8], int *at_stop) {
+    const State *st = (const State *)c->model;
+    static const int modes[3] = {AT_MAX, AT_MIN, AT_MAX}; /* gamma_max again last (plant.py) */
+    const double stops[3] = {st->gamma_max, st->gamma_min, st->gamma_max};
+    int k, assigned = 0, mode = *at_stop;
+    for (k = 0; k < 8; k++) y[k] = x[k];
+    if (mode != FREE && me_push(c, y, mode) <= 0.0) mode = FREE;
+    for (k = 0; k < 3; k++) {
+        const int m = modes[k];
+        const double stop = stops[k];
+        double V, w, phi_h, phi_b, rel, gamma;
+        int reached;
+        if ((mode != FREE && mode != m) || fabs(stop) == INFINITY) continue;
+        V = y[0];
+        w = y[1];
+        phi_h = y[4];
+        phi_b = y[7];
+        rel = (w - V * sin(phi_h - phi_b) / st->L_b) * (double)m; /* > 0: outwards */
+        gamma = phi_h - phi_b;
+        reached = m == AT_MAX ? gamma >= stop - STOP_TOL : gamma <= stop + STOP_TOL;
+        if (mode == m || (reached && rel >= 0.0)) {
+            y[4] = phi_b + stop;
+            y[1] = V * sin(y[4] - phi_b) / st->L_b;
+            assigned = 1;
+            mode = me_push(c, y, m) > 0.0 ? m : FREE;
+        }
+    }
+    *at_stop = mode;
+    return assigned && (y[1] != x[1] || y[4] != x[4]);
+}
+
+/* the hooks: the model's state and mode */
+static void derivatives(agv_instance *c, double dx[]) {
+    const State *st = (const State *)c->model;
+    me_derivatives(c, st->x, st->at_stop, dx);
+}
+
+static void indicators(agv_instance *c, double z[]) {
+    const State *st = (const State *)c->model;
+    me_indicators(c, st->x, st->at_stop, z);
+}
+
+/* Event Mode: the plant's me_event; the states (and outputs) set if they changed */
+static int event(agv_instance *c, int *changed) {
+    State *st = (State *)c->model;
+    double y[8];
+    int at_stop = st->at_stop;
+    *changed = me_event(c, st->x, y, &at_stop);
+    st->at_stop = at_stop;
+    if (*changed) set_states(c, y);
     return 0;
 }
 
-/* a restored state: the parameters, and every field derived from them equal to what they
- * give (constants); the state x follows the inputs (any double) */
+/* a restored state: the parameters, every field derived from them equal to what they give
+ * (constants), the mode at_stop one of FREE, AT_MAX, AT_MIN, a stop only if that stop is set
+ * and in Model Exchange (FREE in co-simulation); the state x follows the inputs (any double) */
 static int restored(agv_instance *c) {
     const State *st = (const State *)c->model;
     State ref;
@@ -322,7 +438,13 @@ static int restored(agv_instance *c) {
     SAME_DOUBLE(v_wheel_max) SAME_INT(wheel_limited) SAME_INT(constrained)
 #undef SAME_DOUBLE
 #undef SAME_INT
+    if (st->at_stop != FREE && st->at_stop != AT_MAX && st->at_stop != AT_MIN)
+        return agv_fail(c, "field at_stop is %d (must be -1, 0 or 1)", st->at_stop);
+    if (st->at_stop != FREE && !c->model_exchange)
+        return agv_fail(c, "field at_stop is %d in a co-simulation instance (must be 0)", st->at_stop);
+    if ((st->at_stop == AT_MAX && st->gamma_max == INFINITY) || (st->at_stop == AT_MIN && st->gamma_min == -INFINITY))
+        return agv_fail(c, "field at_stop is %d, a stop that is not set", st->at_stop);
     return 0;
 }
 
-AGV_MODEL_CONTINUOUS(State, initialize, step, restored, 8, get_states, set_states, derivatives, event)
+AGV_MODEL_CONTINUOUS(State, initialize, step, restored, 8, get_states, set_states, derivatives, 2, indicators, event)

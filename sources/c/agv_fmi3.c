@@ -28,17 +28,20 @@
  *     output derivatives, variable dependencies.
  * Model Exchange (fmi3InstantiateModelExchange, for a model with continuous states):
  *   - fmi3ExitInitializationMode enters event mode; fmi3UpdateDiscreteStates (event mode:
- *     the model's event hook, which may refuse the parameters: then fmi3Error and the error
- *     state) never needs another iteration, never changes the states or their nominals, and
- *     defines no time event; fmi3EnterContinuousTimeMode (event mode) and fmi3EnterEventMode
+ *     the model's event hook, its discrete update, which may refuse the parameters: then
+ *     fmi3Error and the error state) reports whether it changed the states
+ *     (valuesOfContinuousStatesChanged), never needs another iteration (the update is
+ *     idempotent), never changes the nominals, and defines no time event;
+ *     fmi3EnterContinuousTimeMode (event mode) and fmi3EnterEventMode
  *     (continuous-time mode) switch; fmi3CompletedIntegratorStep (continuous-time mode) never
  *     asks for an event or a termination;
  *   - fmi3SetContinuousStates only in continuous-time mode; fmi3SetTime (a finite time: the
  *     FMU state must stay restorable) in event and continuous-time mode; the states, their
- *     derivatives, nominals (1.0) and the event indicators (none) can be read in both; the
+ *     derivatives, nominals (1.0) and the model's event indicators can be read in both; the
  *     counts in any phase; a count other than the model's is refused;
- *   - the derivatives' variables der(<state>) read the model's right-hand side at the
- *     current states and inputs, after initialisation, in either interface;
+ *   - the derivatives' variables der(<state>) and the event indicators' variables read the
+ *     model's right-hand side and indicators at the current states and inputs, after
+ *     initialisation, in either interface;
  *   - fmi3DoStep is refused, and the Model Exchange functions on a co-simulation instance.
  * Every fmi3Error is logged as one line with category logStatusError, with logging on or off.
  */
@@ -62,6 +65,9 @@ const char *const agv_type_name[2] = {"Float64", "Int32"};
 
 #if AGV_N_STATES > 0
 static const unsigned int DERIVATIVES[AGV_N_STATES] = AGV_DERIVATIVES;
+#endif
+#if AGV_N_EVENT_INDICATORS > 0
+static const unsigned int INDICATORS[AGV_N_EVENT_INDICATORS] = AGV_EVENT_INDICATORS;
 #endif
 
 /* the model's continuous states, if its interface declares them (else NULL) */
@@ -213,18 +219,33 @@ static int scalars(agv_instance *c, const char *fn, size_t nvr, size_t nValues) 
 }
 
 #if AGV_N_STATES > 0
-/* the derivatives' values, the model's right-hand side now, if vr asks for one of them after
- * initialisation (before it they read their start value, 0) */
-static void refresh_derivatives(agv_instance *c, const fmi3ValueReference vr[], size_t nvr) {
+/* 1 if vr asks for a value reference in [first, last] */
+static int asks_for(const fmi3ValueReference vr[], size_t nvr, unsigned int first, unsigned int last) {
+    size_t k;
+    for (k = 0; k < nvr; k++)
+        if (vr[k] >= first && vr[k] <= last) return 1;
+    return 0;
+}
+
+/* the values of the derivatives and of the event indicators, the model's right-hand side and
+ * indicators now, if vr asks for one of them after initialisation (before it they read their
+ * start value, 0) */
+static void refresh_continuous(agv_instance *c, const fmi3ValueReference vr[], size_t nvr) {
     double dx[AGV_N_STATES];
     size_t k;
     if (!vr || (c->state != AGV_STEPPING && c->state != AGV_EVENT_MODE && c->state != AGV_CONTINUOUS_TIME))
         return;
-    for (k = 0; k < nvr; k++)
-        if (vr[k] >= AGV_FIRST_DERIVATIVE && vr[k] <= AGV_LAST_DERIVATIVE) break;
-    if (k == nvr) return;
-    agv_this_model.continuous->derivatives(c, dx);
-    for (k = 0; k < AGV_N_STATES; k++) c->r[DERIVATIVES[k]] = dx[k];
+    if (asks_for(vr, nvr, AGV_FIRST_DERIVATIVE, AGV_LAST_DERIVATIVE)) {
+        agv_this_model.continuous->derivatives(c, dx);
+        for (k = 0; k < AGV_N_STATES; k++) c->r[DERIVATIVES[k]] = dx[k];
+    }
+#if AGV_N_EVENT_INDICATORS > 0
+    if (asks_for(vr, nvr, AGV_FIRST_EVENT_INDICATOR, AGV_LAST_EVENT_INDICATOR)) {
+        double z[AGV_N_EVENT_INDICATORS];
+        agv_this_model.continuous->indicators(c, z);
+        for (k = 0; k < AGV_N_EVENT_INDICATORS; k++) c->r[INDICATORS[k]] = z[k];
+    }
+#endif
 }
 #endif
 
@@ -233,7 +254,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     INSTANCE(instance);
     if (scalars(c, "fmi3GetFloat64", nvr, nValues) != AGV_OK) return fmi3Error;
 #if AGV_N_STATES > 0
-    refresh_derivatives(c, vr, nvr);
+    refresh_continuous(c, vr, nvr);
 #endif
     return STATUS(agv_get_real(c, "fmi3GetFloat64", vr, nvr, values));
 }
@@ -465,6 +486,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     INSTANCE(instance);
+    int changed = 0;
     if (c && !c->model_exchange) return UNSUPPORTED(c, "fmi3UpdateDiscreteStates");
     if (me_call(c, "fmi3UpdateDiscreteStates", IN(AGV_EVENT_MODE)) != AGV_OK) return fmi3Error;
     if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
@@ -476,10 +498,11 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     *valuesOfContinuousStatesChanged = fmi3False;
     *nextEventTimeDefined = fmi3False;
     *nextEventTime = 0.0;
-    if (continuous()->event(c) != 0) { /* the model refuses its parameters (logged) */
+    if (continuous()->event(c, &changed) != 0) { /* the model refuses its parameters (logged) */
         c->state = AGV_ERROR;
         return fmi3Error;
     }
+    *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
     return fmi3OK;
 }
 
@@ -535,11 +558,12 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
     INSTANCE(instance);
-    (void)eventIndicators;
     if (me_call(c, "fmi3GetEventIndicators", EVENT_OR_CONTINUOUS) != AGV_OK ||
-        me_count(c, "fmi3GetEventIndicators", eventIndicators, nEventIndicators, 0, "event indicators") != AGV_OK)
+        me_count(c, "fmi3GetEventIndicators", eventIndicators, nEventIndicators, continuous()->n_indicators,
+                 "event indicators") != AGV_OK)
         return fmi3Error;
-    return fmi3OK; /* none */
+    if (nEventIndicators > 0) continuous()->indicators(c, eventIndicators);
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
@@ -568,7 +592,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
     INSTANCE(instance);
     if (me_call(c, "fmi3GetNumberOfEventIndicators", ANY_PHASE) != AGV_OK) return fmi3Error;
     if (!nEventIndicators) return STATUS(agv_error(c, "fmi3GetNumberOfEventIndicators: NULL argument"));
-    *nEventIndicators = 0;
+    *nEventIndicators = continuous()->n_indicators;
     return fmi3OK;
 }
 

@@ -130,20 +130,29 @@ typedef struct agv_instance {
  *     static void derivatives(agv_instance *c, double dx[])       d x / dt at the states and
  *                                                 the inputs (the right-hand side the model's
  *                                                 step integrates: one function for both)
- *     static int event(agv_instance *c)           Event Mode (fmi3UpdateDiscreteStates, first
- *                                                 in the initial event iteration): 0, or
- *                                                 agv_fail(...) refusing the parameters
+ *     static void indicators(agv_instance *c, double z[])   the n_indicators event indicators
+ *                                                 at the states and the inputs (AGV_EVENT_INDICATORS
+ *                                                 of fmu_vars.h, in its order; an event is a
+ *                                                 change of sign)
+ *     static int event(agv_instance *c, int *changed)   Event Mode (fmi3UpdateDiscreteStates:
+ *                                                 the initial event iteration, a state or
+ *                                                 input event): the discrete update, *changed
+ *                                                 set to 1 if it changed the states (else 0);
+ *                                                 0, or agv_fail(...) refusing the parameters
  *     AGV_MODEL_CONTINUOUS(State, initialize, step, restored, 8, get_states, set_states,
- *                          derivatives, event)
+ *                          derivatives, 2, indicators, event)
  *
- * The state vector must be in the model's State (the FMU state then restores it) or in its
- * values. A model without continuous states (AGV_MODEL) gives no Model Exchange instance. */
+ * The state vector and any discrete state (a mode) must be in the model's State (the FMU
+ * state then restores them) or in its values. A model without continuous states (AGV_MODEL)
+ * gives no Model Exchange instance. */
 typedef struct {
     size_t n_states;
     void (*get_states)(const agv_instance *c, double x[]);
     void (*set_states)(agv_instance *c, const double x[]);
     void (*derivatives)(agv_instance *c, double dx[]);
-    int (*event)(agv_instance *c);
+    size_t n_indicators;
+    void (*indicators)(agv_instance *c, double z[]);
+    int (*event)(agv_instance *c, int *changed);
 } agv_continuous;
 
 typedef struct {
@@ -157,18 +166,24 @@ typedef struct {
 #ifndef AGV_N_STATES
 #define AGV_N_STATES 0
 #endif
+#ifndef AGV_N_EVENT_INDICATORS
+#define AGV_N_EVENT_INDICATORS 0
+#endif
 
 /* a model without continuous states: its model description declares none */
 #define AGV_MODEL(State, initialize, step, restored)                                               \
     typedef char agv_model_declares_no_states[AGV_N_STATES == 0 ? 1 : -1];                          \
     AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored, NULL};
 
-/* a model with n continuous states: those its FMI 3.0 model description declares (an FMI 2.0
- * one declares none: the hooks are then unused) */
+/* a model with n continuous states and n_indicators event indicators: those its FMI 3.0 model
+ * description declares (an FMI 2.0 one declares none: the hooks are then unused) */
 #define AGV_MODEL_CONTINUOUS(State, initialize, step, restored, n, get_states, set_states, derivatives, \
-                             event)                                                                   \
+                             n_indicators, indicators, event)                                         \
     typedef char agv_model_declares_its_states[AGV_N_STATES == 0 || AGV_N_STATES == (n) ? 1 : -1];    \
-    static const agv_continuous agv_this_continuous = {n, get_states, set_states, derivatives, event}; \
+    typedef char agv_model_declares_its_event_indicators[                                             \
+        AGV_N_STATES == 0 || AGV_N_EVENT_INDICATORS == (n_indicators) ? 1 : -1];                      \
+    static const agv_continuous agv_this_continuous = {n, get_states, set_states, derivatives,        \
+                                                       n_indicators, indicators, event};              \
     AGV_INTERNAL const agv_model agv_this_model = {sizeof(State), initialize, step, restored,          \
                                                    &agv_this_continuous};
 
