@@ -6,8 +6,11 @@ validates it, its right-hand side is agv_laws.plant.me_derivatives bit for bit a
 states (sources/c/AgvPlantC.c on the RK4's stage), fmpy's simulate_fmu integrates it as it
 integrates the Python plant (the same bits) and near its co-simulation, the master's closed
 loop with it is the Python Model Exchange plant's, calls in the wrong mode are refused with
-fmi3Error and a line (sources/c/agv_fmi3.c), a finite steering stop is refused with the
-Python plant's reason, and the FMU state restores bitwise in Model Exchange too.
+fmi3Error and a line (sources/c/agv_fmi3.c), and the FMU state restores bitwise in Model
+Exchange too. The steering stop is the Python plant's hybrid mode ``at_stop``: the event
+indicators and the discrete update are agv_laws.plant.me_indicators and me_event bit for bit
+at random states and modes, simulate_fmu and the closed loop with a stop give the Python ME
+plant's bits, and the mode is part of the FMU state.
 docs/fmi3.md, "The native twins" and "Model Exchange", has the figures.
 """
 
@@ -32,7 +35,6 @@ from orchestrator import simulate
 from orchestrator.building import build_c3
 from orchestrator.cosim import model_exchange
 from orchestrator.cosim.fmi import FmuFile, extraction_for
-from orchestrator.errors import ConfigError
 
 STATES = ("V_h", "phi_h_dot", "x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b")  # the state x's order
 TORQUES = {"M_L": 0.2, "M_R": 0.6}  # [N m] held: the plant turns left and speeds up
@@ -60,7 +62,7 @@ def test_it_declares_the_python_plants_model_exchange_and_validates(plants, fmu_
     assert validate_fmu(native) == []
     md = read_model_description(native)
     assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == "AgvPlantC"
-    assert md.numberOfContinuousStates == 8 and md.numberOfEventIndicators == 0
+    assert md.numberOfContinuousStates == 8 and md.numberOfEventIndicators == 2
     assert [d.variable.derivative.name for d in md.derivatives] == list(STATES)
     n3, p3 = _root(native), _root(python)
     me = lambda root: {k: v for k, v in root.find("ModelExchange").attrib.items()  # noqa: E731
@@ -74,6 +76,11 @@ def test_it_declares_the_python_plants_model_exchange_and_validates(plants, fmu_
     header = zipfile.ZipFile(native).read("sources/fmu_vars.h").decode()
     assert "#define AGV_N_STATES 8" in header
     assert "#define AGV_STATES {" + ", ".join(f"VR_{s}" for s in STATES) + "}" in header
+    assert "#define AGV_N_EVENT_INDICATORS 2" in header
+    assert "#define AGV_EVENT_INDICATORS {VR_z_gamma_max, VR_z_gamma_min}" in header
+    indicators = [v.attrib for v in n3.find("ModelVariables") if v.get("name").startswith("z_gamma")]
+    assert indicators == [v.attrib for v in p3.find("ModelVariables") if v.get("name").startswith("z_gamma")]
+    assert [v["valueReference"] for v in indicators] == ["49", "50"]
     others = [p for p in (fmu_dir / "fmi3").glob("*C.fmu") if p.name != "AgvPlantC.fmu"]
     assert others and all(_root(p).find("ModelExchange") is None for p in others)
     assert not any("der(" in v.get("name", "") for v in _root(fmu_dir / "AgvPlantC.fmu").iter("ScalarVariable"))
@@ -97,10 +104,12 @@ def _me(path, parameters=None, log=None, kind=FMU3Model):
         fmu.fmi3FreeInstance(fmu.component)  # the library stays loaded (extraction_for)
 
 
-def _continuous(fmu):
+def _continuous(fmu, changed=False):
+    """Initialised, the initial event iteration done (``changed``: whether it moves the
+    states, as a locked steering's impact does), in continuous-time mode."""
     fmu.enterInitializationMode(startTime=0.0)
     fmu.exitInitializationMode()
-    assert fmu.updateDiscreteStates() == (False, False, False, False, False, 0.0)
+    assert fmu.updateDiscreteStates() == (False, False, False, changed, False, 0.0)
     fmu.enterContinuousTimeMode()
 
 
@@ -241,7 +250,7 @@ def test_calls_in_the_wrong_mode_are_refused(plants):
     log = []
     x = (ctypes.c_double * 8)(*[0.1] * 8)
     with _me(native, log=log) as (fmu, vr):
-        assert fmu.getNumberOfContinuousStates() == 8 and fmu.getNumberOfEventIndicators() == 0
+        assert fmu.getNumberOfContinuousStates() == 8 and fmu.getNumberOfEventIndicators() == 2
         _refused(lambda: fmu.getContinuousStates(x, 8), log,
                  "fmi3GetContinuousStates is not allowed in the instantiated phase")
         fmu.enterInitializationMode(startTime=0.0)
@@ -265,7 +274,7 @@ def test_calls_in_the_wrong_mode_are_refused(plants):
                 lambda: fmu.enterContinuousTimeMode(),
             "fmi3SetContinuousStates: 7 continuous states given, the model has 8":
                 lambda: fmu.setContinuousStates(x, 7),
-            "fmi3GetEventIndicators: 1 event indicators given, the model has 0": lambda: fmu.getEventIndicators(x, 1),
+            "fmi3GetEventIndicators: 1 event indicators given, the model has 2": lambda: fmu.getEventIndicators(x, 1),
             "fmi3SetTime: the time must be finite": lambda: fmu.setTime(float("nan")),
             "fmi3SetFloat64: V_h is an output": lambda: fmu.setFloat64([vr["V_h"]], [1.0]),
         }.items():
@@ -286,24 +295,188 @@ def test_calls_in_the_wrong_mode_are_refused(plants):
         _refused(lambda: cs.fmi3EnterEventMode(cs.component), log, "fmi3EnterEventMode is not supported")
 
 
-def test_a_finite_steering_stop_is_refused_with_the_python_plants_reason(plants):
-    """gamma_max or gamma_min finite: the initial event iteration (fmi3UpdateDiscreteStates)
-    is fmi3Error with agv_laws.plant.me_refusal's text, the instance is then in the error
-    state; simulate_fmu fails; the master says it in one line; co-simulation runs them."""
+STOPS = {"gamma_max": 0.3, "gamma_min": -0.2}  # [rad] tests/fmi3/test_fmi3_me.py's
+# [N m] tests/fmi3/test_fmi3_me.py's torque reversal: a left turn into gamma_max, then (an
+# input event at 1 s) a right turn out of it into gamma_min
+REVERSAL = np.array([(0.0, 0.2, 0.6), (1.0, 0.2, 0.6), (1.0, 0.6, 0.2), (4.0, 0.6, 0.2)],
+                    dtype=[("time", float), ("M_L", float), ("M_R", float)])
+STATE_SIZE, AT_STOP = 240, 172  # [bytes] AgvPlantC.c's State, and its field at_stop's offset
+
+
+def _mode_field(data):
+    """The offset in the serialised FMU state ``data`` of the State's at_stop: the State is
+    the last STATE_SIZE bytes, after its recorded size (sources/c/agv_fmu.c, agv_snapshot)."""
+    assert struct.unpack_from("<Q", data, len(data) - STATE_SIZE - 8) == (STATE_SIZE,)
+    return len(data) - STATE_SIZE + AT_STOP
+
+
+def _mode(fmu):
+    """The mode at_stop of the instance ``fmu``, read from its serialised FMU state."""
+    state = fmu.getFMUState()
+    data = fmu.serializeFMUState(state)
+    fmu.freeFMUState(state)
+    return struct.unpack_from("<i", data, _mode_field(data))[0]
+
+
+def _set_mode(fmu, mode):
+    """The instance ``fmu`` with its mode at_stop set to ``mode`` (through its FMU state)."""
+    state = fmu.getFMUState()
+    data = bytearray(fmu.serializeFMUState(state))
+    fmu.freeFMUState(state)
+    struct.pack_into("<i", data, _mode_field(data), mode)
+    restored = fmu.deserializeFMUState(bytes(data))
+    fmu.setFMUState(restored)
+    fmu.freeFMUState(restored)
+
+
+def _near_stop_state(rng, p):
+    """A random state whose steering is anywhere, or on a stop, within STOP_TOL of it or just
+    beyond it: every branch of me_event."""
+    x = _random_state(rng)
+    stop = rng.choice([s for s in (p.gamma_max, p.gamma_min) if abs(law.params.as_limit(s)) != float("inf")])
+    gamma = rng.choice([rng.uniform(-1.5, 1.5), stop, stop + rng.uniform(-2e-9, 2e-9),
+                        stop + rng.uniform(-0.05, 0.05)])
+    x[4] = x[7] + gamma
+    return x
+
+
+def _indicators(fmu):
+    z = (ctypes.c_double * 2)()
+    fmu.getEventIndicators(z, 2)
+    return _bits(list(z))
+
+
+@pytest.mark.parametrize("parameters", [STOPS, {**STOPS, **LIMITS}, {"gamma_max": 0.25, **LIMITS, "dt_max": 2.5e-4},
+                                        {"gamma_min": 0.1, "gamma_max": 0.1}])
+def test_the_indicators_and_events_are_the_python_law_bit_for_bit(plants, parameters):
+    """At 300 random states, torques and modes (set through the FMU state; steerings on, near
+    and beyond the stops among them), the native event indicators (fmi3GetEventIndicators and
+    the variables z_gamma_max, z_gamma_min) are agv_laws.plant.me_indicators and the
+    derivatives me_derivatives of the mode, bit for bit; fmi3UpdateDiscreteStates is
+    me_event: the states after it, the mode and valuesOfContinuousStatesChanged, bit for bit;
+    a second update changes nothing. One stop only, both, limits, a locked steering."""
     native, _ = plants
-    for sv in ({"gamma_max": 0.3}, {"gamma_min": -0.25, **LIMITS}):
-        log = []
-        with _me(native, sv, log) as (fmu, _):
-            fmu.enterInitializationMode(startTime=0.0)
-            fmu.exitInitializationMode()
-            _refused(fmu.updateDiscreteStates, log, law.me_refusal(law.PlantParams(**sv)))
-            assert [m for s, m in log] == [law.me_refusal(law.PlantParams(**sv))]
-            _refused(fmu.enterContinuousTimeMode, log, "not allowed in the error state")
-        with pytest.raises(Exception, match="fmi3UpdateDiscreteStates failed"):
-            simulate_fmu(native, fmi_type="ModelExchange", stop_time=0.1, start_values={**TORQUES, **sv})
-        assert len(simulate_fmu(native, fmi_type="CoSimulation", stop_time=0.1, start_values={**TORQUES, **sv})) > 1
-    with pytest.raises(ConfigError, match="plant rejected its parameters: the steering stop gamma_min = "):
-        _closed_loop(0.01, fmus="native", plant="me", parameters={"plant.gamma_max": 0.3})
+    p = law.PlantParams(**{k: v for k, v in parameters.items() if k != "dt_max"})
+    tau = parameters.get("dt_max", law.params.DT_MAX)
+    modes = [law.FREE] + [m for m, s in ((law.AT_MAX, p.gamma_max), (law.AT_MIN, p.gamma_min))
+                          if abs(law.params.as_limit(s)) != float("inf")]  # the stops set
+    rng = random.Random(4)
+    seen = set()
+    rest = law.initial_state(p, 0.0, 0.0, 0.0)
+    with _me(native, parameters) as (fmu, vr):
+        _continuous(fmu, changed=law.me_event(p, rest, 0.0, 0.0, law.FREE)[2])  # the locked one's impact
+        for _ in range(300):
+            x, torques, mode = _near_stop_state(rng, p), [rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0)], \
+                rng.choice(modes)
+            fmu.setFloat64([vr["M_L"], vr["M_R"]], torques)
+            fmu.setContinuousStates((ctypes.c_double * 8)(*x), 8)
+            _set_mode(fmu, mode)
+            assert _mode(fmu) == mode
+            z = _bits(law.me_indicators(p, x, *torques, mode))
+            assert _indicators(fmu) == z == _bits(fmu.getFloat64([vr["z_gamma_max"], vr["z_gamma_min"]])), \
+                (x, torques, mode)
+            dx = (ctypes.c_double * 8)()
+            fmu.getContinuousStateDerivatives(dx, 8)
+            assert _bits(list(dx)) == _bits(law.me_derivatives(p, x, *torques, tau, mode)), (x, torques, mode)
+            y, new, changed = law.me_event(p, x, *torques, mode)
+            fmu.enterEventMode()
+            assert fmu.updateDiscreteStates() == (False, False, False, changed, False, 0.0), (x, torques, mode)
+            assert fmu.updateDiscreteStates() == (False, False, False, False, False, 0.0)  # idempotent
+            fmu.enterContinuousTimeMode()
+            back = (ctypes.c_double * 8)()
+            fmu.getContinuousStates(back, 8)
+            assert _bits(list(back)) == _bits(y) and _mode(fmu) == new, (x, torques, mode)
+            assert _indicators(fmu) == _bits(law.me_indicators(p, y, *torques, new))
+            seen.add((mode, new, changed))
+    assert {(law.FREE, law.FREE, False), (law.FREE, law.AT_MAX, True)} <= seen, seen  # events happened
+
+
+def test_simulate_fmu_with_the_stops_is_the_python_plant_bit_for_bit(plants):
+    """tests/fmi3/test_fmi3_me.py's torque reversal (stops +0.3 / -0.2 rad: hits, holds and
+    leaves gamma_max, then hits gamma_min) with simulate_fmu (CVODE, rtol 1e-10, the state
+    events located on the indicators): the Python ME plant's result bit for bit, the same
+    events included; the steering never beyond a stop by more than 1e-12 rad."""
+    native, python = plants
+    out = ["x_h", "y_h", "phi_h", "x_b", "y_b", "phi_b", "gamma", "V_h", "phi_h_dot"]
+    run = {path: simulate_fmu(path, fmi_type="ModelExchange", stop_time=4.0, start_values=STOPS, input=REVERSAL,
+                              output=out, output_interval=0.01, relative_tolerance=1e-10)
+           for path in (native, python)}
+    me, py = run[native], run[python]
+    assert len(me) == len(py) > 401 and me.tobytes() == py.tobytes()  # > 401: the events' rows
+    gamma = me["gamma"]
+    assert gamma.max() <= 0.3 + 1e-12 and gamma.min() >= -0.2 - 1e-12
+    assert np.any(np.abs(gamma - 0.3) < 1e-12) and np.any(np.abs(gamma + 0.2) < 1e-12)  # both reached
+
+
+def test_the_stop_mode_round_trips_through_the_fmu_state(plants):
+    """The mode set at an event (AT_MAX) is in the FMU state: after an event that frees it,
+    fmi3SetFMUState and the serialised bytes into a fresh instance give AT_MAX back, with the
+    mode's derivatives (der(phi_h) == der(phi_b)); a state with a mode out of range, or a
+    stop's mode without that stop, is refused naming the field, and the instance runs on."""
+    native, _ = plants
+    p = law.PlantParams(**STOPS)
+    x = [0.5, 3.0, 1.0, 2.0, 0.35, 0.6, 1.8, 0.03]  # beyond gamma_max, turning out
+    log = []
+
+    def rates(fmu):
+        dx = (ctypes.c_double * 8)()
+        fmu.getContinuousStateDerivatives(dx, 8)
+        return list(dx)
+
+    def event(fmu, vr, torques):
+        fmu.setFloat64([vr["M_L"], vr["M_R"]], torques)
+        fmu.enterEventMode()
+        fmu.updateDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        fmu.setFloat64([vr["M_L"], vr["M_R"]], [0.2, 0.6])
+
+    with _me(native, STOPS, log) as (a, vr):
+        _continuous(a)
+        a.setContinuousStates((ctypes.c_double * 8)(*x), 8)
+        event(a, vr, [0.2, 0.6])
+        y, _, _ = law.me_event(p, x, 0.2, 0.6, law.FREE)
+        held = rates(a)
+        assert _mode(a) == law.AT_MAX and held == law.me_derivatives(p, y, 0.2, 0.6, law.params.DT_MAX, law.AT_MAX)
+        assert held[4] == held[7]
+        state = a.getFMUState()
+        data = a.serializeFMUState(state)
+        event(a, vr, [0.6, 0.2])  # pulls out: free
+        assert _mode(a) == law.FREE and rates(a) != held
+        a.setFMUState(state)
+        a.freeFMUState(state)
+        assert _mode(a) == law.AT_MAX and rates(a) == held
+        with _me(native, STOPS, log) as (b, _):
+            restored = b.deserializeFMUState(data)
+            b.setFMUState(restored)
+            b.freeFMUState(restored)
+            assert _mode(b) == law.AT_MAX and rates(b) == held
+        bad = bytearray(data)
+        for mode, text in ((2, "field at_stop is 2 (must be -1, 0 or 1)"),):
+            struct.pack_into("<i", bad, _mode_field(data), mode)
+            _refused(lambda: a.deserializeFMUState(bytes(bad)), log, text)
+    with _me(native, {"gamma_max": 0.3}, log) as (c, _):
+        _continuous(c)
+        state = c.getFMUState()
+        bad = bytearray(c.serializeFMUState(state))
+        c.freeFMUState(state)
+        struct.pack_into("<i", bad, _mode_field(bad), law.AT_MIN)
+        _refused(lambda: c.deserializeFMUState(bytes(bad)), log, "field at_stop is -1, a stop that is not set")
+        assert rates(c) == law.me_derivatives(law.PlantParams(gamma_max=0.3), law.initial_state(p, 0, 0, 0),
+                                              0.0, 0.0, law.params.DT_MAX)  # runs on
+
+
+@pytest.mark.slow  # 25 s: the Python ME plant's run
+def test_the_closed_loop_with_a_stop_is_the_python_me_plants(plants):
+    """tests/fmi3/test_fmi3_me.py's lemniscate with a steering stop of +-0.88 rad for 3.5 s
+    (the hitch reaches it at 2.28 s, is held 1.03 s and leaves it), the plant as Model
+    Exchange on the native set: the Python ME plant's run bit for bit, every column."""
+    stop = {"plant.gamma_max": 0.88, "plant.gamma_min": -0.88}
+    me = _closed_loop(3.5, fmus="native", plant="me", parameters=stop)
+    python = _closed_loop(3.5, plant="me", parameters=stop)
+    assert me.completed and python.completed and me.result.columns == python.result.columns
+    assert all(_bits(me.result.column(c)) == _bits(python.result.column(c)) for c in python.result.columns)
+    held = np.abs(me.result.column("plant.gamma")) >= 0.88 - 1e-9
+    assert held.sum() > 1000 and not held[-1]  # the stop held, and left
 
 
 def _euler(fmu, vr, n, seed):

@@ -248,6 +248,8 @@ _BAD_FIELDS = [
     ("LpcTricycleTrackerC.fmu", lambda s: s.model(0, "i", 3), "field unused is 3"),
     ("AgvPlantC.fmu", lambda s: s.real("m", -1.0), "m must be finite and > 0 kg"),
     ("AgvPlantC.fmu", lambda s: s.model(0, "d", 9.0), "field half is 9.0"),
+    # Model Exchange's mode (FMI 3.0 only; in the padding of the State before x): 0 here
+    ("AgvPlantC.fmu", lambda s: s.model(172, "i", 1), "field at_stop is 1 in a co-simulation instance"),
     ("PiSpeedControllerC.fmu", lambda s: s.real("Kp", float("inf")), "Kp must be finite"),
     ("InverseKinematicsC.fmu", lambda s: s.real("L_h", 0.0), "L_h must be finite and > 0"),
     ("LpcTrackerC.fmu", lambda s: s.real("a", 0.0), "a must be finite and > 0"),
