@@ -16,8 +16,9 @@ written twice. Its interface is generated like the FMI 2.0 twin's:
 - Model Exchange: a twin whose Python twin's FMI 3.0 FMU declares ``<ModelExchange>`` (the
   AgvPlant) declares it too, with the same derivatives, value references and structure,
   taken from that FMU's model description by the same code
-  (:func:`orchestrator.building.fmi3.translate`); its model file provides the states and the
-  right-hand side to the runtime (``AGV_MODEL_CONTINUOUS``, ``agv_fmu.h``).
+  (:func:`orchestrator.building.fmi3.translate`), event indicators included; its model file
+  provides the states, the right-hand side, the event indicators and the discrete update to
+  the runtime (``AGV_MODEL_CONTINUOUS``, ``agv_fmu.h``).
 
 So it is built after the FMI 2.0 twin (its page, retitled, is the FMU's documentation) and
 the Python FMI 3.0 FMUs.

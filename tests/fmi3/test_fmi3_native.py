@@ -80,16 +80,16 @@ def test_native_fmi3_description_is_the_fmi2_twins(fmu_dir, fmi3_dir, name):
     """Each variable as the FMI 2.0 twin declares it (Float64 for Real, Int32 for Integer, the
     same value reference, causality, variability, initial, description, start, unit, display
     unit, min/max and bounds), plus time; the same units, experiment, output dependencies and
-    capability flags; the Python FMU's FMI 3.0 variables, its Model Exchange derivatives
-    included (the plant's: tests/fmi3/test_fmi3_me_native.py); fmu_vars.h in the FMU
+    capability flags; the Python FMU's FMI 3.0 variables, its Model Exchange derivatives and
+    event indicators included (the plant's: tests/fmi3/test_fmi3_me_native.py); fmu_vars.h in the FMU
     checks this description's instantiation token."""
     root2, root3 = _root(fmu_dir / name), _root(fmi3_dir / name)
     want, got = _declarations(root2), _declarations(root3)
     time = got.pop("time")
     assert time[:4] == ("Float64", str(len(want)), "independent", "continuous")
-    derivatives = {k for k in got if k.startswith("der(")}
-    assert bool(derivatives) == (name == "AgvPlantC.fmu")
-    assert {k: v for k, v in got.items() if k not in derivatives} == want
+    me = {k for k in got if k.startswith("der(") or k.startswith("z_gamma_")}  # Model Exchange's
+    assert len(me) == (10 if name == "AgvPlantC.fmu" else 0)  # 8 derivatives, 2 event indicators
+    assert {k: v for k, v in got.items() if k not in me} == want
     python3 = _declarations(_root(fmi3_dir / build_c.PYTHON_TWINS[name]))
     assert python3 == _declarations(root3)  # the Python FMU's
     units = lambda root: {u.get("name"): ET.tostring(u) for u in root.iter("Unit")}  # noqa: E731
