@@ -14,6 +14,11 @@ DefaultExperiment (0 to 40 s) at its 1 ms step:
   --output-file CSV FMU``; passed when it exits 0, logs nothing (not even a warning) and the
   CSV holds 40 001 rows (t = 0, 1 ms, ..., 40 s);
 - twins: the native twin's CSV is the pythonfmu FMU's byte for byte, for each tool;
+- fmusim, Model Exchange: every FMU that declares ``<ModelExchange>`` (the FMI 3.0 plant)
+  also as ``fmusim --interface-type me --solver cvode --tolerance 1e-10 --start-value M_L 0.2
+  --start-value M_R 0.6 ...`` (the torques of ME_INPUTS, other inputs at their start values);
+  passed as the co-simulation run, but against the project's co-simulation run with the same
+  inputs within ME_ABS_TOL + ME_REL_TOL (CVODE against the plant's RK4, see ME_ABS_TOL);
 - ``--state`` (fmusim): a state round trip through another host. Input k held at 0.1 (k+1),
   output interval 2^-10 s (every time and step exact): run A from 0 to 1 s writes the FMU
   state (``--final-fmu-state-file``), run B, a new process, restores it
@@ -21,6 +26,11 @@ DefaultExperiment (0 to 40 s) at its 1 ms step:
   all three exit 0 and B's rows after 1 s are C's byte for byte. fmusim at Reference-FMUs
   c8d4e6d crashes both state options with every FMU that frees its state as FMI 2.0 says
   (docs/fmi-notes.md: its one-character defect and the fix).
+
+``fmi=3`` (``--fmi 3``): the FMI 3.0 FMUs (``fmus/fmi3/``) in fmusim, which runs FMI 1.0, 2.0
+and 3.0 FMUs itself; the checker (FMI Library 2.0.3) reads FMI 1.0 and 2.0 only, so it is
+skipped with its reason in the report (:class:`Skipped`). Every FMU must be of the version
+asked for (ConfigError naming the first that is not).
 
 A pythonfmu FMU runs in these C hosts only with this interpreter's ``libpython`` preloaded
 and ``PYTHONHOME`` set (docs/interop.md); the command sets both from the running
@@ -30,6 +40,7 @@ Nothing is written outside a temporary directory, which is removed.
 """
 
 import csv
+import functools
 import io
 import math
 import os
@@ -52,6 +63,15 @@ H = 0.001  # [s] the communication step of both tools' runs
 REL_TOL, ABS_TOL = 1e-6, 1e-9  # a tool's value against the project's run (printed digits)
 STATE_SPLIT, STATE_STOP = 1, 2  # [s] run A ends, runs B and C end
 STATE_INTERVAL = "0.0009765625"  # [s] 2^-10: exact times and steps in A, B and C
+FMI_VERSIONS = {2: "2.0", 3: "3.0"}  # fmi=... -> the fmiVersion every FMU must declare
+ME_INPUTS = {"M_L": 0.2, "M_R": 0.6}  # [N m] held in the ME run: docs/fmi3.md's example, a spin-up
+ME_TOLERANCE = "1e-10"  # fmusim --tolerance: CVODE rtol (atol rtol x nominal 1); 1e-8 and 1e-12
+# give phi_h(2 s) within 2.6e-7 rad of it, so the difference below is the RK4's, not CVODE's
+ME_ABS_TOL, ME_REL_TOL = 1e-4, 1e-6  # fmusim's CVODE against the project's co-simulation run,
+# the plant's RK4 at 1 ms sub-steps: measured 1.7e-5 rad at most (phi_h at 40 s, 1541 rad;
+# 4.4e-6 at 2 s; 3.4e-6 rad/s in phi_h_dot after the first step), so about 6 times the
+# largest; fmusim's default tolerance 1e-4 is off by 0.058 rad/s at 2 s (fails), 1e-6 by 4.7e-5
+CHECKER_FMI = "the FMU Compliance Checker (FMI Library 2.0.3) reads FMI 1.0 and 2.0 FMUs only"
 _SUMMARY = re.compile(r"FMU reported:\s*(\d+) warning\(s\) and error\(s\)\s*Checker reported:\s*"
                       r"(\d+) Warning\(s\)\s*(\d+) Error\(s\)")
 
@@ -70,12 +90,21 @@ class ToolRun:
     expected_rows: int
     csv: bytes
     problem: str = ""  # what else is wrong: its output, the CSV's columns or values
+    deviation: float = None  # largest |value - the project's run| (None: not compared)
 
     @property
     def passed(self):
         """The verdict, from the numbers above."""
         return (self.returncode == 0 and self.fmu_problems == 0 and self.tool_warnings == 0
                 and self.tool_errors == 0 and self.rows == self.expected_rows and not self.problem)
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A tool that was given but not run, and why (the checker with ``fmi=3``)."""
+
+    tool: str
+    reason: str
 
 
 def _executable(path, option):
@@ -139,15 +168,26 @@ def _tool(tool, fmu, cmd, work, env, timeout):
     return proc
 
 
+def _description(fmu):
+    """The model description of ``fmu`` (None if it has none that can be read)."""
+    from fmpy import read_model_description
+    try:
+        return read_model_description(str(fmu), validate=False)
+    except Exception:  # not an FMU: the tool's own verdict says so
+        return None
+
+
+def _inputs(fmu):
+    """The input names of ``fmu`` in model-description order."""
+    md = _description(fmu)
+    return [] if md is None else [v.name for v in md.modelVariables if v.causality == "input"]
+
+
 def _outputs(fmu):
     """The output names of ``fmu`` in model-description order (None if it has no readable
     model description)."""
-    from fmpy import read_model_description
-    try:
-        md = read_model_description(str(fmu), validate=False)
-    except Exception:  # not an FMU: the tool's own verdict says so
-        return None
-    return [v.name for v in md.modelVariables if v.causality == "output"]
+    md = _description(fmu)
+    return None if md is None else [v.name for v in md.modelVariables if v.causality == "output"]
 
 
 def _csv_table(data, outputs):
@@ -184,19 +224,24 @@ def _csv_table(data, outputs):
     return times, rows, ""
 
 
-def project_reference(fmu, times):
+def project_reference(fmu, times, inputs=None):
     """The project's own run of ``fmu`` as the tools run it (inputs at their start values,
-    from 0 at the H step, this project's FMI master, orchestrator.cosim.fmi): ``{output:
-    value}`` at each of ``times`` (each on the H grid), in order."""
+    or held at ``inputs``, ``{name: value}``, set before initialisation as fmusim's
+    ``--start-value`` sets them; from 0 at the H step, this project's FMI 2.0 or 3.0 master,
+    orchestrator.cosim.fmi, co-simulation): ``{output: value}`` at each of ``times`` (each
+    on the H grid), in order."""
     from orchestrator.cosim.fmi import FmuFile, Slave, extraction_for
     f = FmuFile(str(fmu))
     outputs = [v for v in f.md.modelVariables if v.causality == "output"]
     names, vr = [v.name for v in outputs], [v.valueReference for v in outputs]
+    refs = {v.name: v.valueReference for v in f.md.modelVariables}
     steps = [round(t / H) for t in times]
     s = Slave("reference", f, extraction_for(f), logging_on=False)
     out = []
     try:
-        s.call("setupExperiment", None, 0.0)
+        if inputs:
+            s.call("setReal", [refs[n] for n in inputs], [float(x) for x in inputs.values()])
+        s.call("setupExperiment", None, 0.0, None)
         s.call("enterInitializationMode")
         s.call("exitInitializationMode")
         s.initialized = True
@@ -205,46 +250,54 @@ def project_reference(fmu, times):
             while n < k:
                 s.call("doStep", n * H, H)
                 n += 1
-            out.append(dict(zip(names, s.fmu.getReal(vr))))
+            out.append(dict(zip(names, s.call("getReal", vr))))
     finally:
         s.free()
     return out
 
 
-def _compare(fmu, times, rows, reference):
-    """"" if the tool's rows are the project's run of ``fmu`` (``reference``) within
-    REL_TOL/ABS_TOL at every row, else where they first differ."""
+def _compare(fmu, times, rows, reference, tolerance=(ABS_TOL, REL_TOL)):
+    """(problem, deviation): problem "" if the tool's rows are the project's run of ``fmu``
+    (``reference``) within ``tolerance`` (absolute, relative) at every row, else where they
+    first differ; deviation the largest absolute difference of any value (None: not
+    compared)."""
     if reference is None or not rows:
-        return ""
+        return "", None
     off = next((t for t in times if abs(t - round(t / H) * H) > 1e-9 * max(1.0, t)), None)
     if off is not None:
-        return f"time {off!r} is not on the {H:g} s grid of the project's run"
+        return f"time {off!r} is not on the {H:g} s grid of the project's run", None
     try:
         ref = reference(fmu, times)
     except Exception as exc:  # an FMU the project cannot run is not passed
-        return f"the project's own run of it failed: {' '.join(str(exc).split())}"[:300]
+        return f"the project's own run of it failed: {' '.join(str(exc).split())}"[:300], None
+    abs_tol, rel_tol = tolerance
+    problem, deviation = "", 0.0
     for t, row, want in zip(times, rows, ref):
         for name, value in row.items():
             w = want.get(name)
-            if w is None or not abs(value - w) <= ABS_TOL + REL_TOL * abs(w):
-                return f"at t = {t:g} s {name} is {value!r}, the project's run gives {w!r}"
-    return ""
+            if w is not None:
+                deviation = max(deviation, abs(value - w))
+            if not problem and (w is None or not abs(value - w) <= abs_tol + rel_tol * abs(w)):
+                problem = f"at t = {t:g} s {name} is {value!r}, the project's run gives {w!r}"
+    return problem, deviation
 
 
-def _finish(tool, fmu, proc, counts, csv_path, *, expected_rows, reference):
+def _finish(tool, fmu, proc, counts, csv_path, *, expected_rows, reference, tolerance=(ABS_TOL, REL_TOL)):
     """The :class:`ToolRun` of ``tool`` on ``fmu``: its process ``proc``, the ``counts`` it
     reported (FMU problems, tool warnings, tool errors) and the CSV it wrote, compared with
-    the project's own run (``reference``) when it has ``expected_rows`` rows."""
+    the project's own run (``reference``) within ``tolerance`` when it has ``expected_rows``
+    rows."""
     data = _read_capped(csv_path, CSV_CAP)
     times, rows, problem = _csv_table(data, _outputs(fmu))
     if proc.flooded:
         problem = f"it printed more than {OUTPUT_CAP} bytes (killed)"
+    deviation = None
     if not problem and len(rows) == expected_rows:
-        problem = _compare(fmu, times, rows, reference)
+        problem, deviation = _compare(fmu, times, rows, reference, tolerance)
     fmu_problems, tool_warnings, tool_errors = counts
     return ToolRun(tool=tool, fmu=fmu.name, returncode=proc.returncode, fmu_problems=fmu_problems,
                    tool_warnings=tool_warnings, tool_errors=tool_errors, rows=len(rows),
-                   expected_rows=expected_rows, csv=data or b"", problem=problem)
+                   expected_rows=expected_rows, csv=data or b"", problem=problem, deviation=deviation)
 
 
 def run_checker(checker, fmu, work, env, timeout=TIMEOUT, reference=None):
@@ -258,17 +311,27 @@ def run_checker(checker, fmu, work, env, timeout=TIMEOUT, reference=None):
     return _finish("checker", fmu, proc, counts, csv_path, expected_rows=CHECKER_ROWS, reference=reference)
 
 
-def run_fmusim(fmusim, fmu, work, env, timeout=TIMEOUT, reference=None):
-    """fmusim on ``fmu`` (a :class:`ToolRun`; ``fmu_problems``: the lines it logged)."""
-    log, csv_path = work / f"{fmu.stem}.sim.log", work / f"{fmu.stem}.sim.csv"
-    proc = _tool("fmusim", fmu, [fmusim, "--interface-type", "cs", "--log-level", "ok", "--logging-on",
-                                 "--log-file", str(log), "--output-file", str(csv_path), str(fmu)],
-                 work, env, timeout)
+def run_fmusim(fmusim, fmu, work, env, timeout=TIMEOUT, reference=None, *, me=False):
+    """fmusim on ``fmu`` (a :class:`ToolRun`; ``fmu_problems``: the lines it logged), as
+    co-simulation, or with ``me`` as Model Exchange on CVODE with ME_INPUTS held (tool
+    "fmusim ME", compared with ``reference(fmu, times, inputs=...)`` within the ME
+    tolerance)."""
+    tag, tool, tolerance, mode = "sim", "fmusim", (ABS_TOL, REL_TOL), ["--interface-type", "cs"]
+    if me:
+        held = {n: v for n, v in ME_INPUTS.items() if n in _inputs(fmu)}
+        tag, tool, tolerance = "me", "fmusim ME", (ME_ABS_TOL, ME_REL_TOL)
+        mode = ["--interface-type", "me", "--solver", "cvode", "--tolerance", ME_TOLERANCE]
+        mode += [w for n, v in held.items() for w in ("--start-value", n, repr(v))]
+        if reference is not None and held:
+            reference = functools.partial(reference, inputs=held)
+    log, csv_path = work / f"{fmu.stem}.{tag}.log", work / f"{fmu.stem}.{tag}.csv"
+    proc = _tool(tool, fmu, [fmusim, *mode, "--log-level", "ok", "--logging-on", "--log-file", str(log),
+                             "--output-file", str(csv_path), str(fmu)], work, env, timeout)
     text = _read_capped(log, LOG_CAP)
     logged = len(text.splitlines()) if text is not None else LOG_CAP  # a flood: not passed
     printed = len((proc.stdout + proc.stderr).splitlines())
-    return _finish("fmusim", fmu, proc, (logged + printed, 0, 0), csv_path, expected_rows=FMUSIM_ROWS,
-                   reference=reference)
+    return _finish(tool, fmu, proc, (logged + printed, 0, 0), csv_path, expected_rows=FMUSIM_ROWS,
+                   reference=reference, tolerance=tolerance)
 
 
 @dataclass(frozen=True)
@@ -322,35 +385,66 @@ def run_state_round_trip(fmusim, fmu, work, env, timeout=TIMEOUT):
                     max(len(rows["b"]) - 2, 0), same)
 
 
+def _check_versions(fmus, fmi):
+    """ConfigError unless every one of ``fmus`` that has a readable model description
+    declares the FMI version ``fmi`` (2 or 3) asks for."""
+    want = FMI_VERSIONS[fmi]
+    for fmu in fmus:
+        md = _description(fmu)
+        if md is not None and md.fmiVersion != want:
+            other = next((k for k, v in FMI_VERSIONS.items() if v == md.fmiVersion), None)
+            hint = f" (run fmi-check --fmi {other} on it)" if other else ""
+            raise ConfigError(f"fmi-check --fmi {fmi}: {fmu} is an FMI {md.fmiVersion} FMU, not "
+                              f"{want}{hint}")
+
+
+def _model_exchange(fmu):
+    """Whether ``fmu`` declares Model Exchange."""
+    md = _description(fmu)
+    return md is not None and md.modelExchange is not None
+
+
 def check_fmus(fmu_dir, checker=None, fmusim=None, state=False, timeout=TIMEOUT,
-               reference=project_reference):
+               reference=project_reference, *, fmi=2):
     """Run the given tools on every FMU in ``fmu_dir``.
 
     Parameters
     ----------
     fmu_dir : path
-        A directory of built FMUs (``python -m orchestrator build`` writes ``fmus/``).
+        A directory of built FMUs (``python -m orchestrator build`` writes ``fmus/`` and
+        ``fmus/fmi3/``).
     checker, fmusim : path or None
         The FMU Compliance Checker's executable and fmusim's; at least one (ConfigError).
+        With ``fmi=3`` the checker is not run (a :class:`Skipped`), so fmusim is needed.
     state : bool
         Also fmusim's state round trip on every FMU (needs ``fmusim``; ConfigError).
     timeout : float
         [s] Most one tool run on one FMU may take (ToolError naming both, the tool's
         process group killed); finite and > 0 (ConfigError).
     reference : callable or None
-        ``reference(fmu, times)``: the values each CSV row must hold (default: the
-        project's own run, :func:`project_reference`); None: not compared.
+        ``reference(fmu, times)``, and ``reference(fmu, times, inputs={name: value})`` for
+        the Model Exchange runs: the values each CSV row must hold (default: the project's
+        own run, :func:`project_reference`); None: not compared.
+    fmi : {2, 3}
+        The FMI version every FMU of ``fmu_dir`` must declare (ConfigError naming the
+        first that does not).
 
     Returns
     -------
-    list of ToolRun and StateRun
-        One ToolRun per tool and FMU, then (``state``) one StateRun per FMU, in name order.
+    list of ToolRun, StateRun and Skipped
+        The Skipped tool first; then one ToolRun per tool and FMU (and a "fmusim ME" one
+        after the co-simulation run of an FMU that declares Model Exchange), then
+        (``state``) one StateRun per FMU, in name order.
     """
+    if fmi not in FMI_VERSIONS:
+        raise ConfigError(f"fmi-check --fmi must be one of {', '.join(map(str, FMI_VERSIONS))}, got {fmi!r}")
     checker = _executable(checker, "--checker")
     fmusim = _executable(fmusim, "--fmusim")
     if checker is None and fmusim is None:
         raise ConfigError("fmi-check needs --checker PATH (or $AGV_FMUCHECK) or --fmusim PATH "
                           "(or $AGV_FMUSIM): neither tool is part of this project")
+    if fmi == 3 and fmusim is None:
+        raise ConfigError(f"fmi-check --fmi 3 needs --fmusim PATH (or $AGV_FMUSIM): {CHECKER_FMI}")
     if state and fmusim is None:
         raise ConfigError("fmi-check --state needs --fmusim PATH (or $AGV_FMUSIM)")
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or \
@@ -359,8 +453,12 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False, timeout=TIMEOUT,
     fmus = sorted(Path(fmu_dir).glob("*.fmu"))
     if not fmus:
         raise ConfigError(f"no .fmu files in {fmu_dir} (python -m orchestrator build)")
-    env = dict(os.environ, **_host_environment(fmus))
+    _check_versions(fmus, fmi)
     runs = []
+    if fmi == 3 and checker:
+        runs.append(Skipped("checker", f"not run with --fmi 3: {CHECKER_FMI}"))
+        checker = None
+    env = dict(os.environ, **_host_environment(fmus))
     from orchestrator.files import private_temporary
     with private_temporary("fmi-check") as tmp:  # in this process's private, marked directory
         work = Path(tmp)
@@ -369,6 +467,8 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False, timeout=TIMEOUT,
                 runs.append(run_checker(checker, fmu, work, env, timeout, reference))
             if fmusim:
                 runs.append(run_fmusim(fmusim, fmu, work, env, timeout, reference))
+                if _model_exchange(fmu):
+                    runs.append(run_fmusim(fmusim, fmu, work, env, timeout, reference, me=True))
         if state:
             runs += [run_state_round_trip(fmusim, fmu, work, env, timeout) for fmu in fmus]
     return runs
@@ -390,13 +490,17 @@ def report(runs):
     """The table of ``runs`` (text) and whether everything passed: every run and every twin
     pair (the verdicts computed from the numbers printed beside them)."""
     states = [r for r in runs if isinstance(r, StateRun)]
+    skipped = [f"{r.tool}: {r.reason}" for r in runs if isinstance(r, Skipped)]
     runs = [r for r in runs if isinstance(r, ToolRun)]
-    lines = ["| tool | FMU | exit | FMU warnings+errors (fmusim: lines logged) | tool warnings "
-             "| tool errors | rows (expected) | verdict |", "|---|---|---|---|---|---|---|---|"]
+    lines = skipped + ([""] if skipped else [])
+    lines += ["| tool | FMU | exit | FMU warnings+errors (fmusim: lines logged) | tool warnings "
+              "| tool errors | rows (expected) | verdict | max abs. deviation from the project's run |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in runs:
         lines.append(f"| {r.tool} | {r.fmu} | {r.returncode} | {r.fmu_problems} | "
                      f"{r.tool_warnings} | {r.tool_errors} | {r.rows} ({r.expected_rows}) | "
-                     f"{'passed' if r.passed else 'FAILED'} |")
+                     f"{'passed' if r.passed else 'FAILED'} | "
+                     f"{'-' if r.deviation is None else f'{r.deviation:.3g}'} |")
     problems = [f"- {r.tool} on {r.fmu}: {r.problem}" for r in runs if r.problem]
     if problems:
         lines += ["", "Not passed besides the numbers:"] + problems

@@ -1,17 +1,21 @@
 """``dev fmi-check``: the built FMUs in the FMU Compliance Checker and fmusim (both
-external); :mod:`.dev` registers it."""
+external); :mod:`.dev` registers it. ``--fmi 3`` (the ``fmi`` setting's row of
+:data:`orchestrator.defaults.OPTIONS`) checks ``fmus/fmi3/`` in fmusim."""
 
 import os
+from pathlib import Path
 
-from orchestrator.building.fmi_tools import TIMEOUT, check_fmus, report
+from orchestrator.building.fmi_tools import CHECKER_FMI, TIMEOUT, check_fmus, report
+from orchestrator.commands.options import add_setting
 from orchestrator.paths import FMU_DIR
 
 
 def cmd_fmi_check(args):
     """Print the table of :func:`orchestrator.building.fmi_tools.check_fmus`; exit 0 only if
     every run passed and every native twin wrote its pythonfmu twin's CSV."""
-    text, ok = report(check_fmus(args.fmu_dir, checker=args.checker, fmusim=args.fmusim,
-                                 state=args.state, timeout=args.timeout))
+    fmu_dir = args.fmu_dir or (Path(FMU_DIR) / "fmi3" if args.fmi == 3 else FMU_DIR)
+    text, ok = report(check_fmus(fmu_dir, checker=args.checker, fmusim=args.fmusim,
+                                 state=args.state, timeout=args.timeout, fmi=args.fmi))
     print(text)
     return 0 if ok else 1
 
@@ -37,6 +41,12 @@ def add_arguments(p):
                    help=f"most one tool run on one FMU may take (default {TIMEOUT}); a tool still "
                         "running then is killed with every process it started, and the command "
                         "stops with a one-line error naming the tool and the FMU")
-    p.add_argument("--fmu-dir", default=str(FMU_DIR), metavar="DIR",
-                   help="the FMUs to check (default fmus/, as `build` writes it)")
+    add_setting(p, "fmi", default=2,
+                help="the FMI version of the FMUs to check: 2 (default; fmus/) or 3 (fmus/fmi3/, "
+                     "in fmusim only, as co-simulation and, for an FMU that declares Model "
+                     f"Exchange, the plant, also as Model Exchange on CVODE; {CHECKER_FMI}, so "
+                     "a --checker is skipped with that reason)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR",
+                   help="the FMUs to check (default fmus/, or fmus/fmi3/ with --fmi 3, as `build` "
+                        "writes them)")
     p.set_defaults(func=cmd_fmi_check)
