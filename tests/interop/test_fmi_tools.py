@@ -369,3 +369,170 @@ def test_a_real_fmu_matches_the_projects_own_run(tmp_path):
     bad = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker), env={"FAKE_OFF": "x_d"})
     assert bad.returncode == 1, bad.stdout + bad.stderr
     assert "- checker on TrajectoryPlannerC.fmu: at t = 20 s x_d is " in bad.stdout, bad.stdout
+
+
+# ---- --fmi 3: the FMI 3.0 FMUs in fmusim, the plant also as Model Exchange (issue #32) -------
+
+MODEL3 = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{name}" instantiationToken="{{0}}">
+  {me}<CoSimulation modelIdentifier="{name}"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="9" causality="independent" variability="continuous"/>
+    <Float64 name="M_L" valueReference="0" causality="input" variability="continuous" start="0"/>
+    <Float64 name="M_R" valueReference="1" causality="input" variability="continuous" start="0"/>
+    <Float64 name="y" valueReference="2" causality="output" variability="continuous"/>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="2"/></ModelStructure>
+</fmiModelDescription>
+"""
+
+
+@pytest.fixture
+def fmi3_dir(tmp_path):
+    """FMI 3.0 descriptions only: Plant declares Model Exchange too, PlantC co-simulation
+    only (as the FMI 3.0 AgvPlant.fmu and AgvPlantC.fmu do); inputs M_L, M_R, output y."""
+    import zipfile
+    d = tmp_path / "fmi3"
+    d.mkdir()
+    for name, me in (("Plant", '<ModelExchange modelIdentifier="Plant"/>\n  '), ("PlantC", "")):
+        with zipfile.ZipFile(d / f"{name}.fmu", "w") as z:
+            z.writestr("modelDescription.xml", MODEL3.format(name=name, me=me))
+    return d
+
+
+def fake_fmusim3(tmp_path, me_value="1"):
+    """An fmusim that writes its arguments beside its CSV (``CSV.args``, one a line) and
+    40 001 rows of t and y: 1 in co-simulation, ``me_value`` with ``--interface-type me``."""
+    return _tool(tmp_path / "fmusim", f"""
+printf '%s\\n' "$@" > "$PWD/args.tmp"; v=1
+while [ $# -gt 1 ]; do case "$1" in --log-file) log="$2"; shift 2;; --output-file) csv="$2"; shift 2;;
+  --interface-type) [ "$2" = me ] && v={me_value}; shift 2;; *) shift;; esac; done
+mv "$PWD/args.tmp" "$csv.args"; : > "$log"
+echo '"time","y"' > "$csv"; {_rows_awk(fmi_tools.FMUSIM_ROWS, 0.001, "$v")} >> "$csv"
+""")
+
+
+def _ones(calls):
+    """A reference of y = 1 that records the inputs each call held."""
+    def reference(fmu, times, inputs=None):
+        calls.append((fmu.name, inputs))
+        return [{"y": 1.0} for _ in times]
+    return reference
+
+
+def _args(fmi3_dir, tmp_path, monkeypatch, **kw):
+    """check_fmus(fmi=3) on ``fmi3_dir`` with fake_fmusim3 (``kw``), each run's argv kept:
+    (runs, {CSV name: argv}, reference calls)."""
+    import shutil
+    keep = tmp_path / "argv"
+    keep.mkdir()
+    real = fmi_tools._finish
+
+    def finish(tool, fmu, proc, counts, csv_path, **rest):  # keep the argv before the temp dir goes
+        shutil.copy(f"{csv_path}.args", keep / csv_path.name)
+        return real(tool, fmu, proc, counts, csv_path, **rest)
+    monkeypatch.setattr(fmi_tools, "_finish", finish)
+    calls = []
+    runs = fmi_tools.check_fmus(fmi3_dir, fmusim=fake_fmusim3(tmp_path, **kw), reference=_ones(calls), fmi=3)
+    return runs, {p.name: p.read_text().split("\n")[:-1] for p in keep.iterdir()}, calls
+
+
+@pytest.mark.subprocess
+def test_fmi3_runs_every_fmu_in_cs_and_the_model_exchange_one_in_me_too(fmi3_dir, tmp_path, monkeypatch):
+    """The FMU that declares Model Exchange gets a second run: fmusim's CVODE at 1e-10 with
+    the torques held at ME_INPUTS, compared with the project's co-simulation run holding the
+    same inputs; the co-simulation runs hold none (start values), as for FMI 2.0."""
+    runs, argv, calls = _args(fmi3_dir, tmp_path, monkeypatch)
+    assert [(r.tool, r.fmu, r.passed, r.deviation) for r in runs] == [
+        ("fmusim", "Plant.fmu", True, 0.0), ("fmusim ME", "Plant.fmu", True, 0.0),
+        ("fmusim", "PlantC.fmu", True, 0.0)]
+    assert argv["Plant.me.csv"][:12] == ["--interface-type", "me", "--solver", "cvode", "--tolerance", "1e-10",
+                                         "--start-value", "M_L", "0.2", "--start-value", "M_R", "0.6"]
+    assert argv["Plant.sim.csv"][:2] == argv["PlantC.sim.csv"][:2] == ["--interface-type", "cs"]
+    assert "--start-value" not in argv["Plant.sim.csv"]
+    assert calls == [("Plant.fmu", None), ("Plant.fmu", {"M_L": 0.2, "M_R": 0.6}), ("PlantC.fmu", None)]
+    text, ok = fmi_tools.report(runs)
+    assert ok and "| fmusim ME | Plant.fmu | 0 | 0 | 0 | 0 | 40001 (40001) | passed | 0 |" in text
+    assert text.endswith("3 of 3 tool runs passed, 1 of 1 twin pairs identical: all passed")
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("me_value,passed", [("1.00005", True), ("1.0002", False)])
+def test_the_me_run_is_held_to_the_me_tolerance(fmi3_dir, tmp_path, monkeypatch, me_value, passed):
+    """CVODE against the plant's RK4: 5e-5 off passes in ME (within ME_ABS_TOL = 1e-4, 50
+    000 times the co-simulation tolerance), 2e-4 off does not, with the time and output."""
+    assert fmi_tools.ME_ABS_TOL + fmi_tools.ME_REL_TOL < 2e-4 - 1e-12
+    runs, _, _ = _args(fmi3_dir, tmp_path, monkeypatch, me_value=me_value)
+    me = [r for r in runs if r.tool == "fmusim ME"]
+    assert [(r.passed, r.deviation) for r in me] == [(passed, pytest.approx(float(me_value) - 1, rel=1e-9))]
+    assert me[0].problem == ("" if passed else f"at t = 0 s y is {float(me_value)!r}, the project's run gives 1.0")
+    assert all(r.passed for r in runs if r.tool == "fmusim")
+
+
+@pytest.mark.subprocess
+def test_the_cs_runs_keep_the_cs_tolerance_with_fmi3(fmi3_dir, tmp_path):
+    """5e-5 off in co-simulation (ME_ABS_TOL would pass it) fails there."""
+    off = fake_fmusim(tmp_path, body='echo \'"time","y"\' > "$csv"; ' + _rows_awk(40001, 0.001, "1.00005")
+                      + ' >> "$csv"')
+    runs = fmi_tools.check_fmus(fmi3_dir, fmusim=off, reference=_ones([]), fmi=3)
+    assert [(r.tool, r.passed) for r in runs] == [("fmusim", False), ("fmusim ME", True), ("fmusim", False)]
+
+
+@pytest.mark.subprocess
+def test_fmi3_skips_the_checker_with_its_reason(fmi3_dir, tmp_path):
+    """The FMU Compliance Checker reads FMI 1.0 and 2.0 only: with --fmi 3 it is not run (not
+    even started: it would log errors in its own file) and the report says why first."""
+    marker = tmp_path / "checker-ran"
+    checker = _tool(tmp_path / "fmuCheck", f"touch {marker}\nexit 0\n")
+    runs = fmi_tools.check_fmus(fmi3_dir, checker=checker, fmusim=fake_fmusim3(tmp_path),
+                                reference=None, fmi=3)
+    assert isinstance(runs[0], fmi_tools.Skipped) and [r.tool for r in runs[1:]] == ["fmusim", "fmusim ME", "fmusim"]
+    assert not marker.exists()
+    text, ok = fmi_tools.report(runs)
+    assert ok and text.startswith("checker: not run with --fmi 3: the FMU Compliance Checker (FMI Library "
+                                  "2.0.3) reads FMI 1.0 and 2.0 FMUs only\n")
+
+
+@pytest.mark.subprocess
+def test_fmi3_with_the_checker_alone_is_a_one_line_error(fmi3_dir, tmp_path):
+    proc = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(fmi3_dir), "--checker", str(fake_checker(tmp_path)),
+               env={"AGV_FMUSIM": ""})
+    assert one_line(proc) == ("error: fmi-check --fmi 3 needs --fmusim PATH (or $AGV_FMUSIM): the FMU "
+                              "Compliance Checker (FMI Library 2.0.3) reads FMI 1.0 and 2.0 FMUs only")
+
+
+@pytest.mark.subprocess
+def test_an_fmu_of_the_other_version_is_a_one_line_error(fmu_dir, fmi3_dir, tmp_path):
+    fmusim = str(fake_fmusim(tmp_path))
+    proc = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(fmu_dir), "--fmusim", fmusim)
+    assert one_line(proc) == (f"error: fmi-check --fmi 3: {fmu_dir / 'Pi.fmu'} is an FMI 2.0 FMU, not 3.0 "
+                              "(run fmi-check --fmi 2 on it)")
+    proc = cli("fmi-check", "--fmu-dir", str(fmi3_dir), "--fmusim", fmusim)
+    assert f"fmi-check --fmi 2: {fmi3_dir / 'Plant.fmu'} is an FMI 3.0 FMU, not 2.0" in one_line(proc)
+    proc = cli("fmi-check", "--fmi", "4", "--fmu-dir", str(fmi3_dir), "--fmusim", fmusim)
+    assert "argument --fmi: invalid choice: 4 (choose from 2, 3)" in one_line(proc)
+
+
+@pytest.mark.subprocess
+def test_fmi3_checks_fmus_fmi3_by_default(tmp_path):
+    """Without --fmu-dir, --fmi 3 reads fmus/fmi3/ (here under AGV_COSIM_FMU_DIR), --fmi 2 fmus/."""
+    d = tmp_path / "built"
+    (d / "fmi3").mkdir(parents=True)
+    fmusim = str(fake_fmusim(tmp_path))
+    env = {"AGV_COSIM_FMU_DIR": str(d)}
+    assert f"no .fmu files in {d / 'fmi3'} " in one_line(cli("fmi-check", "--fmi", "3", "--fmusim", fmusim, env=env))
+    assert f"no .fmu files in {d} " in one_line(cli("fmi-check", "--fmusim", fmusim, env=env))
+
+
+def test_the_reference_runs_an_fmi3_fmu_with_held_inputs():
+    """project_reference on the FMI 3.0 PI twin: inputs at their start values give M = 0;
+    v_ref - v = 1 held gives the issue's M(t) = Kp + Ki t = 100 + 1000 t (Kp = 100, Ki =
+    1000 at their start values), the FMI 2.0 twin's numbers, to 1e-9."""
+    from orchestrator.building import build
+    from orchestrator.paths import FMU_DIR
+    build.ensure_built()
+    fmu = FMU_DIR / "fmi3" / "PiSpeedControllerC.fmu"
+    assert fmi_tools.project_reference(fmu, [0.001, 1.0]) == [{"M": 0.0}, {"M": 0.0}]
+    got = fmi_tools.project_reference(fmu, [0.001, 1.0], inputs={"v_ref": 1.0})
+    assert got == [{"M": pytest.approx(101.0, abs=1e-9)}, {"M": pytest.approx(1100.0, abs=1e-9)}]
+    assert fmi_tools.project_reference(FMU_DIR / "PiSpeedControllerC.fmu", [0.001, 1.0], inputs={"v_ref": 1.0}) == got
