@@ -536,3 +536,99 @@ def test_the_reference_runs_an_fmi3_fmu_with_held_inputs():
     got = fmi_tools.project_reference(fmu, [0.001, 1.0], inputs={"v_ref": 1.0})
     assert got == [{"M": pytest.approx(101.0, abs=1e-9)}, {"M": pytest.approx(1100.0, abs=1e-9)}]
     assert fmi_tools.project_reference(FMU_DIR / "PiSpeedControllerC.fmu", [0.001, 1.0], inputs={"v_ref": 1.0}) == got
+
+
+FMPY_FMUSIM = r"""#!{python}
+# fmusim as fmi-check runs it, on fmpy: --interface-type cs|me [--solver cvode --tolerance TOL
+# --start-value NAME VALUE ...] --log-file LOG --output-file CSV FMU, over the DefaultExperiment
+import os, sys
+from fmpy import read_model_description, simulate_fmu
+a, opt, start = sys.argv[1:], {{}}, {{}}
+i = 0
+while i < len(a) - 1:
+    if a[i] == "--start-value":
+        start[a[i + 1]] = float(a[i + 2]); i += 3
+    elif a[i] == "--logging-on":
+        i += 1
+    else:
+        opt[a[i]] = a[i + 1]; i += 2
+md = read_model_description(a[-1])
+outs = [v.name for v in md.modelVariables if v.causality == "output"]
+me = opt["--interface-type"] == "me"
+r = simulate_fmu(a[-1], fmi_type="ModelExchange" if me else "CoSimulation", stop_time=40.0,
+                 output_interval=0.001, step_size=0.001, start_values=start, solver="CVode",
+                 relative_tolerance=float(os.environ.get("FAKE_TOL") or opt.get("--tolerance", "1e-4")))
+open(opt["--output-file"], "w").write(",".join(['"time"'] + ['"%s"' % n for n in outs]) + "\n" + "".join(
+    ",".join(repr(float(row[k])) for k in ["time"] + outs) + "\n" for row in r))
+open(opt["--log-file"], "w").close()
+"""
+
+
+@pytest.mark.subprocess
+def test_the_me_tolerance_holds_for_the_real_plant_on_fmpys_cvode(tmp_path):
+    """The FMI 3.0 plant (pythonfmu3) in a stand-in fmusim on fmpy, another process: its CVODE
+    at fmusim's 1e-10 over 40 s with the torques held is within ME_ABS_TOL of the project's
+    RK4 run (as fmusim's CVODE, docs/fmi3.md), and the co-simulation run is the project's;
+    CVODE at fmusim's default 1e-4 is not (off by about 0.7 rad at 40 s: the bound tells a
+    loose integration from a tight one)."""
+    import shutil
+    import sys
+    from orchestrator.building import build
+    from orchestrator.paths import FMU_DIR
+    build.ensure_built()
+    d = tmp_path / "real"
+    d.mkdir()
+    shutil.copy(FMU_DIR / "fmi3" / "AgvPlant.fmu", d)
+    fmusim = _tool(tmp_path / "fmusim", "")
+    fmusim.write_text(FMPY_FMUSIM.format(python=sys.executable))
+    good = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(d), "--fmusim", str(fmusim), timeout=600)
+    assert good.returncode == 0 and "2 of 2 tool runs passed" in good.stdout, good.stdout + good.stderr
+    assert "| fmusim ME | AgvPlant.fmu | 0 | 0 | 0 | 0 | 40001 (40001) | passed |" in good.stdout
+    loose = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(d), "--fmusim", str(fmusim), timeout=600,
+                env={"FAKE_TOL": "1e-4"})
+    assert loose.returncode == 1 and "1 of 2 tool runs passed" in loose.stdout, loose.stdout + loose.stderr
+    assert "- fmusim ME on AgvPlant.fmu: at t = " in loose.stdout
+
+
+def _real_fmusim():
+    """$AGV_FMUSIM (fmusim built as docs/fmi-notes.md says, with its state fix), or skip."""
+    import os
+    path = os.environ.get("AGV_FMUSIM")
+    if not path:
+        pytest.skip("no real fmusim: set AGV_FMUSIM (docs/fmi-notes.md says how to build it)")
+    return path
+
+
+def _fmi3_copy(tmp_path, names):
+    import shutil
+    from orchestrator.building import build
+    from orchestrator.paths import FMU_DIR
+    build.ensure_built()
+    d = tmp_path / "fmi3"
+    d.mkdir()
+    for name in names:
+        shutil.copy(FMU_DIR / "fmi3" / name, d)
+    return d
+
+
+@pytest.mark.subprocess
+def test_real_fmusim_runs_fmi3_fmus_and_their_state(tmp_path):
+    """The real fmusim on the FMI 3.0 PI twins and the native plant, with the state round
+    trip: every run passed, the twins' CSVs identical (docs/fmi3.md has all 20 FMUs)."""
+    fmusim = _real_fmusim()
+    d = _fmi3_copy(tmp_path, ["PiSpeedController.fmu", "PiSpeedControllerC.fmu", "AgvPlantC.fmu"])
+    proc = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(d), "--fmusim", fmusim, "--state", timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.rstrip().endswith("3 of 3 tool runs passed, 1 of 1 twin pairs identical, 3 of 3 state "
+                                         "round trips passed: all passed"), proc.stdout
+
+
+@pytest.mark.subprocess
+@pytest.mark.xfail(strict=True, reason="pythonfmu3 0.3.4 returns discreteStateNeedsUpdate, its C++ reads "
+                   "discreteStatesNeedUpdate: the FMU never sets it and fmusim, which starts it true, repeats "
+                   "fmi3UpdateDiscreteStates forever (docs/fmi3.md)")
+def test_real_fmusim_runs_the_fmi3_plant_as_model_exchange(tmp_path):
+    fmusim = _real_fmusim()
+    d = _fmi3_copy(tmp_path, ["AgvPlant.fmu"])
+    proc = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(d), "--fmusim", fmusim, "--timeout", "60", timeout=600)
+    assert proc.returncode == 0 and "| fmusim ME | AgvPlant.fmu |" in proc.stdout, proc.stdout + proc.stderr
