@@ -450,7 +450,7 @@ def check_fmus(fmu_dir, checker=None, fmusim=None, state=False, timeout=TIMEOUT,
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or \
             not (math.isfinite(timeout) and timeout > 0):
         raise ConfigError(f"fmi-check --timeout must be a finite number of seconds > 0, got {timeout!r}")
-    fmus = sorted(Path(fmu_dir).glob("*.fmu"))
+    fmus = sorted(Path(fmu_dir).resolve().glob("*.fmu"))  # absolute: each tool runs in the temp dir
     if not fmus:
         raise ConfigError(f"no .fmu files in {fmu_dir} (python -m orchestrator build)")
     _check_versions(fmus, fmi)

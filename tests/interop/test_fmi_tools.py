@@ -632,3 +632,16 @@ def test_real_fmusim_runs_the_fmi3_plant_as_model_exchange(tmp_path):
     d = _fmi3_copy(tmp_path, ["AgvPlant.fmu"])
     proc = cli("fmi-check", "--fmi", "3", "--fmu-dir", str(d), "--fmusim", fmusim, "--timeout", "60", timeout=600)
     assert proc.returncode == 0 and "| fmusim ME | AgvPlant.fmu |" in proc.stdout, proc.stdout + proc.stderr
+
+
+@pytest.mark.subprocess
+def test_a_relative_fmu_dir_reaches_the_tools(fmu_dir, tmp_path):
+    """The tools run in a temporary directory: a relative --fmu-dir is resolved first (an
+    fmusim that exits 3 on an FMU path it cannot open, as the real one does)."""
+    import os
+    from conftest import ROOT
+    rows = 'echo \'"time","y"\' > "$csv"; ' + _rows_awk(40001, 0.001, 1) + ' >> "$csv"'
+    fmusim = fake_fmusim(tmp_path, body=f'[ -f "$1" ] || exit 3; {rows}')
+    proc = cli("fmi-check", "--fmu-dir", os.path.relpath(fmu_dir, ROOT), "--fmusim", str(fmusim))
+    # exit 0 and every row (the stand-in FMUs cannot run, so the project's comparison fails)
+    assert "| fmusim | Pi.fmu | 0 | 0 | 0 | 0 | 40001 (40001) |" in proc.stdout, proc.stdout + proc.stderr
