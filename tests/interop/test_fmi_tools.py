@@ -364,9 +364,10 @@ def test_a_real_fmu_matches_the_projects_own_run(tmp_path):
     shutil.copy(FMU_DIR / "TrajectoryPlannerC.fmu", d)
     checker = _tool(tmp_path / "fmuCheck", "")
     checker.write_text(FMPY_CHECKER.format(python=sys.executable, summary=SUMMARY.format(fmu=0, warn=0, err=0)))
-    good = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker))
+    alone = {"AGV_FMUSIM": ""}  # the checker only, whatever the environment says
+    good = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker), env=alone)
     assert good.returncode == 0 and "1 of 1 tool runs passed" in good.stdout, good.stdout + good.stderr
-    bad = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker), env={"FAKE_OFF": "x_d"})
+    bad = cli("fmi-check", "--fmu-dir", str(d), "--checker", str(checker), env={"FAKE_OFF": "x_d", **alone})
     assert bad.returncode == 1, bad.stdout + bad.stderr
     assert "- checker on TrajectoryPlannerC.fmu: at t = 20 s x_d is " in bad.stdout, bad.stdout
 
