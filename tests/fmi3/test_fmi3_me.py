@@ -215,6 +215,33 @@ def test_the_stop_mode_is_part_of_the_fmu_state(plant3):
     fmu.freeInstance()
 
 
+def test_update_discrete_states_writes_every_flag(plant3):
+    """fmi3UpdateDiscreteStates writes each of its flags, whatever the host put there: a host
+    that starts them true (fmusim does) sees no further iteration, no termination, no new
+    nominals and no time event (pythonfmu3 0.3.4 reads discreteStatesNeedUpdate and
+    nominalContinuousStatesChanged by these names: agv_laws.fmi3.model_exchange sets both),
+    and valuesOfContinuousStatesChanged is true only where the event moved the state."""
+    from ctypes import byref, c_double
+    from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+    def update(fmu):
+        flags = [fmi3Boolean(True) for _ in range(5)]
+        t = fmi3Float64(-1.0)
+        fmu.fmi3UpdateDiscreteStates(fmu.component, *(byref(f) for f in flags), byref(t))
+        return [f.value for f in flags]
+
+    fmu, vr = _me_instance(plant3, STOPS)
+    # need update, terminate, nominals changed, values changed, time event defined
+    assert update(fmu) == [False, False, False, False, False]  # at rest, inside the stops
+    fmu.enterContinuousTimeMode()
+    fmu.setContinuousStates((c_double * 8)(0.5, 3.0, 1.0, 2.0, 0.35, 0.6, 1.8, 0.03), 8)
+    fmu.enterEventMode()  # beyond gamma_max, turning out: the impact moves phi_h onto it
+    assert update(fmu) == [False, False, False, True, False]
+    assert update(fmu) == [False, False, False, False, False]  # idempotent
+    fmu.terminate()
+    fmu.freeInstance()
+
+
 @pytest.mark.parametrize("limits", [{}, {"gamma_rate_max": 1.0, "v_wheel_max": 0.3}])
 def test_simulate_fmu_integrates_it_as_the_rk4_does(plant3, limits):
     """fmpy's simulate_fmu (CVODE, rtol 1e-10) on the ME plant and its co-simulation with RK4

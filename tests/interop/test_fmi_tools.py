@@ -625,9 +625,6 @@ def test_real_fmusim_runs_fmi3_fmus_and_their_state(tmp_path):
 
 
 @pytest.mark.subprocess
-@pytest.mark.xfail(strict=True, reason="pythonfmu3 0.3.4 returns discreteStateNeedsUpdate, its C++ reads "
-                   "discreteStatesNeedUpdate: the FMU never sets it and fmusim, which starts it true, repeats "
-                   "fmi3UpdateDiscreteStates forever (docs/fmi3.md)")
 def test_real_fmusim_runs_the_fmi3_plant_as_model_exchange(tmp_path):
     fmusim = _real_fmusim()
     d = _fmi3_copy(tmp_path, ["AgvPlant.fmu"])

@@ -85,7 +85,14 @@ def _get_number_of_event_indicators(self):
 
 
 def _update_discrete_states(self):
-    return Fmi3UpdateDiscreteStatesResult(valuesOfContinuousStatesChanged=bool(self.me_event()))
+    r = Fmi3UpdateDiscreteStatesResult(valuesOfContinuousStatesChanged=bool(self.me_event()))
+    # pythonfmu3 0.3.4's C++ reads these two names, not its dataclass's
+    # (discreteStateNeedsUpdate, nominalsOfContinuousStatesChanged): unset, a host that starts
+    # the flags true (fmusim) would repeat the call forever. me_event is idempotent: no second
+    # iteration is needed, and the nominals never change.
+    r.discreteStatesNeedUpdate = False
+    r.nominalContinuousStatesChanged = False
+    return r
 
 
 def _set_time(self, time):
