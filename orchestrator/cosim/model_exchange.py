@@ -17,8 +17,10 @@ communication point to the next, as ``fmpy.simulate_fmu`` does for a Model Excha
   CVODE reports); at a state event (an event
   indicator changes sign, located by CVODE's root finding) it enters Event Mode, iterates
   fmi3UpdateDiscreteStates, returns to Continuous-Time Mode and restarts at the event;
-- a failure inside the solver, or a requested termination, is the step's fmi3Error with a
-  line in the instance's log (so the master reports it as it reports a failed fmi3DoStep).
+- a failure inside the solver, a requested termination, more than ``MAX_EVENTS`` state
+  events in one communication step (chattering) or more than ``MAX_ITERATIONS`` calls of
+  fmi3UpdateDiscreteStates at one event is the step's fmi3Error with a line in the
+  instance's log (so the master reports it as it reports a failed fmi3DoStep).
 
 The tolerance is CVODE's: relative ``RTOL``, absolute ``RTOL`` times each state's nominal
 (1.0: fmpy's rule). The set and get calls are the FMI 3.0 ones of
@@ -34,6 +36,11 @@ from orchestrator.cosim.fmi import _LOG3, Slave, fmi3_calls
 from orchestrator.errors import ConfigError
 
 RTOL = 1e-10  # [-] CVODE's relative tolerance (and absolute, per unit of nominal) in the master
+# Bounds that turn a model which never settles into a failed step instead of a hang: the
+# plant has at most two events in a communication step of 1 ms (an impact on a stop, a
+# release), and its fmi3UpdateDiscreteStates settles in one call (me_event is idempotent).
+MAX_EVENTS = 100  # state events in one communication step (more: chattering)
+MAX_ITERATIONS = 100  # fmi3UpdateDiscreteStates calls at one event
 INTERFACES = ("cs", "me")  # a component's interface: co-simulation, Model Exchange
 
 
@@ -89,13 +96,15 @@ class MeSlave(Slave):
         """fmi3UpdateDiscreteStates until no discrete state needs an update; True if the
         continuous states changed."""
         changed = False
-        while True:
+        for _ in range(MAX_ITERATIONS):
             need, terminate, _, values_changed, _, _ = self.call("updateDiscreteStates")
             changed = changed or values_changed
             if terminate:
                 raise RuntimeError("the FMU requested termination at an event")
             if not need:
                 return changed
+        raise RuntimeError(f"fmi3UpdateDiscreteStates still needed an update after "
+                           f"{MAX_ITERATIONS} iterations at one event")
 
     def _solver(self, start):
         from fmpy.sundials import CVodeSolver
@@ -145,13 +154,19 @@ class MeSlave(Slave):
                 self._events()
                 f.enterContinuousTimeMode()
             solver.reset(t)
-            time = t
+            time, events = t, 0
             while time < end and not np.isclose(time, end, rtol=0.0, atol=1e-12 * max(1.0, abs(end))):
                 event, _, time = solver.step(time, end)
                 if self._failures:
                     raise RuntimeError(self._failures[0])
                 f.setTime(time)
                 if event:
+                    events += 1
+                    if events > MAX_EVENTS:
+                        raise RuntimeError(f"more than {MAX_EVENTS} state events in one "
+                                           f"communication step, the last at t = {time:.17g} s "
+                                           "(chattering: an event indicator changes sign again "
+                                           "at once)")
                     f.enterEventMode()
                     self._events()
                     f.enterContinuousTimeMode()

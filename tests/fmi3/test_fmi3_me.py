@@ -337,3 +337,44 @@ def test_the_guard_refuses_a_fixed_parameter_of_an_me_instance(plant3):
     assert fmu.getFloat64([vr["L_b"]]) == [law.PlantParams().L_b]
     fmu.terminate()
     fmu.freeInstance()
+
+
+class _Chattering:
+    """A solver and an FMU that never settle: every solver step ends at an event 1e-15 s on,
+    and fmi3UpdateDiscreteStates asks for another iteration for ``need`` calls."""
+
+    def __init__(self, need=0):
+        self.steps, self.updates, self.need = 0, 0, need
+
+    def reset(self, t):
+        pass
+
+    def step(self, t, end):
+        self.steps += 1
+        return True, None, t + 1e-15
+
+    def call(self, function, *args):
+        assert function == "updateDiscreteStates"
+        self.updates += 1
+        return self.updates <= self.need, False, False, False, False, 0.0
+
+    enterEventMode = enterContinuousTimeMode = setTime = staticmethod(lambda *a: None)
+
+
+@pytest.mark.parametrize("need, counted, message", [
+    (0, "steps", f"more than {model_exchange.MAX_EVENTS} state events in one communication step"),
+    (10 ** 6, "updates", f"still needed an update after {model_exchange.MAX_ITERATIONS} iterations"),
+])
+def test_a_model_that_never_settles_fails_its_step_instead_of_hanging(need, counted, message):
+    """Chattering (an event indicator that changes sign again at once) and an event iteration
+    that never ends fail the step with fmi3Error and a line in the log after the bounds, so
+    the master reports a fault (a plant whose me_push had its sign flipped hung the suite);
+    a real plant has at most two events in a 1 ms step and settles in one iteration."""
+    fake = _Chattering(need)
+    slave = model_exchange.MeSlave.__new__(model_exchange.MeSlave)
+    slave.fmu, slave.solver, slave.call = fake, fake, fake.call
+    slave.nz, slave._failures, slave.log = 2, [], []
+    assert slave._step(None, 1.0, 1e-3, True) == 3
+    assert len(slave.log) == 1 and message in slave.log[0], slave.log
+    bound = model_exchange.MAX_EVENTS if counted == "steps" else model_exchange.MAX_ITERATIONS
+    assert getattr(fake, counted) == bound + (counted == "steps")
