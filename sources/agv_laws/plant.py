@@ -121,10 +121,10 @@ def derivatives(p, x, M_L, M_R):
     V, w, _xh, _yh, phi_h, _xb, _yb, phi_b = x
     if constrained(p):
         V, w = effective(p, V, w, phi_h, phi_b)
-    return motion(p, V, w, phi_h, phi_b, M_L, M_R)
+    return motion(p, V, w, phi_h, phi_b, M_L=M_L, M_R=M_R)
 
 
-def motion(p, V, w, phi_h, phi_b, M_L, M_R):
+def motion(p, V, w, phi_h, phi_b, *, M_L, M_R):
     """Right-hand side of (1)-(8) when the vehicle moves at the speeds ``(V, w)`` with the
     headings ``phi_h, phi_b``: the one law :func:`derivatives` (the RK4's) and
     :func:`me_derivatives` (Model Exchange) evaluate, in the state's order."""
@@ -443,7 +443,7 @@ def me_derivatives(p, x, M_L, M_R, tau, at_stop=FREE):
         return list(derivatives(p, x, M_L, M_R))
     V, w, phi_h, phi_b = x[0], x[1], x[4], x[7]
     Ve, we = me_speeds(p, V, w, phi_h, phi_b, at_stop)
-    d = list(motion(p, Ve, we, phi_h, phi_b, M_L, M_R))
+    d = list(motion(p, Ve, we, phi_h, phi_b, M_L=M_L, M_R=M_R))
     d[0] = d[0] + (Ve - V) / tau
     if at_stop == FREE:
         d[1] = d[1] + (we - w) / tau
@@ -462,7 +462,7 @@ def me_push(p, x, M_L, M_R, at_stop):
     motion leaves the stop."""
     V, w, phi_h, phi_b = x[0], x[1], x[4], x[7]
     Ve, we = me_speeds(p, V, w, phi_h, phi_b, at_stop)
-    d = motion(p, Ve, we, phi_h, phi_b, M_L, M_R)
+    d = motion(p, Ve, we, phi_h, phi_b, M_L=M_L, M_R=M_R)
     a = d[1] - d[0] * math.sin(phi_h - phi_b) / p.L_b
     return a if at_stop == AT_MAX else -a
 
