@@ -1,12 +1,13 @@
 """``dev fmi-bench``: the stepping loop on the FMI 2.0 and the FMI 3.0 FMUs, side by side.
 
 For each FMU set (the pythonfmu FMUs and the native twins), the 40 s lemniscate run with the
-LPC is run on the FMI 2.0 FMUs (``fmus/``) and on the FMI 3.0 FMUs (``fmus/fmi3/``,
-issue #32), the two versions alternating in one fresh subprocess so that both see the same
-load of a shared machine: the C kernel's loop wall time and the Python loop's (best of
-``repeat``), then one instrumented pass of the C kernel giving each FMU's microseconds per
-communication step. Every timed run's data is digested: the two versions must give the same
-bytes, and the verdict and the exit code are computed from the digests.
+LPC (or another tracker, and the pose sensor: ``controller``, ``sensor``) is run on the FMI
+2.0 FMUs (``fmus/``) and on the FMI 3.0 FMUs (``fmus/fmi3/``, issue #32), the two versions
+alternating in one fresh subprocess so that both see the same load of a shared machine: the
+C kernel's loop wall time and the Python loop's (best of ``repeat``), then one instrumented
+pass of the C kernel giving each FMU's microseconds per communication step. Every timed
+run's data is digested: the two versions must give the same bytes, and the verdict and the
+exit code are computed from the digests.
 """
 
 import hashlib
@@ -22,14 +23,15 @@ VERSIONS = (2, 3)
 SETS = ("python", "native")
 
 
-def _worker(fmus, repeat, stop):
+def _worker(fmus, repeat, stop, controller="lpc", sensor=False):
     """Both versions of one FMU set, alternating in this process; the figures as a dict."""
     # imported here: this runs in the fresh subprocess that is measured
     from orchestrator.config import make_system
     from orchestrator.cosim.master import simulate
 
     def system(fmi):
-        return make_system("lemniscate", fmus=fmus, fmi=fmi, stop=stop)
+        return make_system("lemniscate", fmus=fmus, fmi=fmi, stop=stop, controller=controller,
+                           sensor=sensor)
 
     out = {v: {"c": [], "python": [], "digests": set()} for v in VERSIONS}
     for v in VERSIONS:  # libraries loaded before anything is timed
@@ -45,14 +47,14 @@ def _worker(fmus, repeat, stop):
         r = simulate(system(v), instrument=True, loop="c")
         out[v]["components_us"] = {k: s / steps * 1e6 for k, s in r.component_times.items()}
         out[v]["digests"] = sorted(out[v]["digests"])
-    out["steps"] = steps
+    out["steps"], out["controller"], out["sensor"] = steps, controller, sensor
     return {str(k): v for k, v in out.items()}
 
 
-def measure(fmus, repeat, stop):
+def measure(fmus, repeat, stop, controller="lpc", sensor=False):
     """The figures of :func:`_worker` for one FMU set, run in a fresh subprocess."""
     proc = subprocess.run([sys.executable, "-m", "orchestrator.benchmarking.bench_fmi",
-                           "--worker", fmus, str(repeat), repr(stop)],
+                           "--worker", json.dumps([fmus, repeat, stop, controller, sensor])],
                           capture_output=True, text=True, cwd=ROOT)
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
@@ -65,7 +67,8 @@ def report(fmus, f):
     the same bytes (one digest over every timed run of both)."""
     two, three = f["2"], f["3"]
     same = len(set(two["digests"]) | set(three["digests"])) == 1
-    lines = [f"{fmus} FMUs, {f['steps']} steps of the lemniscate with the LPC:"]
+    tracker = f.get("controller", "lpc") + (" and the pose sensor" if f.get("sensor") else "")
+    lines = [f"{fmus} FMUs, {f['steps']} steps of the lemniscate with {tracker}:"]
     for loop, name in (("c", "C kernel   "), ("python", "Python loop")):
         a, b = min(two[loop]), min(three[loop])
         lines.append(f"  {name}: FMI 2.0 {a:7.3f} s, FMI 3.0 {b:7.3f} s, "
@@ -82,7 +85,7 @@ def report(fmus, f):
     return lines, same
 
 
-def fmi_bench(fmus="both", repeat=3, stop=40.0):
+def fmi_bench(fmus="both", repeat=3, stop=40.0, controller="lpc", sensor=False):
     """Print the FMI 2.0 and FMI 3.0 loops side by side (``python -m orchestrator dev
     fmi-bench``).
 
@@ -94,6 +97,10 @@ def fmi_bench(fmus="both", repeat=3, stop=40.0):
         Timed runs per version and loop (the best is printed).
     stop : float
         Simulated seconds of each run.
+    controller : str
+        The tracker of the run (a ``controller`` of :data:`orchestrator.defaults.OPTIONS`).
+    sensor : bool
+        Put the pose sensor in the loop.
 
     Returns
     -------
@@ -106,16 +113,17 @@ def fmi_bench(fmus="both", repeat=3, stop=40.0):
         raise ConfigError(f"fmi-bench: --repeat must be an integer >= 1, got {repeat!r}")
     if not 0.0 < stop <= 3600.0:
         raise ConfigError(f"fmi-bench: --stop must be in (0, 3600] s, got {stop!r}")
+    from orchestrator.config import make_system
+    make_system("lemniscate", controller=controller, sensor=sensor)  # the settings' own checks
     build.ensure_built(log=lambda m: print(m, file=sys.stderr))
     print(f"fmi-bench: best of {repeat}, FMI 2.0 and FMI 3.0 alternating in one process per set")
     ok = True
     for s in SETS if fmus == "both" else (fmus,):
-        lines, same = report(s, measure(s, repeat, stop))
+        lines, same = report(s, measure(s, repeat, stop, controller, sensor))
         print("\n".join(lines))
         ok = ok and same
     return 0 if ok else 1
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--worker"]:
-    _fmus, _repeat, _stop = sys.argv[2:5]
-    print(json.dumps(_worker(_fmus, int(_repeat), float(_stop))))
+    print(json.dumps(_worker(*json.loads(sys.argv[2]))))

@@ -76,7 +76,7 @@ def _bench_warm(p):
 
 
 def cmd_fmi_bench(args):
-    return fmi_bench(args.fmus, args.repeat, args.stop)
+    return fmi_bench(args.fmus, args.repeat, args.stop, args.controller, args.sensor)
 
 
 def _fmi_bench(p):
@@ -85,6 +85,9 @@ def _fmi_bench(p):
     p.add_argument("--repeat", type=integer, default=3, help="timed runs per version and loop (default 3)")
     p.add_argument("--stop", type=float, default=40.0, metavar="SECONDS",
                    help="simulated time of each run (default 40)")
+    p.add_argument("--controller", default="lpc", metavar="NAME",
+                   help="the tracker of the run (as run --controller; default lpc)")
+    p.add_argument("--sensor", action="store_true", help="put the pose sensor in the loop")
     p.set_defaults(func=cmd_fmi_bench)
 
 

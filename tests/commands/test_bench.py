@@ -162,3 +162,21 @@ def test_fmi_bench_runs_both_versions_and_decides_from_the_digests(fmu_dir):
     assert "1.50" in lines[1] and "    plant          1.00     2.00   2.00" in lines
     figures["3"]["digests"] = ["a" * 64]
     assert bench_fmi.report("native", figures)[1]
+
+
+def test_fmi_bench_times_another_tracker_and_the_sensor_and_refuses_a_bad_one(fmu_dir):
+    """--controller and --sensor choose the run (the Stanley tracker and the pose sensor are
+    timed per FMU too, and compared bytes again); a controller that does not exist is the
+    run setting's one-line error before anything is built or run."""
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "dev", "fmi-bench", "--fmus",
+                           "native", "--repeat", "1", "--stop", "0.2", "--controller", "stanley",
+                           "--sensor"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "native FMUs, 200 steps of the lemniscate with stanley and the pose sensor:" in proc.stdout
+    rows = {r for r in re.findall(r"^    (\w+) +[\d.]+ +[\d.]+ +[\d.]+$", proc.stdout, re.M)}
+    assert {"tracker", "sensor"} <= rows, proc.stdout
+    assert "the same bytes: yes" in proc.stdout
+    bad = subprocess.run([sys.executable, "-m", "orchestrator", "dev", "fmi-bench", "--controller",
+                          "lqr"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "Traceback" not in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and "unknown controller 'lqr'" in bad.stderr, bad.stderr
