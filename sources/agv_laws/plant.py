@@ -4,6 +4,11 @@ State ``x = [V_h, w_h, x_h, y_h, phi_h, x_b, y_b, phi_b]``: longitudinal speed
 [m/s], yaw rate [rad/s], drive-unit pose [m, m, rad], body (rear-axle) pose
 [m, m, rad]. Wheel speeds follow from (5)-(6): ``v_R = V_h + w_h*L_h/2``,
 ``v_L = V_h - w_h*L_h/2``.
+
+(Over 500 lines: the co-simulation law with its RK4 and its Model Exchange form, the section
+``me_*`` at the end, evaluate the same pieces, :func:`motion`, :func:`effective` and
+:func:`wheel_limited`, and the C twin ``sources/c/AgvPlantC.c`` mirrors this one file; the
+Model Exchange section can move to a module of its own that imports those three.)
 """
 
 import functools
